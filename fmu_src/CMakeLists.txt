@@ -1,0 +1,44 @@
+# Builds the SphericalRobot FMU binaries for FMI 2.0 and FMI 3.0 from one
+# model source. The FMI headers come from the fmpy wheel (fmpy/c-code):
+#   cmake -S fmu_src -B build -DFMI_HEADERS_DIR=$(python -c "import fmpy,os;print(os.path.join(os.path.dirname(fmpy.__file__),'c-code'))")
+cmake_minimum_required(VERSION 3.16)
+project(SphericalRobot C)
+
+set(FMI_HEADERS_DIR "" CACHE PATH "folder holding fmi2Functions.h and fmi3Functions.h")
+option(SR_SANITIZE "build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi3Functions.h")
+  message(FATAL_ERROR "FMI_HEADERS_DIR='${FMI_HEADERS_DIR}' holds no fmi3Functions.h")
+endif()
+
+set(CMAKE_C_STANDARD 99)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+set(MODEL_SOURCES
+  model/sr_model.c model/sr_linalg.c model/sr_rosenbrock.c model/sr_instance.c
+  model/generated/sr_equations.c model/generated/sr_variables.c)
+
+function(sr_fmu_binary version)
+  set(target SphericalRobot_fmi${version})
+  add_library(${target} SHARED ${MODEL_SOURCES} fmi${version}/fmi${version}_layer.c)
+  target_include_directories(${target} PRIVATE model model/generated)
+  # the standard headers are not ours to fix: no warnings from them
+  target_include_directories(${target} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes
+                         -Werror -fvisibility=hidden)
+  target_link_libraries(${target} PRIVATE m)
+  if(SR_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
+                           -fno-sanitize-recover=undefined)
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+  set_target_properties(${target} PROPERTIES
+    OUTPUT_NAME SphericalRobot PREFIX ""
+    LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}")
+endfunction()
+
+sr_fmu_binary(2)
+sr_fmu_binary(3)

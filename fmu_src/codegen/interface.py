@@ -1,0 +1,440 @@
+"""The FMU's interface as one table, and everything generated from it.
+
+One row per model variable: name, value reference, causality, variability,
+unit, start, bounds. From this table come the FMI 2.0 and FMI 3.0
+modelDescription.xml files, the FMI 3.0 buildDescription.xml, and the C table
+(fmu_src/model/generated/sr_variables.[ch]) that the FMI layers use to get and
+set values, so names, value references, units and C code cannot drift apart.
+
+Run as a script to (re)write the generated files:
+    python fmu_src/codegen/interface.py
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+REPO = Path(__file__).resolve().parents[2]
+SRC = REPO / "fmu_src"
+MODEL_NAME = "SphericalRobot"
+MODEL_IDENTIFIER = "SphericalRobot"
+DESCRIPTION = ("Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and "
+               "pendulum, YXZ Euler angles, rolling without slip")
+
+# Source files of the binary, per FMI version; the source FMU ships them flat.
+COMMON_SOURCES = ["model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c",
+                  "model/sr_instance.c", "model/generated/sr_equations.c",
+                  "model/generated/sr_variables.c"]
+LAYER_SOURCES = {2: ["fmi2/fmi2_layer.c"], 3: ["fmi3/fmi3_layer.c"]}
+COMMON_HEADERS = ["model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h",
+                  "model/sr_instance.h", "model/generated/sr_equations.h",
+                  "model/generated/sr_variables.h"]
+
+
+@dataclass(frozen=True)
+class Unit:
+    name: str
+    base: dict            # SI base-unit exponents, e.g. {"kg": 1, "m": 2, "s": -2}
+    display: tuple = ()   # (name, factor) so that display = factor * value
+
+
+UNITS = [
+    Unit("s", {"s": 1}),
+    Unit("kg", {"kg": 1}),
+    Unit("m", {"m": 1}),
+    Unit("m/s", {"m": 1, "s": -1}),
+    Unit("m/s2", {"m": 1, "s": -2}),
+    Unit("rad", {"rad": 1}, ("deg", 180.0 / math.pi)),
+    Unit("rad/s", {"rad": 1, "s": -1}, ("deg/s", 180.0 / math.pi)),
+    Unit("rad/s2", {"rad": 1, "s": -2}, ("deg/s2", 180.0 / math.pi)),
+    Unit("N.m", {"kg": 1, "m": 2, "s": -2}),
+    Unit("J", {"kg": 1, "m": 2, "s": -2}),
+    Unit("W", {"kg": 1, "m": 2, "s": -3}),
+    Unit("N.m/rad", {"kg": 1, "m": 2, "s": -2, "rad": -1}),
+    Unit("N.m.s/rad", {"kg": 1, "m": 2, "s": -1, "rad": -1}),
+    Unit("1", {}),
+]
+UNIT_BY_NAME = {u.name: u for u in UNITS}
+DISPLAY = {u.name: u.display[0] for u in UNITS if u.display}
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    vr: int
+    causality: str            # parameter | input | output | local | independent
+    variability: str          # fixed | tunable | continuous
+    slot: str                 # where C keeps it: time | parameter | input | state | derivative | output
+    unit: str = "1"
+    start: float | None = None
+    description: str = ""
+    type: str = "Float64"     # Float64 | Boolean
+    initial: str | None = None
+    min: float | None = None
+    max: float | None = None
+    open_bounds: bool = False     # checked in C: min < value < max (else min <= value <= max)
+    derivative_of: str | None = None
+
+
+def _p(name, vr, unit, start, desc, variability="fixed", **kw):
+    return Var(name, vr, "parameter", variability, "parameter", unit, start, desc, **kw)
+
+
+STATE_ROWS = [  # (name, unit, description): the paper's state without X_dot, Z_dot
+    ("phi", "rad", "heading (precession): yoke rotation about the global vertical Y"),
+    ("theta", "rad", "lateral tilt (wobble): rotation about the yoke x axis"),
+    ("psi", "rad", "forward spin: hull rotation about the yoke z axis"),
+    ("beta", "rad", "pendulum angle relative to the yoke, about the yoke x axis"),
+    ("X", "m", "hull centre, global X"),
+    ("Z", "m", "hull centre, global Z"),
+    ("phi_dot", "rad/s", "heading rate"),
+    ("theta_dot", "rad/s", "wobble rate"),
+    ("psi_dot", "rad/s", "forward spin rate"),
+    ("beta_dot", "rad/s", "pendulum rate relative to the yoke"),
+    ("actuator_work", "J", "work done by both motors: integral of T_s psi_dot + T_p beta_dot"),
+]
+DERIVATIVE_UNIT = {"rad": "rad/s", "m": "m/s", "rad/s": "rad/s2", "J": "W"}
+
+VARIABLES = [
+    Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time"),
+    _p("m_H", 1, "kg", 0.6, "hull mass", min=0.0, open_bounds=True),
+    _p("m_Y", 2, "kg", 0.4, "yoke mass", min=0.0, open_bounds=True),
+    _p("m_P", 3, "kg", 1.0, "pendulum mass", min=0.0, open_bounds=True),
+    _p("R_s", 4, "m", 0.15, "hull (sphere) radius", min=0.0, open_bounds=True),
+    _p("R_p", 5, "m", 0.09, "pendulum centre of mass distance from the hull centre (< R_s)",
+       min=0.0, open_bounds=True),
+    _p("g", 6, "m/s2", 9.81, "gravitational acceleration", min=0.0),
+    _p("servo", 7, "1", 0.0, "enable the paper's inner loops (speed loop on T_s, PD plus "
+       "gravity feed-forward on T_p)", type="Boolean"),
+    _p("k_psi_dot", 8, "N.m.s/rad", 50.0, "speed-loop gain: T_s += k_psi_dot (psi_dot_ref - psi_dot)",
+       variability="tunable", min=0.0),
+    _p("k_beta", 9, "N.m/rad", 400.0, "pendulum-loop stiffness: T_p += k_beta (beta_ref - beta)",
+       variability="tunable", min=0.0),
+    _p("d_beta", 10, "N.m.s/rad", 40.0, "pendulum-loop damping: T_p -= d_beta beta_dot",
+       variability="tunable", min=0.0),
+    _p("rtol", 11, "1", 1e-6, "relative tolerance of the embedded Co-Simulation solver",
+       variability="tunable", min=0.0, max=1.0, open_bounds=True),
+]
+for i, (name, unit, desc) in enumerate(STATE_ROWS):
+    VARIABLES.append(Var(name, 20 + i, "output", "continuous", "state", unit, 0.0, desc,
+                         initial="exact"))
+for i, (name, unit, desc) in enumerate(STATE_ROWS):
+    VARIABLES.append(Var(f"der({name})", 40 + i, "local", "continuous", "derivative",
+                         DERIVATIVE_UNIT[unit], None, f"time derivative of {name}",
+                         initial="calculated", derivative_of=name))
+VARIABLES += [
+    Var("T_s", 60, "input", "continuous", "input", "N.m", 0.0,
+        "hull motor torque, hull relative to yoke about the drive axis (added to the servo's)"),
+    Var("T_p", 61, "input", "continuous", "input", "N.m", 0.0,
+        "pendulum motor torque, pendulum relative to yoke (added to the servo's)"),
+    Var("psi_dot_ref", 62, "input", "continuous", "input", "rad/s", 0.0,
+        "speed-loop reference (used when servo = true)"),
+    Var("beta_ref", 63, "input", "continuous", "input", "rad", 0.0,
+        "pendulum-loop reference (used when servo = true)"),
+    Var("X_dot", 70, "output", "continuous", "output", "m/s", None,
+        "hull centre velocity, global X (rolling constraint)", initial="calculated"),
+    Var("Z_dot", 71, "output", "continuous", "output", "m/s", None,
+        "hull centre velocity, global Z (rolling constraint)", initial="calculated"),
+    Var("energy", 72, "output", "continuous", "output", "J", None,
+        "kinetic plus potential energy, potential datum at the sphere centre", initial="calculated"),
+    Var("T_s_applied", 73, "output", "continuous", "output", "N.m", None,
+        "hull motor torque applied (input plus servo)", initial="calculated"),
+    Var("T_p_applied", 74, "output", "continuous", "output", "N.m", None,
+        "pendulum motor torque applied (input plus servo)", initial="calculated"),
+]
+BY_NAME = {v.name: v for v in VARIABLES}
+LOG_CATEGORIES = [
+    ("logEvents", "lifecycle: instantiation, initialization, termination, state get/set"),
+    ("logStatusWarning", "warnings"),
+    ("logStatusDiscard", "steps discarded: solver could not meet rtol, singular configuration"),
+    ("logStatusError", "errors: illegal calls, invalid values"),
+    ("logSolver", "per-step statistics of the embedded solver (debug)"),
+]
+
+
+def slot_members(slot):
+    return [v for v in VARIABLES if v.slot == slot]
+
+
+def _c_ident(name):
+    return name.replace("(", "_").replace(")", "")
+
+
+def token():
+    """Deterministic GUID / instantiationToken: changes whenever the interface does."""
+    text = repr([(v.name, v.vr, v.causality, v.variability, v.unit, v.type, v.start)
+                 for v in VARIABLES])
+    return "{" + str(uuid.UUID(hashlib.sha256(text.encode()).hexdigest()[:32])) + "}"
+
+
+HEADER_NOTE = "Generated by fmu_src/codegen/interface.py from its variable table. Do not edit."
+
+
+def _fmt(x):
+    return repr(float(x)) if x is not None else None
+
+
+# ------------------------------------------------------------------ C side ---
+def emit_c():
+    h = [f"/* {HEADER_NOTE} */", "#ifndef SR_VARIABLES_H", "#define SR_VARIABLES_H", "",
+         "#include <stddef.h>", "",
+         f'#define SR_MODEL_IDENTIFIER "{MODEL_IDENTIFIER}"',
+         f'#define SR_INSTANTIATION_TOKEN "{token()}"', ""]
+    for slot, prefix in (("parameter", "SR_P"), ("input", "SR_IN"), ("state", "SR_X"),
+                         ("output", "SR_Y")):
+        members = slot_members(slot)
+        h.append("enum {")
+        for i, v in enumerate(members):
+            h.append(f"    {prefix}_{_c_ident(v.name)} = {i},")
+        h.append(f"    {prefix}_COUNT = {len(members)}")
+        h += ["};", ""]
+    h.append("enum {")
+    for v in VARIABLES:
+        h.append(f"    SR_VR_{_c_ident(v.name)} = {v.vr},")
+    h += [f"    SR_VR_MAX = {max(v.vr for v in VARIABLES)}", "};", ""]
+    h += [
+        "typedef enum { SR_FLOAT64, SR_BOOLEAN } SR_VarType;",
+        "typedef enum { SR_CAUSALITY_PARAMETER, SR_CAUSALITY_INPUT, SR_CAUSALITY_OUTPUT,",
+        "               SR_CAUSALITY_LOCAL, SR_CAUSALITY_INDEPENDENT } SR_Causality;",
+        "typedef enum { SR_FIXED, SR_TUNABLE, SR_CONTINUOUS } SR_Variability;",
+        "typedef enum { SR_SLOT_TIME, SR_SLOT_PARAMETER, SR_SLOT_INPUT, SR_SLOT_STATE,",
+        "               SR_SLOT_DERIVATIVE, SR_SLOT_OUTPUT } SR_Slot;",
+        "",
+        "typedef struct {",
+        "    unsigned vr;",
+        "    const char *name;",
+        "    const char *unit;",
+        "    SR_VarType type;",
+        "    SR_Causality causality;",
+        "    SR_Variability variability;",
+        "    SR_Slot slot;",
+        "    int index;          /* position within its slot's array */",
+        "    int settable_start; /* initial=exact or a parameter/input: may be set before init */",
+        "    double start;",
+        "    double min, max;    /* -HUGE_VAL / HUGE_VAL where unbounded */",
+        "    int open_bounds;    /* min < value < max instead of min <= value <= max */",
+        "} SR_Variable;",
+        "",
+        "extern const SR_Variable SR_VARIABLES[];",
+        "extern const size_t SR_VARIABLE_COUNT;",
+        "",
+        "/* The variable with value reference vr, or NULL. */",
+        "const SR_Variable *sr_variable(unsigned vr);",
+        "",
+        "#endif", ""]
+    caus = {"parameter": "SR_CAUSALITY_PARAMETER", "input": "SR_CAUSALITY_INPUT",
+            "output": "SR_CAUSALITY_OUTPUT", "local": "SR_CAUSALITY_LOCAL",
+            "independent": "SR_CAUSALITY_INDEPENDENT"}
+    var = {"fixed": "SR_FIXED", "tunable": "SR_TUNABLE", "continuous": "SR_CONTINUOUS"}
+    c = [f"/* {HEADER_NOTE} */", "#include <math.h>", '#include "sr_variables.h"', "",
+         "const SR_Variable SR_VARIABLES[] = {"]
+    index = {}
+    for v in VARIABLES:
+        members = slot_members(v.slot) if v.slot != "time" else [v]
+        index[v.name] = members.index(v)
+    for v in sorted(VARIABLES, key=lambda v: v.vr):
+        settable = int(v.causality in ("parameter", "input") or v.initial == "exact")
+        lo = "-HUGE_VAL" if v.min is None else _fmt(v.min)
+        hi = "HUGE_VAL" if v.max is None else _fmt(v.max)
+        start = _fmt(v.start) if v.start is not None else "0.0"
+        c.append(f'    {{{v.vr}, "{v.name}", "{v.unit}", SR_{v.type.upper()}, {caus[v.causality]}, '
+                 f'{var[v.variability]}, SR_SLOT_{v.slot.upper()}, {index[v.name]}, {settable}, '
+                 f'{start}, {lo}, {hi}, {int(v.open_bounds)}}},')
+    c += ["};", "", "const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);", "",
+          "const SR_Variable *sr_variable(unsigned vr)",
+          "{",
+          "    /* the table is sorted by value reference */",
+          "    size_t lo = 0, hi = SR_VARIABLE_COUNT;",
+          "    while (lo < hi) {",
+          "        size_t mid = lo + (hi - lo) / 2;",
+          "        if (SR_VARIABLES[mid].vr == vr) return &SR_VARIABLES[mid];",
+          "        if (SR_VARIABLES[mid].vr < vr) lo = mid + 1; else hi = mid;",
+          "    }",
+          "    return NULL;",
+          "}", ""]
+    return "\n".join(h), "\n".join(c)
+
+
+# ---------------------------------------------------------------- XML side ---
+def _attrs(**kw):
+    return "".join(f" {k}={quoteattr(str(v))}" for k, v in kw.items() if v is not None)
+
+
+def _unit_definitions(version):
+    lines = ["  <UnitDefinitions>"]
+    for u in UNITS:
+        base = _attrs(**u.base)
+        if version == 2:
+            lines.append(f"    <Unit name={quoteattr(u.name)}>")
+            lines.append(f"      <BaseUnit{base}/>")
+            if u.display:
+                lines.append(f"      <DisplayUnit name={quoteattr(u.display[0])} "
+                             f"factor=\"{u.display[1]!r}\"/>")
+            lines.append("    </Unit>")
+        else:
+            lines.append(f"    <Unit name={quoteattr(u.name)}>")
+            lines.append(f"      <BaseUnit{base}/>")
+            if u.display:
+                lines.append(f"      <DisplayUnit name={quoteattr(u.display[0])} "
+                             f"factor=\"{u.display[1]!r}\"/>")
+            lines.append("    </Unit>")
+    lines.append("  </UnitDefinitions>")
+    return lines
+
+
+def _log_categories():
+    lines = ["  <LogCategories>"]
+    for name, desc in LOG_CATEGORIES:
+        lines.append(f"    <Category{_attrs(name=name, description=desc)}/>")
+    lines.append("  </LogCategories>")
+    return lines
+
+
+def _start_text(v):
+    if v.type == "Boolean":
+        return "true" if v.start else "false"
+    return repr(float(v.start))
+
+
+def _sources(version):
+    return [Path(p).name for p in COMMON_SOURCES + LAYER_SOURCES[version]]
+
+
+def _variable_attrs(v, version):
+    unit = None if v.type == "Boolean" or v.unit == "1" else v.unit
+    a = dict(name=v.name, valueReference=v.vr, description=v.description or None,
+             causality=v.causality, variability=v.variability, initial=v.initial)
+    if v.causality == "independent":
+        a["variability"] = "continuous"
+    return a, unit
+
+
+def emit_fmi2():
+    order = VARIABLES  # ModelVariables order defines the 1-based indices
+    idx = {v.name: i + 1 for i, v in enumerate(order)}
+    cap = dict(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUstate="true",
+               canSerializeFMUstate="true", providesDirectionalDerivative="true",
+               canNotUseMemoryManagementFunctions="true")
+    src = ["      <SourceFiles>"] + [f"        <File name=\"{s}\"/>" for s in _sources(2)] + \
+          ["      </SourceFiles>"]
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
+             f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=MODEL_NAME, guid=token(), description=DESCRIPTION, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured', numberOfEventIndicators=0)}>",
+             f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>",
+             f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder=0)}>",
+             *src, "  </CoSimulation>"]
+    lines += _unit_definitions(2)
+    lines += _log_categories()
+    lines.append('  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>')
+    lines.append("  <ModelVariables>")
+    for v in order:
+        a, unit = _variable_attrs(v, 2)
+        lines.append(f"    <!-- index {idx[v.name]} -->")
+        lines.append(f"    <ScalarVariable{_attrs(**a)}>")
+        if v.type == "Boolean":
+            start = _start_text(v) if v.start is not None else None
+            lines.append(f"      <Boolean{_attrs(start=start)}/>")
+        else:
+            ta = dict(unit=unit, displayUnit=DISPLAY.get(v.unit) if unit else None)
+            if v.derivative_of:
+                ta["derivative"] = idx[v.derivative_of]
+            if v.min is not None:
+                ta["min"] = repr(float(v.min))
+            if v.max is not None:
+                ta["max"] = repr(float(v.max))
+            if v.start is not None:
+                ta["start"] = _start_text(v)
+            lines.append(f"      <Real{_attrs(**ta)}/>")
+        lines.append("    </ScalarVariable>")
+    lines.append("  </ModelVariables>")
+    lines.append("  <ModelStructure>")
+    outputs = [v for v in order if v.causality == "output"]
+    ders = [v for v in order if v.derivative_of]
+    initial = [v for v in order if (v.causality == "output" and v.initial == "calculated")
+               or v.derivative_of]
+    for tag, vs in (("Outputs", outputs), ("Derivatives", ders), ("InitialUnknowns", initial)):
+        lines.append(f"    <{tag}>")
+        for v in sorted(vs, key=lambda v: idx[v.name]):
+            lines.append(f"      <Unknown index=\"{idx[v.name]}\"/>")
+        lines.append(f"    </{tag}>")
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def emit_fmi3():
+    cap = dict(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
+               canSerializeFMUState="true", providesDirectionalDerivatives="true",
+               providesAdjointDerivatives="true")
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
+             f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=MODEL_NAME, instantiationToken=token(), description=DESCRIPTION, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured')}>",
+             f"  <ModelExchange{_attrs(**cap)}/>",
+             f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', hasEventMode='false', canReturnEarlyAfterIntermediateUpdate='false', providesIntermediateUpdate='false', maxOutputDerivativeOrder=0)}/>"]
+    lines += _unit_definitions(3)
+    lines += _log_categories()
+    lines.append('  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>')
+    lines.append("  <ModelVariables>")
+    for v in VARIABLES:
+        a, unit = _variable_attrs(v, 3)
+        if v.type == "Boolean":
+            a["start"] = _start_text(v)
+            lines.append(f"    <Boolean{_attrs(**a)}/>")
+            continue
+        a["unit"] = unit
+        a["displayUnit"] = DISPLAY.get(v.unit) if unit else None
+        if v.derivative_of:
+            a["derivative"] = BY_NAME[v.derivative_of].vr
+        if v.min is not None:
+            a["min"] = repr(float(v.min))
+        if v.max is not None:
+            a["max"] = repr(float(v.max))
+        if v.start is not None:
+            a["start"] = _start_text(v)
+        lines.append(f"    <Float64{_attrs(**a)}/>")
+    lines.append("  </ModelVariables>")
+    lines.append("  <ModelStructure>")
+    for v in VARIABLES:
+        if v.causality == "output":
+            lines.append(f"    <Output valueReference=\"{v.vr}\"/>")
+    for v in VARIABLES:
+        if v.derivative_of:
+            lines.append(f"    <ContinuousStateDerivative valueReference=\"{v.vr}\"/>")
+    for v in VARIABLES:
+        if (v.causality == "output" and v.initial == "calculated") or v.derivative_of:
+            lines.append(f"    <InitialUnknown valueReference=\"{v.vr}\"/>")
+    lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def emit_build_description():
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
+             '<fmiBuildDescription fmiVersion="3.0">',
+             f"  <BuildConfiguration modelIdentifier=\"{MODEL_IDENTIFIER}\">",
+             '    <SourceFileSet language="C99">']
+    lines += [f"      <SourceFile name=\"{s}\"/>" for s in _sources(3)]
+    lines += ["    </SourceFileSet>", "  </BuildConfiguration>", "</fmiBuildDescription>", ""]
+    return "\n".join(lines)
+
+
+def generate():
+    h, c = emit_c()
+    return {
+        SRC / "model" / "generated" / "sr_variables.h": h,
+        SRC / "model" / "generated" / "sr_variables.c": c,
+        SRC / "fmi2" / "modelDescription.xml": emit_fmi2(),
+        SRC / "fmi3" / "modelDescription.xml": emit_fmi3(),
+        SRC / "fmi3" / "buildDescription.xml": emit_build_description(),
+    }
+
+
+def main():
+    for path, text in generate().items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+        print(f"wrote {path.relative_to(REPO)}")
+
+
+if __name__ == "__main__":
+    main()

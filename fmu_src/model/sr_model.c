@@ -1,0 +1,215 @@
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "sr_model.h"
+#include "sr_linalg.h"
+#include "sr_equations.h"
+
+/* The generated equations take the paper's six physical parameters in this
+   order; the variable table keeps them first for that reason. */
+static void physical(const double p[SR_P_COUNT], double phys[6])
+{
+    phys[0] = p[SR_P_m_H];
+    phys[1] = p[SR_P_m_Y];
+    phys[2] = p[SR_P_m_P];
+    phys[3] = p[SR_P_R_s];
+    phys[4] = p[SR_P_R_p];
+    phys[5] = p[SR_P_g];
+}
+
+static int servo_on(const double p[SR_P_COUNT]) { return p[SR_P_servo] != 0.0; }
+
+/* The paper's inner loops: speed loop on T_s, PD with gravity feed-forward on T_p. */
+static void applied_torques(const double p[SR_P_COUNT], const double in[SR_NU],
+                            const double x[SR_NX], double T[2])
+{
+    T[0] = in[SR_IN_T_s];
+    T[1] = in[SR_IN_T_p];
+    if (servo_on(p)) {
+        T[0] += p[SR_P_k_psi_dot] * (in[SR_IN_psi_dot_ref] - x[SR_X_psi_dot]);
+        T[1] += p[SR_P_m_P] * p[SR_P_g] * p[SR_P_R_p] * sin(x[SR_X_theta] + x[SR_X_beta])
+              + p[SR_P_k_beta] * (in[SR_IN_beta_ref] - x[SR_X_beta])
+              - p[SR_P_d_beta] * x[SR_X_beta_dot];
+    }
+}
+
+/* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k. */
+static void applied_torque_jacobian(const double p[SR_P_COUNT], const double x[SR_NX],
+                                    double dT[2 * SR_NX], double dTu[2 * SR_NU])
+{
+    memset(dT, 0, 2 * SR_NX * sizeof(double));
+    memset(dTu, 0, 2 * SR_NU * sizeof(double));
+    dTu[0 * SR_NU + SR_IN_T_s] = 1.0;
+    dTu[1 * SR_NU + SR_IN_T_p] = 1.0;
+    if (!servo_on(p)) return;
+    const double ff = p[SR_P_m_P] * p[SR_P_g] * p[SR_P_R_p] * cos(x[SR_X_theta] + x[SR_X_beta]);
+    dT[0 * SR_NX + SR_X_psi_dot] = -p[SR_P_k_psi_dot];
+    dTu[0 * SR_NU + SR_IN_psi_dot_ref] = p[SR_P_k_psi_dot];
+    dT[1 * SR_NX + SR_X_theta] = ff;
+    dT[1 * SR_NX + SR_X_beta] = ff - p[SR_P_k_beta];
+    dT[1 * SR_NX + SR_X_beta_dot] = -p[SR_P_d_beta];
+    dTu[1 * SR_NU + SR_IN_beta_ref] = p[SR_P_k_beta];
+}
+
+static int all_finite(const double *v, int n)
+{
+    for (int i = 0; i < n; i++) if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
+                              const double x[SR_NX], double dx[SR_NX], SR_Eval *ev)
+{
+    double phys[6];
+    physical(p, phys);
+    const double *q = &x[SR_X_phi];
+    const double *u = &x[SR_X_phi_dot];
+    sr_eq_dynamics(phys, q, u, ev->M, ev->f);
+    sr_eq_rolling(phys, q, u, ev->v_rolling);
+    applied_torques(p, in, x, ev->T_applied);
+    double rhs[4] = {ev->f[0], ev->f[1], ev->f[2] + ev->T_applied[0], ev->f[3] + ev->T_applied[1]};
+    if (sr_spd4_solve(ev->M, rhs, ev->u_dot) != 0) return SR_SINGULAR;
+    for (int i = 0; i < 4; i++) dx[SR_X_phi + i] = u[i];
+    dx[SR_X_X] = ev->v_rolling[0];
+    dx[SR_X_Z] = ev->v_rolling[1];
+    for (int i = 0; i < 4; i++) dx[SR_X_phi_dot + i] = ev->u_dot[i];
+    dx[SR_X_actuator_work] = ev->T_applied[0] * x[SR_X_psi_dot] + ev->T_applied[1] * x[SR_X_beta_dot];
+    return all_finite(dx, SR_NX) ? SR_OK : SR_NONFINITE;
+}
+
+SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                           const double x[SR_NX], double J[SR_NX * SR_NX], double *Ju)
+{
+    double phys[6], dx[SR_NX];
+    SR_Eval ev;
+    const SR_ModelStatus st = sr_derivatives(p, in, x, dx, &ev);
+    if (st != SR_OK) return st;
+    physical(p, phys);
+    const double *q = &x[SR_X_phi];
+    const double *u = &x[SR_X_phi_dot];
+    double dM_dq[64], df_dq[16], df_du[16], dv_dx[16], dT[2 * SR_NX], dTu[2 * SR_NU];
+    sr_eq_dynamics_jacobian(phys, q, u, dM_dq, df_dq, df_du);
+    sr_eq_rolling_jacobian(phys, q, u, dv_dx);
+    applied_torque_jacobian(p, x, dT, dTu);
+    memset(J, 0, SR_NX * SR_NX * sizeof(double));
+    for (int i = 0; i < 4; i++) J[(SR_X_phi + i) * SR_NX + SR_X_phi_dot + i] = 1.0;
+    for (int r = 0; r < 2; r++) {
+        for (int k = 0; k < 4; k++) {
+            J[(SR_X_X + r) * SR_NX + SR_X_phi + k] = dv_dx[r * 8 + k];
+            J[(SR_X_X + r) * SR_NX + SR_X_phi_dot + k] = dv_dx[r * 8 + 4 + k];
+        }
+    }
+    /* d u_dot/dx_k = M^-1 (df/dx_k + B dT/dx_k - dM/dx_k u_dot): one
+       Cholesky solve with SR_NX (+ SR_NU) right-hand sides. */
+    double R[4 * (SR_NX + SR_NU)];
+    const int nrhs = SR_NX + SR_NU;
+    memset(R, 0, sizeof(R));
+    for (int i = 0; i < 4; i++) {
+        for (int k = 0; k < 4; k++) {
+            double dMa = 0.0;
+            for (int j = 0; j < 4; j++) dMa += dM_dq[k * 16 + i * 4 + j] * ev.u_dot[j];
+            R[i * nrhs + SR_X_phi + k] = df_dq[i * 4 + k] - dMa;
+            R[i * nrhs + SR_X_phi_dot + k] = df_du[i * 4 + k];
+        }
+    }
+    for (int j = 0; j < 2; j++) {
+        for (int k = 0; k < SR_NX; k++) R[(2 + j) * nrhs + k] += dT[j * SR_NX + k];
+        for (int k = 0; k < SR_NU; k++) R[(2 + j) * nrhs + SR_NX + k] += dTu[j * SR_NU + k];
+    }
+    if (sr_spd4_solve_many(ev.M, R, nrhs) != 0) return SR_SINGULAR;
+    for (int i = 0; i < 4; i++) {
+        for (int k = 0; k < SR_NX; k++) J[(SR_X_phi_dot + i) * SR_NX + k] = R[i * nrhs + k];
+    }
+    /* actuator power T_s psi_dot + T_p beta_dot */
+    const double psi_dot = x[SR_X_psi_dot], beta_dot = x[SR_X_beta_dot];
+    for (int k = 0; k < SR_NX; k++) {
+        J[SR_X_actuator_work * SR_NX + k] = dT[k] * psi_dot + dT[SR_NX + k] * beta_dot;
+    }
+    J[SR_X_actuator_work * SR_NX + SR_X_psi_dot] += ev.T_applied[0];
+    J[SR_X_actuator_work * SR_NX + SR_X_beta_dot] += ev.T_applied[1];
+    if (Ju) {
+        memset(Ju, 0, SR_NX * SR_NU * sizeof(double));
+        for (int i = 0; i < 4; i++) {
+            for (int k = 0; k < SR_NU; k++) Ju[(SR_X_phi_dot + i) * SR_NU + k] = R[i * nrhs + SR_NX + k];
+        }
+        for (int k = 0; k < SR_NU; k++) {
+            Ju[SR_X_actuator_work * SR_NU + k] = dTu[k] * psi_dot + dTu[SR_NU + k] * beta_dot;
+        }
+    }
+    return all_finite(J, SR_NX * SR_NX) ? SR_OK : SR_NONFINITE;
+}
+
+double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX])
+{
+    double phys[6], E[2];
+    physical(p, phys);
+    sr_eq_energy(phys, &x[SR_X_phi], &x[SR_X_phi_dot], E);
+    return E[0] + E[1];
+}
+
+void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval *ev,
+                double y[SR_NY])
+{
+    y[SR_Y_X_dot] = ev->v_rolling[0];
+    y[SR_Y_Z_dot] = ev->v_rolling[1];
+    y[SR_Y_energy] = sr_energy(p, x);
+    y[SR_Y_T_s_applied] = ev->T_applied[0];
+    y[SR_Y_T_p_applied] = ev->T_applied[1];
+}
+
+void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                        const double x[SR_NX], double Yx[SR_NY * SR_NX],
+                        double Yu[SR_NY * SR_NU])
+{
+    (void)in;
+    double phys[6], dv[16], dE[8], dT[2 * SR_NX], dTu[2 * SR_NU];
+    physical(p, phys);
+    sr_eq_rolling_jacobian(phys, &x[SR_X_phi], &x[SR_X_phi_dot], dv);
+    sr_eq_energy_gradient(phys, &x[SR_X_phi], &x[SR_X_phi_dot], dE);
+    applied_torque_jacobian(p, x, dT, dTu);
+    memset(Yx, 0, SR_NY * SR_NX * sizeof(double));
+    memset(Yu, 0, SR_NY * SR_NU * sizeof(double));
+    for (int k = 0; k < 4; k++) {
+        Yx[SR_Y_X_dot * SR_NX + SR_X_phi + k] = dv[k];
+        Yx[SR_Y_X_dot * SR_NX + SR_X_phi_dot + k] = dv[4 + k];
+        Yx[SR_Y_Z_dot * SR_NX + SR_X_phi + k] = dv[8 + k];
+        Yx[SR_Y_Z_dot * SR_NX + SR_X_phi_dot + k] = dv[12 + k];
+        Yx[SR_Y_energy * SR_NX + SR_X_phi + k] = dE[k];
+        Yx[SR_Y_energy * SR_NX + SR_X_phi_dot + k] = dE[4 + k];
+    }
+    for (int j = 0; j < 2; j++) {
+        for (int k = 0; k < SR_NX; k++) Yx[(SR_Y_T_s_applied + j) * SR_NX + k] = dT[j * SR_NX + k];
+        for (int k = 0; k < SR_NU; k++) Yu[(SR_Y_T_s_applied + j) * SR_NU + k] = dTu[j * SR_NU + k];
+    }
+}
+
+int sr_check_parameters(const double p[SR_P_COUNT], char *msg, size_t msg_size)
+{
+    for (size_t i = 0; i < SR_VARIABLE_COUNT; i++) {
+        const SR_Variable *v = &SR_VARIABLES[i];
+        if (v->slot != SR_SLOT_PARAMETER) continue;
+        const double value = p[v->index];
+        int ok = isfinite(value);
+        if (ok && v->open_bounds) ok = value > v->min && value < v->max;
+        else if (ok) ok = value >= v->min && value <= v->max;
+        if (!ok) {
+            if (v->open_bounds && isinf(v->max)) {
+                snprintf(msg, msg_size, "%s = %g %s is invalid: expected a finite value > %g",
+                         v->name, value, v->unit, v->min);
+            } else if (v->open_bounds) {
+                snprintf(msg, msg_size, "%s = %g is invalid: expected a value in (%g, %g)",
+                         v->name, value, v->min, v->max);
+            } else {
+                snprintf(msg, msg_size, "%s = %g %s is invalid: expected a finite value >= %g",
+                         v->name, value, v->unit, v->min);
+            }
+            return -1;
+        }
+    }
+    if (!(p[SR_P_R_p] < p[SR_P_R_s])) {
+        snprintf(msg, msg_size, "R_p = %g m is invalid: expected R_p < R_s = %g m "
+                 "(the pendulum must fit inside the hull)", p[SR_P_R_p], p[SR_P_R_s]);
+        return -1;
+    }
+    return 0;
+}

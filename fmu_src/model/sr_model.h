@@ -1,0 +1,53 @@
+/* The spherical robot's continuous dynamics: state derivatives, servo law,
+   outputs and their analytic Jacobians. Pure functions of (parameters,
+   inputs, state); no FMI here. */
+#ifndef SR_MODEL_H
+#define SR_MODEL_H
+
+#include <stddef.h>
+#include "sr_variables.h"
+
+#define SR_NX SR_X_COUNT
+#define SR_NU SR_IN_COUNT
+#define SR_NY SR_Y_COUNT
+
+typedef enum { SR_OK = 0, SR_SINGULAR = 1, SR_NONFINITE = 2 } SR_ModelStatus;
+
+/* Everything the dynamics evaluate besides dx, kept so that outputs need no
+   second evaluation. */
+typedef struct {
+    double M[16];          /* reduced mass matrix */
+    double f[4];           /* M u_dot = f + (0, 0, T_s, T_p) */
+    double u_dot[4];
+    double T_applied[2];   /* (T_s, T_p) after the servo law */
+    double v_rolling[2];   /* (X_dot, Z_dot) */
+} SR_Eval;
+
+/* dx = dx/dt at x. Returns SR_SINGULAR when the mass matrix is not positive
+   definite (theta at +-90 deg) and SR_NONFINITE when any result is not a
+   finite number; dx is then not meaningful. */
+SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
+                              const double x[SR_NX], double dx[SR_NX], SR_Eval *ev);
+
+/* J[i*SR_NX + k] = d dx_i / d x_k and Ju[i*SR_NU + k] = d dx_i / d in_k
+   (Ju may be NULL), from the SymPy-generated partial derivatives. */
+SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                           const double x[SR_NX], double J[SR_NX * SR_NX], double *Ju);
+
+/* Outputs X_dot, Z_dot, energy, T_s_applied, T_p_applied. */
+void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval *ev,
+                double y[SR_NY]);
+
+/* dy/dx and dy/din for the outputs above: Yx[i*SR_NX + k], Yu[i*SR_NU + k]. */
+void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                        const double x[SR_NX], double Yx[SR_NY * SR_NX],
+                        double Yu[SR_NY * SR_NU]);
+
+/* Kinetic plus potential energy at x. */
+double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX]);
+
+/* Validate a parameter set: 0 if valid, else -1 with a message naming the
+   variable, its value and the allowed range written to msg. */
+int sr_check_parameters(const double p[SR_P_COUNT], char *msg, size_t msg_size);
+
+#endif

@@ -1,0 +1,147 @@
+#include <math.h>
+#include <string.h>
+#include "sr_rosenbrock.h"
+#include "sr_linalg.h"
+
+/* RODAS coefficients (Hairer & Wanner, method 1 of rodas.f), in the
+   formulation W k_i = f(x + sum a_ij k_j) + sum c_ij k_j / h. The last two
+   stages are stiffly accurate: x_new = x + a5.k + k5 + k6, error = k6. */
+static const double GAMMA = 0.25;
+static const double A[5][4] = {
+    {0, 0, 0, 0},
+    {1.544, 0, 0, 0},
+    {0.9466785280815826, 0.2557011698983284, 0, 0},
+    {3.314825187068521, 2.896124015972201, 0.9986419139977817, 0},
+    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950},
+};
+static const double C[6][5] = {
+    {0, 0, 0, 0, 0},
+    {-5.6688, 0, 0, 0, 0},
+    {-2.430093356833875, -0.2063599157091915, 0, 0, 0},
+    {-0.1073529058151375, -9.594562251023355, -20.47028614809616, 0, 0},
+    {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160, 0},
+    {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136,
+     -6.058818238834054},
+};
+
+typedef struct {
+    double J[SR_NX * SR_NX];
+    double W[SR_NX * SR_NX];
+    int pivot[SR_NX];
+    double k[6][SR_NX];
+    double xs[SR_NX];
+    double fs[SR_NX];
+    double x_new[SR_NX];
+} Work;
+
+/* One RODAS step of size h from x. Returns the scaled error norm (> 1:
+   reject), or a negative value when the model failed at a stage. */
+static double rodas_step(SR_RhsFn rhs, void *ctx, const double x[SR_NX], const double f0[SR_NX],
+                         double h, const SR_SolverSettings *s, Work *w, SR_SolverMemory *mem,
+                         SR_ModelStatus *model_status)
+{
+    const double inv_gh = 1.0 / (GAMMA * h);
+    for (int i = 0; i < SR_NX * SR_NX; i++) w->W[i] = -w->J[i];
+    for (int i = 0; i < SR_NX; i++) w->W[i * SR_NX + i] += inv_gh;
+    if (sr_lu_factor(w->W, SR_NX, w->pivot) != 0) { *model_status = SR_SINGULAR; return -1.0; }
+
+    for (int stage = 0; stage < 6; stage++) {
+        const double *fx;
+        if (stage == 0) {
+            fx = f0;
+        } else {
+            /* stage point: x + sum a_ij k_j; stage 6 adds k5 on top of stage 5's */
+            if (stage < 5) {
+                for (int i = 0; i < SR_NX; i++) {
+                    double v = x[i];
+                    for (int j = 0; j < stage; j++) v += A[stage][j] * w->k[j][i];
+                    w->xs[i] = v;
+                }
+            } else {
+                for (int i = 0; i < SR_NX; i++) w->xs[i] += w->k[4][i];
+            }
+            const SR_ModelStatus st = rhs(ctx, w->xs, w->fs);
+            mem->n_rhs += 1;
+            if (st != SR_OK) { *model_status = st; return -1.0; }
+            fx = w->fs;
+        }
+        double *kk = w->k[stage];
+        for (int i = 0; i < SR_NX; i++) {
+            double v = 0.0;
+            for (int j = 0; j < stage; j++) v += C[stage][j] * w->k[j][i];
+            kk[i] = fx[i] + v / h;
+        }
+        sr_lu_solve(w->W, SR_NX, w->pivot, kk);
+    }
+    double err = 0.0;
+    for (int i = 0; i < SR_NX; i++) {
+        w->x_new[i] = w->xs[i] + w->k[5][i];
+        const double scale = s->atol[i] + s->rtol * fmax(fabs(x[i]), fabs(w->x_new[i]));
+        const double e = w->k[5][i] / scale;
+        err += e * e;
+    }
+    err = sqrt(err / SR_NX);
+    if (!isfinite(err)) { *model_status = SR_NONFINITE; return -1.0; }
+    return err;
+}
+
+SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, void *ctx,
+                                        double x_io[SR_NX], double span,
+                                        const SR_SolverSettings *s,
+                                        SR_SolverMemory *mem,
+                                        SR_ModelStatus *model_status)
+{
+    Work w;
+    double x[SR_NX], f0[SR_NX];
+    memcpy(x, x_io, sizeof(x));
+    *model_status = SR_OK;
+    double t = 0.0;
+    double h = mem->h > 0.0 ? mem->h : fmin(span, 1e-4);
+    long steps = 0;
+    int have_f0 = 0, have_jac = 0, last_rejected = 0;
+    /* ends within round-off of span count as reaching it */
+    const double t_eps = 64.0 * 2.220446049250313e-16 * fmax(span, 1.0);
+
+    while (span - t > t_eps) {
+        if (steps++ >= s->max_steps) return SR_SOLVER_MAX_STEPS;
+        if (!have_f0) {
+            SR_ModelStatus st = rhs(ctx, x, f0);
+            mem->n_rhs += 1;
+            if (st != SR_OK) { *model_status = st; return SR_SOLVER_MODEL_FAILURE; }
+            have_f0 = 1;
+        }
+        if (!have_jac) {
+            SR_ModelStatus st = jac(ctx, x, w.J);
+            mem->n_jac += 1;
+            if (st != SR_OK) { *model_status = st; return SR_SOLVER_MODEL_FAILURE; }
+            have_jac = 1;
+        }
+        const double remaining = span - t;
+        const int last = h >= remaining;
+        const double h_used = last ? remaining : h;
+        const double err = rodas_step(rhs, ctx, x, f0, h_used, s, &w, mem, model_status);
+        if (err >= 0.0 && err <= 1.0) {
+            memcpy(x, w.x_new, sizeof(x));
+            t = last ? span : t + h_used;
+            mem->n_steps += 1;
+            have_f0 = have_jac = 0;
+            double fac = 0.9 * pow(fmax(err, 1e-10), -0.25);
+            fac = fmin(fmax(fac, 0.2), last_rejected ? 1.0 : 6.0);
+            /* a step clipped to reach span says nothing about the natural size */
+            if (!last || h_used >= h) h = h_used * fac;
+            last_rejected = 0;
+        } else {
+            mem->n_rejected += 1;
+            const double fac = err < 0.0 ? 0.25 : fmax(0.2, 0.9 * pow(err, -0.25));
+            h = h_used * fac;
+            last_rejected = 1;
+            if (h < s->h_min) {
+                return err < 0.0 ? SR_SOLVER_MODEL_FAILURE : SR_SOLVER_STEP_TOO_SMALL;
+            }
+        }
+    }
+    mem->h = h;
+    *model_status = SR_OK;
+    memcpy(x_io, x, sizeof(x));
+    return SR_SOLVER_OK;
+}

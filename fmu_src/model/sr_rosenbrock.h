@@ -1,0 +1,43 @@
+/* RODAS: a 6-stage, order 4(3), L-stable, stiffly accurate Rosenbrock method
+   (Hairer & Wanner, Solving ODEs II, sec. IV.7) with error-controlled step
+   size. Linearly implicit: one LU of W = I/(gamma h) - J per step and no
+   Newton iteration, so the stiff servo loops (time constants near 1 ms) cost
+   no tiny steps. Works on fixed-size arrays: no allocation. */
+#ifndef SR_ROSENBROCK_H
+#define SR_ROSENBROCK_H
+
+#include "sr_model.h"
+
+typedef SR_ModelStatus (*SR_RhsFn)(void *ctx, const double x[SR_NX], double dx[SR_NX]);
+typedef SR_ModelStatus (*SR_JacFn)(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX]);
+
+typedef struct {
+    double rtol;
+    double atol[SR_NX];
+    long max_steps;     /* bound on the work of one call */
+    double h_min;       /* below this step size the call fails */
+} SR_SolverSettings;
+
+/* The solver's memory between calls: part of the FMU state. */
+typedef struct {
+    double h;                 /* step size to try next; 0 = choose */
+    double n_steps, n_rejected, n_rhs, n_jac;   /* counters (double: stable layout) */
+} SR_SolverMemory;
+
+typedef enum {
+    SR_SOLVER_OK = 0,
+    SR_SOLVER_MAX_STEPS,        /* max_steps taken before reaching the end */
+    SR_SOLVER_STEP_TOO_SMALL,   /* the error test kept failing down to h_min */
+    SR_SOLVER_MODEL_FAILURE     /* the model could not be evaluated (singular/non-finite) */
+} SR_SolverStatus;
+
+/* Integrate the autonomous x' = rhs(x) over [0, span]. x is updated only on
+   SR_SOLVER_OK; on failure it is left as given. *model_status reports the
+   last model failure met, if any. */
+SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, void *ctx,
+                                        double x[SR_NX], double span,
+                                        const SR_SolverSettings *settings,
+                                        SR_SolverMemory *memory,
+                                        SR_ModelStatus *model_status);
+
+#endif

@@ -1,0 +1,72 @@
+"""Build the FMI 2.0 and FMI 3.0 FMUs: CMake for the binaries, then the archives.
+
+Each archive holds modelDescription.xml, the Linux binary, the C sources (a
+source FMU: `fmpy compile` rebuilds it) and, for FMI 3.0, buildDescription.xml.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import fmpy
+
+from . import FMU_SRC
+from fmu_src.codegen import interface  # noqa: E402  (the variable table: one source of truth)
+
+MODEL_IDENTIFIER = interface.MODEL_IDENTIFIER
+BINARY_DIR = {2: "linux64", 3: "x86_64-linux"}
+
+
+def fmi_headers_dir() -> Path:
+    """The FMI 2.0/3.0 headers shipped in the fmpy wheel."""
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str = "Release",
+                   quiet: bool = True) -> dict[int, Path]:
+    """Configure and build both shared libraries; returns {version: path}."""
+    if platform.system() != "Linux" or platform.machine() != "x86_64":
+        raise RuntimeError(f"building is supported on x86_64 Linux only, not "
+                           f"{platform.system()} {platform.machine()}")
+    build_dir.mkdir(parents=True, exist_ok=True)
+    out = subprocess.DEVNULL if quiet else None
+    subprocess.run(["cmake", "-S", str(FMU_SRC), "-B", str(build_dir),
+                    f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", f"-DCMAKE_BUILD_TYPE={build_type}",
+                    f"-DSR_SANITIZE={'ON' if sanitize else 'OFF'}"],
+                   check=True, stdout=out)
+    subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
+                   check=True, stdout=out)
+    return {v: build_dir / f"fmi{v}" / f"{MODEL_IDENTIFIER}.so" for v in (2, 3)}
+
+
+def _source_files(version: int) -> list[Path]:
+    rel = interface.COMMON_SOURCES + interface.LAYER_SOURCES[version] + interface.COMMON_HEADERS
+    return [FMU_SRC / r for r in rel]
+
+
+def package(version: int, binary: Path, fmu_path: Path) -> Path:
+    """Write one FMU archive."""
+    fmu_path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.write(FMU_SRC / f"fmi{version}" / "modelDescription.xml", "modelDescription.xml")
+        z.write(binary, f"binaries/{BINARY_DIR[version]}/{MODEL_IDENTIFIER}.so")
+        for src in _source_files(version):
+            z.write(src, f"sources/{src.name}")
+        if version == 3:
+            z.write(FMU_SRC / "fmi3" / "buildDescription.xml", "sources/buildDescription.xml")
+    return fmu_path
+
+
+def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = False,
+          quiet: bool = True) -> dict[int, Path]:
+    """Build both FMUs into out_dir/fmi2 and out_dir/fmi3; returns {version: fmu path}."""
+    out_dir = Path(out_dir)
+    build_dir = Path(build_dir) if build_dir else out_dir / "cmake-build"
+    binaries = build_binaries(build_dir, sanitize=sanitize, quiet=quiet)
+    return {v: package(v, binaries[v], out_dir / f"fmi{v}" / f"{MODEL_IDENTIFIER}.fmu")
+            for v in (2, 3)}
