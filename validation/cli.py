@@ -30,6 +30,19 @@ def _parse_sets(items):
     return values
 
 
+def _scenario_and_parameters(name, sets):
+    """The named scenario with --set start values applied, and the --set parameters."""
+    from . import scenarios
+    import dataclasses
+    values = _parse_sets(sets)
+    initial = {k: v for k, v in values.items() if k in scenarios.STATE_NAMES}
+    params = {k: v for k, v in values.items() if k not in initial}
+    scenario = scenarios.SCENARIOS[name]
+    if initial:
+        scenario = dataclasses.replace(scenario, initial={**scenario.initial, **initial})
+    return scenario, params
+
+
 def cmd_build(args) -> int:
     from . import fmu_build
     fmus = fmu_build.build(Path(args.out), quiet=not args.verbose)
@@ -51,14 +64,7 @@ def cmd_simulate(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fmu = Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[args.fmi_version]
-    scenario = scenarios.SCENARIOS[args.scenario]
-    params = _parse_sets(args.set)
-    initial = {k: v for k, v in params.items() if k in scenarios.STATE_NAMES}
-    params = {k: v for k, v in params.items() if k not in initial}
-    if initial:
-        scenario = scenarios.Scenario(scenario.name, scenario.description, scenario.t_end,
-                                      scenario.parameters, {**scenario.initial, **initial},
-                                      scenario.schedule)
+    scenario, params = _scenario_and_parameters(args.scenario, args.set)
     if args.interface == "cs":
         run = fmu_sim.simulate_cs(fmu, scenario, params, step=args.step)
     else:
@@ -76,6 +82,44 @@ def cmd_simulate(args) -> int:
               f"Z = {run['Z'][i]:7.3f} m")
     print(f"wrote {csv_path} and {png}")
     return 0
+
+
+def cmd_crosscheck(args) -> int:
+    from . import crosscheck, fmu_build
+    out = Path(args.out)
+    scenario, params = _scenario_and_parameters(args.scenario, args.set)
+    fmu = Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[3]
+    mujoco_only = _parse_sets(args.mujoco_set)
+    result = crosscheck.crosscheck(fmu, scenario, out, params, variant=args.mujoco_model,
+                                   mujoco_overrides=mujoco_only)
+    print((out / "report.md").read_text())
+    print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, figures and {out / 'crosscheck.rrd'}")
+    if result["passed"] is False:
+        print("cross-check FAILED: a discrepancy exceeds its tolerance", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_contact_study(args) -> int:
+    from . import crosscheck, fmu_build
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[3]
+    rows = crosscheck.contact_study(fmu, progress=True)
+    table = crosscheck.format_study(rows)
+    chosen = crosscheck.coarsest_passing(rows)
+    text = ("# MuJoCo contact convergence study (turning manoeuvre, equivalent model)\n\n"
+            "Discrepancy MuJoCo - FMU over the 30 s, bar: 1 deg phi, 0.3 deg theta, 2 cm X and Z.\n\n"
+            f"{table}\n\nCoarsest setting that meets the bar: **{chosen}**.\n")
+    (out / "contact_study.md").write_text(text)
+    (out / "contact_study.json").write_text(__import__("json").dumps(rows, indent=2, default=float))
+    print(text)
+    return 0
+
+
+def cmd_view(args) -> int:
+    from . import rerun_log
+    return rerun_log.view(args.recording, web=args.web)
 
 
 def main(argv=None) -> int:
@@ -97,6 +141,27 @@ def main(argv=None) -> int:
     p.add_argument("--step", type=float, default=0.01, help="communication step / output interval [s]")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter or start value")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("crosscheck", help="run a scenario through the FMU and MuJoCo; report the discrepancies")
+    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
+    p.add_argument("--out", default="out/crosscheck")
+    p.add_argument("--fmu", help="the FMU to check (default: build one)")
+    p.add_argument("--mujoco-model", choices=("equivalent", "free_yoke"), default="equivalent")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="parameter or start value, applied to both engines")
+    p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
+                   help="parameter given to MuJoCo only: shows how the check reacts to a wrong model")
+    p.set_defaults(func=cmd_crosscheck)
+
+    p = sub.add_parser("contact-study", help="MuJoCo contact settings vs discrepancy to the FMU (turning)")
+    p.add_argument("--out", default="out/contact-study")
+    p.add_argument("--fmu", help="the FMU to check (default: build one)")
+    p.set_defaults(func=cmd_contact_study)
+
+    p = sub.add_parser("view", help="open a cross-check recording in the Rerun viewer")
+    p.add_argument("recording", help="an .rrd file, e.g. out/crosscheck/crosscheck.rrd")
+    p.add_argument("--web", action="store_true", help="use the web viewer in a browser")
+    p.set_defaults(func=cmd_view)
 
     args = parser.parse_args(argv)
     return args.func(args)

@@ -47,20 +47,24 @@ actuator generalized forces on psi / beta evaluated at the sample's state,
 i.e. exactly the servo law's value there.
 
 Integrator: ``discrete`` (MuJoCo >= 3.13) is the default.  With
-``implicitfast`` the constraint solver computes the contact forces with the
-plain mass matrix M while the velocity update uses M + h*D; with the servo's
-huge damping (h*D comparable to M) the contact force then no longer matches the
-motion and the sphere slips during every servo transient.  The ``discrete``
+``implicitfast`` the sphere slips during every servo transient (0.02-0.9 m/s
+for ~1 ms at t = 0, 5, 20 s of the turning manoeuvre); the slip shrinks ~70x
+when k_psi_dot is made 100x smaller, consistent with the contact force being
+solved in the metric M while the implicit velocity update uses M + h*D (h*D of
+the servo damping is comparable to M).  The ``discrete``
 integrator solves contact and implicit damping (and the position gain k_beta,
 h^2 K) in one metric M + hD + h^2 K, and evaluates the contact's solref
 spring-damper at the end of the step, so it is stable for any solref timeconst.
 
-Soft-contact creep (the dominant MuJoCo error): MuJoCo's constraint model
-drops the J_dot*qvel term of the rolling constraint and relies on the
-velocity feedback aref = -b*v_slip, b = 2/(dmax*timeconst).  A rolling and
-turning sphere therefore creeps with v_slip ~ timeconst * |J_dot qvel| (plus
-an O(timestep) term from the Euler-angle hinge chain of the equivalent model;
-the free body of the free_yoke model has none).  MuJoCo's default solref
+Soft-contact creep (the dominant MuJoCo error): the rolling constraint is
+imposed at the acceleration level on J*qacc with the velocity feedback
+aref = -b*v_slip, b = 2/(dmax*timeconst); the drift of J*qvel caused by the
+changing contact Jacobian (J_dot*qvel) is only corrected by that feedback, so
+a rolling, turning sphere creeps with v_slip ~ timeconst*|J_dot qvel|
+(observed: slip and heading error proportional to timeconst), plus an
+O(timestep) floor from integrating the equivalent model's Euler-angle hinge
+chain (observed: 1e-5 m/s per 1e-4 s of timestep; the free body of the
+free_yoke model has practically none, ~1e-9 m/s).  MuJoCo's default solref
 (0.02, 1) turns this into degrees of heading error; ``noslip_iterations`` do
 not help (they remove the regularisation slip R*f, not this drift).  Hence the
 recommended default: ``discrete``, solref timeconst 1e-6 (refsafe left on: the
@@ -84,7 +88,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -108,8 +112,9 @@ _INTEGRATORS = {
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE,
 }
+if hasattr(mujoco.mjtIntegrator, "mjINT_DISCRETE"):     # MuJoCo >= 3.13
+    _INTEGRATORS["discrete"] = mujoco.mjtIntegrator.mjINT_DISCRETE
 _CONES = {
     "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
     "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC,
@@ -190,8 +195,8 @@ class ContactSettings:
 # model construction
 # ---------------------------------------------------------------------------
 
-def build_model(params: RobotParameters = RobotParameters(), variant: str = "equivalent",
-                contact: ContactSettings = ContactSettings()) -> mujoco.MjModel:
+def build_model(params: RobotParameters | None = None, variant: str = "equivalent",
+                contact: ContactSettings | None = None) -> mujoco.MjModel:
     """Load the variant's XML with MjSpec and overwrite every parameter.
 
     Masses, inertias, sphere radius, pendulum COM offset, gravity, servo gains
@@ -200,7 +205,11 @@ def build_model(params: RobotParameters = RobotParameters(), variant: str = "equ
     """
     if variant not in MODEL_FILES:
         raise ValueError(f"unknown variant {variant!r}; use one of {sorted(MODEL_FILES)}")
-    p, c = params, contact
+    p = RobotParameters() if params is None else params
+    c = ContactSettings() if contact is None else contact
+    if c.integrator not in _INTEGRATORS or c.cone not in _CONES:
+        raise ValueError(f"integrator must be one of {sorted(_INTEGRATORS)} (\"discrete\" needs "
+                         f"MuJoCo >= 3.13, this is {mujoco.__version__}), cone one of {sorted(_CONES)}")
     spec = mujoco.MjSpec.from_file(str(MODEL_FILES[variant]))
 
     # options
@@ -415,16 +424,29 @@ def _zero_inputs(t: float) -> dict:
     return {}
 
 
-def simulate(params: RobotParameters = RobotParameters(), t_end: float = 1.0,
+def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
              inputs: Callable[[float], Mapping[str, float]] | None = None, *,
              servo: bool = True, initial: Mapping[str, float] | None = None,
-             variant: str = "equivalent", contact: ContactSettings = ContactSettings(),
+             variant: str = "equivalent", contact: ContactSettings | None = None,
              sample_dt: float = 0.01, progress: Callable[[float], None] | None = None,
              ) -> dict[str, np.ndarray]:
     """Simulate the robot in MuJoCo and return signals sampled every ``sample_dt``.
 
-    ``inputs(t)`` returns a mapping with any of ``T_s``, ``T_p``, ``psi_dot_ref``,
-    ``beta_ref`` (missing keys are 0), evaluated at the start of every step.
+    params   -- RobotParameters (masses, radii, g, servo gains); default RobotParameters()
+    t_end    -- end time [s], an integer multiple of sample_dt
+    inputs   -- callable t -> mapping with any of ``T_s``, ``T_p``, ``psi_dot_ref``,
+                ``beta_ref`` (the FMU inputs; missing keys are 0), evaluated at the
+                start of every step (t = n * timestep); None = all zero
+    servo    -- True: the FMU's servo law (module docstring); False: T_s = T_s_in,
+                T_p = T_p_in (references ignored)
+    initial  -- any of phi, theta, psi, beta, X, Z, phi_dot, theta_dot, psi_dot,
+                beta_dot (paper's coordinates, default 0 = at rest, upright);
+                X_dot, Z_dot follow from the rolling constraints, the centre height
+                is the static contact equilibrium, the yoke pitch (free_yoke) is 0
+    variant  -- "equivalent" (paper's kinematics) or "free_yoke" (physical)
+    contact  -- ContactSettings; default ContactSettings() (recommended)
+    sample_dt-- output interval, an integer multiple of contact.timestep
+    progress -- optional callable(fraction in (0, 1]), called about 100 times
 
     Returned arrays (length n+1, t = 0, sample_dt, ..., t_end):
       t, phi, theta, psi, beta, X, Z, phi_dot, theta_dot, psi_dot, beta_dot,
@@ -450,6 +472,8 @@ def simulate(params: RobotParameters = RobotParameters(), t_end: float = 1.0,
       contact_lost_steps       -- steps of that interval without contact force
     Also ``wall_time`` (0-d array, seconds) and ``steps``.
     """
+    params = RobotParameters() if params is None else params
+    contact = ContactSettings() if contact is None else contact
     if inputs is None:
         inputs = _zero_inputs
     p = params if servo else replace(params, k_psi_dot=0.0, k_beta=0.0, d_beta=0.0)
@@ -513,7 +537,7 @@ def simulate(params: RobotParameters = RobotParameters(), t_end: float = 1.0,
     def record(k: int, t: float):
         set_controls(t)
         mujoco.mj_forward(m, d)
-        out["t"][k] = t
+        out["t"][k] = k * sample_dt      # == t up to rounding (t = k * nsub * timestep)
         Ryoke = d.xmat[ix.yoke].reshape(3, 3)
         if equivalent:
             q, v = ix.q, ix.v
@@ -604,10 +628,16 @@ def simulate(params: RobotParameters = RobotParameters(), t_end: float = 1.0,
         out["contact_lost_steps"][k] = lost
         if progress is not None and (k % report_every == 0 or k == nsamp):
             progress(k / nsamp)
+    two_pi = 2.0 * math.pi
+
+    def unwrap_to(x: np.ndarray, x0: float) -> np.ndarray:   # continuous, x[0] near x0
+        x = np.unwrap(x)
+        return x + two_pi * round((x0 - x[0]) / two_pi)
+
     if not equivalent:
-        out["phi"] = np.unwrap(out["phi"])
-        out["yoke_pitch"] = np.unwrap(out["yoke_pitch"])
-    out["hull_psi"] = np.unwrap(out["hull_psi"])
+        out["phi"] = unwrap_to(out["phi"], float((initial or {}).get("phi", 0.0)))
+        out["yoke_pitch"] = unwrap_to(out["yoke_pitch"], 0.0)
+    out["hull_psi"] = unwrap_to(out["hull_psi"], out["psi"][0] + out["yoke_pitch"][0])
     out["wall_time"] = np.array(time.perf_counter() - t0)
     out["steps"] = np.array(n)
     return out
@@ -626,7 +656,14 @@ def turning_inputs(psi_dot_ref: float = 1.0, beta_turn: float = math.radians(15.
 # ideal rolling (no contact model) -- auxiliary cross-check
 # ---------------------------------------------------------------------------
 
-def simulate_ideal_rolling(params: RobotParameters = RobotParameters(), t_end: float = 1.0,
+def _full_mass_matrix(m: mujoco.MjModel, d: mujoco.MjData, dst: np.ndarray) -> None:
+    try:
+        mujoco.mj_fullM(m, d, dst)            # MuJoCo 4 signature
+    except TypeError:
+        mujoco.mj_fullM(m, dst, d.qM)         # MuJoCo 3 signature
+
+
+def simulate_ideal_rolling(params: RobotParameters | None = None, t_end: float = 1.0,
                            inputs: Callable[[float], Mapping[str, float]] | None = None, *,
                            servo: bool = True, initial: Mapping[str, float] | None = None,
                            sample_dt: float = 0.01, breakpoints: tuple[float, ...] = (),
@@ -656,7 +693,7 @@ def simulate_ideal_rolling(params: RobotParameters = RobotParameters(), t_end: f
 
     if inputs is None:
         inputs = _zero_inputs
-    p = params
+    p = RobotParameters() if params is None else params
     m = build_model(p, "equivalent", ContactSettings())
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
     d = mujoco.MjData(m)
@@ -688,7 +725,7 @@ def simulate_ideal_rolling(params: RobotParameters = RobotParameters(), t_end: f
         d.qvel[:] = v
         mujoco.mj_fwdPosition(m, d)
         mujoco.mj_fwdVelocity(m, d)
-        mujoco.mj_fullM(m, d, Mfull)
+        _full_mass_matrix(m, d, Mfull)
         phi, th = q[iphi], q[ith]
         phid, thd, psid = v[iphi], v[ith], v[ipsi]
         sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
@@ -790,7 +827,7 @@ def study_cases() -> dict[str, ContactSettings]:
     }
 
 
-def turning_convergence_study(params: RobotParameters = RobotParameters(),
+def turning_convergence_study(params: RobotParameters | None = None,
                               cases: Mapping[str, ContactSettings] | None = None,
                               variant: str = "equivalent", t_end: float = 30.0,
                               report_times: tuple[float, ...] = (5.0, 10.0, 20.0, 30.0),
@@ -806,6 +843,7 @@ def turning_convergence_study(params: RobotParameters = RobotParameters(),
     (first row, label "ideal rolling (scipy Radau)").
     """
     cases = study_cases() if cases is None else cases
+    params = RobotParameters() if params is None else params
     u = turning_inputs()
     idx = [int(round(t / sample_dt)) for t in report_times]
     rows = []
@@ -821,11 +859,11 @@ def turning_convergence_study(params: RobotParameters = RobotParameters(),
         t = r["t"]
         quiet = (t > 0.5) & ((t < 5.0) | (t > 5.5)) & ((t < 20.0) | (t > 20.5))
         sm = r["slip_speed_max"]
+        wmax = lambda sel: float(sm[sel].max()) if sel.any() else float("nan")
         win = lambda a: (t > a - 1e-9) & (t < a + 0.5)
         row = {"label": label, "phi": np.degrees(r["phi"][idx]), "theta": np.degrees(r["theta"][idx]),
-               "slip_max": float(sm.max()), "slip_quiet": float(sm[quiet].max()),
-               "slip_t0": float(sm[win(0.0)].max()), "slip_t5": float(sm[win(5.0)].max()),
-               "slip_t20": float(sm[win(20.0)].max()),
+               "slip_max": float(sm.max()), "slip_quiet": wmax(quiet),
+               "slip_t0": wmax(win(0.0)), "slip_t5": wmax(win(5.0)), "slip_t20": wmax(win(20.0)),
                "lost_ms": float(r["contact_lost_steps"].sum() * c.timestep * 1e3),
                "wall": float(r["wall_time"]), "normal_force_min": float(r["normal_force_min"].min())}
         if ref is not None:

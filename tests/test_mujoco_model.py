@@ -1,0 +1,362 @@
+"""Checks of the MuJoCo side of the cross-check (validation/mujoco_sim.py).
+
+Run:  .venv/bin/python -m pytest tests/test_mujoco_model.py -s   (-s prints the numbers)
+Runtime ~20 s (single core).  Uses only validation/mujoco_sim.py; the "ideal
+rolling" reference there is MuJoCo's rigid-body dynamics of the equivalent
+model with the paper's exact constraints (scipy Radau) instead of the contact.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+import pytest
+
+from validation import mujoco_sim as ms
+from validation.mujoco_sim import (
+    ContactSettings, RobotParameters, build_model, rot_x, rot_y, rot_z, simulate,
+    simulate_ideal_rolling, turning_inputs,
+)
+
+P = RobotParameters()
+
+
+def _report(msg: str) -> None:
+    print("\n[mujoco-check] " + msg)
+
+
+def _interp_zero_crossings(t, x):
+    i = np.where((x[:-1] < 0.0) & (x[1:] >= 0.0))[0]
+    return t[i] - x[i] * (t[i + 1] - t[i]) / (x[i + 1] - x[i])
+
+
+# ---------------------------------------------------------------------------
+# model structure
+# ---------------------------------------------------------------------------
+
+def test_joint_names_and_only_hull_collides():
+    for variant in ("equivalent", "free_yoke"):
+        m = build_model(P, variant)
+        names = {m.joint(i).name for i in range(m.njnt)}
+        expected = {"psi", "beta"} | ({"X", "Y", "Z", "phi", "theta"} if variant == "equivalent" else {"hull_free"})
+        assert names == expected
+        colliding = [m.geom(i).name for i in range(m.ngeom)
+                     if m.geom_contype[i] or m.geom_conaffinity[i]]
+        assert sorted(colliding) == ["floor", "hull"]
+        assert all(m.geom_condim[m.geom(n).id] == 3 for n in colliding)
+        np.testing.assert_allclose(m.opt.gravity, [0.0, -P.g, 0.0])
+
+
+def test_equivalent_kinematics_are_the_papers():
+    """MuJoCo composes phi then theta as G_R_Y = R_Y(phi) R_X(theta) (not R_X R_Y),
+    hull = G_R_Y R_Z(psi), pendulum = G_R_Y R_X(beta), COM at centre + G_R_P (0,-R_p,0),
+    and the hinge qpos ARE the paper's angles."""
+    m = build_model(P, "equivalent")
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        X, Y, Z = rng.uniform(-1, 1), P.R_s + rng.uniform(-1e-3, 1e-3), rng.uniform(-1, 1)
+        phi, th, psi, be = rng.uniform(-3, 3, 4)
+        for n, v in zip(("X", "Y", "Z", "phi", "theta", "psi", "beta"), (X, Y, Z, phi, th, psi, be)):
+            d.qpos[m.joint(n).qposadr[0]] = v
+        mujoco.mj_forward(m, d)
+        RY = rot_y(phi) @ rot_x(th)
+        np.testing.assert_allclose(d.body("yoke").xmat.reshape(3, 3), RY, atol=1e-12)
+        np.testing.assert_allclose(d.body("hull").xmat.reshape(3, 3), RY @ rot_z(psi), atol=1e-12)
+        np.testing.assert_allclose(d.body("pendulum").xmat.reshape(3, 3), RY @ rot_x(be), atol=1e-12)
+        np.testing.assert_allclose(d.body("hull").xpos, [X, Y, Z], atol=1e-12)
+        np.testing.assert_allclose(d.body("pendulum").xipos,
+                                   np.array([X, Y, Z]) + RY @ rot_x(be) @ [0.0, -P.R_p, 0.0], atol=1e-12)
+    # the other order would be wrong: make sure the test can tell
+    assert np.abs(rot_y(0.7) @ rot_x(-0.4) - rot_x(-0.4) @ rot_y(0.7)).max() > 0.1
+
+
+def test_equivalent_velocities_are_paper_rates():
+    """Hull angular velocity from MuJoCo == omega of G_R_H = R_Y(phi)R_X(theta)R_Z(psi)
+    for the hinge velocities (paper's eq. for H_omega_H, expressed in H)."""
+    m = build_model(P, "equivalent")
+    d = mujoco.MjData(m)
+    phi, th, psi, be = 0.4, -0.3, 1.2, 0.2
+    phid, thd, psid, bed = 0.7, -0.5, 2.0, 0.3
+    for n, v in zip(("phi", "theta", "psi", "beta"), (phi, th, psi, be)):
+        d.qpos[m.joint(n).qposadr[0]] = v
+    for n, v in zip(("phi", "theta", "psi", "beta"), (phid, thd, psid, bed)):
+        d.qvel[m.joint(n).dofadr[0]] = v
+    mujoco.mj_forward(m, d)
+    res = np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, m.body("hull").id, res, 1)   # local frame
+    w_paper = np.array([thd * math.cos(psi) + phid * math.cos(th) * math.sin(psi),
+                        phid * math.cos(psi) * math.cos(th) - thd * math.sin(psi),
+                        psid - phid * math.sin(th)])
+    np.testing.assert_allclose(res[:3], w_paper, atol=1e-12)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, m.body("pendulum").id, res, 1)
+    w_p = np.array([bed + thd, phid * math.cos(be + th), -phid * math.sin(be + th)])
+    np.testing.assert_allclose(res[:3], w_p, atol=1e-12)
+
+
+def test_build_model_overwrites_every_parameter():
+    p = RobotParameters(m_H=1.1, m_Y=0.7, m_P=0.3, R_s=0.21, R_p=0.05, g=9.0,
+                        k_psi_dot=7.0, k_beta=11.0, d_beta=3.0)
+    c = ContactSettings(timestep=5e-4, cone="pyramidal", impratio=3.0, noslip_iterations=4,
+                        solref=(0.003, 0.9), solimp=(0.8, 0.9, 0.002, 0.4, 3.0),
+                        friction=(2.0, 0.01, 0.001), integrator="implicitfast")
+    for variant in ("equivalent", "free_yoke"):
+        m = build_model(p, variant, c)
+        b = lambda n: m.body(n).id
+        np.testing.assert_allclose(m.body_mass[[b("hull"), b("yoke"), b("pendulum")]], [1.1, 0.7, 0.3])
+        np.testing.assert_allclose(m.body_inertia[b("hull")], [2 / 3 * 1.1 * 0.21**2] * 3)
+        np.testing.assert_allclose(m.body_inertia[b("yoke")], np.array([0.25, 0.5, 0.25]) * 0.7 * 0.21**2)
+        a = 0.3 * 0.05**2
+        np.testing.assert_allclose(m.body_inertia[b("pendulum")], [a / 3, ms.PENDULUM_AXIAL_INERTIA_EPS * a, a / 3])
+        np.testing.assert_allclose(m.body_ipos[b("pendulum")], [0.0, -0.05, 0.0])
+        np.testing.assert_allclose(m.body_ipos[[b("hull"), b("yoke")]], 0.0)
+        np.testing.assert_allclose(m.geom_size[m.geom("hull").id, 0], 0.21)
+        np.testing.assert_allclose(m.opt.gravity, [0, -9.0, 0])
+        assert m.opt.timestep == 5e-4 and m.opt.impratio == 3.0 and m.opt.noslip_iterations == 4
+        assert m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+        assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        for g in ("hull", "floor"):
+            gid = m.geom(g).id
+            np.testing.assert_allclose(m.geom_friction[gid], [2.0, 0.01, 0.001])
+            np.testing.assert_allclose(m.geom_solref[gid], [0.003, 0.9])
+            np.testing.assert_allclose(m.geom_solimp[gid], [0.8, 0.9, 0.002, 0.4, 3.0])
+        av, ab = m.actuator("psi_dot_servo").id, m.actuator("beta_servo").id
+        np.testing.assert_allclose([m.actuator_gainprm[av, 0], m.actuator_biasprm[av, 2]], [7.0, -7.0])
+        np.testing.assert_allclose(m.actuator_gainprm[ab, 0], 11.0)
+        np.testing.assert_allclose(m.actuator_biasprm[ab, :3], [0.0, -11.0, -3.0])
+        assert not m.actuator_ctrllimited.any() and not m.actuator_forcelimited.any()
+    d = mujoco.MjData(m := build_model(p, "equivalent", c))
+    mujoco.mj_forward(m, d)
+    assert abs(d.body("hull").xpos[1] - 0.21) < 1e-12   # qpos0(Y) = R_s
+
+
+def test_zero_pendulum_inertia_is_rejected_hence_epsilon():
+    spec = mujoco.MjSpec.from_file(str(ms.MODEL_FILES["equivalent"]))
+    spec.body("pendulum").inertia = [0.0027, 0.0, 0.0027]
+    with pytest.raises(Exception):
+        spec.compile()
+
+
+def test_free_yoke_initial_state_and_angle_extraction():
+    init = dict(phi=0.5, theta=-0.2, psi=0.8, beta=0.1, X=0.3, Z=-0.4,
+                phi_dot=0.3, theta_dot=-0.4, psi_dot=2.0, beta_dot=0.5)
+    for variant in ("equivalent", "free_yoke"):
+        r = simulate(P, 0.0, None, servo=False, initial=init, variant=variant)
+        for k, v in init.items():
+            assert abs(r[k][0] - v) < 1e-9, (variant, k, r[k][0], v)
+        assert abs(r["yoke_pitch"][0]) < 1e-12
+        # rolling constraints of the paper at t = 0
+        phi, th, thd, psid = init["phi"], init["theta"], init["theta_dot"], init["psi_dot"]
+        assert abs(r["X_dot"][0] - P.R_s * (thd * math.sin(phi) - psid * math.cos(phi) * math.cos(th))) < 1e-9
+        assert abs(r["Z_dot"][0] - P.R_s * (thd * math.cos(phi) + psid * math.sin(phi) * math.cos(th))) < 1e-9
+        assert r["slip_speed"][0] < 1e-6     # (contact point sits pen/2 below R_s)
+    R = rot_y(0.3) @ rot_x(-0.7) @ rot_z(1.1)
+    np.testing.assert_allclose(ms.yxz_angles(R), (0.3, -0.7, 1.1), atol=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# dynamics checks
+# ---------------------------------------------------------------------------
+
+def test_rolling_from_rest_constant_torque():
+    """Servo off, T_s constant, T_p = 0 (the pendulum is not excited by rolling about z):
+    psi_ddot = T_s / ((2/3 m_H + m_H + m_Y + m_P) R_s^2) and X_dot = -R_s psi_dot."""
+    Ts = 0.05
+    expect = Ts / ((2 / 3 * P.m_H + P.m_total) * P.R_s**2)
+    r = simulate(P, 0.5, lambda t: {"T_s": Ts}, servo=False, sample_dt=0.01)
+    t = r["t"]
+    acc0 = r["psi_dot"][1] / t[1]
+    acc_fit = np.polyfit(t, r["psi_dot"], 1)[0]
+    rel = r["X_dot"][1:] / (-P.R_s * r["psi_dot"][1:])
+    _report(f"rolling: psi_ddot(0..10ms) = {acc0:.6f}, fit 0..0.5 s = {acc_fit:.6f}, paper {expect:.6f} "
+            f"(rel err {acc0 / expect - 1:+.2e}); X_dot/(-R psi_dot) in [{rel.min():.6f}, {rel.max():.6f}]; "
+            f"max |phi|,|theta| = {np.abs(r['phi']).max():.1e}, {np.abs(r['theta']).max():.1e}; "
+            f"max slip {r['slip_speed_max'].max():.1e} m/s")
+    assert abs(acc0 / expect - 1) < 0.02
+    assert abs(acc_fit / expect - 1) < 0.02
+    assert np.all(np.abs(rel - 1) < 1e-3)
+    assert np.abs(r["phi"]).max() < 1e-9 and np.abs(r["theta"]).max() < 1e-9
+    assert np.abs(r["Z_dot"]).max() < 1e-9
+    # the same with the servo on and k_psi_dot = 0 (the pendulum held by the beta servo)
+    r2 = simulate(replace(P, k_psi_dot=0.0), 0.1, lambda t: {"T_s": Ts}, servo=True, sample_dt=0.01)
+    assert abs(r2["psi_dot"][1] / r2["t"][1] / expect - 1) < 0.02
+
+
+def test_free_yoke_rolling_initial_acceleration():
+    """Free yoke at rest, T_s on hull vs yoke: planar 2-DOF (hull roll angle, yoke pitch)
+    with M = [[I_H + m R^2, -m_P R R_p], [-m_P R R_p, I_Yz + I_Pz + m_P R_p^2]], Q = T_s (1, -1)."""
+    Ts = 0.05
+    R, Rp = P.R_s, P.R_p
+    M = np.array([[2 / 3 * P.m_H * R**2 + P.m_total * R**2, -P.m_P * R * Rp],
+                  [-P.m_P * R * Rp, 0.25 * P.m_Y * R**2 + P.m_P * Rp**2 / 3 + P.m_P * Rp**2]])
+    acc = np.linalg.solve(M, [Ts, -Ts])
+    expect_rel = acc[0] - acc[1]
+    r = simulate(P, 0.002, lambda t: {"T_s": Ts}, servo=False, variant="free_yoke", sample_dt=0.001)
+    got = r["psi_dot"][1] / r["t"][1]
+    _report(f"free yoke: psi_rel_ddot(0) = {got:.4f} vs planar model {expect_rel:.4f}; "
+            f"yoke pitch accel {r['yoke_pitch_dot'][1] / r['t'][1]:.4f} vs {acc[1]:.4f}")
+    assert abs(got / expect_rel - 1) < 0.01
+    assert abs(r["yoke_pitch_dot"][1] / r["t"][1] / acc[1] - 1) < 0.01
+
+
+def test_rocking_frequency():
+    """beta held by the servo, theta0 = 2 deg: omega^2 = m_P g R_p / I_contact."""
+    Ic = (2 / 3 * P.m_H * P.R_s**2 + 0.25 * P.m_Y * P.R_s**2 + P.m_P * P.R_p**2 / 3
+          + (P.m_H + P.m_Y) * P.R_s**2 + P.m_P * (P.R_s - P.R_p)**2)
+    w_expect = math.sqrt(P.m_P * P.g * P.R_p / Ic)
+    r = simulate(P, 4.0, None, servo=True, initial={"theta": math.radians(2.0)}, sample_dt=0.001,
+                 contact=ContactSettings(timestep=1e-4))
+    zc = _interp_zero_crossings(r["t"], r["theta"])
+    w = 2 * math.pi / np.diff(zc).mean()
+    amp = np.abs(r["theta"]).max()
+    _report(f"rocking: omega = {w:.5f} rad/s vs formula {w_expect:.5f} ({w / w_expect - 1:+.2e}); "
+            f"amplitude {math.degrees(amp):.4f} deg after 4 s; max |beta| {np.abs(r['beta']).max():.1e} rad; "
+            f"max slip {r['slip_speed_max'].max():.1e} m/s")
+    assert abs(w / w_expect - 1) < 0.01
+    assert abs(math.degrees(amp) - 2.0) < 0.01
+    for variant in ("free_yoke",):   # physical model: the yoke is pitch-free but symmetric here
+        rf = simulate(P, 4.0, None, servo=True, initial={"theta": math.radians(2.0)}, sample_dt=0.001,
+                      variant=variant, contact=ContactSettings(timestep=1e-4))
+        wf = 2 * math.pi / np.diff(_interp_zero_crossings(rf["t"], rf["theta"])).mean()
+        assert abs(wf / w_expect - 1) < 0.01
+
+
+@pytest.fixture(scope="module")
+def free_motion():
+    init = {"theta": math.radians(10.0), "psi_dot": 5.0, "phi_dot": 0.5}
+    ideal = simulate_ideal_rolling(P, 5.0, None, servo=False, initial=init, sample_dt=0.01)
+    runs = {(v, dt): simulate(P, 5.0, None, servo=False, initial=init, variant=v,
+                              contact=ContactSettings(timestep=dt))
+            for v in ("equivalent", "free_yoke") for dt in (2e-4, 1e-4)}
+    return ideal, runs
+
+
+def test_free_motion_energy_and_slip(free_motion):
+    ideal, runs = free_motion
+    K0 = ideal["energy"][0] - P.m_P * P.g * (-P.R_p * math.cos(math.radians(10.0)))
+    lines = [f"ideal (Radau): energy drift {ideal['energy'][-1] - ideal['energy'][0]:+.1e} J, "
+             f"phi(5) {math.degrees(ideal['phi'][-1]):.4f}, theta(5) {math.degrees(ideal['theta'][-1]):.4f} deg"]
+    for (v, dt), r in runs.items():
+        dE = r["energy_full"] - r["energy_full"][0]
+        lines.append(f"{v:10s} dt {dt:.0e}: dE(5 s) {dE[-1]:+.2e} J (max |dE| {np.abs(dE).max():.1e}, K0 {K0:.3f} J), "
+                     f"slip max {r['slip_speed_max'].max():.1e} m/s, phi(5) {math.degrees(r['phi'][-1]):.4f}, "
+                     f"theta(5) {math.degrees(r['theta'][-1]):.4f}, |yoke pitch| max "
+                     f"{math.degrees(np.abs(r['yoke_pitch']).max()):.3f} deg, wall {float(r['wall_time']):.2f} s")
+        assert np.abs(dE).max() < 2e-3 * K0
+        assert r["contact_lost_steps"].sum() == 0
+        if v == "equivalent":
+            assert r["slip_speed_max"].max() < 1e-3
+            # converging towards the ideal-rolling solution
+            assert abs(math.degrees(r["phi"][-1] - ideal["phi"][-1])) < 0.05
+            assert abs(math.degrees(r["theta"][-1] - ideal["theta"][-1])) < 0.05
+        else:
+            assert r["slip_speed_max"].max() < 1e-6
+    _report("free motion (theta0 10 deg, psi_dot0 5, phi_dot0 0.5, zero torques, 5 s):\n  " + "\n  ".join(lines))
+    assert abs(ideal["energy"][-1] - ideal["energy"][0]) < 1e-8
+    # first-order convergence of the equivalent model's error
+    e2 = abs(runs[("equivalent", 2e-4)]["phi"][-1] - ideal["phi"][-1])
+    e1 = abs(runs[("equivalent", 1e-4)]["phi"][-1] - ideal["phi"][-1])
+    assert e1 < 0.7 * e2
+
+
+@pytest.fixture(scope="module")
+def turning():
+    u = turning_inputs()
+    ideal = simulate_ideal_rolling(P, 30.0, u, sample_dt=0.01, breakpoints=(5.0, 20.0))
+    default = simulate(P, 30.0, u)                     # recommended ContactSettings()
+    mj_default = simulate(P, 30.0, u, contact=ContactSettings.mujoco_default())
+    free = simulate(P, 30.0, u, variant="free_yoke")
+    return ideal, default, mj_default, free
+
+
+def test_turning_manoeuvre(turning):
+    ideal, r, mjd, free = turning
+    idx = [int(round(t / 0.01)) for t in (5, 10, 20, 30)]
+    deg = lambda a: np.round(np.degrees(a[idx]), 3).tolist()
+    t = r["t"]
+    pre = t < 20.0 - 1e-9
+    e_phi = np.degrees(np.abs(r["phi"] - ideal["phi"]))
+    e_th = np.degrees(np.abs(r["theta"] - ideal["theta"]))
+    quiet = (t > 0.5) & ((t < 5) | (t > 5.5)) & ((t < 20) | (t > 20.5))
+    _report("turning manoeuvre (phi, theta in deg at t = 5, 10, 20, 30 s):\n"
+            f"  ideal rolling   phi {deg(ideal['phi'])} theta {deg(ideal['theta'])}; min normal force "
+            f"{ideal['normal_force'].min():.1f} N (tensile!), max |F_t|/F_n outside t=20 s "
+            f"{(ideal['tangential_force'] / np.maximum(ideal['normal_force'], 1e-9))[ideal['normal_force'] > 1].max():.1f}\n"
+            f"  MuJoCo recomm.  phi {deg(r['phi'])} theta {deg(r['theta'])}; max |dphi| <20 s {e_phi[pre].max():.4f}, "
+            f"all {e_phi.max():.4f}; max |dtheta| <20 s {e_th[pre].max():.4f}, all {e_th.max():.4f}; "
+            f"slip quiet {r['slip_speed_max'][quiet].max():.1e}, max {r['slip_speed_max'].max():.1e} m/s; "
+            f"contact lost {r['contact_lost_steps'].sum()} steps; wall {float(r['wall_time']):.2f} s\n"
+            f"  MuJoCo default  phi {deg(mjd['phi'])} theta {deg(mjd['theta'])}; slip max "
+            f"{mjd['slip_speed_max'].max():.2f} m/s; wall {float(mjd['wall_time']):.2f} s\n"
+            f"  free yoke       phi {deg(free['phi'])} theta {deg(free['theta'])} yoke pitch "
+            f"{deg(free['yoke_pitch'])}; slip max {free['slip_speed_max'].max():.1e}; wall {float(free['wall_time']):.2f} s")
+    # recommended settings reproduce ideal rolling before the lift-off at t = 20 s ...
+    assert e_phi[pre].max() < 0.02 and e_th[pre].max() < 0.02
+    # ... and stay within 0.1 deg afterwards (the paper's bilateral contact needs a
+    # tensile normal force right after the beta step at 20 s; MuJoCo's ball hops ~1.4 ms)
+    assert e_phi.max() < 0.1 and e_th.max() < 0.1
+    assert ideal["normal_force"].min() < 0.0
+    assert r["slip_speed_max"][quiet].max() < 2e-5
+    # turning direction with the stated conventions: beta = +15 deg, psi_dot = +1 -> phi decreases
+    assert r["phi"][idx[2]] < -2.0 and ideal["phi"][idx[2]] < -2.0
+    # MuJoCo's out-of-the-box contact creeps by tens of degrees of heading
+    assert abs(math.degrees(mjd["phi"][idx[2]] - ideal["phi"][idx[2]])) > 10.0
+    # the physical (free-yoke) model turns noticeably more
+    assert abs(free["phi"][idx[2]]) > abs(r["phi"][idx[2]]) + math.radians(10)
+
+
+def test_servo_law_reproduced(turning):
+    _, r, _, free = turning
+    u = turning_inputs()
+    for s in (r, free):
+        beta_ref = np.array([u(t)["beta_ref"] for t in s["t"]])
+        Ts = P.k_psi_dot * (1.0 - s["psi_dot"])
+        Tp = (P.m_P * P.g * P.R_p * np.sin(s["theta"] + s["beta"]) + P.k_beta * (beta_ref - s["beta"])
+              - P.d_beta * s["beta_dot"])
+        np.testing.assert_allclose(s["T_s_applied"], Ts, atol=1e-9)
+        np.testing.assert_allclose(s["T_p_applied"], Tp, atol=1e-9)
+    # servo tracking: psi_dot -> 1, beta -> 15 deg during the turn
+    i10 = int(round(10 / 0.01))
+    assert abs(r["psi_dot"][i10] - 1.0) < 1e-3
+    assert abs(math.degrees(r["beta"][i10]) - 15.0) < 0.05
+
+
+def test_sampling_times_and_errors():
+    seen = []
+    r = simulate(P, 0.3, None, sample_dt=0.01, progress=seen.append)
+    np.testing.assert_allclose(r["t"], np.arange(31) * 0.01, rtol=0, atol=1e-12)
+    assert r["t"][0] == 0.0 and abs(r["t"][-1] - 0.3) < 1e-12
+    assert int(r["steps"]) == 3000
+    assert seen and seen[-1] == 1.0 and all(0 < a <= 1 for a in seen)
+    with pytest.raises(ValueError):
+        simulate(P, 0.3, None, sample_dt=0.01, contact=ContactSettings(timestep=3e-4))
+    with pytest.raises(ValueError):
+        simulate(P, 0.305, None, sample_dt=0.01)
+    with pytest.raises(ValueError):
+        simulate(P, 0.1, None, initial={"Y": 0.2})
+
+
+def test_servo_off_ignores_references():
+    r = simulate(P, 0.2, lambda t: {"psi_dot_ref": 1.0, "beta_ref": 0.3}, servo=False)
+    assert np.abs(r["psi_dot"]).max() < 1e-9 and np.abs(r["beta"]).max() < 1e-9
+    assert np.abs(r["T_s_applied"]).max() == 0.0 and np.abs(r["T_p_applied"]).max() == 0.0
+
+
+def test_at_rest_stays_at_rest():
+    for v in ("equivalent", "free_yoke"):
+        r = simulate(P, 1.0, None, variant=v)
+        for k in ("phi", "theta", "psi", "beta", "X", "Z", "yoke_pitch"):
+            assert np.abs(r[k]).max() < 1e-9, (v, k)
+        assert abs(r["Y"][-1] - r["Y"][0]) < 1e-9 and abs(r["Y"][0] - P.R_s) < 1e-5
+        np.testing.assert_allclose(r["normal_force"], P.m_total * P.g, rtol=1e-6)
+
+
+def test_convergence_study_smoke():
+    cases = {"coarse": ContactSettings(timestep=1e-3), "MuJoCo default": ContactSettings.mujoco_default()}
+    rows = ms.turning_convergence_study(P, cases, t_end=6.0, report_times=(5.0, 6.0))
+    assert [r["label"] for r in rows] == ["ideal rolling (scipy Radau)", "coarse", "MuJoCo default"]
+    table = ms.format_study(rows, report_times=(5.0, 6.0))
+    assert table.count("\n") == 4
+    assert rows[1]["ephi_pre20"] < rows[2]["ephi_pre20"]
