@@ -119,7 +119,11 @@ def cmd_contact_study(args) -> int:
 
 def cmd_view(args) -> int:
     from . import rerun_log
-    return rerun_log.view(args.recording, web=args.web)
+    try:
+        return rerun_log.view(args.recording, web=args.web)
+    except FileNotFoundError as e:
+        print(f"spherical-robot view: {e}", file=sys.stderr)
+        return 2
 
 
 def main(argv=None) -> int:

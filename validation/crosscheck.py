@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import REPO, fmu_sim, plots, scenarios
+from . import REPO, fmu_sim, plots, rerun_log, scenarios
 from . import mujoco_sim
 
 SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
@@ -136,7 +136,7 @@ def _fmt(value, unit):
     return f"{100 * value:.3f} cm"
 
 
-def report_markdown(scenario, variant, params, contact, m, walls, figures, mujoco_overrides) -> str:
+def report_markdown(scenario, variant, params, contact, m, walls, figures, mujoco_overrides, mj) -> str:
     lines = [f"# Cross-check: {scenario.name} ({variant} MuJoCo model)", "",
              scenario.description, "",
              "## Settings", "",
@@ -158,7 +158,10 @@ def report_markdown(scenario, variant, params, contact, m, walls, figures, mujoc
     lines += ["",
               f"- MuJoCo contact slip speed: max {m['max_slip_speed']:.3e} m/s, "
               f"RMS {m['rms_slip_speed']:.3e} m/s",
-              f"- MuJoCo energy balance drift (E - E0 - actuator work): {m['mujoco_energy_drift']:.3e} J",
+              f"- MuJoCo energy balance drift (E - E0 - actuator work): {m['mujoco_energy_drift']:.3e} J"
+              + (" (the work is integrated from the 10 ms samples, which miss the ~1 ms servo "
+                 "transients: with torques acting this figure is an upper bound, not MuJoCo's drift)"
+                 if any(np.any(mj[k] != 0) for k in ("T_s_applied", "T_p_applied")) else ""),
               f"- FMU energy balance drift: {m['fmu_energy_drift']:.3e} J", ""]
     if m["passed"] is None:
         lines.append("**Verdict: no pass mark.** The free-yoke model drops the paper's assumption that "
@@ -222,20 +225,15 @@ def crosscheck(fmu_path, scenario: scenarios.Scenario, out_dir, params: dict | N
     plots.eight_panels({"FMU": fmu, f"MuJoCo ({variant})": mj}, figures[0],
                        title=f"{scenario.name}: FMU and MuJoCo")
     discrepancy_figure(fmu["time"], m, mj, figures[1])
-    summary = report_markdown(scenario, variant, p, contact, m, walls, figures, mujoco_overrides)
+    summary = report_markdown(scenario, variant, p, contact, m, walls, figures, mujoco_overrides, mj)
     (out / "report.md").write_text(summary)
     result = {k: v for k, v in m.items() if k != "errors"}
     result.update(scenario=scenario.name, variant=variant, parameters=p,
                   mujoco_overrides=dict(mujoco_overrides or {}),
                   contact=dataclasses.asdict(contact), **walls)
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=float))
-    try:
-        from . import rerun_log
-    except ImportError as e:  # pragma: no cover - reported, not hidden
-        print(f"Rerun recording not written: {e}", file=sys.stderr)
-    else:
-        rerun_log.log_crosscheck(out / "crosscheck.rrd", {"fmu": fmu, "mujoco": mj}, m["errors"],
-                                 mj["slip_speed"], summary, p, title=f"crosscheck {scenario.name}")
+    rerun_log.log_crosscheck(out / "crosscheck.rrd", {"fmu": fmu, "mujoco": mj}, m["errors"],
+                             mj["slip_speed"], summary, p, title=f"crosscheck {scenario.name}")
     return result
 
 

@@ -1,0 +1,440 @@
+"""The Rerun recording of the cross-check, read back with rerun's own reader
+(rerun.chunk.RrdReader, rerun-sdk 0.41)."""
+
+import math
+import os
+import stat
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rr = pytest.importorskip("rerun")
+from rerun.chunk import RrdReader  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
+
+from validation import rerun_log  # noqa: E402
+
+DT = 0.01
+R_S, R_P = 0.3, 0.18
+PARAMS = {"R_s": R_S, "R_p": R_P, "m_s": 3.0}
+ENGINES = ("fmu", "mujoco")
+# display factors, stated here rather than taken from the module
+DEGREES = 180.0 / math.pi
+SCALE = {"phi": DEGREES, "theta": DEGREES, "beta": DEGREES, "psi_dot": 1.0, "X": 1.0, "Z": 1.0}
+UNIT = {"phi": "deg", "theta": "deg", "beta": "deg", "psi_dot": "rad/s", "X": "m", "Z": "m"}
+SUMMARY = "# Cross-check: synthetic\n\n| signal | max error |\n|---|---|\n| phi | 0.5 deg |\n"
+
+
+def synthetic_run(t, eps):
+    """A rolling, turning, leaning robot; eps makes the second engine differ."""
+    return {
+        "time": t,
+        "phi": 0.4 * np.sin(0.7 * t) + eps,
+        "theta": 0.08 * np.sin(1.3 * t) - 0.5 * eps,
+        "psi": 2.0 * t + 0.3 * np.sin(t) + 3 * eps,
+        "beta": 0.25 * np.sin(0.9 * t + eps),
+        "X": 0.6 * t + eps,
+        "Z": 0.2 * np.sin(0.5 * t) - eps,
+        "psi_dot": 2.0 + 0.3 * np.cos(t),
+        "phi_dot": 0.28 * np.cos(0.7 * t),
+        "theta_dot": 0.104 * np.cos(1.3 * t),
+    }
+
+
+def synthetic(t_end=3.0, dt=DT):
+    t = np.round(np.arange(0.0, t_end + dt / 2, dt), 12)
+    runs = {"fmu": synthetic_run(t, 0.0), "mujoco": synthetic_run(t, 0.01)}
+    errors = {s: runs["mujoco"][s] - runs["fmu"][s] for s in rerun_log.SIGNALS}
+    slip = 1e-4 * (1.0 + np.sin(3 * t) ** 2)
+    return runs, errors, slip
+
+
+class Recording:
+    """One .rrd read back: chunks of the recording store and of the blueprint store."""
+
+    def __init__(self, path):
+        self.reader = RrdReader(path)
+        self.recordings = self.reader.recordings()
+        self.blueprints = self.reader.blueprints()
+        self.static = defaultdict(dict)      # entity -> component -> first row's value
+        self.temporal = defaultdict(list)    # entity -> [record batch, ...]
+        for chunk in self.reader.stream():   # the first (here: only) recording store
+            batch = chunk.to_record_batch()
+            if chunk.is_static:
+                for name in batch.schema.names:
+                    if ":" in name:
+                        self.static[chunk.entity_path][name] = batch.column(name).to_pylist()[0]
+            else:
+                self.temporal[chunk.entity_path].append(batch)
+
+    def entities(self):
+        return set(self.static) | set(self.temporal)
+
+    def column(self, entity, component, timeline=rerun_log.TIMELINE):
+        """(times [ns], values) of a temporal component, sorted by time, over all chunks."""
+        times, values = [], []
+        for batch in self.temporal[entity]:
+            if component not in batch.schema.names:
+                continue
+            times += batch.column(timeline).cast("int64").to_pylist()
+            values += [v[0] if len(v) == 1 else v for v in batch.column(component).to_pylist()]
+        order = np.argsort(times, kind="stable")
+        return np.asarray(times)[order], np.asarray(values, dtype=float)[order]
+
+
+@pytest.fixture(scope="module")
+def data():
+    return synthetic()
+
+
+@pytest.fixture(scope="module")
+def recording(data, tmp_path_factory):
+    runs, errors, slip = data
+    path = tmp_path_factory.mktemp("rrd") / "sub" / "crosscheck.rrd"
+    returned = rerun_log.log_crosscheck(path, runs, errors, slip, SUMMARY, PARAMS, title="crosscheck synthetic")
+    assert Path(returned) == path and path.is_file() and path.stat().st_size > 0
+    return Recording(path)
+
+
+def _ns(t):
+    return np.round(np.asarray(t) * 1e9).astype(np.int64)
+
+
+def _matrix_from_quaternion(q):
+    x, y, z, w = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def _rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+# ------------------------------------------------------------------ the file
+
+def test_one_recording_and_one_blueprint_store(recording):
+    assert len(recording.recordings) == 1
+    assert len(recording.blueprints) == 1
+    rec, bp = recording.recordings[0], recording.blueprints[0]
+    assert rec.kind == "recording" and bp.kind == "blueprint"
+    # the viewer applies a blueprint to the recordings of the same application
+    assert bp.application_id == rec.application_id
+    # the footer (chunk manifest) was written: the lazy, manifest-based store opens
+    assert len(recording.reader.store()) > 0
+    assert recording.static["/__properties"].get("RecordingInfo:name") == ["crosscheck synthetic"]
+
+
+def test_time_series_of_both_engines(recording, data):
+    runs, _, _ = data
+    t = runs["fmu"]["time"]
+    for s in rerun_log.SIGNALS:
+        unit, scale = UNIT[s], SCALE[s]
+        for e in ENGINES:
+            entity = f"/signals/{s}/{e}"
+            times, values = recording.column(entity, "Scalars:scalars")
+            assert len(values) == len(t), entity
+            np.testing.assert_array_equal(times, _ns(t))
+            np.testing.assert_allclose(values, runs[e][s] * scale, rtol=0, atol=1e-12)
+            name = recording.static[entity]["SeriesLines:names"][0]
+            assert s in name and f"[{unit}]" in name and rerun_log.ENGINE_LABELS[e] in name
+            assert recording.static[entity]["SeriesLines:colors"]
+        # both engines in distinct colours
+        c = [recording.static[f"/signals/{s}/{e}"]["SeriesLines:colors"] for e in ENGINES]
+        assert c[0] != c[1]
+    assert "deg" in recording.static["/signals/phi/fmu"]["SeriesLines:names"][0]
+
+
+def test_angles_are_plotted_in_degrees(recording, data):
+    runs, _, _ = data
+    _, values = recording.column("/signals/theta/mujoco", "Scalars:scalars")
+    np.testing.assert_allclose(values, np.degrees(runs["mujoco"]["theta"]), atol=1e-12)
+    _, values = recording.column("/signals/X/fmu", "Scalars:scalars")
+    np.testing.assert_allclose(values, runs["fmu"]["X"], atol=1e-12)
+
+
+def test_discrepancy_and_slip_series(recording, data):
+    runs, errors, slip = data
+    t = runs["fmu"]["time"]
+    for s in rerun_log.SIGNALS:
+        times, values = recording.column(f"/discrepancy/{s}", "Scalars:scalars")
+        np.testing.assert_array_equal(times, _ns(t))
+        np.testing.assert_allclose(values, errors[s] * SCALE[s], atol=1e-12)
+        assert f"[{UNIT[s]}]" in recording.static[f"/discrepancy/{s}"]["SeriesLines:names"][0]
+        assert s in recording.static[f"/discrepancy/{s}"]["SeriesLines:names"][0]
+    times, values = recording.column("/mujoco/slip_speed", "Scalars:scalars")
+    np.testing.assert_array_equal(times, _ns(t))
+    np.testing.assert_allclose(values, slip, rtol=1e-15)
+    assert "m/s" in recording.static["/mujoco/slip_speed"]["SeriesLines:names"][0]
+
+
+def test_series_are_sent_as_columns(recording):
+    # one temporal chunk per series, not one row per log call
+    for s in rerun_log.SIGNALS:
+        assert len(recording.temporal[f"/signals/{s}/fmu"]) == 1
+        assert recording.temporal[f"/signals/{s}/fmu"][0].num_rows == 301
+
+
+# ------------------------------------------------------------------ 3D
+
+def test_world_is_y_up(recording):
+    expected = rr.ViewCoordinates.RIGHT_HAND_Y_UP.as_component_batches()[0].as_arrow_array().to_pylist()
+    assert recording.static["/world"]["ViewCoordinates:xyz"] == expected
+    assert "LineStrips3D:strips" in recording.static["/world/ground"]
+
+
+def test_3d_entities_of_both_engines(recording):
+    entities = recording.entities()
+    for e in ENGINES:
+        for part in ("hull", "yoke", "pendulum", "trajectory"):
+            assert f"/world/{e}/{part}" in entities, (e, part)
+        hull = recording.static[f"/world/{e}/hull"]
+        np.testing.assert_allclose(hull["Ellipsoids3D:half_sizes"], [[R_S] * 3], rtol=1e-6)
+        assert "LineStrips3D:strips" in recording.static[f"/world/{e}/hull/spin_marker"]
+        assert "Boxes3D:half_sizes" in recording.static[f"/world/{e}/yoke"]
+        rod = recording.static[f"/world/{e}/pendulum"]["LineStrips3D:strips"]
+        np.testing.assert_allclose(rod, [[[0, 0, 0], [0, -R_P, 0]]], rtol=1e-6)
+        np.testing.assert_allclose(recording.static[f"/world/{e}/pendulum/mass"]["Points3D:positions"],
+                                   [[0, -R_P, 0]], rtol=1e-6)
+    colors = [recording.static[f"/world/{e}/hull"]["Ellipsoids3D:colors"] for e in ENGINES]
+    assert colors[0] != colors[1]
+
+
+def test_trajectory_is_the_contact_path(recording, data):
+    runs, _, _ = data
+    for e in ENGINES:
+        (strip,) = recording.static[f"/world/{e}/trajectory"]["LineStrips3D:strips"]
+        strip = np.asarray(strip)
+        assert strip.shape == (len(runs[e]["time"]), 3)
+        np.testing.assert_allclose(strip[:, 0], runs[e]["X"], atol=1e-6)
+        np.testing.assert_allclose(strip[:, 1], 0.0, atol=0)
+        np.testing.assert_allclose(strip[:, 2], runs[e]["Z"], atol=1e-6)
+
+
+def test_poses(recording, data):
+    """Hull centre at (X, R_s, Z); yoke R_Y(phi) R_X(theta); hull yoke R_Z(psi);
+    pendulum R_Y(phi) R_X(theta + beta) with the mass at centre + R (0, -R_p, 0)."""
+    runs, _, _ = data
+    for e in ENGINES:
+        run = runs[e]
+        t = run["time"]
+        poses = {}
+        for part in ("hull", "yoke", "pendulum"):
+            entity = f"/world/{e}/{part}"
+            times, translation = recording.column(entity, "Transform3D:translation")
+            times_q, quaternion = recording.column(entity, "Transform3D:quaternion")
+            np.testing.assert_array_equal(times, times_q)
+            np.testing.assert_array_equal(times, _ns(t))       # 301 frames: not subsampled
+            poses[part] = (translation, _matrix_from_quaternion(quaternion))
+        for i in (0, 57, 150, len(t) - 1):
+            centre = np.array([run["X"][i], R_S, run["Z"][i]])
+            yoke = _ry(run["phi"][i]) @ _rx(run["theta"][i])
+            hull = yoke @ _rz(run["psi"][i])
+            pend = _ry(run["phi"][i]) @ _rx(run["theta"][i] + run["beta"][i])
+            for part, r in (("hull", hull), ("yoke", yoke), ("pendulum", pend)):
+                translation, rotation = poses[part]
+                np.testing.assert_allclose(translation[i], centre, atol=1e-6, err_msg=part)
+                np.testing.assert_allclose(rotation[i], r, atol=2e-6, err_msg=part)
+            mass = poses["pendulum"][0][i] + poses["pendulum"][1][i] @ np.array([0.0, -R_P, 0.0])
+            np.testing.assert_allclose(mass, centre + pend @ np.array([0.0, -R_P, 0.0]), atol=2e-6)
+            np.testing.assert_allclose(rerun_log.pendulum_mass_position(
+                {k: run[k][i] for k in ("X", "Z", "phi", "theta", "beta")}, R_S, R_P), mass, atol=2e-6)
+        # the engines sit overlaid in the same world frame (no separation asked for)
+        np.testing.assert_allclose(recording.static[f"/world/{e}"]["Transform3D:translation"], [[0, 0, 0]])
+
+
+def test_rotation_helpers_are_right_handed():
+    a = 0.3
+    # R_X turns y towards z, R_Y turns z towards x, R_Z turns x towards y
+    np.testing.assert_allclose(rerun_log.rot_x(a) @ [0, 1, 0], [0, math.cos(a), math.sin(a)], atol=1e-15)
+    np.testing.assert_allclose(rerun_log.rot_y(a) @ [0, 0, 1], [math.sin(a), 0, math.cos(a)], atol=1e-15)
+    np.testing.assert_allclose(rerun_log.rot_z(a) @ [1, 0, 0], [math.cos(a), math.sin(a), 0], atol=1e-15)
+    q = rerun_log.body_quaternions(0.2, -0.1, 1.7, 0.4)
+    np.testing.assert_allclose(_matrix_from_quaternion(q["hull"]), _ry(0.2) @ _rx(-0.1) @ _rz(1.7), atol=1e-12)
+    np.testing.assert_allclose(rerun_log.quat_from_matrix(_ry(0.2) @ _rx(0.3)), q["pendulum"], atol=1e-12)
+
+
+def test_long_runs_subsample_the_3d_scene_only(tmp_path):
+    runs, errors, slip = synthetic(t_end=25.0, dt=0.005)       # 5001 samples
+    n = len(runs["fmu"]["time"])
+    path = rerun_log.log_crosscheck(tmp_path / "long.rrd", runs, errors, slip, SUMMARY, PARAMS,
+                                    separation=1.0)
+    rec = Recording(path)
+    times, values = rec.column("/signals/psi_dot/mujoco", "Scalars:scalars")
+    assert len(values) == n
+    times, translation = rec.column("/world/mujoco/hull", "Transform3D:translation")
+    assert 500 <= len(times) <= rerun_log.MAX_3D_FRAMES
+    assert times[0] == 0 and times[-1] == _ns(runs["fmu"]["time"][-1])
+    assert np.all(np.diff(times) > 0)
+    # side by side: the second engine is shifted along world z
+    np.testing.assert_allclose(rec.static["/world/mujoco"]["Transform3D:translation"], [[0, 0, 1.0]])
+
+
+def test_frame_indices():
+    assert list(rerun_log.frame_indices(5, 10)) == [0, 1, 2, 3, 4]
+    idx = rerun_log.frame_indices(30001, 1000)
+    assert len(idx) <= 1000 and idx[0] == 0 and idx[-1] == 30000
+    assert len(set(np.diff(idx)[:-1])) == 1
+
+
+# ------------------------------------------------------------------ report and layout
+
+def test_summary_is_markdown(recording):
+    doc = recording.static["/summary"]
+    assert doc["TextDocument:text"] == [SUMMARY]
+    assert doc["TextDocument:media_type"] == ["text/markdown"]
+
+
+def _blueprint(recording):
+    views, containers, other = {}, {}, {}
+    for chunk in recording.reader.stream(store=recording.blueprints[0]):
+        batch = chunk.to_record_batch()
+        row = {n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n}
+        target = (views if chunk.entity_path.startswith("/view/") and chunk.entity_path.count("/") == 2
+                  else containers if chunk.entity_path.startswith("/container/") else other)
+        target.setdefault(chunk.entity_path.lstrip("/"), {}).update(row)
+    return views, containers, other
+
+
+def test_blueprint_layout(recording):
+    views, containers, other = _blueprint(recording)
+    by_origin = {v["ViewBlueprint:space_origin"][0]: v["ViewBlueprint:class_identifier"][0]
+                 for v in views.values()}
+    expected = {"world": "3D", "summary": "TextDocument", "discrepancy": "TimeSeries",
+                "mujoco/slip_speed": "TimeSeries"}
+    expected.update({f"signals/{s}": "TimeSeries" for s in rerun_log.SIGNALS})
+    assert by_origin == expected
+    kind = rrb.components.ContainerKind
+    origin_of = {k: v["ViewBlueprint:space_origin"][0] for k, v in views.items()}
+    layout = {c["ContainerBlueprint:container_kind"][0]: c["ContainerBlueprint:contents"]
+              for c in containers.values()}
+    # 3D view (over the summary) beside a grid of all the plots
+    assert [origin_of[v] for v in layout[kind.Vertical.value]] == ["world", "summary"]
+    assert sorted(origin_of[v] for v in layout[kind.Grid.value]) == sorted(
+        o for o, c in expected.items() if c == "TimeSeries")
+    assert len(layout[kind.Horizontal.value]) == 2
+    assert other["time_panel"]["TimePanelBlueprint:timeline"] == [rerun_log.TIMELINE]
+    assert "viewport" in other
+
+
+# ------------------------------------------------------------------ isolation and checks
+
+def test_file_is_complete_while_the_stream_object_lives_on(tmp_path, data, monkeypatch):
+    """The footer is written when log_crosscheck returns, not only when the
+    RecordingStream happens to be garbage-collected."""
+    kept = []
+
+    class KeptStream(rr.RecordingStream):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            kept.append(self)
+
+    monkeypatch.setattr(rr, "RecordingStream", KeptStream)
+    runs, errors, slip = data
+    path = rerun_log.log_crosscheck(tmp_path / "kept.rrd", runs, errors, slip, SUMMARY, PARAMS)
+    assert len(kept) == 1
+    store = RrdReader(path).store()             # needs the footer's chunk manifest
+    assert "/signals/phi/fmu" in store.summary() and "/summary" in store.summary()
+    assert Recording(path).static["/summary"]["TextDocument:text"] == [SUMMARY]
+
+
+def test_calls_are_independent_and_leave_no_global_recording(tmp_path, data):
+    runs, errors, slip = data
+    a = rerun_log.log_crosscheck(tmp_path / "a.rrd", runs, errors, slip, "# A", PARAMS)
+    b = rerun_log.log_crosscheck(tmp_path / "b.rrd", runs, errors, slip, "# B", PARAMS)
+    ra, rb = Recording(a), Recording(b)
+    assert ra.static["/summary"]["TextDocument:text"] == ["# A"]
+    assert rb.static["/summary"]["TextDocument:text"] == ["# B"]
+    assert ra.recordings[0].recording_id != rb.recordings[0].recording_id
+    assert len(ra.temporal["/signals/phi/fmu"]) == 1          # nothing of b leaked into a
+    assert rr.get_global_data_recording() is None
+    assert rr.get_thread_local_data_recording() is None
+
+
+@pytest.mark.parametrize("breakage", ["short_run", "short_error", "short_slip", "no_R_p", "no_psi"])
+def test_bad_inputs_are_refused(tmp_path, breakage):
+    runs, errors, slip = synthetic(t_end=0.5)
+    runs = {e: dict(r) for e, r in runs.items()}
+    params = dict(PARAMS)
+    if breakage == "short_run":
+        runs["mujoco"]["beta"] = runs["mujoco"]["beta"][:-1]
+    elif breakage == "short_error":
+        errors = dict(errors, X=errors["X"][:-2])
+    elif breakage == "short_slip":
+        slip = slip[:-1]
+    elif breakage == "no_R_p":
+        del params["R_p"]
+    else:
+        del runs["fmu"]["psi"]
+    with pytest.raises(ValueError):
+        rerun_log.log_crosscheck(tmp_path / "bad.rrd", runs, errors, slip, SUMMARY, params)
+
+
+# ------------------------------------------------------------------ viewer
+
+def _fake_executable(folder: Path, name="rerun") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    exe = folder / name
+    exe.write_text("#!/bin/sh\nexit 0\n")
+    exe.chmod(exe.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+    return exe
+
+
+def test_viewer_command_prefers_the_rerun_beside_the_interpreter(tmp_path, monkeypatch):
+    venv_rerun = _fake_executable(tmp_path / "venv" / "bin")
+    _fake_executable(tmp_path / "elsewhere")
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "venv" / "bin" / "python"))
+    monkeypatch.setenv("PATH", str(tmp_path / "elsewhere"))
+    rrd = tmp_path / "x.rrd"
+    assert rerun_log.viewer_command(rrd) == [str(venv_rerun), str(rrd)]
+    assert rerun_log.viewer_command(rrd, web=True) == [str(venv_rerun), str(rrd), "--web-viewer"]
+
+
+def test_viewer_command_falls_back_to_path(tmp_path, monkeypatch):
+    on_path = _fake_executable(tmp_path / "elsewhere")
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "no_venv" / "python"))
+    monkeypatch.setenv("PATH", str(tmp_path / "elsewhere"))
+    assert rerun_log.viewer_command("r.rrd", web=True) == [str(on_path), "r.rrd", "--web-viewer"]
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    with pytest.raises(FileNotFoundError, match="rerun"):
+        rerun_log.viewer_command("r.rrd")
+
+
+def test_the_real_viewer_ships_with_the_wheel():
+    exe = Path(rerun_log.rerun_executable())
+    assert exe.name.startswith("rerun") and os.access(exe, os.X_OK)
+
+
+def test_view_of_a_missing_file_is_a_clear_error(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(rerun_log.subprocess, "call", lambda *a, **k: calls.append(a) or 0)
+    missing = tmp_path / "nothing_here.rrd"
+    with pytest.raises(FileNotFoundError, match="nothing_here.rrd"):
+        rerun_log.view(missing)
+    assert calls == []
+
+
+def test_view_runs_the_viewer_command_and_returns_its_exit_code(tmp_path, monkeypatch):
+    rrd = tmp_path / "r.rrd"
+    rrd.write_bytes(b"")
+    calls = []
+    monkeypatch.setattr(rerun_log.subprocess, "call", lambda cmd, **k: calls.append(cmd) or 3)
+    assert rerun_log.view(rrd, web=True) == 3
+    assert calls == [rerun_log.viewer_command(rrd, web=True)]
+    assert calls[0][-2:] == [str(rrd), "--web-viewer"]
