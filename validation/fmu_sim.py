@@ -3,6 +3,8 @@ loop (inputs set before each DoStep, switches on communication points), Model
 Exchange with FMPy's CVODE."""
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import fmpy
 from fmpy import read_model_description, extract
@@ -20,6 +22,7 @@ class FMUInstance:
     def __init__(self, fmu_path, instance_name="instance", unzip_dir=None):
         self.md = read_model_description(fmu_path)
         self.version = int(self.md.fmiVersion[0])
+        self.owns_unzip_dir = unzip_dir is None
         self.unzip_dir = unzip_dir or extract(fmu_path)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         cls = FMU2Slave if self.version == 2 else FMU3Slave
@@ -53,6 +56,10 @@ class FMUInstance:
     def free(self):
         self.fmu.terminate()
         self.fmu.freeInstance()
+        # fmpy keeps the library loaded: unload it before removing its folder
+        self.fmu.freeLibrary()
+        if self.owns_unzip_dir:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
 
 def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,
