@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import sys
 from pathlib import Path
 
@@ -43,6 +44,12 @@ def _scenario_and_parameters(name, sets):
     return scenario, params
 
 
+def _fmu_or_build(args, out: Path, version: int = 3) -> Path:
+    """--fmu if given, else both FMUs built under OUT/fmus and this version's path."""
+    from . import fmu_build
+    return Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[version]
+
+
 def cmd_build(args) -> int:
     from . import fmu_build
     fmus = fmu_build.build(Path(args.out), quiet=not args.verbose)
@@ -60,10 +67,10 @@ def write_csv(path: Path, run: dict, names) -> None:
 
 
 def cmd_simulate(args) -> int:
-    from . import fmu_build, fmu_sim, plots, scenarios
+    from . import fmu_sim, plots
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fmu = Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[args.fmi_version]
+    fmu = _fmu_or_build(args, out, args.fmi_version)
     scenario, params = _scenario_and_parameters(args.scenario, args.set)
     if args.interface == "cs":
         run = fmu_sim.simulate_cs(fmu, scenario, params, step=args.step)
@@ -85,10 +92,10 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_crosscheck(args) -> int:
-    from . import crosscheck, fmu_build
+    from . import crosscheck
     out = Path(args.out)
     scenario, params = _scenario_and_parameters(args.scenario, args.set)
-    fmu = Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[3]
+    fmu = _fmu_or_build(args, out)
     mujoco_only = _parse_sets(args.mujoco_set)
     result = crosscheck.crosscheck(fmu, scenario, out, params, variant=args.mujoco_model,
                                    mujoco_overrides=mujoco_only)
@@ -101,10 +108,10 @@ def cmd_crosscheck(args) -> int:
 
 
 def cmd_contact_study(args) -> int:
-    from . import crosscheck, fmu_build
+    from . import crosscheck
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fmu = Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[3]
+    fmu = _fmu_or_build(args, out)
     rows = crosscheck.contact_study(fmu, progress=True)
     table = crosscheck.format_study(rows)
     chosen = crosscheck.coarsest_passing(rows)
@@ -112,7 +119,7 @@ def cmd_contact_study(args) -> int:
             "Discrepancy MuJoCo - FMU over the 30 s, bar: 1 deg phi, 0.3 deg theta, 2 cm X and Z.\n\n"
             f"{table}\n\nCoarsest setting that meets the bar: **{chosen}**.\n")
     (out / "contact_study.md").write_text(text)
-    (out / "contact_study.json").write_text(__import__("json").dumps(rows, indent=2, default=float))
+    (out / "contact_study.json").write_text(json.dumps(rows, indent=2, default=float))
     print(text)
     return 0
 

@@ -95,6 +95,8 @@ from typing import Callable, Mapping
 import mujoco
 import numpy as np
 
+from .rotations import rot_x, rot_y, rot_z  # noqa: F401  (part of this module's API)
+
 MODEL_DIR = Path(__file__).resolve().parent.parent / "mujoco_model"
 MODEL_FILES = {
     "equivalent": MODEL_DIR / "spherical_robot.xml",
@@ -270,21 +272,6 @@ def build_model(params: RobotParameters | None = None, variant: str = "equivalen
 # ---------------------------------------------------------------------------
 # rotations
 # ---------------------------------------------------------------------------
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
 
 def yxz_angles(R: np.ndarray) -> tuple[float, float, float]:
     """(phi, theta, pitch) with R = R_Y(phi) R_X(theta) R_Z(pitch)."""

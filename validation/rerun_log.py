@@ -34,6 +34,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .rotations import rot_x, rot_y, rot_z  # noqa: F401  (part of this module's API)
+
 TIMELINE = "sim_time"
 SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
 STATES = ("phi", "theta", "psi", "beta", "X", "Z")      # what the 3D scene needs
@@ -54,28 +56,6 @@ MAX_3D_FRAMES = 1000
 
 
 # ---------------------------------------------------------------- rotations
-
-def rot_x(a):
-    """Right-handed rotation matrices about x, shape (..., 3, 3)."""
-    a = np.asarray(a, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
-
-
-def rot_y(a):
-    a = np.asarray(a, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
-
-
-def rot_z(a):
-    a = np.asarray(a, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    o, z = np.ones_like(a), np.zeros_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
 
 def _quat_axis(axis: int, a) -> np.ndarray:
     """Unit quaternions (x, y, z, w) for rotations by a about a coordinate axis."""
