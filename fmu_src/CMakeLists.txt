@@ -17,9 +17,9 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-set(MODEL_SOURCES
-  model/sr_model.c model/sr_linalg.c model/sr_rosenbrock.c model/sr_instance.c
-  model/generated/sr_equations.c model/generated/sr_variables.c)
+# SR_MODEL_SOURCES, SR_LAYER_SOURCES_2, SR_LAYER_SOURCES_3: generated from the lists the
+# FMU archives ship (fmu_src/codegen/interface.py), so a build cannot use other files.
+include(model/generated/sr_sources.cmake)
 
 set(SR_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes -Werror)
 
@@ -33,7 +33,7 @@ endfunction()
 
 function(sr_fmu_binary version)
   set(target SphericalRobot_fmi${version})
-  add_library(${target} SHARED ${MODEL_SOURCES} fmi${version}/fmi${version}_layer.c)
+  add_library(${target} SHARED ${SR_MODEL_SOURCES} ${SR_LAYER_SOURCES_${version}})
   target_include_directories(${target} PRIVATE model model/generated)
   # the standard headers are not ours to fix: no warnings from them
   target_include_directories(${target} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")

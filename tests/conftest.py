@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-from validation import fmu_build
+from spherical_robot import fmu_build
 
 # SR_SANITIZE=1: the session tests the AddressSanitizer/UBSan build instead
 # (run through fmu_build.sanitizer_env(), which preloads the runtimes).

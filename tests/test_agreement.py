@@ -4,7 +4,7 @@ tolerances for random parameters, start states and piecewise-constant torques.""
 import numpy as np
 import pytest
 
-from validation import fmu_sim, reference, scenarios
+from spherical_robot import fmu_sim, reference, scenarios
 
 ANGLES = ("phi", "theta", "psi", "beta")
 

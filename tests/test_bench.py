@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from validation import bench, cli
+from spherical_robot import bench, cli
 
 ENGINES = ("fmu_native", "fmu_cs_fmpy", "fmu_me_fmpy", "mujoco", "scipy_radau")
 

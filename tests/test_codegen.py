@@ -3,8 +3,8 @@ reproduces the paper's printed kinematics."""
 import sympy as sp
 import pytest
 
-from fmu_src.codegen import derive_equations as d
-from fmu_src.codegen import interface
+from spherical_robot.codegen import derive_equations as d
+from spherical_robot.codegen import interface
 
 
 @pytest.mark.parametrize("generator", [interface, d], ids=["interface", "derive_equations"])

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from validation import cli, crosscheck, scenarios
+from spherical_robot import cli, crosscheck, scenarios
 
 
 @pytest.fixture(scope="module")

@@ -27,7 +27,7 @@ from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi
 from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.logging import addLoggerProxy
 
-from validation import scenarios
+from spherical_robot import scenarios
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 STATUS_NAME = {OK: "OK", WARNING: "Warning", DISCARD: "Discard", ERROR: "Error", 4: "Fatal"}

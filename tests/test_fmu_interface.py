@@ -11,7 +11,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from validation import fmu_build, fmu_sim, scenarios
+from spherical_robot import fmu_build, fmu_sim, scenarios
 
 
 @pytest.mark.parametrize("version", [2, 3])

@@ -6,7 +6,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
 
-from validation import fmu_sim, scenarios
+from spherical_robot import fmu_sim, scenarios
 
 OUT = ["phi", "theta", "psi", "beta", "X", "Z", "psi_dot", "energy", "actuator_work"]
 

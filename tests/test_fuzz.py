@@ -10,10 +10,10 @@ import textwrap
 
 import pytest
 
-from validation import REPO, fmu_build, fuzz
+from spherical_robot import fmu_build, fuzz
 
 # about 30 s of fuzzing on 2 cores with the sanitizer build, plus about 10 s
-# for the leak check at the end; `python -m validation.fuzz --sanitize
+# for the leak check at the end; `python -m spherical_robot.fuzz --sanitize
 # --calls 1000000` is the longer run by hand
 FUZZ_CALLS = 200_000
 FUZZ_SEED = 1
@@ -39,9 +39,9 @@ def _summary(stdout: str):
 @pytest.mark.slow
 def test_fuzz_the_sanitizer_build(sanitized_fmu_dir, capsys):
     # a subprocess: the sanitizer runtimes must be preloaded, and a report aborts the process
-    cmd = [sys.executable, "-m", "validation.fuzz", "--calls", str(FUZZ_CALLS), "--seed", str(FUZZ_SEED),
+    cmd = [sys.executable, "-m", "spherical_robot.fuzz", "--calls", str(FUZZ_CALLS), "--seed", str(FUZZ_SEED),
            "--fmu-dir", str(sanitized_fmu_dir), "--quiet"]
-    r = subprocess.run(cmd, env=fuzz.fuzz_env(), cwd=REPO, capture_output=True, text=True, timeout=1800)
+    r = subprocess.run(cmd, env=fuzz.fuzz_env(), capture_output=True, text=True, timeout=1800)
     output = r.stdout + r.stderr
     summary, calls = _summary(r.stdout)
     with capsys.disabled():         # the call count belongs in the CI log
@@ -49,7 +49,7 @@ def test_fuzz_the_sanitizer_build(sanitized_fmu_dir, capsys):
     reports = [text for text in SANITIZER_TEXT if text in output]
     assert r.returncode == 0 and not reports and calls >= FUZZ_CALLS, (
         f"{summary}\nexit status {r.returncode}, sanitizer text {reports}; replay: "
-        f"python -m validation.fuzz --sanitize --seed {FUZZ_SEED} --calls {FUZZ_CALLS}\n{output[-8000:]}")
+        f"python -m spherical_robot.fuzz --sanitize --seed {FUZZ_SEED} --calls {FUZZ_CALLS}\n{output[-8000:]}")
 
 
 def test_the_value_and_status_checks_can_fail():
@@ -69,7 +69,7 @@ def test_the_value_and_status_checks_can_fail():
 
 
 def _python_under_sanitizers(code: str, timeout=60):
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=fuzz.fuzz_env(), cwd=REPO,
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=fuzz.fuzz_env(),
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -78,7 +78,7 @@ def test_an_overflow_of_a_fuzz_buffer_is_reported():
     a report ends the process with the fuzzer's note of the last calls."""
     r = _python_under_sanitizers("""
         import ctypes
-        from validation import fuzz
+        from spherical_robot import fuzz
         callback = fuzz._sanitizer_death_callback(lambda: print("fuzz: FINDING (death callback)", flush=True))
         with fuzz._Heap() as heap:
             ctypes.memset(heap.array(ctypes.c_double, 2), 0, 17)
@@ -91,7 +91,7 @@ def test_an_overflow_of_a_fuzz_buffer_is_reported():
 def test_a_hanging_call_ends_the_process():
     r = _python_under_sanitizers("""
         import ctypes
-        from validation import fuzz
+        from spherical_robot import fuzz
         watchdog = fuzz._Watchdog(0.3, lambda finding: print("fuzz: FINDING", finding, flush=True))
         watchdog.arm()
         ctypes.CDLL(None).sleep(20)     # a C call that does not return in time
@@ -105,7 +105,7 @@ def test_a_leak_in_the_fmu_is_found(sanitized_fmu_dir):
     nobody can reach: the leak check must find it (and nothing of Python's)."""
     r = _python_under_sanitizers(f"""
         from pathlib import Path
-        from validation import fuzz
+        from spherical_robot import fuzz
         lib = fuzz._Library(3, Path({str(sanitized_fmu_dir)!r}) / "fmi3" / "SphericalRobot.fmu")
         f = fuzz.Fuzzer({{3: lib}}, 0)
         handle = lib.call("fmi3InstantiateCoSimulation", b"leak", lib.md.guid.encode(), b"", False, False,

@@ -14,8 +14,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from validation import mujoco_sim as ms
-from validation.mujoco_sim import (
+from spherical_robot import mujoco_sim as ms
+from spherical_robot.mujoco_sim import (
     ContactSettings, RobotParameters, build_model, rot_x, rot_y, rot_z, simulate,
     simulate_ideal_rolling, turning_inputs,
 )

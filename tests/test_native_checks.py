@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from validation import fmu_build, native, scenarios
+from spherical_robot import fmu_build, native, scenarios
 
 TURNING_10MS = native.scenario_args(scenarios.TURNING, step=0.01)
 FREE_HOUR = native.scenario_args(scenarios.FREE, {"rtol": 1e-10}, step=0.01, t_end=3600.0)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from validation import fmu_sim, scenarios
+from spherical_robot import fmu_sim, scenarios
 
 
 @pytest.fixture(scope="module")

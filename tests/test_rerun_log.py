@@ -15,7 +15,7 @@ rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
-from validation import rerun_log  # noqa: E402
+from spherical_robot import rerun_log  # noqa: E402
 
 DT = 0.01
 R_S, R_P = 0.3, 0.18

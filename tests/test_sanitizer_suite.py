@@ -4,8 +4,11 @@ both FMUs: a child pytest with the sanitizer runtimes preloaded
 instrumented binaries. Any sanitizer report aborts the child."""
 import subprocess
 import sys
+from pathlib import Path
 
-from validation import REPO, fmu_build
+from spherical_robot import fmu_build
+
+REPO = Path(__file__).resolve().parent.parent
 
 SUITE = ["tests/test_fmi_robustness.py", "tests/test_fmu_state.py", "tests/test_agreement.py",
          "tests/test_physics.py"]

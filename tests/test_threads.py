@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from fmpy import extract
 
-from validation import fmu_sim, scenarios
+from spherical_robot import fmu_sim, scenarios
 
 INSTANCES = 16
 SCENARIO = dataclasses.replace(scenarios.TURNING, t_end=6.0)

@@ -1,5 +1,9 @@
-"""Build, simulate and cross-check the spherical robot FMU (Singhal et al.)."""
-from pathlib import Path
+"""spherical_robot: the reference FMU of a pendulum-actuated spherical robot (Singhal, Modi,
+Gupta, Vachhani, Ghag, "Pendulum Actuated Spherical Robot: Dynamic Modeling & Analysis for
+Wobble & Precession"), its build, and its cross-check against MuJoCo."""
+from importlib.metadata import PackageNotFoundError, version as _version
 
-REPO = Path(__file__).resolve().parent.parent
-FMU_SRC = REPO / "fmu_src"
+try:
+    __version__ = _version("spherical-robot")
+except PackageNotFoundError:  # imported from a checkout that was never installed
+    __version__ = "0+unknown"

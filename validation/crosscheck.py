@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import REPO, fmu_sim, plots, rerun_log, scenarios
+from . import fmu_sim, plots, rerun_log, scenarios
 from . import mujoco_sim
 
 SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
@@ -169,13 +169,11 @@ def report_markdown(scenario, variant, params, contact, m, walls, figures, mujoc
     else:
         lines.append(f"**Verdict: {'PASS' if m['passed'] else 'FAIL'}** against the tolerances above.")
     lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in figures] + [""]
-    study = REPO / "docs" / "contact_study.md"
-    if study.exists():
-        lines += ["## Why these contact settings", "",
-                  f"The cross-check runs at `{CROSSCHECK_CASE}`, the coarsest setting of the "
-                  "convergence study below that meets the bar (measured by `spherical-robot "
-                  "contact-study`; re-derived by the tests):", "",
-                  study.read_text().split("\n", 2)[2]]
+    lines += ["## Why these contact settings", "",
+              f"The cross-check runs at `{CROSSCHECK_CASE}`, the coarsest setting of MuJoCo's "
+              "contact convergence study that meets the bar: `spherical-robot contact-study "
+              "--out DIR` measures the study (the tests re-derive it; the development machine's "
+              "table is docs/contact_study.md in the source).", ""]
     return "\n".join(lines)
 
 

@@ -13,9 +13,10 @@ from pathlib import Path
 
 import fmpy
 
-from . import FMU_SRC
-from fmu_src.codegen import interface  # noqa: E402  (the variable table: one source of truth)
+from . import resources
+from .codegen import interface  # the variable table: one source of truth
 
+FMU_SRC = resources.fmu_src()
 MODEL_IDENTIFIER = interface.MODEL_IDENTIFIER
 BINARY_DIR = {2: "linux64", 3: "x86_64-linux"}
 

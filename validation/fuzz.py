@@ -22,9 +22,9 @@ the standard lets an FMU crash on anything else. A run fails on
 A run is deterministic for its seed, calls and versions (the FMU is, and all
 choices come from one random.Random), so a finding replays exactly:
 
-    python -m validation.fuzz --calls 20000 --seed 1 [--sanitize] [--fmu-dir DIR]
-    python -m validation.fuzz ... --trace-from K   # print every call from index K on
-    python -m validation.fuzz ... --keep-going     # the first finding of each kind, all in one run
+    python -m spherical_robot.fuzz --calls 20000 --seed 1 [--sanitize] [--fmu-dir DIR]
+    python -m spherical_robot.fuzz ... --trace-from K   # print every call from index K on
+    python -m spherical_robot.fuzz ... --keep-going     # the first finding of each kind, all in one run
 
 The CLI's `spherical-robot fuzz` takes the same arguments.
 """
@@ -52,8 +52,7 @@ from fmpy import extract, read_model_description
 from fmpy import fmi2, fmi3
 from fmpy.fmi1 import FMICallException
 
-from . import REPO
-from fmu_src.codegen import interface
+from .codegen import interface
 
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LOG_CATEGORIES = frozenset(name for name, _ in interface.LOG_CATEGORIES)
@@ -1276,9 +1275,10 @@ def format_summary(stats: dict, failures: int = 0) -> str:
 
 
 def default_fmus(sanitize: bool, fmu_dir: Path | None = None) -> dict:
-    """The FMUs in fmu_dir if there, else built there (default build/fuzz[-sanitize])."""
+    """The FMUs in fmu_dir if there, else built there (default out/fuzz[-sanitize] in the
+    working directory)."""
     from . import fmu_build
-    out = Path(fmu_dir) if fmu_dir else REPO / "build" / ("fuzz-sanitize" if sanitize else "fuzz")
+    out = Path(fmu_dir) if fmu_dir else Path("out") / ("fuzz-sanitize" if sanitize else "fuzz")
     paths = {v: out / f"fmi{v}" / f"{fmu_build.MODEL_IDENTIFIER}.fmu" for v in (2, 3)}
     if fmu_dir and all(p.exists() for p in paths.values()):
         return paths
@@ -1373,7 +1373,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sanitize", action="store_true",
                    help="fuzz the AddressSanitizer/UBSan build (re-runs itself with the runtimes preloaded)")
     p.add_argument("--fmu-dir", help="use DIR/fmi2 and DIR/fmi3 (built there if missing; default: "
-                                     "build/fuzz or build/fuzz-sanitize)")
+                                     "out/fuzz or out/fuzz-sanitize in the working directory)")
     p.add_argument("--versions", default="2,3", help="FMI versions to fuzz, e.g. 3 or 2,3")
     p.add_argument("--call-timeout", type=float, default=DEFAULT_CALL_TIMEOUT_S,
                    help="seconds one FMI call may take before it counts as a hang")
@@ -1393,14 +1393,14 @@ def command(args) -> int:
         # the runtimes must be loaded before the interpreter starts: build, then run again under them
         from . import fmu_build
         fmus = default_fmus(True, args.fmu_dir)
-        cmd = [sys.executable, "-m", "validation.fuzz", "--calls", str(args.calls), "--seed", str(args.seed),
+        cmd = [sys.executable, "-m", "spherical_robot.fuzz", "--calls", str(args.calls), "--seed", str(args.seed),
                "--sanitize", "--fmu-dir", str(Path(fmus[2]).parents[1]), "--versions", args.versions,
                "--call-timeout", str(args.call_timeout)]
         if args.trace_from is not None:
             cmd += ["--trace-from", str(args.trace_from)]
         cmd += ["--keep-going"] * args.keep_going + ["--quiet"] * args.quiet
         env = fmu_build.sanitizer_env() if args.no_leak_check else fuzz_env()
-        rc = subprocess.call(cmd, env=env, cwd=REPO)
+        rc = subprocess.call(cmd, env=env)
         return rc if rc >= 0 else 128 - rc
     fmus = default_fmus(args.sanitize, args.fmu_dir)
     build = "sanitizer build" if under_sanitizer() else "build"
@@ -1425,7 +1425,7 @@ def command(args) -> int:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m validation.fuzz", description=__doc__.split("\n\n")[0],
+    parser = argparse.ArgumentParser(prog="python -m spherical_robot.fuzz", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(parser)
     return command(parser.parse_args(argv))

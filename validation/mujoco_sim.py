@@ -89,18 +89,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Callable, Mapping
 
 import mujoco
 import numpy as np
 
+from . import resources
 from .rotations import rot_x, rot_y, rot_z  # noqa: F401  (part of this module's API)
 
-MODEL_DIR = Path(__file__).resolve().parent.parent / "mujoco_model"
 MODEL_FILES = {
-    "equivalent": MODEL_DIR / "spherical_robot.xml",
-    "free_yoke": MODEL_DIR / "spherical_robot_free_yoke.xml",
+    "equivalent": resources.mujoco_model("spherical_robot.xml"),
+    "free_yoke": resources.mujoco_model("spherical_robot_free_yoke.xml"),
 }
 
 #: The pendulum's inertia about its own axis is zero in the paper (thin rod);

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from fmu_src.codegen import interface
+from .codegen import interface
 
 PARAMETER_NAMES = [v.name for v in interface.slot_members("parameter")]
 STATE_NAMES = [v.name for v in interface.slot_members("state")]

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+# Regenerating writes into the source tree this file sits in (a checkout, not an installed wheel).
 REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / "fmu_src"
 MODEL_NAME = "SphericalRobot"
@@ -445,7 +446,18 @@ def readme_with_table(text):
     return text[:a] + emit_markdown_table() + text[b:]
 
 
+def emit_cmake_sources():
+    """The source lists CMakeLists.txt builds from: the same lists the archives ship."""
+    lines = [f"# {HEADER_NOTE}",
+             "set(SR_MODEL_SOURCES " + " ".join(COMMON_SOURCES) + ")"]
+    for version, sources in LAYER_SOURCES.items():
+        lines.append(f"set(SR_LAYER_SOURCES_{version} " + " ".join(sources) + ")")
+    return "\n".join(lines) + "\n"
+
+
 def generate():
+    if not (REPO / "README.md").is_file() or not SRC.is_dir():
+        raise RuntimeError(f"regenerating needs a source checkout; {REPO} is not one")
     h, c = emit_c()
     return {
         SRC / "model" / "generated" / "sr_variables.h": h,
@@ -453,6 +465,7 @@ def generate():
         SRC / "fmi2" / "modelDescription.xml": emit_fmi2(),
         SRC / "fmi3" / "modelDescription.xml": emit_fmi3(),
         SRC / "fmi3" / "buildDescription.xml": emit_build_description(),
+        SRC / "model" / "generated" / "sr_sources.cmake": emit_cmake_sources(),
         REPO / "README.md": readme_with_table((REPO / "README.md").read_text()),
     }
 

@@ -1,0 +1,97 @@
+"""The package as a user installs it: the sdist, a wheel built from that sdist, installed
+without extras into a fresh virtual environment, and run from a folder outside the
+checkout. This is what `pip install .` gives; it fails if a file that `build`, `simulate`
+or `crosscheck` needs is left out of the package, if a path points into the checkout, or
+if a runtime import needs SymPy (the fresh environment has none)."""
+import subprocess
+import sys
+import tarfile
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+# the user's top-level folders and where the package puts them
+PACKAGE_FOLDERS = {"fmu_src": "spherical_robot/fmu_src", "mujoco_model": "spherical_robot/mujoco_model",
+                   "fmu_src/codegen": "spherical_robot/codegen", "validation": "spherical_robot"}
+
+
+def _run(cmd, cwd, timeout=900):
+    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n" \
+                                 f"{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+    return proc.stdout
+
+
+def _tracked(folder):
+    out = subprocess.run(["git", "ls-files", folder], cwd=REPO, capture_output=True, text=True)
+    if out.returncode != 0:
+        pytest.skip("not a git checkout: cannot list the tracked files")
+    return [Path(p) for p in out.stdout.split()]
+
+
+def _in_wheel(path: Path) -> str:
+    """Where a tracked file lands in the wheel (the longest mapped folder wins)."""
+    for folder in sorted(PACKAGE_FOLDERS, key=len, reverse=True):
+        if path.is_relative_to(folder):
+            return f"{PACKAGE_FOLDERS[folder]}/{path.relative_to(folder).as_posix()}"
+    raise AssertionError(f"{path} is in no packaged folder")
+
+
+@pytest.fixture(scope="module")
+def dist(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dist")
+    # `python -m build` makes the sdist, then the wheel from the unpacked sdist
+    _run([sys.executable, "-m", "build", "--outdir", out, REPO], cwd=REPO)
+    (wheel,), (sdist,) = out.glob("*.whl"), out.glob("*.tar.gz")
+    return wheel, sdist
+
+
+@pytest.mark.slow
+def test_wheel_and_sdist_carry_every_tracked_source_file(dist):
+    wheel, sdist = dist
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for folder in ("fmu_src", "mujoco_model", "validation"):
+        for path in _tracked(folder):
+            assert _in_wheel(path) in names, f"{path} is missing from the wheel"
+    with tarfile.open(sdist) as tar:
+        top = tar.getnames()[0].split("/")[0]
+        sdist_names = set(tar.getnames())
+    for path in _tracked("fmu_src") + _tracked("mujoco_model") + _tracked("validation"):
+        assert f"{top}/{path.as_posix()}" in sdist_names, f"{path} is missing from the sdist"
+
+
+@pytest.mark.slow
+def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(dist, tmp_path):
+    wheel, _ = dist
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, with_pip=True)
+    py = env_dir / "bin" / "python"
+    _run([py, "-m", "pip", "install", "-q", wheel], cwd=tmp_path)
+    work = tmp_path / "user"
+    work.mkdir()
+    cli = env_dir / "bin" / "spherical-robot"
+    version = _run([cli, "--version"], cwd=work)
+    assert version.startswith("spherical-robot ")
+    assert _run([py, "-m", "spherical_robot", "--version"], cwd=work) == version
+    # nothing at runtime imports SymPy, and it is not installed without the [dev] extra
+    probe = ("import sys, spherical_robot.cli, spherical_robot.crosscheck, spherical_robot.fmu_build;"
+             "import importlib.util; print(importlib.util.find_spec('sympy') is None, 'sympy' in sys.modules,"
+             " spherical_robot.fmu_build.FMU_SRC)")
+    no_sympy, imported, src = _run([py, "-c", probe], cwd=work).split()
+    assert (no_sympy, imported) == ("True", "False")
+    assert Path(src).is_relative_to(env_dir), f"the C sources come from {src}, not the installed package"
+
+    _run([cli, "build", "--out", "fmus"], cwd=work)
+    for v in (2, 3):
+        assert (work / "fmus" / f"fmi{v}" / "SphericalRobot.fmu").is_file()
+    _run([cli, "simulate", "--scenario", "straight", "--fmu", "fmus/fmi3/SphericalRobot.fmu",
+          "--out", "sim"], cwd=work)
+    rows = (work / "sim" / "straight.csv").read_text().splitlines()
+    assert rows[0].startswith("time,") and len(rows) == 502  # header + 5 s at 10 ms
+    _run([cli, "crosscheck", "--scenario", "rocking", "--fmu", "fmus/fmi3/SphericalRobot.fmu",
+          "--out", "cc"], cwd=work)
+    assert (work / "cc" / "metrics.json").is_file()
+    assert (work / "cc" / "crosscheck.rrd").is_file()
