@@ -65,6 +65,7 @@ def _err(study, labels, signal):
     return [study[label]["max_abs_error"][signal] for label in labels]
 
 
+@pytest.mark.slow
 def test_contact_study_converges_towards_the_fmu(study):
     stiffness = ["MuJoCo default contact, dt 0.2 ms", "elliptic, mu 100, solref 0.02, dt 0.2 ms",
                  "discrete, solref 2e-3, dt 0.2 ms", "discrete, solref 1e-6, dt 0.2 ms"]
@@ -83,5 +84,6 @@ def test_contact_study_converges_towards_the_fmu(study):
     assert not study["MuJoCo default contact, dt 2 ms"]["passed"]
 
 
+@pytest.mark.slow
 def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(study):
     assert crosscheck.coarsest_passing(list(study.values())) == crosscheck.CROSSCHECK_CASE

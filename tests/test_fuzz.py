@@ -10,7 +10,7 @@ import textwrap
 
 import pytest
 
-from spherical_robot import fmu_build, fuzz
+from spherical_robot import fuzz
 
 # about 30 s of fuzzing on 2 cores with the sanitizer build, plus about 10 s
 # for the leak check at the end; `python -m spherical_robot.fuzz --sanitize
@@ -18,13 +18,6 @@ from spherical_robot import fmu_build, fuzz
 FUZZ_CALLS = 200_000
 FUZZ_SEED = 1
 SANITIZER_TEXT = ("AddressSanitizer", "runtime error", "LeakSanitizer")
-
-
-@pytest.fixture(scope="module")
-def sanitized_fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fuzz-fmus")
-    fmu_build.build(out, sanitize=True)
-    return out
 
 
 def _summary(stdout: str):
@@ -37,10 +30,10 @@ def _summary(stdout: str):
 
 
 @pytest.mark.slow
-def test_fuzz_the_sanitizer_build(sanitized_fmu_dir, capsys):
+def test_fuzz_the_sanitizer_build(sanitizer_build, capsys):
     # a subprocess: the sanitizer runtimes must be preloaded, and a report aborts the process
     cmd = [sys.executable, "-m", "spherical_robot.fuzz", "--calls", str(FUZZ_CALLS), "--seed", str(FUZZ_SEED),
-           "--fmu-dir", str(sanitized_fmu_dir), "--quiet"]
+           "--fmu-dir", str(sanitizer_build["dir"]), "--quiet"]
     r = subprocess.run(cmd, env=fuzz.fuzz_env(), capture_output=True, text=True, timeout=1800)
     output = r.stdout + r.stderr
     summary, calls = _summary(r.stdout)
@@ -100,13 +93,14 @@ def test_a_hanging_call_ends_the_process():
     assert r.returncode == 1 and "fuzz: FINDING hang" in r.stdout and "not reached" not in r.stdout, r.stdout
 
 
-def test_a_leak_in_the_fmu_is_found(sanitized_fmu_dir):
+@pytest.mark.slow
+def test_a_leak_in_the_fmu_is_found(sanitizer_build):
     """An instance the master never frees is memory the FMU allocated and
     nobody can reach: the leak check must find it (and nothing of Python's)."""
     r = _python_under_sanitizers(f"""
         from pathlib import Path
         from spherical_robot import fuzz
-        lib = fuzz._Library(3, Path({str(sanitized_fmu_dir)!r}) / "fmi3" / "SphericalRobot.fmu")
+        lib = fuzz._Library(3, Path({str(sanitizer_build['fmus'][3])!r}))
         f = fuzz.Fuzzer({{3: lib}}, 0)
         handle = lib.call("fmi3InstantiateCoSimulation", b"leak", lib.md.guid.encode(), b"", False, False,
                           False, False, None, 0, None, f._logger3, fuzz.fmi3.fmi3IntermediateUpdateCallback())

@@ -271,6 +271,7 @@ def turning():
     return ideal, default, mj_default, free
 
 
+@pytest.mark.slow
 def test_turning_manoeuvre(turning):
     ideal, r, mjd, free = turning
     idx = [int(round(t / 0.01)) for t in (5, 10, 20, 30)]
@@ -307,6 +308,7 @@ def test_turning_manoeuvre(turning):
     assert abs(free["phi"][idx[2]]) > abs(r["phi"][idx[2]]) + math.radians(10)
 
 
+@pytest.mark.slow
 def test_servo_law_reproduced(turning):
     _, r, _, free = turning
     u = turning_inputs()

@@ -16,14 +16,6 @@ TURNING_10MS = native.scenario_args(scenarios.TURNING, step=0.01)
 FREE_HOUR = native.scenario_args(scenarios.FREE, {"rtol": 1e-10}, step=0.01, t_end=3600.0)
 
 
-@pytest.fixture(scope="module")
-def sanitized_build(tmp_path_factory):
-    """Libraries and drivers compiled with -fsanitize=address,undefined."""
-    build_dir = tmp_path_factory.mktemp("sanitized")
-    fmu_build.build_binaries(build_dir, sanitize=True)
-    return build_dir
-
-
 def sanitizer_driver_env():
     """The drivers link the sanitizer runtimes themselves; leaks are checked
     at exit, and any report fails the run."""
@@ -70,6 +62,7 @@ def test_10000_instantiate_free_cycles_keep_memory_flat(cmake_build):
     assert r["private_rss_growth_kb"] <= 4, f"resident memory grew by {r['private_rss_growth_kb']} kB over 10,000 cycles"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 @pytest.mark.parametrize("command,args", [
     ("run", TURNING_10MS),
@@ -88,12 +81,14 @@ def test_valgrind_memcheck_reports_no_errors_or_leaks(cmake_build, command, args
      + ["--instances", "64", "--threads", "8"]),
     ("cycles", ["--count", "10000", "--step", "0.01"]),
 ], ids=["turning-30s", "threads", "cycles"])
-def test_sanitizer_build_of_the_drivers_is_clean(sanitized_build, command, args):
-    r = native.run(sanitized_build, command, args, env=sanitizer_driver_env())
+@pytest.mark.slow
+def test_sanitizer_build_of_the_drivers_is_clean(sanitizer_build, command, args):
+    r = native.run(sanitizer_build["cmake"], command, args, env=sanitizer_driver_env())
     for marker in ("AddressSanitizer", "LeakSanitizer", "runtime error"):
         assert marker not in r["stderr"], r["stderr"]
 
 
+@pytest.mark.slow
 def test_one_hour_of_free_motion_conserves_energy_with_flat_memory(cmake_build):
     r = native.run(cmake_build, "run", FREE_HOUR + ["--energy"])
     rss = r["private_rss_kb"]
