@@ -24,8 +24,10 @@ typedef struct {
 } SR_Eval;
 
 /* dx = dx/dt at x. Returns SR_SINGULAR when the mass matrix is not positive
-   definite (theta at +-90 deg) and SR_NONFINITE when any result is not a
-   finite number; dx is then not meaningful. */
+   definite and SR_NONFINITE when any result is not a finite number; dx is then
+   not meaningful. The mass matrix stays regular at theta = +-90 deg (the Euler
+   angles' gimbal lock): only a hull of negligible mass (m_H below about
+   1e-12 kg) makes it singular (docs/model.md). */
 SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
                               const double x[SR_NX], double dx[SR_NX], SR_Eval *ev);
 
