@@ -1,5 +1,8 @@
 """The generated files are what their generators write, and the derivation
-reproduces the paper's printed kinematics."""
+reproduces the paper's printed kinematics and inner loops."""
+import re
+
+import numpy as np
 import sympy as sp
 import pytest
 
@@ -62,7 +65,104 @@ def test_rolling_constraints_match_paper():
 def test_mass_matrix_is_symmetric_and_positive_at_rest():
     M, _ = d.reduced_dynamics()
     assert sp.simplify(M - M.T) == sp.zeros(4, 4)
-    values = dict(zip(d.PARAMETERS, (0.6, 0.4, 1.0, 0.15, 0.09, 9.81)))
+    values = {d.PARAMETER[v.name]: v.start for v in interface.slot_members("parameter")}
     values.update({d.theta: 0.1, d.beta: 0.2})
     Mn = M.subs(values).evalf()
     assert all(ev > 0 for ev in Mn.eigenvals(multiple=True))
+
+
+def test_parameters_and_inputs_are_the_tables():
+    """The derivation's parameters and inputs are the variable table's, and the
+    generated C reads them by the table's names only (no positional list)."""
+    assert list(d.PARAMETER) == [v.name for v in interface.slot_members("parameter")]
+    assert list(d.INPUT) == [v.name for v in interface.slot_members("input")]
+    _, c = d.emit_c()
+    assert re.findall(r"\b(?:p|in)\[\d", c) == []
+    reads = re.findall(r"= (p|in)\[SR_(?:P|IN)_(\w+)\];", c)
+    assert {n for a, n in reads if a == "p"} <= set(d.PARAMETER)
+    assert {n for a, n in reads if a == "in"} == set(d.INPUT)
+
+
+def test_state_layout_is_checked(monkeypatch):
+    """The C passes &x[SR_X_phi] and &x[SR_X_phi_dot] as q and u; a table whose
+    states broke those runs is refused when regenerating."""
+    d.check_state_layout()
+    states = interface.slot_members("state")
+    swapped = [states[1], states[0]] + states[2:]
+    real = interface.slot_members
+    monkeypatch.setattr(interface, "slot_members",
+                        lambda slot: swapped if slot == "state" else real(slot))
+    with pytest.raises(ValueError, match="one run"):
+        d.check_state_layout()
+
+
+def test_gravity_feedforward_is_derived_from_the_potential():
+    c, s = sp.cos, sp.sin
+    tau_g = d.gravity_feedforward()
+    assert _same(tau_g, d.m_P * d.g * d.R_p * s(d.theta + d.beta))
+    # it holds the pendulum: at rest the derived dynamics' beta row is -dV/dbeta
+    _, f = d.reduced_dynamics()
+    at_rest = {w: 0 for w in d.U}
+    assert _same(f[3].subs(at_rest) + tau_g, 0)
+
+
+def test_gravity_feedforward_of_a_pitching_yoke():
+    """The same derivation gives the next model's feed-forward: a yoke pitched by
+    alpha about its z axis, G_R_P = R_Y(phi) R_X(theta) R_Z(alpha) R_X(beta)."""
+    c, s = sp.cos, sp.sin
+    alpha = sp.Symbol("alpha", real=True)
+    rotation = d.R_Y(d.phi) * d.R_X(d.theta) * d.R_Z(alpha) * d.R_X(d.beta)
+    tau_g = d.gravity_feedforward(d.pendulum_potential(rotation))
+    expected = d.m_P * d.g * d.R_p * (s(d.theta) * c(d.beta) + c(alpha) * c(d.theta) * s(d.beta))
+    assert _same(tau_g, expected)
+    assert _same(tau_g.subs(alpha, 0), d.gravity_feedforward())
+
+
+def test_servo_law_is_the_papers():
+    T_s, T_p = (t.doit() for t in d.servo_torques())
+    assert _same(T_s, d.T_s_in + d.k_psi_dot * (d.psi_dot_ref - d.psi_dot))
+    assert _same(T_p, d.T_p_in + d.m_P * d.g * d.R_p * sp.sin(d.theta + d.beta)
+                 + d.k_beta * (d.beta_ref - d.beta) - d.d_beta * d.beta_dot)
+
+
+def _servo_point(rng):
+    p = {v.name: v.start * (1.0 + 0.3 * rng.uniform(-1, 1))
+         for v in interface.slot_members("parameter")}
+    inputs = {name: rng.normal() for name in d.INPUT}
+    return p, inputs, rng.normal(size=4), rng.normal(size=4)
+
+
+def test_generated_servo_jacobian_matches_finite_differences():
+    """The layout of dT_dx (columns (q, u)) and dT_din (columns: the table's inputs)."""
+    from spherical_robot import generated_equations as eq
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        p, inputs, q, u = _servo_point(rng)
+        dT_dx, dT_din = (np.reshape(a, (2, -1)) for a in eq.servo_jacobian(p, inputs, q, u))
+        h = 1e-6
+        x = np.concatenate([q, u])
+        for k in range(8):
+            up, dn = x.copy(), x.copy()
+            up[k] += h
+            dn[k] -= h
+            fd = (np.array(eq.servo(p, inputs, up[:4], up[4:]))
+                  - np.array(eq.servo(p, inputs, dn[:4], dn[4:]))) / (2 * h)
+            np.testing.assert_allclose(dT_dx[:, k], fd, rtol=1e-7, atol=1e-7)
+        for k, name in enumerate(d.INPUT):
+            up, dn = dict(inputs), dict(inputs)
+            up[name] += h
+            dn[name] -= h
+            fd = (np.array(eq.servo(p, up, q, u)) - np.array(eq.servo(p, dn, q, u))) / (2 * h)
+            np.testing.assert_allclose(dT_din[:, k], fd, rtol=1e-7, atol=1e-7)
+
+
+def test_generated_gravity_feedforward_is_the_servos():
+    """gravity_feedforward alone (the MuJoCo runner's motor) is the servo's T_p
+    without gains and inputs, to the last bit."""
+    from spherical_robot import generated_equations as eq
+    rng = np.random.default_rng(8)
+    for _ in range(5):
+        p, _, q, u = _servo_point(rng)
+        p.update(k_psi_dot=0.0, k_beta=0.0, d_beta=0.0)
+        zero = {name: 0.0 for name in d.INPUT}
+        assert eq.servo(p, zero, q, u)[1] == eq.gravity_feedforward(p, q)

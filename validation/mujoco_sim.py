@@ -94,6 +94,7 @@ from typing import Callable, Mapping
 import mujoco
 import numpy as np
 
+from . import generated_equations as eq
 from . import resources
 from .rotations import rot_x, rot_y, rot_z  # noqa: F401  (part of this module's API)
 
@@ -478,7 +479,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     initialize(m, d, params, variant, initial)
     out = {k: np.zeros(nsamp + 1) for k in _OUTPUT_KEYS}
 
-    ff = params.m_P * params.g * params.R_p
+    by_name = vars(params)  # the generated feed-forward reads m_P, g, R_p by name
     qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
     a_Ts, a_Tp, a_psi, a_beta = ix.a_Ts, ix.a_Tp, ix.a_psi, ix.a_beta
     q_beta = ix.q_beta
@@ -509,7 +510,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                 z = z0 * c + w0 * s
                 st = 2.0 * (w * x - y * z)          # sin(theta) = -R[1,2]
                 theta = asin(st if -1.0 < st < 1.0 else (1.0 if st > 0 else -1.0))
-            Tp += ff * sin(theta + beta)
+            Tp += eq.gravity_feedforward(by_name, (0.0, theta, 0.0, beta))  # phi, psi do not enter
             ctrl[a_psi] = float(u.get("psi_dot_ref", 0.0))
             ctrl[a_beta] = float(u.get("beta_ref", 0.0))
         ctrl[a_Ts] = Ts
@@ -690,7 +691,7 @@ def simulate_ideal_rolling(params: RobotParameters | None = None, t_end: float =
     iX, iY, iZ = ix.v["X"], ix.v["Y"], ix.v["Z"]
     iphi, ith, ipsi, ibeta = ix.v["phi"], ix.v["theta"], ix.v["psi"], ix.v["beta"]
     R = p.R_s
-    ff = p.m_P * p.g * p.R_p
+    by_name = vars(p)  # the generated feed-forward reads m_P, g, R_p by name
     Mfull = np.zeros((nv, nv))
     K = np.zeros((nv + 3, nv + 3))
     rhs_vec = np.zeros(nv + 3)
@@ -701,8 +702,8 @@ def simulate_ideal_rolling(params: RobotParameters | None = None, t_end: float =
         Tp = float(u.get("T_p", 0.0))
         if servo:
             Ts += p.k_psi_dot * (float(u.get("psi_dot_ref", 0.0)) - v[ipsi])
-            Tp += (ff * math.sin(q[ith] + q[ibeta]) + p.k_beta * (float(u.get("beta_ref", 0.0)) - q[ibeta])
-                   - p.d_beta * v[ibeta])
+            Tp += (eq.gravity_feedforward(by_name, (0.0, q[ith], 0.0, q[ibeta]))
+                   + p.k_beta * (float(u.get("beta_ref", 0.0)) - q[ibeta]) - p.d_beta * v[ibeta])
         return Ts, Tp
 
     def solve(t, x):

@@ -9,34 +9,34 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import generated_equations as eq
-from .scenarios import PARAMETER_NAMES, STATE_NAMES, Scenario
+from .scenarios import STATE_NAMES, Scenario
 
-PHYSICAL = ("m_H", "m_Y", "m_P", "R_s", "R_p", "g")
 IX = {name: i for i, name in enumerate(STATE_NAMES)}
+# the generated functions take q = (phi, ..., beta) and u = (phi_dot, ..., beta_dot),
+# each one run of the table's states (derive_equations checks that)
+Q = slice(IX["phi"], IX["phi"] + 4)
+U = slice(IX["phi_dot"], IX["phi_dot"] + 4)
 
 
-def applied_torques(p: dict, inputs: dict, x) -> tuple[float, float]:
-    T_s, T_p = inputs["T_s"], inputs["T_p"]
+def motor_torques(p: dict, inputs: dict, q, u) -> tuple[float, float]:
+    """The inputs alone, or with servo = true the generated inner loops on top of them."""
     if p["servo"]:
-        T_s += p["k_psi_dot"] * (inputs["psi_dot_ref"] - x[IX["psi_dot"]])
-        T_p += (p["m_P"] * p["g"] * p["R_p"] * np.sin(x[IX["theta"]] + x[IX["beta"]])
-                + p["k_beta"] * (inputs["beta_ref"] - x[IX["beta"]]) - p["d_beta"] * x[IX["beta_dot"]])
-    return T_s, T_p
+        return tuple(eq.servo(p, inputs, q, u))
+    return inputs["T_s"], inputs["T_p"]
 
 
 def derivatives(x, p: dict, inputs: dict):
-    phys = [p[k] for k in PHYSICAL]
-    q, u = x[0:4], x[6:10]
-    M, f = eq.dynamics(phys, q, u)
-    v = eq.rolling(phys, q, u)
-    T_s, T_p = applied_torques(p, inputs, x)
+    q, u = x[Q], x[U]
+    M, f = eq.dynamics(p, q, u)
+    v = eq.rolling(p, q, u)
+    T_s, T_p = motor_torques(p, inputs, q, u)
     rhs = np.array(f) + np.array([0.0, 0.0, T_s, T_p])
     u_dot = np.linalg.solve(np.reshape(M, (4, 4)), rhs)
     return np.concatenate([u, v, u_dot, [T_s * u[2] + T_p * u[3]]])
 
 
 def energy(x, p: dict) -> float:
-    E = eq.energy([p[k] for k in PHYSICAL], x[0:4], x[6:10])
+    E = eq.energy(p, x[Q], x[U])
     return E[0] + E[1]
 
 

@@ -48,7 +48,6 @@ int main(int argc, char **argv)
     p[SR_P_servo] = 1.0;
     static double x[N_STATES][SR_NX];
     make_states(x);
-    const double phys[6] = {p[SR_P_m_H], p[SR_P_m_Y], p[SR_P_m_P], p[SR_P_R_s], p[SR_P_R_p], p[SR_P_g]};
     volatile double sink = 0.0;
     double M[16], f[4], v[2], dx[SR_NX];
     static double J[SR_NX * SR_NX];
@@ -57,8 +56,8 @@ int main(int argc, char **argv)
     double t0 = now_s();
     for (long c = 0; c < calls; c++) {
         const double *xs = x[c % N_STATES];
-        sr_eq_dynamics(phys, &xs[SR_X_phi], &xs[SR_X_phi_dot], M, f);
-        sr_eq_rolling(phys, &xs[SR_X_phi], &xs[SR_X_phi_dot], v);
+        sr_eq_dynamics(p, &xs[SR_X_phi], &xs[SR_X_phi_dot], M, f);
+        sr_eq_rolling(p, &xs[SR_X_phi], &xs[SR_X_phi_dot], v);
         sink += M[5] + f[2] + v[1];
     }
     const double ns_expressions = 1e9 * (now_s() - t0) / (double)calls;

@@ -5,50 +5,43 @@
 #include "sr_linalg.h"
 #include "sr_equations.h"
 
-/* The generated equations take the paper's six physical parameters in this
-   order; the variable table keeps them first for that reason. */
-static void physical(const double p[SR_P_COUNT], double phys[6])
-{
-    phys[0] = p[SR_P_m_H];
-    phys[1] = p[SR_P_m_Y];
-    phys[2] = p[SR_P_m_P];
-    phys[3] = p[SR_P_R_s];
-    phys[4] = p[SR_P_R_p];
-    phys[5] = p[SR_P_g];
-}
-
 static int servo_on(const double p[SR_P_COUNT]) { return p[SR_P_servo] != 0.0; }
 
-/* The paper's inner loops: speed loop on T_s, PD with gravity feed-forward on T_p. */
-static void applied_torques(const double p[SR_P_COUNT], const double in[SR_NU],
-                            const double x[SR_NX], double T[2])
+/* The torques the motors apply: with servo = false the inputs alone, else the
+   inputs plus the paper's inner loops (the generated sr_eq_servo). */
+static void motor_torques(const double p[SR_P_COUNT], const double in[SR_NU],
+                          const double x[SR_NX], double T[2])
 {
-    T[0] = in[SR_IN_T_s];
-    T[1] = in[SR_IN_T_p];
     if (servo_on(p)) {
-        T[0] += p[SR_P_k_psi_dot] * (in[SR_IN_psi_dot_ref] - x[SR_X_psi_dot]);
-        T[1] += p[SR_P_m_P] * p[SR_P_g] * p[SR_P_R_p] * sin(x[SR_X_theta] + x[SR_X_beta])
-              + p[SR_P_k_beta] * (in[SR_IN_beta_ref] - x[SR_X_beta])
-              - p[SR_P_d_beta] * x[SR_X_beta_dot];
+        sr_eq_servo(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], T);
+    } else {
+        T[0] = in[SR_IN_T_s];
+        T[1] = in[SR_IN_T_p];
     }
 }
 
-/* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k. */
-static void applied_torque_jacobian(const double p[SR_P_COUNT], const double x[SR_NX],
-                                    double dT[2 * SR_NX], double dTu[2 * SR_NU])
+/* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k of
+   motor_torques: the generated sr_eq_servo_jacobian, whose columns are
+   (q, u), spread over the state. */
+static void motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                                  const double x[SR_NX], double dT[2 * SR_NX],
+                                  double dTu[2 * SR_NU])
 {
     memset(dT, 0, 2 * SR_NX * sizeof(double));
     memset(dTu, 0, 2 * SR_NU * sizeof(double));
-    dTu[0 * SR_NU + SR_IN_T_s] = 1.0;
-    dTu[1 * SR_NU + SR_IN_T_p] = 1.0;
-    if (!servo_on(p)) return;
-    const double ff = p[SR_P_m_P] * p[SR_P_g] * p[SR_P_R_p] * cos(x[SR_X_theta] + x[SR_X_beta]);
-    dT[0 * SR_NX + SR_X_psi_dot] = -p[SR_P_k_psi_dot];
-    dTu[0 * SR_NU + SR_IN_psi_dot_ref] = p[SR_P_k_psi_dot];
-    dT[1 * SR_NX + SR_X_theta] = ff;
-    dT[1 * SR_NX + SR_X_beta] = ff - p[SR_P_k_beta];
-    dT[1 * SR_NX + SR_X_beta_dot] = -p[SR_P_d_beta];
-    dTu[1 * SR_NU + SR_IN_beta_ref] = p[SR_P_k_beta];
+    if (!servo_on(p)) {
+        dTu[0 * SR_NU + SR_IN_T_s] = 1.0;
+        dTu[1 * SR_NU + SR_IN_T_p] = 1.0;
+        return;
+    }
+    double dT_dx[16];
+    sr_eq_servo_jacobian(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], dT_dx, dTu);
+    for (int j = 0; j < 2; j++) {
+        for (int k = 0; k < 4; k++) {
+            dT[j * SR_NX + SR_X_phi + k] = dT_dx[j * 8 + k];
+            dT[j * SR_NX + SR_X_phi_dot + k] = dT_dx[j * 8 + 4 + k];
+        }
+    }
 }
 
 static int all_finite(const double *v, int n)
@@ -60,13 +53,11 @@ static int all_finite(const double *v, int n)
 SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
                               const double x[SR_NX], double dx[SR_NX], SR_Eval *ev)
 {
-    double phys[6];
-    physical(p, phys);
     const double *q = &x[SR_X_phi];
     const double *u = &x[SR_X_phi_dot];
-    sr_eq_dynamics(phys, q, u, ev->M, ev->f);
-    sr_eq_rolling(phys, q, u, ev->v_rolling);
-    applied_torques(p, in, x, ev->T_applied);
+    sr_eq_dynamics(p, q, u, ev->M, ev->f);
+    sr_eq_rolling(p, q, u, ev->v_rolling);
+    motor_torques(p, in, x, ev->T_applied);
     double rhs[4] = {ev->f[0], ev->f[1], ev->f[2] + ev->T_applied[0], ev->f[3] + ev->T_applied[1]};
     if (sr_spd4_solve(ev->M, rhs, ev->u_dot) != 0) {
         /* a solver stage that overflowed is not a singular mass matrix */
@@ -83,17 +74,16 @@ SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU]
 SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                            const double x[SR_NX], double J[SR_NX * SR_NX], double *Ju)
 {
-    double phys[6], dx[SR_NX];
+    double dx[SR_NX];
     SR_Eval ev;
     const SR_ModelStatus st = sr_derivatives(p, in, x, dx, &ev);
     if (st != SR_OK) return st;
-    physical(p, phys);
     const double *q = &x[SR_X_phi];
     const double *u = &x[SR_X_phi_dot];
     double dM_dq[64], df_dq[16], df_du[16], dv_dx[16], dT[2 * SR_NX], dTu[2 * SR_NU];
-    sr_eq_dynamics_jacobian(phys, q, u, dM_dq, df_dq, df_du);
-    sr_eq_rolling_jacobian(phys, q, u, dv_dx);
-    applied_torque_jacobian(p, x, dT, dTu);
+    sr_eq_dynamics_jacobian(p, q, u, dM_dq, df_dq, df_du);
+    sr_eq_rolling_jacobian(p, q, u, dv_dx);
+    motor_torque_jacobian(p, in, x, dT, dTu);
     memset(J, 0, SR_NX * SR_NX * sizeof(double));
     for (int i = 0; i < 4; i++) J[(SR_X_phi + i) * SR_NX + SR_X_phi_dot + i] = 1.0;
     for (int r = 0; r < 2; r++) {
@@ -144,9 +134,8 @@ SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
 
 double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX])
 {
-    double phys[6], E[2];
-    physical(p, phys);
-    sr_eq_energy(phys, &x[SR_X_phi], &x[SR_X_phi_dot], E);
+    double E[2];
+    sr_eq_energy(p, &x[SR_X_phi], &x[SR_X_phi_dot], E);
     return E[0] + E[1];
 }
 
@@ -164,12 +153,10 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                         const double x[SR_NX], double Yx[SR_NY * SR_NX],
                         double Yu[SR_NY * SR_NU])
 {
-    (void)in;
-    double phys[6], dv[16], dE[8], dT[2 * SR_NX], dTu[2 * SR_NU];
-    physical(p, phys);
-    sr_eq_rolling_jacobian(phys, &x[SR_X_phi], &x[SR_X_phi_dot], dv);
-    sr_eq_energy_gradient(phys, &x[SR_X_phi], &x[SR_X_phi_dot], dE);
-    applied_torque_jacobian(p, x, dT, dTu);
+    double dv[16], dE[8], dT[2 * SR_NX], dTu[2 * SR_NU];
+    sr_eq_rolling_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], dv);
+    sr_eq_energy_gradient(p, &x[SR_X_phi], &x[SR_X_phi_dot], dE);
+    motor_torque_jacobian(p, in, x, dT, dTu);
     memset(Yx, 0, SR_NY * SR_NX * sizeof(double));
     memset(Yu, 0, SR_NY * SR_NU * sizeof(double));
     for (int k = 0; k < 4; k++) {
