@@ -3,8 +3,9 @@
 One row per model variable: name, value reference, causality, variability,
 unit, start, bounds. From this table come the FMI 2.0 and FMI 3.0
 modelDescription.xml files, the FMI 3.0 buildDescription.xml, and the C table
-(fmu_src/model/generated/sr_variables.[ch]) that the FMI layers use to get and
-set values, so names, value references, units and C code cannot drift apart.
+(fmu_src/model/generated/sr_variables.[ch]) through which the instance gets,
+sets and checks values and names its log categories, so names, value
+references, units, categories and C code cannot drift apart.
 
 Run as a script to (re)write the generated files:
     python fmu_src/codegen/interface.py
@@ -28,12 +29,12 @@ DESCRIPTION = ("Pendulum-actuated spherical robot (Singhal et al.): rolling hull
 
 # Source files of the binary, per FMI version; the source FMU ships them flat.
 COMMON_SOURCES = ["model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c",
-                  "model/sr_instance.c", "model/generated/sr_equations.c",
-                  "model/generated/sr_variables.c"]
+                  "model/sr_instance.c", "model/sr_values.c", "model/sr_state.c", "model/sr_log.c",
+                  "model/generated/sr_equations.c", "model/generated/sr_variables.c"]
 LAYER_SOURCES = {2: ["fmi2/fmi2_layer.c"], 3: ["fmi3/fmi3_layer.c"]}
 COMMON_HEADERS = ["model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h",
-                  "model/sr_instance.h", "model/generated/sr_equations.h",
-                  "model/generated/sr_variables.h"]
+                  "model/sr_instance.h", "model/sr_core.h", "model/sr_log.h",
+                  "model/generated/sr_equations.h", "model/generated/sr_variables.h"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,10 @@ UNITS = [
 ]
 UNIT_BY_NAME = {u.name: u for u in UNITS}
 DISPLAY = {u.name: u.display[0] for u in UNITS if u.display}
+
+
+CAUSALITIES = ("parameter", "input", "output", "local", "independent")
+VARIABILITIES = ("fixed", "tunable", "continuous")
 
 
 @dataclass(frozen=True)
@@ -181,6 +186,8 @@ def _fmt(x):
 
 # ------------------------------------------------------------------ C side ---
 def emit_c():
+    caus = {c: f"SR_CAUSALITY_{c.upper()}" for c in CAUSALITIES}
+    var = {v: f"SR_{v.upper()}" for v in VARIABILITIES}
     h = [f"/* {HEADER_NOTE} */", "#ifndef SR_VARIABLES_H", "#define SR_VARIABLES_H", "",
          "#include <stddef.h>", "",
          f'#define SR_MODEL_IDENTIFIER "{MODEL_IDENTIFIER}"',
@@ -197,11 +204,14 @@ def emit_c():
     for v in VARIABLES:
         h.append(f"    SR_VR_{_c_ident(v.name)} = {v.vr},")
     h += [f"    SR_VR_MAX = {max(v.vr for v in VARIABLES)}", "};", ""]
+    h += ["/* The log categories modelDescription.xml declares, in its order. */", "typedef enum {"]
+    for i, (name, _) in enumerate(LOG_CATEGORIES):
+        h.append(f"    SR_LOG_{name} = {i},")
+    h += [f"    SR_LOG_CATEGORY_COUNT = {len(LOG_CATEGORIES)}", "} SR_LogCategory;", ""]
+    h += ["typedef enum { SR_FLOAT64, SR_BOOLEAN } SR_VarType;",
+          "typedef enum { " + ", ".join(caus[c] for c in CAUSALITIES) + " } SR_Causality;",
+          "typedef enum { " + ", ".join(var[v] for v in VARIABILITIES) + " } SR_Variability;"]
     h += [
-        "typedef enum { SR_FLOAT64, SR_BOOLEAN } SR_VarType;",
-        "typedef enum { SR_CAUSALITY_PARAMETER, SR_CAUSALITY_INPUT, SR_CAUSALITY_OUTPUT,",
-        "               SR_CAUSALITY_LOCAL, SR_CAUSALITY_INDEPENDENT } SR_Causality;",
-        "typedef enum { SR_FIXED, SR_TUNABLE, SR_CONTINUOUS } SR_Variability;",
         "typedef enum { SR_SLOT_TIME, SR_SLOT_PARAMETER, SR_SLOT_INPUT, SR_SLOT_STATE,",
         "               SR_SLOT_DERIVATIVE, SR_SLOT_OUTPUT } SR_Slot;",
         "",
@@ -222,15 +232,15 @@ def emit_c():
         "",
         "extern const SR_Variable SR_VARIABLES[];",
         "extern const size_t SR_VARIABLE_COUNT;",
+        "/* Names as modelDescription.xml writes them, indexed by the enums above. */",
+        "extern const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT];",
+        f"extern const char *const SR_CAUSALITY_NAMES[{len(CAUSALITIES)}];",
+        f"extern const char *const SR_VARIABILITY_NAMES[{len(VARIABILITIES)}];",
         "",
         "/* The variable with value reference vr, or NULL. */",
         "const SR_Variable *sr_variable(unsigned vr);",
         "",
         "#endif", ""]
-    caus = {"parameter": "SR_CAUSALITY_PARAMETER", "input": "SR_CAUSALITY_INPUT",
-            "output": "SR_CAUSALITY_OUTPUT", "local": "SR_CAUSALITY_LOCAL",
-            "independent": "SR_CAUSALITY_INDEPENDENT"}
-    var = {"fixed": "SR_FIXED", "tunable": "SR_TUNABLE", "continuous": "SR_CONTINUOUS"}
     c = [f"/* {HEADER_NOTE} */", "#include <math.h>", '#include "sr_variables.h"', "",
          "const SR_Variable SR_VARIABLES[] = {"]
     index = {}
@@ -246,6 +256,12 @@ def emit_c():
                  f'{var[v.variability]}, SR_SLOT_{v.slot.upper()}, {index[v.name]}, {settable}, '
                  f'{start}, {lo}, {hi}, {int(v.open_bounds)}}},')
     c += ["};", "", "const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);", "",
+          "const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT] = {"]
+    c += [f'    "{name}",' for name, _ in LOG_CATEGORIES]
+    c += ["};", ""]
+    for array, names in (("SR_CAUSALITY_NAMES", CAUSALITIES), ("SR_VARIABILITY_NAMES", VARIABILITIES)):
+        c += [f"const char *const {array}[{len(names)}] = {{" + ", ".join(f'"{n}"' for n in names) + "};"]
+    c += ["",
           "const SR_Variable *sr_variable(unsigned vr)",
           "{",
           "    /* the table is sorted by value reference */",

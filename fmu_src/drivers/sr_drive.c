@@ -99,8 +99,10 @@ static void on_log(fmi3InstanceEnvironment env, fmi3Status status, fmi3String ca
                    fmi3String message)
 {
     LogCapture *log = env;
-    if (strcmp(category, "logSolver") == 0 &&
-        sscanf(message, "solver statistics: %lf steps, %lf rejected, %lf rhs evaluations, %lf Jacobians",
+    /* after the "fmi3Terminate: " that starts every message of the FMU */
+    const char *statistics = strstr(message, "solver statistics: ");
+    if (strcmp(category, "logSolver") == 0 && statistics &&
+        sscanf(statistics, "solver statistics: %lf steps, %lf rejected, %lf rhs evaluations, %lf Jacobians",
                &log->steps, &log->rejected, &log->rhs, &log->jacobians) == 4) {
         log->have_statistics = 1;
         return;

@@ -7,6 +7,9 @@
         <File name="sr_linalg.c"/>
         <File name="sr_rosenbrock.c"/>
         <File name="sr_instance.c"/>
+        <File name="sr_values.c"/>
+        <File name="sr_state.c"/>
+        <File name="sr_log.c"/>
         <File name="sr_equations.c"/>
         <File name="sr_variables.c"/>
         <File name="fmi2_layer.c"/>
@@ -18,6 +21,9 @@
         <File name="sr_linalg.c"/>
         <File name="sr_rosenbrock.c"/>
         <File name="sr_instance.c"/>
+        <File name="sr_values.c"/>
+        <File name="sr_state.c"/>
+        <File name="sr_log.c"/>
         <File name="sr_equations.c"/>
         <File name="sr_variables.c"/>
         <File name="fmi2_layer.c"/>

@@ -7,6 +7,9 @@
       <SourceFile name="sr_linalg.c"/>
       <SourceFile name="sr_rosenbrock.c"/>
       <SourceFile name="sr_instance.c"/>
+      <SourceFile name="sr_values.c"/>
+      <SourceFile name="sr_state.c"/>
+      <SourceFile name="sr_log.c"/>
       <SourceFile name="sr_equations.c"/>
       <SourceFile name="sr_variables.c"/>
       <SourceFile name="fmi3_layer.c"/>

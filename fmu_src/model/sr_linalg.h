@@ -4,7 +4,8 @@
 
 /* Solve A x = b for a symmetric positive definite 4x4 A (row-major) by
    Cholesky. Returns 0, or -1 when A is not positive definite to working
-   precision (the Euler-angle singularity at theta = +-90 deg). */
+   precision (for the model's mass matrix: a hull of negligible mass at
+   theta = +-90 deg, see docs/model.md). */
 int sr_spd4_solve(const double A[16], const double b[4], double x[4]);
 
 /* Solve A X = B for SPD 4x4 A with several right-hand sides (B, X: 4 x nrhs,

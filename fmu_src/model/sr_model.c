@@ -186,33 +186,48 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
     }
 }
 
-int sr_check_parameters(const double p[SR_P_COUNT], char *msg, size_t msg_size)
+int sr_check_physical(const double p[SR_P_COUNT], char *why, size_t why_size)
 {
-    for (size_t i = 0; i < SR_VARIABLE_COUNT; i++) {
-        const SR_Variable *v = &SR_VARIABLES[i];
-        if (v->slot != SR_SLOT_PARAMETER) continue;
-        const double value = p[v->index];
-        int ok = isfinite(value);
-        if (ok && v->open_bounds) ok = value > v->min && value < v->max;
-        else if (ok) ok = value >= v->min && value <= v->max;
-        if (!ok) {
-            if (v->open_bounds && isinf(v->max)) {
-                snprintf(msg, msg_size, "%s = %g %s is invalid: expected a finite value > %g",
-                         v->name, value, v->unit, v->min);
-            } else if (v->open_bounds) {
-                snprintf(msg, msg_size, "%s = %g is invalid: expected a value in (%g, %g)",
-                         v->name, value, v->min, v->max);
-            } else {
-                snprintf(msg, msg_size, "%s = %g %s is invalid: expected a finite value >= %g",
-                         v->name, value, v->unit, v->min);
-            }
-            return -1;
-        }
-    }
     if (!(p[SR_P_R_p] < p[SR_P_R_s])) {
-        snprintf(msg, msg_size, "R_p = %g m is invalid: expected R_p < R_s = %g m "
+        snprintf(why, why_size, "R_p = %g m is invalid: expected R_p < R_s = %g m "
                  "(the pendulum must fit inside the hull)", p[SR_P_R_p], p[SR_P_R_s]);
         return -1;
     }
     return 0;
+}
+
+/* A singular M with a hull this much lighter than the rest is the known
+   case: at theta = +-90 deg the hull's spin inertia 2/3 m_H R_s^2 falls
+   below the Cholesky pivot threshold (sr_linalg.c, relative 1e-12; with the
+   default m_Y and m_P, for m_H below about 1e-12 kg). The margin only decides
+   which explanation a message gives. */
+#define SR_NEGLIGIBLE_HULL_RATIO 1e-9
+
+void sr_explain_failure(SR_ModelStatus st, const double p[SR_P_COUNT], const double x[SR_NX],
+                        char *text, size_t size)
+{
+    if (st == SR_NONFINITE) {
+        snprintf(text, size, "the equations produced a non-finite value (a state, input or "
+                 "parameter too large for double precision)");
+        return;
+    }
+    if (st != SR_SINGULAR) {
+        snprintf(text, size, "no error");
+        return;
+    }
+    char where[96] = "";
+    if (x) snprintf(where, sizeof(where), " at theta = %g rad, beta = %g rad", x[SR_X_theta], x[SR_X_beta]);
+    const double m_H = p[SR_P_m_H], others = p[SR_P_m_Y] + p[SR_P_m_P];
+    if (m_H < SR_NEGLIGIBLE_HULL_RATIO * others) {
+        /* at theta = +-90 deg the spin axis is vertical: spinning the hull
+           rolls nothing, so nothing but the hull's own inertia resists psi */
+        snprintf(text, size, "singular mass matrix%s: the hull mass m_H = %g kg is negligible "
+                 "against m_Y + m_P = %g kg, and at theta = +-90 deg only the hull's own inertia "
+                 "2/3 m_H R_s^2 = %g kg m^2 resists its spin psi", where, m_H, others,
+                 2.0 / 3.0 * m_H * p[SR_P_R_s] * p[SR_P_R_s]);
+    } else {
+        snprintf(text, size, "singular mass matrix%s with m_H = %g kg, m_Y = %g kg, m_P = %g kg, "
+                 "R_s = %g m, R_p = %g m (not positive definite to working precision)", where, m_H,
+                 p[SR_P_m_Y], p[SR_P_m_P], p[SR_P_R_s], p[SR_P_R_p]);
+    }
 }

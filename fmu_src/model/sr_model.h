@@ -24,8 +24,10 @@ typedef struct {
 } SR_Eval;
 
 /* dx = dx/dt at x. Returns SR_SINGULAR when the mass matrix is not positive
-   definite (theta at +-90 deg) and SR_NONFINITE when any result is not a
-   finite number; dx is then not meaningful. */
+   definite to working precision (it is regular in every configuration,
+   theta = +-90 deg included, unless the hull's mass is negligible: then at
+   theta = +-90 deg) and SR_NONFINITE when any result is not a finite
+   number; dx is then not meaningful. */
 SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
                               const double x[SR_NX], double dx[SR_NX], SR_Eval *ev);
 
@@ -46,8 +48,15 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
 /* Kinetic plus potential energy at x. */
 double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX]);
 
-/* Validate a parameter set: 0 if valid, else -1 with a message naming the
-   variable, its value and the allowed range written to msg. */
-int sr_check_parameters(const double p[SR_P_COUNT], char *msg, size_t msg_size);
+/* Whether the parameters describe a robot that can be built (R_p < R_s):
+   0, else -1 with the reason written to why. The range of each parameter on
+   its own is the variable table's, checked by the instance. */
+int sr_check_physical(const double p[SR_P_COUNT], char *why, size_t why_size);
+
+/* What a failure of the functions above means at (p, x), in words, naming
+   the configuration (x may be NULL when it is not known) and the parameters
+   that cause it. */
+void sr_explain_failure(SR_ModelStatus st, const double p[SR_P_COUNT], const double x[SR_NX],
+                        char *text, size_t size);
 
 #endif

@@ -50,6 +50,17 @@ const SR_Variable SR_VARIABLES[] = {
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
 
+const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT] = {
+    "logEvents",
+    "logStatusWarning",
+    "logStatusDiscard",
+    "logStatusError",
+    "logSolver",
+};
+
+const char *const SR_CAUSALITY_NAMES[5] = {"parameter", "input", "output", "local", "independent"};
+const char *const SR_VARIABILITY_NAMES[3] = {"fixed", "tunable", "continuous"};
+
 const SR_Variable *sr_variable(unsigned vr)
 {
     /* the table is sorted by value reference */

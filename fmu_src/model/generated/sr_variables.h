@@ -101,9 +101,18 @@ enum {
     SR_VR_MAX = 74
 };
 
+/* The log categories modelDescription.xml declares, in its order. */
+typedef enum {
+    SR_LOG_logEvents = 0,
+    SR_LOG_logStatusWarning = 1,
+    SR_LOG_logStatusDiscard = 2,
+    SR_LOG_logStatusError = 3,
+    SR_LOG_logSolver = 4,
+    SR_LOG_CATEGORY_COUNT = 5
+} SR_LogCategory;
+
 typedef enum { SR_FLOAT64, SR_BOOLEAN } SR_VarType;
-typedef enum { SR_CAUSALITY_PARAMETER, SR_CAUSALITY_INPUT, SR_CAUSALITY_OUTPUT,
-               SR_CAUSALITY_LOCAL, SR_CAUSALITY_INDEPENDENT } SR_Causality;
+typedef enum { SR_CAUSALITY_PARAMETER, SR_CAUSALITY_INPUT, SR_CAUSALITY_OUTPUT, SR_CAUSALITY_LOCAL, SR_CAUSALITY_INDEPENDENT } SR_Causality;
 typedef enum { SR_FIXED, SR_TUNABLE, SR_CONTINUOUS } SR_Variability;
 typedef enum { SR_SLOT_TIME, SR_SLOT_PARAMETER, SR_SLOT_INPUT, SR_SLOT_STATE,
                SR_SLOT_DERIVATIVE, SR_SLOT_OUTPUT } SR_Slot;
@@ -125,6 +134,10 @@ typedef struct {
 
 extern const SR_Variable SR_VARIABLES[];
 extern const size_t SR_VARIABLE_COUNT;
+/* Names as modelDescription.xml writes them, indexed by the enums above. */
+extern const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT];
+extern const char *const SR_CAUSALITY_NAMES[5];
+extern const char *const SR_VARIABILITY_NAMES[3];
 
 /* The variable with value reference vr, or NULL. */
 const SR_Variable *sr_variable(unsigned vr);
