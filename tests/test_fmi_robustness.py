@@ -675,15 +675,18 @@ def test_model_exchange_rejects_non_finite_states_and_time(make, version, value)
 
 
 # --------------------------------------- 4. singularities, bounded work ---
-SINGULAR_PATTERN = r"theta|singular|90 ?deg"
 TUMBLE = {"theta": 1.5, "theta_dot": 20.0}    # servo off: reaches theta = 90 deg within ms
 STEP_DEADLINE = 60.0                           # s: far beyond any DoStep of these tests
 
 
 # With a hull of negligible mass the mass matrix is singular at theta = 90 deg
-# (only the hull's inertia tells heading from spin there): the FMU's handling
-# of a singular configuration, which default parameters never reach.
+# (the spin axis is vertical there, so only the hull's own inertia resists its
+# spin): the FMU's handling of a singular configuration, which default
+# parameters never reach. The message must say so: what is singular, where,
+# and the parameter that makes it so (not theta = 90 deg as the cause).
 SINGULAR_HULL = {"m_H": 1e-14}
+SINGULAR_MESSAGE = ("singular mass matrix", names_value("theta", math.pi / 2), names_value("m_H", 1e-14),
+                    "negligible")
 
 
 @versions
@@ -709,8 +712,7 @@ def test_exit_initialization_at_a_singular_configuration_is_an_error(make, versi
     assert_ok(robot, robot.set(theta=math.pi / 2, **SINGULAR_HULL), "Set")
     assert_ok(robot, robot.enter_init(), "EnterInitializationMode")
     robot.take_log()
-    assert_reported(robot.exit_init(), robot.take_log(), ERROR, "ExitInitializationMode", "singular",
-                    SINGULAR_PATTERN)
+    assert_reported(robot.exit_init(), robot.take_log(), ERROR, "ExitInitializationMode", *SINGULAR_MESSAGE)
 
 
 @versions
@@ -722,7 +724,8 @@ def test_model_exchange_at_a_singular_configuration_is_discarded_with_the_last_g
     x[STATES.index("theta")] = math.pi / 2
     assert_ok(me, me.set_states(list(x)), "SetContinuousStates")
     me.take_log()
-    assert_reported(me.try_derivatives()[0], me.take_log(), DISCARD, "singular", SINGULAR_PATTERN)
+    assert_reported(me.try_derivatives()[0], me.take_log(), DISCARD,
+                    fmi_name(version, "GetContinuousStateDerivatives"), *SINGULAR_MESSAGE)
     status, outputs = me.try_get(*OUTPUTS)
     assert status in (OK, DISCARD), STATUS_NAME[status]
     np.testing.assert_array_equal(outputs, good_outputs, err_msg="outputs are not the last good values")

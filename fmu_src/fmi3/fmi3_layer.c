@@ -17,10 +17,9 @@ static void forward(const SR_Logger *logger, const char *instance_name, SR_Statu
     log(logger->environment, (fmi3Status)status, category, message);
 }
 
-static fmi3Instance instantiate(const char *function, SR_InterfaceType type, fmi3String instanceName,
-                                fmi3String instantiationToken, fmi3Boolean loggingOn,
-                                fmi3Boolean eventModeUsed, size_t nRequiredIntermediateVariables,
-                                fmi3InstanceEnvironment instanceEnvironment,
+/* What the three Instantiate functions have in common. */
+static SR_Instantiation request(SR_InterfaceType type, fmi3String instanceName, fmi3String instantiationToken,
+                                fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
                                 fmi3LogMessageCallback logMessage)
 {
     const SR_Instantiation rq = {
@@ -29,11 +28,9 @@ static fmi3Instance instantiate(const char *function, SR_InterfaceType type, fmi
         .instantiation_token = instantiationToken,
         .boolean_type = SR_BOOLEAN_C99,
         .logging_on = loggingOn,
-        .event_mode_used = eventModeUsed,
-        .n_required_intermediate_variables = nRequiredIntermediateVariables,
         .logger = {forward, (SR_AnyFunction)logMessage, instanceEnvironment},
     };
-    return sr_instantiate(function, &rq);
+    return rq;
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -44,8 +41,9 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3LogMessageCallback logMessage)
 {
     (void)resourcePath; (void)visible;
-    return instantiate(__func__, SR_MODEL_EXCHANGE, instanceName, instantiationToken, loggingOn, fmi3False, 0,
-                       instanceEnvironment, logMessage);
+    const SR_Instantiation rq = request(SR_MODEL_EXCHANGE, instanceName, instantiationToken, loggingOn,
+                                        instanceEnvironment, logMessage);
+    return sr_instantiate(__func__, &rq);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -60,8 +58,11 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
 {
     (void)resourcePath; (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
-    return instantiate(__func__, SR_CO_SIMULATION, instanceName, instantiationToken, loggingOn, eventModeUsed,
-                       nRequiredIntermediateVariables, instanceEnvironment, logMessage);
+    SR_Instantiation rq = request(SR_CO_SIMULATION, instanceName, instantiationToken, loggingOn,
+                                  instanceEnvironment, logMessage);
+    rq.event_mode_used = eventModeUsed;
+    rq.n_required_intermediate_variables = nRequiredIntermediateVariables;
+    return sr_instantiate(__func__, &rq);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -73,8 +74,9 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3UnlockPreemptionCallback unlockPreemption)
 {
     (void)resourcePath; (void)visible; (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
-    return instantiate(__func__, SR_SCHEDULED_EXECUTION, instanceName, instantiationToken, loggingOn, fmi3False,
-                       0, instanceEnvironment, logMessage);
+    const SR_Instantiation rq = request(SR_SCHEDULED_EXECUTION, instanceName, instantiationToken, loggingOn,
+                                        instanceEnvironment, logMessage);
+    return sr_instantiate(__func__, &rq);
 }
 
 void fmi3FreeInstance(fmi3Instance instance) { sr_free_instance(instance); }

@@ -62,10 +62,11 @@ typedef struct {
 SR_Instance *sr_instantiate(const char *function, const SR_Instantiation *request);
 void sr_free_instance(SR_Instance *inst);      /* NULL: nothing */
 
-/* Every FMI function on an instance starts here: records function (its
-   __func__) for the messages, then checks that inst is not NULL, that its
-   phase is one of phases and its interface one of interfaces. Returns 1 if
-   the call may go on, else 0 with an Error logged (nothing changed). */
+/* Every FMI function on an instance starts here. Returns 0 for a NULL inst;
+   else records function (the layer's __func__) for every message of the
+   call, and returns 1 if the instance's phase is one of phases and its
+   interface one of interfaces, else 0 with an Error logged and nothing
+   else changed. */
 int sr_begin(SR_Instance *inst, const char *function, unsigned phases, unsigned interfaces);
 
 /* The first statement of a layer's FMI function: declares inst from the
