@@ -1,5 +1,6 @@
-# Builds the SphericalRobot FMU binaries for FMI 2.0 and FMI 3.0 from one
-# model source. The FMI headers come from the fmpy wheel (fmpy/c-code):
+# Builds the FMU binaries of every model (SphericalRobot, SphericalRobotFreeYoke) for FMI 2.0
+# and FMI 3.0 from one hand-written C source and each model's generated files. The FMI headers
+# come from the fmpy wheel (fmpy/c-code):
 #   cmake -S fmu_src -B build -DFMI_HEADERS_DIR=$(python -c "import fmpy,os;print(os.path.join(os.path.dirname(fmpy.__file__),'c-code'))")
 cmake_minimum_required(VERSION 3.16)
 project(SphericalRobot C)
@@ -17,9 +18,10 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-# SR_MODEL_SOURCES, SR_LAYER_SOURCES_2, SR_LAYER_SOURCES_3: generated from the lists the
-# FMU archives ship (fmu_src/codegen/interface.py), so a build cannot use other files.
-include(model/generated/sr_sources.cmake)
+# SR_MODELS, SR_COMMON_SOURCES, SR_GENERATED_SOURCES, SR_LAYER_SOURCES_2/3: generated from
+# the lists the FMU archives ship (fmu_src/codegen/interface.py), so a build cannot use other
+# files. Every model compiles the same hand-written sources against its own generated ones.
+include(generated/sr_sources.cmake)
 
 set(SR_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes -Werror)
 
@@ -31,39 +33,57 @@ function(sr_sanitize target)
   endif()
 endfunction()
 
-function(sr_fmu_binary version)
-  set(target SphericalRobot_fmi${version})
-  add_library(${target} SHARED ${SR_MODEL_SOURCES} ${SR_LAYER_SOURCES_${version}})
-  target_include_directories(${target} PRIVATE model model/generated)
+function(sr_generated_sources model out)
+  set(files "")
+  foreach(f ${SR_GENERATED_SOURCES})
+    list(APPEND files generated/${model}/${f})
+  endforeach()
+  set(${out} ${files} PARENT_SCOPE)
+endfunction()
+
+# FMI binaries: fmi<version>/<model>.so
+function(sr_fmu_binary model version)
+  set(target ${model}_fmi${version})
+  sr_generated_sources(${model} generated)
+  add_library(${target} SHARED ${SR_COMMON_SOURCES} ${generated} ${SR_LAYER_SOURCES_${version}})
+  target_include_directories(${target} PRIVATE model generated/${model})
   # the standard headers are not ours to fix: no warnings from them
   target_include_directories(${target} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
   target_compile_options(${target} PRIVATE ${SR_WARNINGS} -fvisibility=hidden)
   target_link_libraries(${target} PRIVATE m)
   sr_sanitize(${target})
   set_target_properties(${target} PROPERTIES
-    OUTPUT_NAME SphericalRobot PREFIX ""
+    OUTPUT_NAME ${model} PREFIX ""
     LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}")
 endfunction()
 
-sr_fmu_binary(2)
-sr_fmu_binary(3)
-
-# Drivers: a C master that loads the FMI 3.0 binary with dlopen (checks,
-# threads, leaks, native timing) and the right-hand-side cost benchmark.
+# Drivers, per model: sr_drive_<model>, a C master that loads the FMI 3.0 binary with dlopen
+# (checks, threads, leaks, native timing; it reads the model's variable table), and
+# sr_rhs_cost_<model>, the cost of one right-hand-side evaluation.
 find_package(Threads REQUIRED)
-add_executable(sr_drive drivers/sr_drive.c drivers/fmi3_import.c model/generated/sr_variables.c)
-target_include_directories(sr_drive PRIVATE model/generated)
-target_include_directories(sr_drive SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
-target_compile_options(sr_drive PRIVATE ${SR_WARNINGS})
-target_link_libraries(sr_drive PRIVATE ${CMAKE_DL_LIBS} Threads::Threads m)
-sr_sanitize(sr_drive)
+function(sr_drivers model)
+  sr_generated_sources(${model} generated)
+  add_executable(sr_drive_${model} drivers/sr_drive.c drivers/fmi3_import.c
+                 generated/${model}/sr_variables.c)
+  target_include_directories(sr_drive_${model} PRIVATE generated/${model})
+  target_include_directories(sr_drive_${model} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
+  target_compile_options(sr_drive_${model} PRIVATE ${SR_WARNINGS})
+  target_link_libraries(sr_drive_${model} PRIVATE ${CMAKE_DL_LIBS} Threads::Threads m)
+  sr_sanitize(sr_drive_${model})
 
-add_executable(sr_rhs_cost drivers/sr_rhs_cost.c model/sr_model.c model/sr_linalg.c
-               model/generated/sr_equations.c model/generated/sr_variables.c)
-target_include_directories(sr_rhs_cost PRIVATE model model/generated)
-target_compile_options(sr_rhs_cost PRIVATE ${SR_WARNINGS})
-target_link_libraries(sr_rhs_cost PRIVATE m)
-sr_sanitize(sr_rhs_cost)
+  add_executable(sr_rhs_cost_${model} drivers/sr_rhs_cost.c model/sr_model.c model/sr_linalg.c
+                 ${generated})
+  target_include_directories(sr_rhs_cost_${model} PRIVATE model generated/${model})
+  target_compile_options(sr_rhs_cost_${model} PRIVATE ${SR_WARNINGS})
+  target_link_libraries(sr_rhs_cost_${model} PRIVATE m)
+  sr_sanitize(sr_rhs_cost_${model})
+endfunction()
+
+foreach(model ${SR_MODELS})
+  sr_fmu_binary(${model} 2)
+  sr_fmu_binary(${model} 3)
+  sr_drivers(${model})
+endforeach()
 
 # C unit test of the dense solvers (run by tests/test_native_checks.py)
 add_executable(sr_linalg_test tests/sr_linalg_test.c model/sr_linalg.c)

@@ -46,7 +46,7 @@ def sanitizer_build(tmp_path_factory):
     per session for every test that needs them."""
     out = tmp_path_factory.mktemp("sanitized")
     fmus = fmu_build.build(out, sanitize=True)
-    return {"fmus": fmus, "dir": out, "cmake": out / "cmake-build"}
+    return {"fmus": fmus["paper"], "all": fmus, "dir": out, "cmake": out / "cmake-build"}
 
 
 @pytest.fixture(scope="session")
@@ -55,7 +55,7 @@ def fmus(request, sanitized, tmp_path_factory):
     build under --sanitize)."""
     if sanitized:
         return request.getfixturevalue("sanitizer_build")["fmus"]
-    return fmu_build.build(tmp_path_factory.mktemp("fmus"))
+    return fmu_build.build(tmp_path_factory.mktemp("fmus"))["paper"]
 
 
 @pytest.fixture(scope="session")

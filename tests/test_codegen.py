@@ -9,6 +9,8 @@ import pytest
 from spherical_robot.codegen import derive_equations as d
 from spherical_robot.codegen import interface
 
+P, F = d.PAPER, d.FREE_YOKE
+
 
 # the SymPy derivation takes about 30 s: run once, shared by both tests, and only in full runs
 GENERATORS = pytest.mark.parametrize("generator", [interface, pytest.param(d, marks=pytest.mark.slow)],
@@ -43,14 +45,14 @@ def _same(a, b):
 
 def test_angular_velocities_match_paper_eqs_1_to_3():
     c, s = sp.cos, sp.sin
-    phi_dot, theta_dot, psi_dot, beta_dot = d.U
-    theta, psi, beta = d.theta, d.psi, d.beta
+    phi_dot, theta_dot, psi_dot, beta_dot = P.U
+    theta, psi, beta = P.theta, P.psi, P.beta
     paper_Y = [theta_dot, phi_dot * c(theta), -phi_dot * s(theta)]
     paper_P = [beta_dot + theta_dot, phi_dot * c(beta + theta), -phi_dot * s(beta + theta)]
     paper_H = [theta_dot * c(psi) + phi_dot * c(theta) * s(psi),
                phi_dot * c(psi) * c(theta) - theta_dot * s(psi),
                psi_dot - phi_dot * s(theta)]
-    w_Y, w_P, w_H = d.angular_velocities()
+    w_Y, w_P, w_H = P.angular_velocities
     for derived, paper in ((w_Y, paper_Y), (w_P, paper_P), (w_H, paper_H)):
         for a, b in zip(derived, paper):
             assert _same(a, b), (a, b)
@@ -58,14 +60,14 @@ def test_angular_velocities_match_paper_eqs_1_to_3():
 
 def test_rolling_constraints_match_paper():
     c, s = sp.cos, sp.sin
-    phi, theta = d.phi, d.theta
-    phi_dot, theta_dot, psi_dot, _ = d.U
-    R_s = d.R_s
-    v = d.rolling_velocity()
+    phi, theta = P.phi, P.theta
+    phi_dot, theta_dot, psi_dot, _ = P.U
+    R_s = P.R_s
+    v = P.rolling_velocity
     assert _same(v[0], R_s * (theta_dot * s(phi) - psi_dot * c(phi) * c(theta)))
     assert v[1] == 0
     assert _same(v[2], R_s * (theta_dot * c(phi) + psi_dot * s(phi) * c(theta)))
-    a1, a2 = d.constraint_vectors()
+    a1, a2 = P.constraint_vectors()
     paper_a1 = [1, 0, 0, -R_s * s(phi), R_s * c(phi) * c(theta), 0]
     paper_a2 = [0, 1, 0, -R_s * c(phi), -R_s * s(phi) * c(theta), 0]
     for derived, paper in ((a1, paper_a1), (a2, paper_a2)):
@@ -74,10 +76,10 @@ def test_rolling_constraints_match_paper():
 
 
 def test_mass_matrix_is_symmetric_and_positive_at_rest():
-    M, _ = d.reduced_dynamics()
+    M, _ = P.reduced_dynamics
     assert sp.simplify(M - M.T) == sp.zeros(4, 4)
-    values = {d.PARAMETER[v.name]: v.start for v in interface.slot_members("parameter")}
-    values.update({d.theta: 0.1, d.beta: 0.2})
+    values = {P.PARAMETER[v.name]: v.start for v in interface.PAPER.slot_members("parameter")}
+    values.update({P.theta: 0.1, P.beta: 0.2})
     Mn = M.subs(values).evalf()
     assert all(ev > 0 for ev in Mn.eigenvals(multiple=True))
 
@@ -85,35 +87,35 @@ def test_mass_matrix_is_symmetric_and_positive_at_rest():
 def test_parameters_and_inputs_are_the_tables():
     """The derivation's parameters and inputs are the variable table's, and the
     generated C reads them by the table's names only (no positional list)."""
-    assert list(d.PARAMETER) == [v.name for v in interface.slot_members("parameter")]
-    assert list(d.INPUT) == [v.name for v in interface.slot_members("input")]
-    _, c = d.emit_c()
+    assert list(P.PARAMETER) == [v.name for v in interface.PAPER.slot_members("parameter")]
+    assert list(P.INPUT) == [v.name for v in interface.PAPER.slot_members("input")]
+    _, c = d.emit_c(P)
     assert re.findall(r"\b(?:p|in)\[\d", c) == []
     reads = re.findall(r"= (p|in)\[SR_(?:P|IN)_(\w+)\];", c)
-    assert {n for a, n in reads if a == "p"} <= set(d.PARAMETER)
-    assert {n for a, n in reads if a == "in"} == set(d.INPUT)
+    assert {n for a, n in reads if a == "p"} <= set(P.PARAMETER)
+    assert {n for a, n in reads if a == "in"} == set(P.INPUT)
 
 
 def test_state_layout_is_checked(monkeypatch):
     """The C passes &x[SR_X_phi] and &x[SR_X_phi_dot] as q and u; a table whose
     states broke those runs is refused when regenerating."""
-    d.check_state_layout()
-    states = interface.slot_members("state")
+    P.check_state_layout()
+    states = interface.PAPER.slot_members("state")
     swapped = [states[1], states[0]] + states[2:]
-    real = interface.slot_members
-    monkeypatch.setattr(interface, "slot_members",
-                        lambda slot: swapped if slot == "state" else real(slot))
+    real = interface.Model.slot_members
+    monkeypatch.setattr(interface.Model, "slot_members",
+                        lambda self, slot: swapped if slot == "state" else real(self, slot))
     with pytest.raises(ValueError, match="one run"):
-        d.check_state_layout()
+        P.check_state_layout()
 
 
 def test_gravity_feedforward_is_derived_from_the_potential():
     c, s = sp.cos, sp.sin
-    tau_g = d.gravity_feedforward()
-    assert _same(tau_g, d.m_P * d.g * d.R_p * s(d.theta + d.beta))
+    tau_g = P.gravity_feedforward()
+    assert _same(tau_g, P.m_P * P.g * P.R_p * s(P.theta + P.beta))
     # it holds the pendulum: at rest the derived dynamics' beta row is -dV/dbeta
-    _, f = d.reduced_dynamics()
-    at_rest = {w: 0 for w in d.U}
+    _, f = P.reduced_dynamics
+    at_rest = {w: 0 for w in P.U}
     assert _same(f[3].subs(at_rest) + tau_g, 0)
 
 
@@ -122,30 +124,30 @@ def test_gravity_feedforward_of_a_pitching_yoke():
     alpha about its z axis, G_R_P = R_Y(phi) R_X(theta) R_Z(alpha) R_X(beta)."""
     c, s = sp.cos, sp.sin
     alpha = sp.Symbol("alpha", real=True)
-    rotation = d.R_Y(d.phi) * d.R_X(d.theta) * d.R_Z(alpha) * d.R_X(d.beta)
-    tau_g = d.gravity_feedforward(d.pendulum_potential(rotation))
-    expected = d.m_P * d.g * d.R_p * (s(d.theta) * c(d.beta) + c(alpha) * c(d.theta) * s(d.beta))
+    rotation = d.R_Y(P.phi) * d.R_X(P.theta) * d.R_Z(alpha) * d.R_X(P.beta)
+    tau_g = P.gravity_feedforward(P.pendulum_potential(rotation))
+    expected = P.m_P * P.g * P.R_p * (s(P.theta) * c(P.beta) + c(alpha) * c(P.theta) * s(P.beta))
     assert _same(tau_g, expected)
-    assert _same(tau_g.subs(alpha, 0), d.gravity_feedforward())
+    assert _same(tau_g.subs(alpha, 0), P.gravity_feedforward())
 
 
 def test_servo_law_is_the_papers():
-    T_s, T_p = (t.doit() for t in d.servo_torques())
-    assert _same(T_s, d.T_s_in + d.k_psi_dot * (d.psi_dot_ref - d.psi_dot))
-    assert _same(T_p, d.T_p_in + d.m_P * d.g * d.R_p * sp.sin(d.theta + d.beta)
-                 + d.k_beta * (d.beta_ref - d.beta) - d.d_beta * d.beta_dot)
+    T_s, T_p = (t.doit() for t in P.servo_torques)
+    assert _same(T_s, P.T_s_in + P.k_psi_dot * (P.psi_dot_ref - P.psi_dot))
+    assert _same(T_p, P.T_p_in + P.m_P * P.g * P.R_p * sp.sin(P.theta + P.beta)
+                 + P.k_beta * (P.beta_ref - P.beta) - P.d_beta * P.beta_dot)
 
 
 def _servo_point(rng):
     p = {v.name: v.start * (1.0 + 0.3 * rng.uniform(-1, 1))
-         for v in interface.slot_members("parameter")}
-    inputs = {name: rng.normal() for name in d.INPUT}
+         for v in interface.PAPER.slot_members("parameter")}
+    inputs = {name: rng.normal() for name in P.INPUT}
     return p, inputs, rng.normal(size=4), rng.normal(size=4)
 
 
 def test_generated_servo_jacobian_matches_finite_differences():
     """The layout of dT_dx (columns (q, u)) and dT_din (columns: the table's inputs)."""
-    from spherical_robot import generated_equations as eq
+    from spherical_robot.equations import paper as eq
     rng = np.random.default_rng(7)
     for _ in range(5):
         p, inputs, q, u = _servo_point(rng)
@@ -159,7 +161,7 @@ def test_generated_servo_jacobian_matches_finite_differences():
             fd = (np.array(eq.servo(p, inputs, up[:4], up[4:]))
                   - np.array(eq.servo(p, inputs, dn[:4], dn[4:]))) / (2 * h)
             np.testing.assert_allclose(dT_dx[:, k], fd, rtol=1e-7, atol=1e-7)
-        for k, name in enumerate(d.INPUT):
+        for k, name in enumerate(P.INPUT):
             up, dn = dict(inputs), dict(inputs)
             up[name] += h
             dn[name] -= h
@@ -170,10 +172,74 @@ def test_generated_servo_jacobian_matches_finite_differences():
 def test_generated_gravity_feedforward_is_the_servos():
     """gravity_feedforward alone (the MuJoCo runner's motor) is the servo's T_p
     without gains and inputs, to the last bit."""
-    from spherical_robot import generated_equations as eq
+    from spherical_robot.equations import paper as eq
     rng = np.random.default_rng(8)
     for _ in range(5):
         p, _, q, u = _servo_point(rng)
         p.update(k_psi_dot=0.0, k_beta=0.0, d_beta=0.0)
-        zero = {name: 0.0 for name in d.INPUT}
+        zero = {name: 0.0 for name in P.INPUT}
         assert eq.servo(p, zero, q, u)[1] == eq.gravity_feedforward(p, q)
+
+
+# ------------------------------------------------ the free-yoke model's derivation ---
+# Deriving the free-yoke model takes minutes: these tests share the Robot's cached steps
+# with the regeneration test above and run in full runs only.
+
+@pytest.mark.slow
+def test_free_yoke_constraints_at_a_level_yoke_are_the_papers():
+    """At alpha = 0 and alpha_dot = 0 the derived rolling constraints of the free-yoke model
+    are the paper's, symbol for symbol (X_dot = -R_s w_z, Z_dot = R_s w_x in both)."""
+    level = {F.alpha: 0, F.alpha_dot: 0}
+    for v_f, v_p in zip(F.rolling_velocity, P.rolling_velocity):
+        assert sp.expand(v_f.subs(level) - v_p) == 0
+    rates_p = [r for r in F.Q_DOT if r != F.alpha_dot]
+    for a_f, a_p in zip(F.constraint_vectors(), P.constraint_vectors()):
+        reduced = [a_f[F.Q_DOT.index(r)].subs(level) for r in rates_p]
+        assert [sp.expand(x - y) for x, y in zip(reduced, a_p)] == [0] * len(a_p)
+    # and with the yoke pitching, the hull spins by alpha_dot + psi_dot about the drive axis
+    c, s = sp.cos, sp.sin
+    X_dot = -F.R_s * ((F.alpha_dot + F.psi_dot) * c(F.phi) * c(F.theta) - F.U[1] * s(F.phi))
+    assert _same(F.rolling_velocity[0], X_dot)
+
+
+@pytest.mark.slow
+def test_free_yoke_gravity_feedforward_is_the_hinge_torque():
+    c, s = sp.cos, sp.sin
+    expected = F.m_P * F.g * F.R_p * (s(F.theta) * c(F.beta) + c(F.alpha) * c(F.theta) * s(F.beta))
+    assert _same(F.gravity_feedforward(), expected)
+
+
+@pytest.mark.slow
+def test_free_yoke_coordinates_are_singular_where_the_margin_says():
+    """The margin cos(theta) is zero exactly where M loses rank: at theta = 90 deg the
+    (phi, alpha) block turns about one axis."""
+    M, _ = F.reduced_dynamics
+    values = {F.PARAMETER[v.name]: v.start for v in interface.FREE_YOKE.slot_members("parameter")}
+    values.update({F.theta: sp.pi / 2, F.beta: 0.3, F.alpha: 0.2})
+    assert F.coordinate_margin().subs(values) == 0
+    assert abs(sp.Matrix(M.subs(values)).evalf().det()) < 1e-15
+    values[F.theta] = 0.4
+    assert sp.Matrix(M.subs(values)).evalf().det() > 1e-9
+
+
+def test_free_yoke_dynamics_at_a_level_yoke_are_the_papers():
+    """The generated equations of both models at alpha = alpha_dot = 0: the free-yoke model's
+    M and f without the alpha row and column are the paper's (the paper's model is the
+    free-yoke model with the yoke held level)."""
+    from spherical_robot.equations import free_yoke, paper
+    rng = np.random.default_rng(11)
+    keep = [i for i, name in enumerate(free_yoke.ANGLES) if name != "alpha"]
+    params = {v.name: v.start * (1.0 + 0.3 * rng.uniform(-1, 1))
+              for v in interface.FREE_YOKE.slot_members("parameter")}
+    for _ in range(20):
+        q_p, u_p = rng.normal(size=4), rng.normal(size=4)
+        q_f, u_f = np.zeros(5), np.zeros(5)
+        q_f[keep], u_f[keep] = q_p, u_p
+        M_p, f_p = (np.array(a) for a in paper.dynamics(params, q_p, u_p))
+        M_f, f_f = (np.array(a) for a in free_yoke.dynamics(params, q_f, u_f))
+        M_f = M_f.reshape(5, 5)[np.ix_(keep, keep)]
+        np.testing.assert_allclose(M_f, M_p.reshape(4, 4), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(f_f[keep], f_p, rtol=1e-11, atol=1e-13)
+        for name in ("energy", "rolling"):
+            np.testing.assert_allclose(getattr(free_yoke, name)(params, q_f, u_f),
+                                       getattr(paper, name)(params, q_p, u_p), rtol=1e-12, atol=1e-15)

@@ -320,7 +320,7 @@ def format_table(r: dict) -> str:
 def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=print) -> dict:
     """Build the FMUs and drivers (Release), run every engine, return the figures."""
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="sr-bench-build-"))
-    fmus = fmu_build.build(work / "fmus")
+    fmus = fmu_build.build(work / "fmus")["paper"]
     b = Bench(work / "fmus" / "cmake-build", fmus[3], config, progress)
     try:
         return b.run()

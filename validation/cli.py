@@ -48,14 +48,15 @@ def _scenario_and_parameters(name, sets):
 def _fmu_or_build(args, out: Path, version: int = 3) -> Path:
     """--fmu if given, else both FMUs built under OUT/fmus and this version's path."""
     from . import fmu_build
-    return Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[version]
+    return Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")["paper"][version]
 
 
 def cmd_build(args) -> int:
     from . import fmu_build
     fmus = fmu_build.build(Path(args.out), quiet=not args.verbose)
-    for v, p in fmus.items():
-        print(f"FMI {v}.0: {p}")
+    for model, paths in fmus.items():
+        for v, p in paths.items():
+            print(f"FMI {v}.0: {p}")
     return 0
 
 
@@ -166,7 +167,7 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build the FMI 2.0 and FMI 3.0 FMUs")
-    p.add_argument("--out", default="out", help="writes OUT/fmi2/SphericalRobot.fmu and OUT/fmi3/...")
+    p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for the models SphericalRobot and SphericalRobotFreeYoke")
     p.add_argument("--verbose", action="store_true", help="show the compiler output")
     p.set_defaults(func=cmd_build)
 

@@ -1,7 +1,9 @@
-"""Build the FMI 2.0 and FMI 3.0 FMUs: CMake for the binaries, then the archives.
+"""Build the FMI 2.0 and FMI 3.0 FMUs of every model: CMake for the binaries, then the archives.
 
 Each archive holds modelDescription.xml, the Linux binary, the C sources (a
 source FMU: `fmpy compile` rebuilds it) and, for FMI 3.0, buildDescription.xml.
+The models are the variable table's (codegen/interface.py): SphericalRobot, the
+paper's, and SphericalRobotFreeYoke, whose yoke may pitch.
 """
 from __future__ import annotations
 
@@ -17,7 +19,6 @@ from . import resources
 from .codegen import interface  # the variable table: one source of truth
 
 FMU_SRC = resources.fmu_src()
-MODEL_IDENTIFIER = interface.MODEL_IDENTIFIER
 BINARY_DIR = {2: "linux64", 3: "x86_64-linux"}
 
 
@@ -27,9 +28,9 @@ def fmi_headers_dir() -> Path:
 
 
 def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str = "Release",
-                   quiet: bool = True) -> dict[int, Path]:
-    """Configure and build both shared libraries and the C drivers
-    (fmu_src/drivers/, see validation/native.py); returns {version: library path}."""
+                   quiet: bool = True) -> dict[str, dict[int, Path]]:
+    """Configure and build every model's shared libraries and C drivers
+    (fmu_src/drivers/, see native.py); returns {model key: {version: library path}}."""
     if platform.system() != "Linux" or platform.machine() != "x86_64":
         raise RuntimeError(f"building is supported on x86_64 Linux only, not "
                            f"{platform.system()} {platform.machine()}")
@@ -41,24 +42,27 @@ def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str =
                    check=True, stdout=out)
     subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
                    check=True, stdout=out)
-    return {v: build_dir / f"fmi{v}" / f"{MODEL_IDENTIFIER}.so" for v in (2, 3)}
+    return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}.so" for v in (2, 3)}
+            for m in interface.MODELS.values()}
 
 
-def _source_files(version: int) -> list[Path]:
+def _source_files(model: interface.Model, version: int) -> list[Path]:
     rel = interface.COMMON_SOURCES + interface.LAYER_SOURCES[version] + interface.COMMON_HEADERS
-    return [FMU_SRC / r for r in rel]
+    generated = interface.GENERATED_SOURCES + interface.GENERATED_HEADERS
+    return [FMU_SRC / r for r in rel] + [FMU_SRC / model.generated_dir / g for g in generated]
 
 
-def package(version: int, binary: Path, fmu_path: Path) -> Path:
+def package(model: interface.Model, version: int, binary: Path, fmu_path: Path) -> Path:
     """Write one FMU archive."""
     fmu_path.parent.mkdir(parents=True, exist_ok=True)
+    generated = FMU_SRC / model.generated_dir
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
-        z.write(FMU_SRC / f"fmi{version}" / "modelDescription.xml", "modelDescription.xml")
-        z.write(binary, f"binaries/{BINARY_DIR[version]}/{MODEL_IDENTIFIER}.so")
-        for src in _source_files(version):
+        z.write(generated / f"fmi{version}" / "modelDescription.xml", "modelDescription.xml")
+        z.write(binary, f"binaries/{BINARY_DIR[version]}/{model.identifier}.so")
+        for src in _source_files(model, version):
             z.write(src, f"sources/{src.name}")
         if version == 3:
-            z.write(FMU_SRC / "fmi3" / "buildDescription.xml", "sources/buildDescription.xml")
+            z.write(generated / "fmi3" / "buildDescription.xml", "sources/buildDescription.xml")
     return fmu_path
 
 
@@ -85,10 +89,12 @@ def sanitizer_env(base: dict | None = None) -> dict:
 
 
 def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = False,
-          quiet: bool = True) -> dict[int, Path]:
-    """Build both FMUs into out_dir/fmi2 and out_dir/fmi3; returns {version: fmu path}."""
+          quiet: bool = True) -> dict[str, dict[int, Path]]:
+    """Build every model's FMUs into out_dir/fmi2/<model>.fmu and out_dir/fmi3/<model>.fmu;
+    returns {model key: {version: fmu path}}."""
     out_dir = Path(out_dir)
     build_dir = Path(build_dir) if build_dir else out_dir / "cmake-build"
     binaries = build_binaries(build_dir, sanitize=sanitize, quiet=quiet)
-    return {v: package(v, binaries[v], out_dir / f"fmi{v}" / f"{MODEL_IDENTIFIER}.fmu")
-            for v in (2, 3)}
+    return {m.key: {v: package(m, v, binaries[m.key][v], out_dir / f"fmi{v}" / f"{m.identifier}.fmu")
+                    for v in (2, 3)}
+            for m in interface.MODELS.values()}

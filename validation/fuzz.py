@@ -56,11 +56,11 @@ from .codegen import interface
 
 STATUS_NAMES = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LOG_CATEGORIES = frozenset(name for name, _ in interface.LOG_CATEGORIES)
-STATE_NAMES = [v.name for v in interface.slot_members("state")]
+STATE_NAMES = [v.name for v in interface.PAPER.slot_members("state")]
 NX = len(STATE_NAMES)
-VAR_BY_VR = {v.vr: v for v in interface.VARIABLES}
-FLOAT_VRS = [v.vr for v in interface.VARIABLES if v.type == "Float64"]
-BOOLEAN_VRS = [v.vr for v in interface.VARIABLES if v.type == "Boolean"]
+VAR_BY_VR = {v.vr: v for v in interface.PAPER.variables}
+FLOAT_VRS = [v.vr for v in interface.PAPER.variables if v.type == "Float64"]
+BOOLEAN_VRS = [v.vr for v in interface.PAPER.variables if v.type == "Boolean"]
 # value references the model does not have: gaps in the table, just past the
 # end, far away and the largest unsigned int
 INVALID_VRS = [12, 19, 31, 39, 51, 59, 64, 69, 75, 76, 1000, 65535, 2**31, 2**32 - 1]
@@ -1279,10 +1279,10 @@ def default_fmus(sanitize: bool, fmu_dir: Path | None = None) -> dict:
     working directory)."""
     from . import fmu_build
     out = Path(fmu_dir) if fmu_dir else Path("out") / ("fuzz-sanitize" if sanitize else "fuzz")
-    paths = {v: out / f"fmi{v}" / f"{fmu_build.MODEL_IDENTIFIER}.fmu" for v in (2, 3)}
+    paths = {v: out / f"fmi{v}" / f"{interface.PAPER.identifier}.fmu" for v in (2, 3)}
     if fmu_dir and all(p.exists() for p in paths.values()):
         return paths
-    return fmu_build.build(out, sanitize=sanitize)
+    return fmu_build.build(out, sanitize=sanitize)["paper"]
 
 
 def under_sanitizer() -> bool:
@@ -1328,7 +1328,7 @@ def fmu_leaks() -> list[str]:
         text = tmp.read().decode("utf-8", "replace")
     if not found:
         return []
-    binary = f"{interface.MODEL_IDENTIFIER}.so"
+    binary = f"{interface.PAPER.identifier}.so"
     blocks = re.split(r"\n(?=(?:Direct|Indirect) leak of)", text)
     return ["\n".join(b.strip().splitlines()[:6]) for b in blocks if "leak of" in b and binary in b]
 

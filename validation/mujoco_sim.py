@@ -94,7 +94,7 @@ from typing import Callable, Mapping
 import mujoco
 import numpy as np
 
-from . import generated_equations as eq
+from .equations import paper as eq
 from . import resources
 from .rotations import rot_x, rot_y, rot_z  # noqa: F401  (part of this module's API)
 

@@ -10,19 +10,17 @@ import json
 import subprocess
 from pathlib import Path
 
-from . import fmu_build
+from .codegen import interface
 from .scenarios import Scenario
-
-MODEL_IDENTIFIER = fmu_build.MODEL_IDENTIFIER
 
 
 class DriverError(RuntimeError):
     pass
 
 
-def binary(build_dir: Path) -> Path:
-    """The FMI 3.0 shared library of a CMake build folder."""
-    return Path(build_dir) / "fmi3" / f"{MODEL_IDENTIFIER}.so"
+def binary(build_dir: Path, model: str = "paper") -> Path:
+    """The FMI 3.0 shared library of a model in a CMake build folder."""
+    return Path(build_dir) / "fmi3" / f"{interface.model(model).identifier}.so"
 
 
 def scenario_args(scenario: Scenario, params: dict | None = None, *, step: float,
@@ -43,12 +41,13 @@ def scenario_args(scenario: Scenario, params: dict | None = None, *, step: float
 
 
 def run(build_dir: Path, command: str, args: list[str] = (), *, wrapper: list[str] = (),
-        env: dict | None = None, timeout: float = 600) -> dict:
+        env: dict | None = None, timeout: float = 600, model: str = "paper") -> dict:
     """Run `sr_drive BINARY command args` (optionally under `wrapper`, e.g.
     valgrind); returns its JSON. Raises DriverError with its stderr when it
     fails, so that a failed check says why."""
     build_dir = Path(build_dir)
-    cmd = [*wrapper, str(build_dir / "sr_drive"), str(binary(build_dir)), command, *args]
+    identifier = interface.model(model).identifier
+    cmd = [*wrapper, str(build_dir / f"sr_drive_{identifier}"), str(binary(build_dir, model)), command, *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if proc.returncode != 0:
         raise DriverError(f"{' '.join(cmd)} exited with {proc.returncode}:\n"
@@ -56,8 +55,8 @@ def run(build_dir: Path, command: str, args: list[str] = (), *, wrapper: list[st
     return _json(proc.stdout, cmd, proc.stderr)
 
 
-def rhs_cost(build_dir: Path, calls: int = 2_000_000) -> dict:
-    cmd = [str(Path(build_dir) / "sr_rhs_cost"), "--calls", str(calls)]
+def rhs_cost(build_dir: Path, calls: int = 2_000_000, model: str = "paper") -> dict:
+    cmd = [str(Path(build_dir) / f"sr_rhs_cost_{interface.model(model).identifier}"), "--calls", str(calls)]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise DriverError(f"{' '.join(cmd)} exited with {proc.returncode}: {proc.stderr}")

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import generated_equations as eq
+from .equations import paper as eq
 from .scenarios import STATE_NAMES, Scenario
 
 IX = {name: i for i, name in enumerate(STATE_NAMES)}

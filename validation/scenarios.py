@@ -10,11 +10,11 @@ from dataclasses import dataclass, field
 
 from .codegen import interface
 
-PARAMETER_NAMES = [v.name for v in interface.slot_members("parameter")]
-STATE_NAMES = [v.name for v in interface.slot_members("state")]
-INPUT_NAMES = [v.name for v in interface.slot_members("input")]
+PARAMETER_NAMES = [v.name for v in interface.PAPER.slot_members("parameter")]
+STATE_NAMES = [v.name for v in interface.PAPER.slot_members("state")]
+INPUT_NAMES = [v.name for v in interface.PAPER.slot_members("input")]
 DEFAULT_PARAMETERS = {v.name: (bool(v.start) if v.type == "Boolean" else v.start)
-                      for v in interface.slot_members("parameter")}
+                      for v in interface.PAPER.slot_members("parameter")}
 
 
 @dataclass(frozen=True)

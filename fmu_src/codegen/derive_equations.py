@@ -10,11 +10,21 @@ Lagrange-d'Alembert principle with the multipliers eliminated:
     u  = (phi_dot, theta_dot, psi_dot, beta_dot) independent velocities
     q_dot = S(q) u                               (the constraints a1, a2)
     S^T [ M_q q_ddot + c(q, q_dot) + dV/dq - Q ] = 0
-      =>  M(q) u_dot = f(q, u) + (0, 0, T_s, T_p)
+      =>  M(q) u_dot = f(q, u) + B (T_s, T_p)
 
-with M = S^T M_q S and f = -S^T (M_q S_dot u + c + dV/dq).  S^T Q = (0, 0, T_s,
-T_p) because Q has no X or Z component.  The paper's inner loops (servo = true)
-are derived here too, their gravity feed-forward from the same potential V.
+with M = S^T M_q S and f = -S^T (M_q S_dot u + c + dV/dq) + S^T Q_yoke, where B
+puts T_s on psi and T_p on beta (S^T Q = Q on the angles because Q has no X or Z
+component). The paper's inner loops (servo = true) are derived here too, their
+gravity feed-forward from the same potential V.
+
+The same derivation serves both models (Robot below): the paper's, whose yoke
+stays level, G_R_Y = R_Y(phi) R_X(theta), and the free-yoke model, whose yoke
+may pitch about the drive axis, G_R_Y = R_Y(phi) R_X(theta) R_Z(alpha), with
+q = (X, Z, phi, theta, alpha, psi, beta) and a spring and damper on alpha
+(Q_yoke = -k_alpha alpha - d_alpha alpha_dot). In both the hull is
+G_R_Y R_Z(psi) and the pendulum G_R_Y R_X(beta), and rolling without slip is
+X_dot = -R_s w_z, Z_dot = R_s w_x with w the hull's angular velocity in the
+world frame.
 
 Parameters and inputs are the variable table's (interface.py): the generated
 code reads them by the table's names, so no second list of them exists.
@@ -36,9 +46,7 @@ from sympy.printing.numpy import NumPyPrinter
 from . import interface
 
 REPO = Path(__file__).resolve().parents[2]
-C_HEADER = REPO / "fmu_src" / "model" / "generated" / "sr_equations.h"
-C_SOURCE = REPO / "fmu_src" / "model" / "generated" / "sr_equations.c"
-PY_MODULE = REPO / "validation" / "generated_equations.py"
+
 
 # ---------------------------------------------------------------- symbols ---
 def _table_symbol(v):
@@ -49,32 +57,6 @@ def _table_symbol(v):
     if v.min > 0 or v.open_bounds:
         return sp.Symbol(v.name, positive=True)
     return sp.Symbol(v.name, nonnegative=True)
-
-
-# name -> symbol, in the table's order: the C reads p[SR_P_<name>] and
-# in[SR_IN_<name>], the Python p["<name>"] and inputs["<name>"]
-PARAMETER = {v.name: _table_symbol(v) for v in interface.slot_members("parameter")}
-INPUT = {v.name: _table_symbol(v) for v in interface.slot_members("input")}
-m_H, m_Y, m_P, R_s, R_p, g = (PARAMETER[n] for n in ("m_H", "m_Y", "m_P", "R_s", "R_p", "g"))
-k_psi_dot, k_beta, d_beta = (PARAMETER[n] for n in ("k_psi_dot", "k_beta", "d_beta"))
-T_s_in, T_p_in, psi_dot_ref, beta_ref = (INPUT[n] for n in ("T_s", "T_p", "psi_dot_ref", "beta_ref"))
-X, Z, phi, theta, psi, beta = sp.symbols("X Z phi theta psi beta", real=True)
-X_dot, Z_dot = sp.symbols("X_dot Z_dot", real=True)
-phi_dot, theta_dot, psi_dot, beta_dot = sp.symbols("phi_dot theta_dot psi_dot beta_dot", real=True)
-ANGLES = (phi, theta, psi, beta)
-U = (phi_dot, theta_dot, psi_dot, beta_dot)
-Q = (X, Z, phi, theta, psi, beta)
-Q_DOT = (X_dot, Z_dot, phi_dot, theta_dot, psi_dot, beta_dot)
-
-
-def check_state_layout():
-    """The C model passes &x[SR_X_phi] and &x[SR_X_phi_dot] as q and u: the
-    table's states must hold ANGLES and U each in one run, in this order."""
-    names = [v.name for v in interface.slot_members("state")]
-    for block in (ANGLES, U):
-        i = names.index(str(block[0]))
-        if names[i:i + len(block)] != [str(s) for s in block]:
-            raise ValueError(f"the table's states {names} do not hold {block} in one run")
 
 
 def R_X(a):
@@ -89,144 +71,264 @@ def R_Z(a):
     return sp.Matrix([[sp.cos(a), -sp.sin(a), 0], [sp.sin(a), sp.cos(a), 0], [0, 0, 1]])
 
 
-def time_derivative(expr, coords=Q, rates=Q_DOT):
-    """d/dt of an expression in q, along q_dot (chain rule)."""
-    return sum((sp.diff(expr, c) * r for c, r in zip(coords, rates)), sp.S.Zero)
-
-
-def body_angular_velocity(R):
-    """omega expressed in the body frame: skew(omega) = R^T R_dot."""
-    W = (R.T * R.applyfunc(time_derivative)).applyfunc(sp.simplify)
-    return sp.Matrix([W[2, 1], W[0, 2], W[1, 0]])
-
-
-# ------------------------------------------------- the paper's definitions ---
-G_R_Y = R_Y(phi) * R_X(theta)
-G_R_P = R_Y(phi) * R_X(theta) * R_X(beta)
-G_R_H = R_Y(phi) * R_X(theta) * R_Z(psi)
-
-I_H = sp.Rational(2, 3) * m_H * R_s**2 * sp.eye(3)
-I_Y = sp.Rational(1, 4) * sp.diag(m_Y * R_s**2, 2 * m_Y * R_s**2, m_Y * R_s**2)
-I_P = sp.Rational(1, 3) * sp.diag(m_P * R_p**2, 0, m_P * R_p**2)
-
-r_hull = sp.Matrix([X, R_s, Z])                       # hull and yoke centre
-r_P_rel = G_R_P * sp.Matrix([0, -R_p, 0])             # pendulum COM from centre
-r_P = r_hull + r_P_rel
-r_contact_to_centre = sp.Matrix([0, R_s, 0])
-
-
-@functools.lru_cache(maxsize=None)
-def angular_velocities():
-    """Body-frame angular velocities of yoke, pendulum and hull (paper eqs. 1-3)."""
-    return (body_angular_velocity(G_R_Y), body_angular_velocity(G_R_P),
-            body_angular_velocity(G_R_H))
-
-
-@functools.lru_cache(maxsize=None)
-def rolling_velocity():
-    """Hull centre velocity forced by rolling without slip: v = omega_H x r."""
-    w_G = G_R_H * angular_velocities()[2]
-    return sp.simplify(w_G.cross(r_contact_to_centre))
-
-
-def constraint_vectors():
-    """a1, a2 with a_i . q_dot = 0 (the paper's eqs. for a1 and a2)."""
-    v = rolling_velocity()
-    a1 = [sp.expand(sp.diff(X_dot - v[0], r)) for r in Q_DOT]
-    a2 = [sp.expand(sp.diff(Z_dot - v[2], r)) for r in Q_DOT]
-    return sp.Matrix(a1), sp.Matrix(a2)
-
-
-@functools.lru_cache(maxsize=None)
-def energies():
-    """Kinetic and potential energy as functions of (q, q_dot)."""
-    w_Y, w_P, w_H = angular_velocities()
-    v_hull = sp.Matrix([X_dot, 0, Z_dot])
-    v_P = v_hull + r_P_rel.applyfunc(time_derivative)
-    K = (sp.Rational(1, 2) * (m_H + m_Y) * (v_hull.T * v_hull)[0]
-         + sp.Rational(1, 2) * m_P * (v_P.T * v_P)[0]
-         + sp.Rational(1, 2) * ((w_H.T * I_H * w_H)[0] + (w_Y.T * I_Y * w_Y)[0]
-                                + (w_P.T * I_P * w_P)[0]))
-    return sp.expand(K), sp.simplify(pendulum_potential(G_R_P))
-
-
-def pendulum_potential(rotation):
-    """V for a pendulum whose orientation is `rotation` (G_R_P). Datum at the
-    sphere centre, as in the paper; the yoke and hull centres sit on it, so only
-    the pendulum contributes."""
-    return m_P * g * (rotation * sp.Matrix([0, -R_p, 0]))[1]
-
-
-def velocity_map():
-    """S(q) with q_dot = S u, from the rolling constraints."""
-    v = rolling_velocity()
-    rows = [[sp.diff(v[0], r) for r in U], [sp.diff(v[2], r) for r in U]]
-    rows += [[1 if i == j else 0 for j in range(4)] for i in range(4)]
-    return sp.Matrix(rows)
-
-
 def _trig_simplify(expr):
     return sp.trigsimp(sp.expand(expr))
 
 
-@functools.lru_cache(maxsize=None)
-def reduced_dynamics():
-    """M(q) (4x4) and f(q, u) (4) of M u_dot = f + (0, 0, T_s, T_p)."""
-    K, V = energies()
-    S = velocity_map()
-    qd_sub = dict(zip(Q_DOT, list(S * sp.Matrix(U))))
-    M_q = sp.hessian(K, Q_DOT)
-    # c_i = sum_k d2K/dqdot_i dq_k qdot_k - dK/dq_i : every term of
-    # d/dt(dK/dqdot_i) - dK/dq_i that does not contain q_ddot.
-    p = [sp.diff(K, r) for r in Q_DOT]
-    c = sp.Matrix([time_derivative(p_i) - sp.diff(K, q_i) for p_i, q_i in zip(p, Q)])
-    dV = sp.Matrix([sp.diff(V, q_i) for q_i in Q])
-    S_dot_u = S.applyfunc(time_derivative) * sp.Matrix(U)
-    M = (S.T * M_q * S).applyfunc(_trig_simplify)
-    rest = (M_q * S_dot_u + c + dV).subs(qd_sub)
-    f = (-(S.T * rest)).applyfunc(_trig_simplify)
-    return M, f
+class Robot:
+    """One model's derivation: its symbols, kinematics, energies and reduced dynamics.
+
+    model: the variable table (interface.Model); angles: the names of the angles q
+    in the order of the table's states; yoke_pitch: whether the yoke carries the
+    pitch alpha about its z axis (the drive axis)."""
+
+    def __init__(self, model, angles, yoke_pitch):
+        self.model = model
+        self.yoke_pitch = yoke_pitch
+        # name -> symbol, in the table's order: the C reads p[SR_P_<name>] and
+        # in[SR_IN_<name>], the Python p["<name>"] and inputs["<name>"]
+        self.PARAMETER = {v.name: _table_symbol(v) for v in model.slot_members("parameter")}
+        self.INPUT = {v.name: _table_symbol(v) for v in model.slot_members("input")}
+        P = self.PARAMETER
+        self.m_H, self.m_Y, self.m_P, self.R_s, self.R_p, self.g = (
+            P[n] for n in ("m_H", "m_Y", "m_P", "R_s", "R_p", "g"))
+        self.k_psi_dot, self.k_beta, self.d_beta = (P[n] for n in ("k_psi_dot", "k_beta", "d_beta"))
+        self.T_s_in, self.T_p_in, self.psi_dot_ref, self.beta_ref = (
+            self.INPUT[n] for n in ("T_s", "T_p", "psi_dot_ref", "beta_ref"))
+        self.X, self.Z = sp.symbols("X Z", real=True)
+        self.X_dot, self.Z_dot = sp.symbols("X_dot Z_dot", real=True)
+        self.ANGLES = tuple(sp.Symbol(n, real=True) for n in angles)
+        self.U = tuple(sp.Symbol(f"{n}_dot", real=True) for n in angles)
+        self.Q = (self.X, self.Z) + self.ANGLES
+        self.Q_DOT = (self.X_dot, self.Z_dot) + self.U
+        a = dict(zip(angles, self.ANGLES))
+        self.phi, self.theta, self.psi, self.beta = a["phi"], a["theta"], a["psi"], a["beta"]
+        u = dict(zip(angles, self.U))
+        self.psi_dot, self.beta_dot = u["psi"], u["beta"]
+        self.alpha = a.get("alpha")
+        self.alpha_dot = u.get("alpha")
+
+        # ------------------------------------- the paper's definitions ---
+        self.G_R_Y = R_Y(self.phi) * R_X(self.theta)
+        if yoke_pitch:
+            self.G_R_Y = self.G_R_Y * R_Z(self.alpha)
+        self.G_R_P = self.G_R_Y * R_X(self.beta)
+        self.G_R_H = self.G_R_Y * R_Z(self.psi)
+        m_H, m_Y, m_P, R_s, R_p = self.m_H, self.m_Y, self.m_P, self.R_s, self.R_p
+        self.I_H = sp.Rational(2, 3) * m_H * R_s**2 * sp.eye(3)
+        self.I_Y = sp.Rational(1, 4) * sp.diag(m_Y * R_s**2, 2 * m_Y * R_s**2, m_Y * R_s**2)
+        self.I_P = sp.Rational(1, 3) * sp.diag(m_P * R_p**2, 0, m_P * R_p**2)
+        self.r_hull = sp.Matrix([self.X, R_s, self.Z])           # hull and yoke centre
+        self.r_P_rel = self.G_R_P * sp.Matrix([0, -R_p, 0])      # pendulum COM from centre
+        self.r_contact_to_centre = sp.Matrix([0, R_s, 0])
+
+    def time_derivative(self, expr):
+        """d/dt of an expression in q, along q_dot (chain rule)."""
+        return sum((sp.diff(expr, c) * r for c, r in zip(self.Q, self.Q_DOT)), sp.S.Zero)
+
+    def body_angular_velocity(self, R):
+        """omega expressed in the body frame: skew(omega) = R^T R_dot."""
+        W = (R.T * R.applyfunc(self.time_derivative)).applyfunc(sp.simplify)
+        return sp.Matrix([W[2, 1], W[0, 2], W[1, 0]])
+
+    @functools.cached_property
+    def angular_velocities(self):
+        """Body-frame angular velocities of yoke, pendulum and hull (paper eqs. 1-3)."""
+        return (self.body_angular_velocity(self.G_R_Y), self.body_angular_velocity(self.G_R_P),
+                self.body_angular_velocity(self.G_R_H))
+
+    @functools.cached_property
+    def rolling_velocity(self):
+        """Hull centre velocity forced by rolling without slip: v = omega_H x r, that is
+        X_dot = -R_s w_z, Z_dot = R_s w_x with w in the world frame."""
+        w_G = self.G_R_H * self.angular_velocities[2]
+        return sp.simplify(w_G.cross(self.r_contact_to_centre))
+
+    def constraint_vectors(self):
+        """a1, a2 with a_i . q_dot = 0 (the paper's eqs. for a1 and a2)."""
+        v = self.rolling_velocity
+        a1 = [sp.expand(sp.diff(self.X_dot - v[0], r)) for r in self.Q_DOT]
+        a2 = [sp.expand(sp.diff(self.Z_dot - v[2], r)) for r in self.Q_DOT]
+        return sp.Matrix(a1), sp.Matrix(a2)
+
+    def pendulum_potential(self, rotation=None):
+        """V for a pendulum whose orientation is `rotation` (default G_R_P). Datum at
+        the sphere centre, as in the paper; the yoke and hull centres sit on it, so
+        only the pendulum contributes."""
+        rotation = self.G_R_P if rotation is None else rotation
+        return self.m_P * self.g * (rotation * sp.Matrix([0, -self.R_p, 0]))[1]
+
+    @functools.cached_property
+    def energies(self):
+        """Kinetic and potential energy as functions of (q, q_dot)."""
+        w_Y, w_P, w_H = self.angular_velocities
+        v_hull = sp.Matrix([self.X_dot, 0, self.Z_dot])
+        v_P = v_hull + self.r_P_rel.applyfunc(self.time_derivative)
+        K = (sp.Rational(1, 2) * (self.m_H + self.m_Y) * (v_hull.T * v_hull)[0]
+             + sp.Rational(1, 2) * self.m_P * (v_P.T * v_P)[0]
+             + sp.Rational(1, 2) * ((w_H.T * self.I_H * w_H)[0] + (w_Y.T * self.I_Y * w_Y)[0]
+                                    + (w_P.T * self.I_P * w_P)[0]))
+        return sp.expand(K), sp.simplify(self.pendulum_potential())
+
+    @functools.cached_property
+    def velocity_map(self):
+        """S(q) with q_dot = S u, from the rolling constraints."""
+        v = self.rolling_velocity
+        n = len(self.U)
+        rows = [[sp.diff(v[0], r) for r in self.U], [sp.diff(v[2], r) for r in self.U]]
+        rows += [[1 if i == j else 0 for j in range(n)] for i in range(n)]
+        return sp.Matrix(rows)
+
+    def yoke_force(self):
+        """Generalised forces on the angles besides the motors': the yoke-pitch spring
+        and damper about the drive axis (none for the paper's level yoke)."""
+        Q = [sp.S.Zero] * len(self.ANGLES)
+        if self.yoke_pitch:
+            k, d = self.PARAMETER["k_alpha"], self.PARAMETER["d_alpha"]
+            Q[self.ANGLES.index(self.alpha)] = -k * self.alpha - d * self.alpha_dot
+        return sp.Matrix(Q)
+
+    @functools.cached_property
+    def reduced_dynamics(self):
+        """M(q) (n x n) and f(q, u) (n) of M u_dot = f + B (T_s, T_p)."""
+        K, V = self.energies
+        S = self.velocity_map
+        qd_sub = dict(zip(self.Q_DOT, list(S * sp.Matrix(self.U))))
+        M_q = sp.hessian(K, self.Q_DOT)
+        # c_i = sum_k d2K/dqdot_i dq_k qdot_k - dK/dq_i : every term of
+        # d/dt(dK/dqdot_i) - dK/dq_i that does not contain q_ddot.
+        p = [sp.diff(K, r) for r in self.Q_DOT]
+        c = sp.Matrix([self.time_derivative(p_i) - sp.diff(K, q_i) for p_i, q_i in zip(p, self.Q)])
+        dV = sp.Matrix([sp.diff(V, q_i) for q_i in self.Q])
+        S_dot_u = S.applyfunc(self.time_derivative) * sp.Matrix(self.U)
+        M = (S.T * M_q * S).applyfunc(_trig_simplify)
+        rest = (M_q * S_dot_u + c + dV).subs(qd_sub)
+        f = (-(S.T * rest)).applyfunc(_trig_simplify) + self.yoke_force()
+        return M, f
+
+    @functools.cached_property
+    def reduced_energy(self):
+        K, V = self.energies
+        S = self.velocity_map
+        qd_sub = dict(zip(self.Q_DOT, list(S * sp.Matrix(self.U))))
+        return _trig_simplify(K.subs(qd_sub)), V
+
+    # -------------------------------------------------------- inner loops ---
+    def gravity_feedforward(self, V=None):
+        """tau_g = dV/dbeta: the motor torque that holds the pendulum against gravity,
+        whose generalised force on the hinge is -dV/dbeta. Derived from the potential,
+        so each model gets its own feed-forward from the same line (with the yoke
+        pitched by alpha: m_P g R_p (sin theta cos beta + cos alpha cos theta sin beta)).
+        V defaults to this model's potential."""
+        if V is None:
+            V = self.energies[1]
+        return sp.simplify(sp.diff(V, self.beta))
+
+    @functools.cached_property
+    def servo_torques(self):
+        """(T_s, T_p) with servo = true, the paper's inner loops on top of the inputs:
+
+            T_s = T_s_in + k_psi_dot (psi_dot_ref - psi_dot)
+            T_p = T_p_in + (tau_g + k_beta (beta_ref - beta) - d_beta beta_dot)
+
+        Built unevaluated and printed in this order (Block.as_written), so that C
+        and Python add the terms in the order the law is written and as the FMU
+        always has: the servo's part first, then onto the input. .doit() gives the
+        ordinary SymPy expressions (for differentiating)."""
+        T_s = sp.Add(self.T_s_in, self.k_psi_dot * (self.psi_dot_ref - self.psi_dot),
+                     evaluate=False)
+        loop = sp.Add(self.gravity_feedforward(), self.k_beta * (self.beta_ref - self.beta),
+                      -self.d_beta * self.beta_dot, evaluate=False)
+        T_p = sp.Add(self.T_p_in, sp.UnevaluatedExpr(loop), evaluate=False)
+        return T_s, T_p
+
+    def coordinate_margin(self):
+        """With the yoke pitch, the coordinates are singular at theta = +-90 deg: R_X(theta)
+        turns the yoke's z axis onto the vertical, so phi and alpha turn about one axis.
+        cos(theta) measures the distance from there (None: no singularity)."""
+        return sp.cos(self.theta) if self.yoke_pitch else None
+
+    def check_state_layout(self):
+        """The C model passes &x[SR_X_phi] and &x[SR_X_phi_dot] as q and u: the
+        table's states must hold ANGLES and U each in one run, in this order."""
+        names = [v.name for v in self.model.slot_members("state")]
+        for block in (self.ANGLES, self.U):
+            i = names.index(str(block[0]))
+            if names[i:i + len(block)] != [str(s) for s in block]:
+                raise ValueError(f"the table's states {names} do not hold {block} in one run")
+
+    # -------------------------------------------------------- code output ---
+    def generated_blocks(self):
+        """Every generated function: name -> Block."""
+        M, f = self.reduced_dynamics
+        K, V = self.reduced_energy
+        v = self.rolling_velocity
+        E = K + V
+        A, U, n = self.ANGLES, self.U, len(self.ANGLES)
+        dM = [M.diff(a) for a in A]
+        df_dq = sp.Matrix([[f[i].diff(a) for a in A] for i in range(n)])
+        df_du = sp.Matrix([[f[i].diff(w) for w in U] for i in range(n)])
+        rolling = [v[0], v[2]]
+        d_rolling = [[r.diff(s) for s in A + U] for r in rolling]
+        dE = [E.diff(s) for s in A + U]
+        T = self.servo_torques
+        T_eval = [t.doit() for t in T]
+        dT_dx = [t.diff(s) for t in T_eval for s in A + U]
+        dT_din = [t.diff(s) for t in T_eval for s in self.INPUT.values()]
+        q_names = ", ".join(str(a) for a in A)
+        blocks = {
+            "sr_eq_dynamics": Block(
+                f"Reduced dynamics M u_dot = f + B (T_s, T_p). M: {n}x{n} row-major, f: {n}.",
+                [("M", list(M)), ("f", list(f))]),
+            "sr_eq_dynamics_jacobian": Block(
+                f"dM_dq[k*{n * n} + i*{n} + j] = dM_ij/dq_k, df_dq[i*{n} + k] = df_i/dq_k, "
+                f"df_du[i*{n} + k] = df_i/du_k, with q = ({q_names}).",
+                [("dM_dq", [e for m in dM for e in m]), ("df_dq", list(df_dq)),
+                 ("df_du", list(df_du))]),
+            "sr_eq_rolling": Block("Rolling without slip: v = (X_dot, Z_dot).", [("v", rolling)]),
+            "sr_eq_rolling_jacobian": Block(f"dv_dx[i*{2 * n} + k] = dv_i/d(q, u)_k.",
+                                            [("dv_dx", [e for row in d_rolling for e in row])]),
+            "sr_eq_energy": Block("E = (K, V), potential datum at the sphere centre.",
+                                  [("E", [K, V])]),
+            "sr_eq_energy_gradient": Block("dE_dx[k] = d(K + V)/d(q, u)_k.", [("dE_dx", dE)]),
+            "sr_eq_servo": Block(
+                "Motor torques T = (T_s, T_p) with servo = true: the inputs plus the paper's inner "
+                "loops (speed loop on T_s; PD and gravity feed-forward on T_p). With servo = false "
+                "the torques are the inputs alone.",
+                [("T", list(T))], args=("p", "in", "q", "u"), as_written=True),
+            "sr_eq_servo_jacobian": Block(
+                f"dT_dx[j*{2 * n} + k] = dT_j/d(q, u)_k, dT_din[j*4 + k] = dT_j/din_k (inputs in "
+                "the table's order) of the servo torques.",
+                [("dT_dx", dT_dx), ("dT_din", dT_din)], args=("p", "in", "q", "u")),
+            "sr_eq_gravity_feedforward": Block(
+                "tau_g = dV/dbeta, the gravity feed-forward in the servo's T_p, alone.",
+                [("tau_g", self.gravity_feedforward())], args=("p", "q"), c=False),
+        }
+        margin = self.coordinate_margin()
+        if margin is not None:
+            blocks["sr_eq_coordinate_margin"] = Block(
+                "margin[0] = cos(theta): 0 where the coordinates are singular (theta = +-90 deg, "
+                "where phi and alpha turn about one axis).", [("margin", [margin])], args=("q",))
+        return blocks
+
+    @property
+    def c_header(self):
+        return REPO / "fmu_src" / self.model.generated_dir / "sr_equations.h"
+
+    @property
+    def c_source(self):
+        return REPO / "fmu_src" / self.model.generated_dir / "sr_equations.c"
+
+    @property
+    def py_module(self):
+        return REPO / "validation" / "equations" / f"{self.model.key}.py"
 
 
-@functools.lru_cache(maxsize=None)
-def reduced_energy():
-    K, V = energies()
-    S = velocity_map()
-    qd_sub = dict(zip(Q_DOT, list(S * sp.Matrix(U))))
-    return _trig_simplify(K.subs(qd_sub)), V
+PAPER = Robot(interface.PAPER, ("phi", "theta", "psi", "beta"), yoke_pitch=False)
+FREE_YOKE = Robot(interface.FREE_YOKE, ("phi", "theta", "alpha", "psi", "beta"), yoke_pitch=True)
+ROBOTS = {r.model.key: r for r in (PAPER, FREE_YOKE)}
 
 
-# ------------------------------------------------------------ inner loops ---
-def gravity_feedforward(V=None, hinge=beta):
-    """tau_g = dV/d(hinge): the motor torque that holds the pendulum against
-    gravity, whose generalised force on the hinge is -dV/d(hinge). Derived from
-    the potential, so a model with another pendulum kinematics (a yoke that
-    pitches) gets its own feed-forward from the same line. V defaults to this
-    model's potential."""
-    if V is None:
-        V = energies()[1]
-    return sp.simplify(sp.diff(V, hinge))
-
-
-@functools.lru_cache(maxsize=None)
-def servo_torques():
-    """(T_s, T_p) with servo = true, the paper's inner loops on top of the inputs:
-
-        T_s = T_s_in + k_psi_dot (psi_dot_ref - psi_dot)
-        T_p = T_p_in + (tau_g + k_beta (beta_ref - beta) - d_beta beta_dot)
-
-    Built unevaluated and printed in this order (Block.as_written), so that C
-    and Python add the terms in the order the law is written and as the FMU
-    always has: the servo's part first, then onto the input. .doit() gives the
-    ordinary SymPy expressions (for differentiating)."""
-    T_s = sp.Add(T_s_in, k_psi_dot * (psi_dot_ref - psi_dot), evaluate=False)
-    loop = sp.Add(gravity_feedforward(), k_beta * (beta_ref - beta), -d_beta * beta_dot,
-                  evaluate=False)
-    T_p = sp.Add(T_p_in, sp.UnevaluatedExpr(loop), evaluate=False)
-    return T_s, T_p
-
-
-# ------------------------------------------------------------ code output ---
 @dataclass(frozen=True)
 class Block:
     """One generated function."""
@@ -235,51 +337,6 @@ class Block:
     args: tuple = ("p", "q", "u")
     c: bool = True            # emitted in C as well as in Python
     as_written: bool = False  # terms printed in the order they were built, without CSE
-
-
-def generated_blocks():
-    """Every generated function: name -> Block."""
-    M, f = reduced_dynamics()
-    K, V = reduced_energy()
-    v = rolling_velocity()
-    E = K + V
-    dM = [M.diff(a) for a in ANGLES]
-    df_dq = sp.Matrix([[f[i].diff(a) for a in ANGLES] for i in range(4)])
-    df_du = sp.Matrix([[f[i].diff(w) for w in U] for i in range(4)])
-    rolling = [v[0], v[2]]
-    d_rolling = [[r.diff(s) for s in ANGLES + U] for r in rolling]
-    dE = [E.diff(s) for s in ANGLES + U]
-    T = servo_torques()
-    T_eval = [t.doit() for t in T]
-    dT_dx = [t.diff(s) for t in T_eval for s in ANGLES + U]
-    dT_din = [t.diff(s) for t in T_eval for s in INPUT.values()]
-    return {
-        "sr_eq_dynamics": Block(
-            "Reduced dynamics M u_dot = f + (0, 0, T_s, T_p). M: 4x4 row-major, f: 4.",
-            [("M", list(M)), ("f", list(f))]),
-        "sr_eq_dynamics_jacobian": Block(
-            "dM_dq[k*16 + i*4 + j] = dM_ij/dq_k, df_dq[i*4 + k] = df_i/dq_k, "
-            "df_du[i*4 + k] = df_i/du_k, with q = (phi, theta, psi, beta).",
-            [("dM_dq", [e for m in dM for e in m]), ("df_dq", list(df_dq)),
-             ("df_du", list(df_du))]),
-        "sr_eq_rolling": Block("Rolling without slip: v = (X_dot, Z_dot).", [("v", rolling)]),
-        "sr_eq_rolling_jacobian": Block("dv_dx[i*8 + k] = dv_i/d(q, u)_k.",
-                                        [("dv_dx", [e for row in d_rolling for e in row])]),
-        "sr_eq_energy": Block("E = (K, V), potential datum at the sphere centre.", [("E", [K, V])]),
-        "sr_eq_energy_gradient": Block("dE_dx[k] = d(K + V)/d(q, u)_k.", [("dE_dx", dE)]),
-        "sr_eq_servo": Block(
-            "Motor torques T = (T_s, T_p) with servo = true: the inputs plus the paper's inner "
-            "loops (speed loop on T_s; PD and gravity feed-forward on T_p). With servo = false "
-            "the torques are the inputs alone.",
-            [("T", list(T))], args=("p", "in", "q", "u"), as_written=True),
-        "sr_eq_servo_jacobian": Block(
-            "dT_dx[j*8 + k] = dT_j/d(q, u)_k, dT_din[j*4 + k] = dT_j/din_k (inputs in the "
-            "table's order) of the servo torques.",
-            [("dT_dx", dT_dx), ("dT_din", dT_din)], args=("p", "in", "q", "u")),
-        "sr_eq_gravity_feedforward": Block(
-            "tau_g = dV/dbeta, the gravity feed-forward in the servo's T_p, alone.",
-            [("tau_g", gravity_feedforward())], args=("p", "q"), c=False),
-    }
 
 
 def _flat(outputs):
@@ -300,18 +357,19 @@ def _used(expr_list, symbols):
     return [s for s in symbols if s in free]
 
 
-def _arg_symbols(arg):
+def _arg_symbols(robot, arg):
     """(symbol, C element, Python element) of each value an argument carries."""
     if arg == "p":
-        return [(s, f"p[SR_P_{interface._c_ident(n)}]", f'p["{n}"]') for n, s in PARAMETER.items()]
+        return [(s, f"p[SR_P_{interface._c_ident(n)}]", f'p["{n}"]') for n, s in robot.PARAMETER.items()]
     if arg == "in":
-        return [(s, f"in[SR_IN_{interface._c_ident(n)}]", f'inputs["{n}"]') for n, s in INPUT.items()]
-    syms = ANGLES if arg == "q" else U
+        return [(s, f"in[SR_IN_{interface._c_ident(n)}]", f'inputs["{n}"]')
+                for n, s in robot.INPUT.items()]
+    syms = robot.ANGLES if arg == "q" else robot.U
     return [(s, f"{arg}[{i}]", None) for i, s in enumerate(syms)]
 
 
 C_ARG = {"p": "const double p[SR_P_COUNT]", "in": "const double in[SR_IN_COUNT]",
-         "q": "const double q[4]", "u": "const double u[4]"}
+         "q": "const double q[SR_NQ]", "u": "const double u[SR_NQ]"}
 PY_ARG = {"p": "p", "in": "inputs", "q": "q", "u": "u"}
 
 
@@ -321,7 +379,7 @@ def _signature_c(name, block):
     return f"void {name}({', '.join(args)})"
 
 
-def _header_text(body):
+def _header_text():
     digest = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
     return (f"Generated by fmu_src/codegen/derive_equations.py (source sha256 {digest}).\n"
             "Do not edit: change the derivation and rerun it.")
@@ -351,13 +409,20 @@ def _printers(block):
     return C99CodePrinter(), NumPyPrinter({"fully_qualified_modules": False})
 
 
-def emit_c():
-    blocks = {n: b for n, b in generated_blocks().items() if b.c}
-    header_note = _header_text(None)
+def emit_c(robot):
+    blocks = {n: b for n, b in robot.generated_blocks().items() if b.c}
+    header_note = _header_text()
+    n = len(robot.ANGLES)
+    q_names = ", ".join(str(a) for a in robot.ANGLES)
+    u_names = ", ".join(str(w) for w in robot.U)
     h = [f"/* {header_note} */", "#ifndef SR_EQUATIONS_H", "#define SR_EQUATIONS_H", "",
          '#include "sr_variables.h"', "",
          "/* p: the parameters, indexed by the variable table's SR_P_*; in: the inputs, SR_IN_*;",
-         "   q = (phi, theta, psi, beta), u = (phi_dot, theta_dot, psi_dot, beta_dot). */", ""]
+         f"   q = ({q_names}), u = ({u_names}). */", "",
+         f"#define SR_NQ {n}"]
+    h += [f"#define SR_Q_{a} {i}" for i, a in enumerate(robot.ANGLES)]
+    h += ["/* 1: the coordinates have a singularity, sr_eq_coordinate_margin says how far it is */",
+          f"#define SR_EQ_HAS_COORDINATE_SINGULARITY {int(robot.coordinate_margin() is not None)}", ""]
     c = [f"/* {header_note} */", '#include <math.h>', '#include "sr_equations.h"', ""]
     for name, block in blocks.items():
         printer = _printers(block)[0]
@@ -368,7 +433,7 @@ def emit_c():
         c += [sig, "{"]
         unused = []
         for arg in block.args:
-            values = [(s, el) for s, el, _ in _arg_symbols(arg) if _used(all_exprs, [s])]
+            values = [(s, el) for s, el, _ in _arg_symbols(robot, arg) if _used(all_exprs, [s])]
             c += [f"    const double {s} = {el};" for s, el in values]
             if not values:
                 unused.append(arg)
@@ -385,15 +450,20 @@ def emit_c():
     return "\n".join(h), "\n".join(c)
 
 
-def emit_python():
-    blocks = generated_blocks()
-    lines = [f'"""{_header_text(None)}', "",
-             "Same expressions as fmu_src/model/generated/sr_equations.c (gravity_feedforward: Python",
-             "only). p: a mapping from the variable table's parameter names to values (a scenario's",
-             "parameters, a dataclass's vars()); inputs: one from its input names; q = (phi, theta,",
-             "psi, beta), u = (phi_dot, theta_dot, psi_dot, beta_dot). Arrays are flat lists laid out",
-             "as in C; a function with one scalar result returns it alone.",
-             '"""', "from numpy import cos, sin", ""]
+def emit_python(robot):
+    blocks = robot.generated_blocks()
+    q_names = ", ".join(str(a) for a in robot.ANGLES)
+    u_names = ", ".join(str(w) for w in robot.U)
+    c_path = f"fmu_src/{robot.model.generated_dir}/sr_equations.c"
+    lines = [f'"""{_header_text()}', "",
+             f"The {robot.model.identifier} model. Same expressions as {c_path}",
+             "(gravity_feedforward: Python only). p: a mapping from the variable table's parameter",
+             "names to values (a scenario's parameters, a dataclass's vars()); inputs: one from its",
+             f"input names; q = ({q_names}), u = ({u_names}).",
+             "Arrays are flat lists laid out as in C; a function with one scalar result returns it alone.",
+             '"""', "from numpy import cos, sin", "",
+             f"ANGLES = {tuple(str(a) for a in robot.ANGLES)!r}",
+             f"RATES = {tuple(str(w) for w in robot.U)!r}", ""]
     for name, block in blocks.items():
         printer = _printers(block)[1]
         pyname = name.replace("sr_eq_", "")
@@ -402,7 +472,7 @@ def emit_python():
         lines += ["", f"def {pyname}({', '.join(PY_ARG[a] for a in block.args)}):",
                   f'    """{block.doc}"""']
         for arg in block.args:
-            values = _arg_symbols(arg)
+            values = _arg_symbols(robot, arg)
             if arg in ("q", "u"):
                 lines.append(f"    {', '.join(str(s) for s, _, _ in values)} = {arg}")
                 continue
@@ -429,11 +499,14 @@ def emit_python():
     return text.replace("numpy.", "")
 
 
-def generate():
-    """Return {path: text} of every generated file."""
-    check_state_layout()
-    h, c = emit_c()
-    return {C_HEADER: h, C_SOURCE: c, PY_MODULE: emit_python()}
+def generate(robots=None):
+    """Return {path: text} of every generated file (of the given robots, default all)."""
+    files = {}
+    for robot in robots or ROBOTS.values():
+        robot.check_state_layout()
+        h, c = emit_c(robot)
+        files.update({robot.c_header: h, robot.c_source: c, robot.py_module: emit_python(robot)})
+    return files
 
 
 def main():

@@ -1,14 +1,18 @@
-"""The FMU's interface as one table, and everything generated from it.
+"""The FMUs' interfaces as one table per model, and everything generated from them.
 
 One row per model variable: name, value reference, causality, variability,
-unit, start, bounds. From this table come the FMI 2.0 and FMI 3.0
+unit, start, bounds. From each model's table come its FMI 2.0 and FMI 3.0
 modelDescription.xml files, the FMI 3.0 buildDescription.xml, and the C table
-(fmu_src/model/generated/sr_variables.[ch]) through which the instance gets,
+(fmu_src/generated/<model>/sr_variables.[ch]) through which the instance gets,
 sets and checks values and names its log categories, so names, value
 references, units, categories and C code cannot drift apart.
 
-Run as a script to (re)write the generated files:
-    python fmu_src/codegen/interface.py
+Two models share the rows they have in common (same names, value references,
+units and meanings): SphericalRobot, the paper's model, and
+SphericalRobotFreeYoke, whose yoke may pitch about the drive axis.
+
+Run as a module to (re)write the generated files:
+    python -m spherical_robot.codegen.interface
 """
 from __future__ import annotations
 
@@ -22,19 +26,17 @@ from xml.sax.saxutils import quoteattr
 # Regenerating writes into the source tree this file sits in (a checkout, not an installed wheel).
 REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / "fmu_src"
-MODEL_NAME = "SphericalRobot"
-MODEL_IDENTIFIER = "SphericalRobot"
-DESCRIPTION = ("Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and "
-               "pendulum, YXZ Euler angles, rolling without slip")
 
-# Source files of the binary, per FMI version; the source FMU ships them flat.
+# Source files of a binary, relative to fmu_src/: the hand-written ones every model shares,
+# the FMI layer of the version, and the model's generated ones (in generated/<model>/);
+# CMake builds from these lists (generated/sr_sources.cmake), the source FMU ships them flat.
 COMMON_SOURCES = ["model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c",
-                  "model/sr_instance.c", "model/sr_values.c", "model/sr_state.c", "model/sr_log.c",
-                  "model/generated/sr_equations.c", "model/generated/sr_variables.c"]
+                  "model/sr_instance.c", "model/sr_values.c", "model/sr_state.c", "model/sr_log.c"]
 LAYER_SOURCES = {2: ["fmi2/fmi2_layer.c"], 3: ["fmi3/fmi3_layer.c"]}
 COMMON_HEADERS = ["model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h",
-                  "model/sr_instance.h", "model/sr_core.h", "model/sr_log.h",
-                  "model/generated/sr_equations.h", "model/generated/sr_variables.h"]
+                  "model/sr_instance.h", "model/sr_core.h", "model/sr_log.h"]
+GENERATED_SOURCES = ["sr_equations.c", "sr_variables.c"]
+GENERATED_HEADERS = ["sr_equations.h", "sr_variables.h"]
 
 
 @dataclass(frozen=True)
@@ -90,23 +92,32 @@ def _p(name, vr, unit, start, desc, variability="fixed", **kw):
     return Var(name, vr, "parameter", variability, "parameter", unit, start, desc, **kw)
 
 
-STATE_ROWS = [  # (name, unit, description): the paper's state without X_dot, Z_dot
-    ("phi", "rad", "heading (precession): yoke rotation about the global vertical Y"),
-    ("theta", "rad", "lateral tilt (wobble): rotation about the yoke x axis"),
-    ("psi", "rad", "forward spin: hull rotation about the yoke z axis"),
-    ("beta", "rad", "pendulum angle relative to the yoke, about the yoke x axis"),
-    ("X", "m", "hull centre, global X"),
-    ("Z", "m", "hull centre, global Z"),
-    ("phi_dot", "rad/s", "heading rate"),
-    ("theta_dot", "rad/s", "wobble rate"),
-    ("psi_dot", "rad/s", "forward spin rate"),
-    ("beta_dot", "rad/s", "pendulum rate relative to the yoke"),
-    ("actuator_work", "J", "work done by both motors: integral of T_s psi_dot + T_p beta_dot"),
+# (name, vr, unit, description) of the states. The state vector holds them in this order: the
+# angles q, X and Z, the rates u, the actuator work (the C model takes q and u as runs of it).
+# der(x) has value reference vr + 20.
+PAPER_STATES = [
+    ("phi", 20, "rad", "heading (precession): yoke rotation about the global vertical Y"),
+    ("theta", 21, "rad", "lateral tilt (wobble): rotation about the yoke x axis"),
+    ("psi", 22, "rad", "forward spin: hull rotation about the yoke z axis"),
+    ("beta", 23, "rad", "pendulum angle relative to the yoke, about the yoke x axis"),
+    ("X", 24, "m", "hull centre, global X"),
+    ("Z", 25, "m", "hull centre, global Z"),
+    ("phi_dot", 26, "rad/s", "heading rate"),
+    ("theta_dot", 27, "rad/s", "wobble rate"),
+    ("psi_dot", 28, "rad/s", "forward spin rate"),
+    ("beta_dot", 29, "rad/s", "pendulum rate relative to the yoke"),
+    ("actuator_work", 30, "J", "work done by both motors: integral of T_s psi_dot + T_p beta_dot"),
 ]
+ALPHA_STATES = {  # the free-yoke model's yoke pitch, inserted after theta and theta_dot
+    "theta": ("alpha", 31, "rad", "yoke pitch about the drive axis (the yoke z axis) from the level "
+              "yoke: 0 is the paper's model"),
+    "theta_dot": ("alpha_dot", 32, "rad/s", "yoke pitch rate"),
+}
+FREE_YOKE_STATES = [row for r in PAPER_STATES for row in (r, ALPHA_STATES.get(r[0])) if row]
 DERIVATIVE_UNIT = {"rad": "rad/s", "m": "m/s", "rad/s": "rad/s2", "J": "W"}
+DERIVATIVE_VR_OFFSET = 20
 
-VARIABLES = [
-    Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time"),
+PARAMETERS = [
     _p("m_H", 1, "kg", 0.6, "hull mass", min=0.0, open_bounds=True),
     _p("m_Y", 2, "kg", 0.4, "yoke mass", min=0.0, open_bounds=True),
     _p("m_P", 3, "kg", 1.0, "pendulum mass", min=0.0, open_bounds=True),
@@ -125,14 +136,13 @@ VARIABLES = [
     _p("rtol", 11, "1", 1e-6, "relative tolerance of the embedded Co-Simulation solver",
        variability="tunable", min=0.0, max=1.0, open_bounds=True),
 ]
-for i, (name, unit, desc) in enumerate(STATE_ROWS):
-    VARIABLES.append(Var(name, 20 + i, "output", "continuous", "state", unit, 0.0, desc,
-                         initial="exact"))
-for i, (name, unit, desc) in enumerate(STATE_ROWS):
-    VARIABLES.append(Var(f"der({name})", 40 + i, "local", "continuous", "derivative",
-                         DERIVATIVE_UNIT[unit], None, f"time derivative of {name}",
-                         initial="calculated", derivative_of=name))
-VARIABLES += [
+YOKE_PITCH_PARAMETERS = [
+    _p("k_alpha", 12, "N.m/rad", 0.0, "yoke-pitch spring about the drive axis: torque -k_alpha alpha "
+       "on the yoke (large k_alpha tends to the paper's level yoke)", variability="tunable", min=0.0),
+    _p("d_alpha", 13, "N.m.s/rad", 0.0, "yoke-pitch damper about the drive axis: torque "
+       "-d_alpha alpha_dot on the yoke", variability="tunable", min=0.0),
+]
+INPUTS_AND_OUTPUTS = [
     Var("T_s", 60, "input", "continuous", "input", "N.m", 0.0,
         "hull motor torque, hull relative to yoke about the drive axis (added to the servo's)"),
     Var("T_p", 61, "input", "continuous", "input", "N.m", 0.0,
@@ -152,7 +162,6 @@ VARIABLES += [
     Var("T_p_applied", 74, "output", "continuous", "output", "N.m", None,
         "pendulum motor torque applied (input plus servo)", initial="calculated"),
 ]
-BY_NAME = {v.name: v for v in VARIABLES}
 LOG_CATEGORIES = [
     ("logEvents", "lifecycle: instantiation, initialization, termination, state get/set"),
     ("logStatusWarning", "warnings"),
@@ -162,19 +171,65 @@ LOG_CATEGORIES = [
 ]
 
 
-def slot_members(slot):
-    return [v for v in VARIABLES if v.slot == slot]
+def _variables(parameters, states):
+    rows = [Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time")]
+    rows += parameters
+    rows += [Var(name, vr, "output", "continuous", "state", unit, 0.0, desc, initial="exact")
+             for name, vr, unit, desc in states]
+    rows += [Var(f"der({name})", vr + DERIVATIVE_VR_OFFSET, "local", "continuous", "derivative",
+                 DERIVATIVE_UNIT[unit], None, f"time derivative of {name}", initial="calculated",
+                 derivative_of=name) for name, vr, unit, desc in states]
+    return tuple(rows + INPUTS_AND_OUTPUTS)
+
+
+@dataclass(frozen=True)
+class Model:
+    """One FMU: its identifier, what it is, and its variable table."""
+    key: str                  # the CLI's --model (with - for _) and the Python module's name
+    identifier: str           # modelIdentifier, modelName and file name
+    description: str
+    variables: tuple
+
+    def slot_members(self, slot):
+        return [v for v in self.variables if v.slot == slot]
+
+    @property
+    def by_name(self):
+        return {v.name: v for v in self.variables}
+
+    def token(self):
+        """Deterministic GUID / instantiationToken: changes whenever the interface does."""
+        text = repr([(v.name, v.vr, v.causality, v.variability, v.unit, v.type, v.start)
+                     for v in self.variables])
+        return "{" + str(uuid.UUID(hashlib.sha256(text.encode()).hexdigest()[:32])) + "}"
+
+    @property
+    def generated_dir(self):
+        """Where its generated C and XML files are, relative to fmu_src/."""
+        return f"generated/{self.identifier}"
+
+
+PAPER = Model("paper", "SphericalRobot",
+              "Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and pendulum, "
+              "YXZ Euler angles, rolling without slip", _variables(PARAMETERS, PAPER_STATES))
+FREE_YOKE = Model("free_yoke", "SphericalRobotFreeYoke",
+                  "Pendulum-actuated spherical robot (Singhal et al.) with a yoke that may pitch about "
+                  "the drive axis: rolling hull, pitching yoke and pendulum, rolling without slip",
+                  _variables(PARAMETERS + YOKE_PITCH_PARAMETERS, FREE_YOKE_STATES))
+MODELS = {m.key: m for m in (PAPER, FREE_YOKE)}
+
+
+def model(key: str) -> Model:
+    """The model named by the CLI's --model (paper | free-yoke) or its key."""
+    name = key.replace("-", "_")
+    if name not in MODELS:
+        raise ValueError(f"unknown model {key!r}: expected one of "
+                         f"{', '.join(k.replace('_', '-') for k in MODELS)}")
+    return MODELS[name]
 
 
 def _c_ident(name):
     return name.replace("(", "_").replace(")", "")
-
-
-def token():
-    """Deterministic GUID / instantiationToken: changes whenever the interface does."""
-    text = repr([(v.name, v.vr, v.causality, v.variability, v.unit, v.type, v.start)
-                 for v in VARIABLES])
-    return "{" + str(uuid.UUID(hashlib.sha256(text.encode()).hexdigest()[:32])) + "}"
 
 
 HEADER_NOTE = "Generated by fmu_src/codegen/interface.py from its variable table. Do not edit."
@@ -185,25 +240,25 @@ def _fmt(x):
 
 
 # ------------------------------------------------------------------ C side ---
-def emit_c():
+def emit_c(m: Model):
     caus = {c: f"SR_CAUSALITY_{c.upper()}" for c in CAUSALITIES}
     var = {v: f"SR_{v.upper()}" for v in VARIABILITIES}
     h = [f"/* {HEADER_NOTE} */", "#ifndef SR_VARIABLES_H", "#define SR_VARIABLES_H", "",
          "#include <stddef.h>", "",
-         f'#define SR_MODEL_IDENTIFIER "{MODEL_IDENTIFIER}"',
-         f'#define SR_INSTANTIATION_TOKEN "{token()}"', ""]
+         f'#define SR_MODEL_IDENTIFIER "{m.identifier}"',
+         f'#define SR_INSTANTIATION_TOKEN "{m.token()}"', ""]
     for slot, prefix in (("parameter", "SR_P"), ("input", "SR_IN"), ("state", "SR_X"),
                          ("output", "SR_Y")):
-        members = slot_members(slot)
+        members = m.slot_members(slot)
         h.append("enum {")
         for i, v in enumerate(members):
             h.append(f"    {prefix}_{_c_ident(v.name)} = {i},")
         h.append(f"    {prefix}_COUNT = {len(members)}")
         h += ["};", ""]
     h.append("enum {")
-    for v in VARIABLES:
+    for v in m.variables:
         h.append(f"    SR_VR_{_c_ident(v.name)} = {v.vr},")
-    h += [f"    SR_VR_MAX = {max(v.vr for v in VARIABLES)}", "};", ""]
+    h += [f"    SR_VR_MAX = {max(v.vr for v in m.variables)}", "};", ""]
     h += ["/* The log categories modelDescription.xml declares, in its order. */", "typedef enum {"]
     for i, (name, _) in enumerate(LOG_CATEGORIES):
         h.append(f"    SR_LOG_{name} = {i},")
@@ -244,10 +299,10 @@ def emit_c():
     c = [f"/* {HEADER_NOTE} */", "#include <math.h>", '#include "sr_variables.h"', "",
          "const SR_Variable SR_VARIABLES[] = {"]
     index = {}
-    for v in VARIABLES:
-        members = slot_members(v.slot) if v.slot != "time" else [v]
+    for v in m.variables:
+        members = m.slot_members(v.slot) if v.slot != "time" else [v]
         index[v.name] = members.index(v)
-    for v in sorted(VARIABLES, key=lambda v: v.vr):
+    for v in sorted(m.variables, key=lambda v: v.vr):
         settable = int(v.causality in ("parameter", "input") or v.initial == "exact")
         lo = "-HUGE_VAL" if v.min is None else _fmt(v.min)
         hi = "HUGE_VAL" if v.max is None else _fmt(v.max)
@@ -318,7 +373,8 @@ def _start_text(v):
 
 
 def _sources(version):
-    return [Path(p).name for p in COMMON_SOURCES + LAYER_SOURCES[version]]
+    return [Path(p).name for p in COMMON_SOURCES] + GENERATED_SOURCES + \
+        [Path(p).name for p in LAYER_SOURCES[version]]
 
 
 def _variable_attrs(v, version):
@@ -330,16 +386,16 @@ def _variable_attrs(v, version):
     return a, unit
 
 
-def emit_fmi2():
-    order = VARIABLES  # ModelVariables order defines the 1-based indices
+def emit_fmi2(m: Model):
+    order = m.variables  # ModelVariables order defines the 1-based indices
     idx = {v.name: i + 1 for i, v in enumerate(order)}
-    cap = dict(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUstate="true",
+    cap = dict(modelIdentifier=m.identifier, canGetAndSetFMUstate="true",
                canSerializeFMUstate="true", providesDirectionalDerivative="true",
                canNotUseMemoryManagementFunctions="true")
     src = ["      <SourceFiles>"] + [f"        <File name=\"{s}\"/>" for s in _sources(2)] + \
           ["      </SourceFiles>"]
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
-             f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=MODEL_NAME, guid=token(), description=DESCRIPTION, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured', numberOfEventIndicators=0)}>",
+             f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=m.identifier, guid=m.token(), description=m.description, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured', numberOfEventIndicators=0)}>",
              f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>",
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder=0)}>",
              *src, "  </CoSimulation>"]
@@ -381,19 +437,19 @@ def emit_fmi2():
     return "\n".join(lines)
 
 
-def emit_fmi3():
-    cap = dict(modelIdentifier=MODEL_IDENTIFIER, canGetAndSetFMUState="true",
+def emit_fmi3(m: Model):
+    cap = dict(modelIdentifier=m.identifier, canGetAndSetFMUState="true",
                canSerializeFMUState="true", providesDirectionalDerivatives="true",
                providesAdjointDerivatives="true")
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
-             f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=MODEL_NAME, instantiationToken=token(), description=DESCRIPTION, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured')}>",
+             f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=m.identifier, instantiationToken=m.token(), description=m.description, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured')}>",
              f"  <ModelExchange{_attrs(**cap)}/>",
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', hasEventMode='false', canReturnEarlyAfterIntermediateUpdate='false', providesIntermediateUpdate='false', maxOutputDerivativeOrder=0)}/>"]
     lines += _unit_definitions(3)
     lines += _log_categories()
     lines.append('  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>')
     lines.append("  <ModelVariables>")
-    for v in VARIABLES:
+    for v in m.variables:
         a, unit = _variable_attrs(v, 3)
         if v.type == "Boolean":
             a["start"] = _start_text(v)
@@ -402,7 +458,7 @@ def emit_fmi3():
         a["unit"] = unit
         a["displayUnit"] = DISPLAY.get(v.unit) if unit else None
         if v.derivative_of:
-            a["derivative"] = BY_NAME[v.derivative_of].vr
+            a["derivative"] = m.by_name[v.derivative_of].vr
         if v.min is not None:
             a["min"] = repr(float(v.min))
         if v.max is not None:
@@ -412,23 +468,23 @@ def emit_fmi3():
         lines.append(f"    <Float64{_attrs(**a)}/>")
     lines.append("  </ModelVariables>")
     lines.append("  <ModelStructure>")
-    for v in VARIABLES:
+    for v in m.variables:
         if v.causality == "output":
             lines.append(f"    <Output valueReference=\"{v.vr}\"/>")
-    for v in VARIABLES:
+    for v in m.variables:
         if v.derivative_of:
             lines.append(f"    <ContinuousStateDerivative valueReference=\"{v.vr}\"/>")
-    for v in VARIABLES:
+    for v in m.variables:
         if (v.causality == "output" and v.initial == "calculated") or v.derivative_of:
             lines.append(f"    <InitialUnknown valueReference=\"{v.vr}\"/>")
     lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
 
 
-def emit_build_description():
+def emit_build_description(m: Model):
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
              '<fmiBuildDescription fmiVersion="3.0">',
-             f"  <BuildConfiguration modelIdentifier=\"{MODEL_IDENTIFIER}\">",
+             f"  <BuildConfiguration modelIdentifier=\"{m.identifier}\">",
              '    <SourceFileSet language="C99">']
     lines += [f"      <SourceFile name=\"{s}\"/>" for s in _sources(3)]
     lines += ["    </SourceFileSet>", "  </BuildConfiguration>", "</fmiBuildDescription>", ""]
@@ -439,21 +495,30 @@ README_BEGIN = "<!-- interface table: generated by fmu_src/codegen/interface.py 
 README_END = "<!-- end of interface table -->"
 
 
+def _markdown_row(v):
+    unit = v.unit if v.unit != "1" else ""
+    if v.unit in DISPLAY:
+        unit += f" (display {DISPLAY[v.unit]})"
+    start = "" if v.start is None else _start_text(v)
+    return (f"| `{v.name}` | {v.vr} | {v.causality} | {v.variability} | {unit} | {start} | "
+            f"{v.description} |")
+
+
 def emit_markdown_table():
-    """The README's interface table, so that the documentation cannot drift either."""
-    rows = ["| name | vr | causality | variability | unit | start | description |",
+    """The README's interface tables, so that the documentation cannot drift either: the
+    paper's model in full, then what the free-yoke model adds (every other row is the same)."""
+    head = ["| name | vr | causality | variability | unit | start | description |",
             "|---|---|---|---|---|---|---|"]
-    for v in VARIABLES:
-        if v.slot == "derivative":
-            continue
-        unit = v.unit if v.unit != "1" else ""
-        if v.unit in DISPLAY:
-            unit += f" (display {DISPLAY[v.unit]})"
-        start = "" if v.start is None else _start_text(v)
-        rows.append(f"| `{v.name}` | {v.vr} | {v.causality} | {v.variability} | {unit} | {start} | "
-                    f"{v.description} |")
-    rows.append(f"| `der(x)` for each state x | 40-50 | local | continuous | | | "
-                f"the state derivatives Model Exchange importers integrate |")
+    ders = [v.vr for v in PAPER.variables if v.slot == "derivative"]
+    rows = [f"`{PAPER.identifier}`:", ""] + head
+    rows += [_markdown_row(v) for v in PAPER.variables if v.slot != "derivative"]
+    rows.append(f"| `der(x)` for each state x | {min(ders)}-{max(ders)} | local | continuous | | | "
+                f"the state derivatives Model Exchange importers integrate (vr of x + "
+                f"{DERIVATIVE_VR_OFFSET}) |")
+    paper = set(PAPER.by_name)
+    extra = [v for v in FREE_YOKE.variables if v.name not in paper and v.slot != "derivative"]
+    rows += ["", f"`{FREE_YOKE.identifier}` has every row above and these:", ""] + head
+    rows += [_markdown_row(v) for v in extra]
     return "\n".join([README_BEGIN] + rows + [README_END])
 
 
@@ -463,9 +528,11 @@ def readme_with_table(text):
 
 
 def emit_cmake_sources():
-    """The source lists CMakeLists.txt builds from: the same lists the archives ship."""
+    """The lists CMakeLists.txt builds from: the same lists the archives ship."""
     lines = [f"# {HEADER_NOTE}",
-             "set(SR_MODEL_SOURCES " + " ".join(COMMON_SOURCES) + ")"]
+             "set(SR_MODELS " + " ".join(m.identifier for m in MODELS.values()) + ")",
+             "set(SR_COMMON_SOURCES " + " ".join(COMMON_SOURCES) + ")",
+             "set(SR_GENERATED_SOURCES " + " ".join(GENERATED_SOURCES) + ")"]
     for version, sources in LAYER_SOURCES.items():
         lines.append(f"set(SR_LAYER_SOURCES_{version} " + " ".join(sources) + ")")
     return "\n".join(lines) + "\n"
@@ -474,16 +541,16 @@ def emit_cmake_sources():
 def generate():
     if not (REPO / "README.md").is_file() or not SRC.is_dir():
         raise RuntimeError(f"regenerating needs a source checkout; {REPO} is not one")
-    h, c = emit_c()
-    return {
-        SRC / "model" / "generated" / "sr_variables.h": h,
-        SRC / "model" / "generated" / "sr_variables.c": c,
-        SRC / "fmi2" / "modelDescription.xml": emit_fmi2(),
-        SRC / "fmi3" / "modelDescription.xml": emit_fmi3(),
-        SRC / "fmi3" / "buildDescription.xml": emit_build_description(),
-        SRC / "model" / "generated" / "sr_sources.cmake": emit_cmake_sources(),
-        REPO / "README.md": readme_with_table((REPO / "README.md").read_text()),
-    }
+    files = {SRC / "generated" / "sr_sources.cmake": emit_cmake_sources(),
+             REPO / "README.md": readme_with_table((REPO / "README.md").read_text())}
+    for m in MODELS.values():
+        out = SRC / m.generated_dir
+        h, c = emit_c(m)
+        files.update({out / "sr_variables.h": h, out / "sr_variables.c": c,
+                      out / "fmi2" / "modelDescription.xml": emit_fmi2(m),
+                      out / "fmi3" / "modelDescription.xml": emit_fmi3(m),
+                      out / "fmi3" / "buildDescription.xml": emit_build_description(m)})
+    return files
 
 
 def main():

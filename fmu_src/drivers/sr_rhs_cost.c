@@ -49,7 +49,7 @@ int main(int argc, char **argv)
     static double x[N_STATES][SR_NX];
     make_states(x);
     volatile double sink = 0.0;
-    double M[16], f[4], v[2], dx[SR_NX];
+    double M[SR_NQ * SR_NQ], f[SR_NQ], v[2], dx[SR_NX];
     static double J[SR_NX * SR_NX];
     SR_Eval ev;
 

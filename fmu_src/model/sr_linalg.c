@@ -5,55 +5,58 @@
    practical purposes and a solve would return garbage, not a result. */
 #define SR_SPD_PIVOT_TOL 1e-12
 
-static int cholesky4(const double A[16], double L[16])
+/* The models' mass matrices are at most this big (the free-yoke model's is 5x5). */
+#define SR_SPD_MAX 8
+
+static int cholesky(int n, const double *A, double *L)
 {
     double scale = 0.0;
-    for (int i = 0; i < 4; i++) scale = fmax(scale, fabs(A[i * 4 + i]));
+    for (int i = 0; i < n; i++) scale = fmax(scale, fabs(A[i * n + i]));
     if (!(scale > 0.0) || !isfinite(scale)) return -1;
-    for (int j = 0; j < 4; j++) {
-        double d = A[j * 4 + j];
-        for (int k = 0; k < j; k++) d -= L[j * 4 + k] * L[j * 4 + k];
+    for (int j = 0; j < n; j++) {
+        double d = A[j * n + j];
+        for (int k = 0; k < j; k++) d -= L[j * n + k] * L[j * n + k];
         if (!(d > SR_SPD_PIVOT_TOL * scale)) return -1;
         const double ljj = sqrt(d);
-        L[j * 4 + j] = ljj;
-        for (int i = j + 1; i < 4; i++) {
-            double s = A[i * 4 + j];
-            for (int k = 0; k < j; k++) s -= L[i * 4 + k] * L[j * 4 + k];
-            L[i * 4 + j] = s / ljj;
+        L[j * n + j] = ljj;
+        for (int i = j + 1; i < n; i++) {
+            double s = A[i * n + j];
+            for (int k = 0; k < j; k++) s -= L[i * n + k] * L[j * n + k];
+            L[i * n + j] = s / ljj;
         }
     }
     return 0;
 }
 
-static void cholesky4_solve(const double L[16], double *b, int stride)
+static void cholesky_solve(int n, const double *L, double *b, int stride)
 {
-    double y[4];
-    for (int i = 0; i < 4; i++) {
+    double y[SR_SPD_MAX];
+    for (int i = 0; i < n; i++) {
         double s = b[i * stride];
-        for (int k = 0; k < i; k++) s -= L[i * 4 + k] * y[k];
-        y[i] = s / L[i * 4 + i];
+        for (int k = 0; k < i; k++) s -= L[i * n + k] * y[k];
+        y[i] = s / L[i * n + i];
     }
-    for (int i = 3; i >= 0; i--) {
+    for (int i = n - 1; i >= 0; i--) {
         double s = y[i];
-        for (int k = i + 1; k < 4; k++) s -= L[k * 4 + i] * b[k * stride];
-        b[i * stride] = s / L[i * 4 + i];
+        for (int k = i + 1; k < n; k++) s -= L[k * n + i] * b[k * stride];
+        b[i * stride] = s / L[i * n + i];
     }
 }
 
-int sr_spd4_solve(const double A[16], const double b[4], double x[4])
+int sr_spd_solve(int n, const double *A, const double *b, double *x)
 {
-    double L[16];
-    if (cholesky4(A, L) != 0) return -1;
-    for (int i = 0; i < 4; i++) x[i] = b[i];
-    cholesky4_solve(L, x, 1);
+    double L[SR_SPD_MAX * SR_SPD_MAX];
+    if (n < 1 || n > SR_SPD_MAX || cholesky(n, A, L) != 0) return -1;
+    for (int i = 0; i < n; i++) x[i] = b[i];
+    cholesky_solve(n, L, x, 1);
     return 0;
 }
 
-int sr_spd4_solve_many(const double A[16], double *B, int nrhs)
+int sr_spd_solve_many(int n, const double *A, double *B, int nrhs)
 {
-    double L[16];
-    if (cholesky4(A, L) != 0) return -1;
-    for (int c = 0; c < nrhs; c++) cholesky4_solve(L, B + c, nrhs);
+    double L[SR_SPD_MAX * SR_SPD_MAX];
+    if (n < 1 || n > SR_SPD_MAX || cholesky(n, A, L) != 0) return -1;
+    for (int c = 0; c < nrhs; c++) cholesky_solve(n, L, B + c, nrhs);
     return 0;
 }
 

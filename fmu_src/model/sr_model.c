@@ -34,12 +34,12 @@ static void motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR
         dTu[1 * SR_NU + SR_IN_T_p] = 1.0;
         return;
     }
-    double dT_dx[16];
+    double dT_dx[2 * 2 * SR_NQ];
     sr_eq_servo_jacobian(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], dT_dx, dTu);
     for (int j = 0; j < 2; j++) {
-        for (int k = 0; k < 4; k++) {
-            dT[j * SR_NX + SR_X_phi + k] = dT_dx[j * 8 + k];
-            dT[j * SR_NX + SR_X_phi_dot + k] = dT_dx[j * 8 + 4 + k];
+        for (int k = 0; k < SR_NQ; k++) {
+            dT[j * SR_NX + SR_X_phi + k] = dT_dx[j * 2 * SR_NQ + k];
+            dT[j * SR_NX + SR_X_phi_dot + k] = dT_dx[j * 2 * SR_NQ + SR_NQ + k];
         }
     }
 }
@@ -50,23 +50,45 @@ static int all_finite(const double *v, int n)
     return 1;
 }
 
+/* Near the coordinates' singularity the equations stay finite but lose their meaning
+   (the rates of the two angles that turn about one axis grow without bound), so the
+   state is refused before Cholesky would call M singular or anything overflows:
+   |cos theta| < 1e-6 is theta within 5.7e-5 deg of +-90 deg. */
+#define SR_COORDINATE_MARGIN 1e-6
+
+static int at_coordinate_singularity(const double x[SR_NX])
+{
+#if SR_EQ_HAS_COORDINATE_SINGULARITY
+    double margin[1];
+    sr_eq_coordinate_margin(&x[SR_X_phi], margin);
+    return !(fabs(margin[0]) >= SR_COORDINATE_MARGIN);
+#else
+    (void)x;
+    return 0;
+#endif
+}
+
 SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
                               const double x[SR_NX], double dx[SR_NX], SR_Eval *ev)
 {
     const double *q = &x[SR_X_phi];
     const double *u = &x[SR_X_phi_dot];
+    if (at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
     sr_eq_dynamics(p, q, u, ev->M, ev->f);
     sr_eq_rolling(p, q, u, ev->v_rolling);
     motor_torques(p, in, x, ev->T_applied);
-    double rhs[4] = {ev->f[0], ev->f[1], ev->f[2] + ev->T_applied[0], ev->f[3] + ev->T_applied[1]};
-    if (sr_spd4_solve(ev->M, rhs, ev->u_dot) != 0) {
+    double rhs[SR_NQ];
+    for (int i = 0; i < SR_NQ; i++) rhs[i] = ev->f[i];
+    rhs[SR_Q_psi] = ev->f[SR_Q_psi] + ev->T_applied[0];
+    rhs[SR_Q_beta] = ev->f[SR_Q_beta] + ev->T_applied[1];
+    if (sr_spd_solve(SR_NQ, ev->M, rhs, ev->u_dot) != 0) {
         /* a solver stage that overflowed is not a singular mass matrix */
         return all_finite(x, SR_NX) ? SR_SINGULAR : SR_NONFINITE;
     }
-    for (int i = 0; i < 4; i++) dx[SR_X_phi + i] = u[i];
+    for (int i = 0; i < SR_NQ; i++) dx[SR_X_phi + i] = u[i];
     dx[SR_X_X] = ev->v_rolling[0];
     dx[SR_X_Z] = ev->v_rolling[1];
-    for (int i = 0; i < 4; i++) dx[SR_X_phi_dot + i] = ev->u_dot[i];
+    for (int i = 0; i < SR_NQ; i++) dx[SR_X_phi_dot + i] = ev->u_dot[i];
     dx[SR_X_actuator_work] = ev->T_applied[0] * x[SR_X_psi_dot] + ev->T_applied[1] * x[SR_X_beta_dot];
     return all_finite(dx, SR_NX) ? SR_OK : SR_NONFINITE;
 }
@@ -80,37 +102,40 @@ SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
     if (st != SR_OK) return st;
     const double *q = &x[SR_X_phi];
     const double *u = &x[SR_X_phi_dot];
-    double dM_dq[64], df_dq[16], df_du[16], dv_dx[16], dT[2 * SR_NX], dTu[2 * SR_NU];
+    enum { NQ = SR_NQ, NQ2 = SR_NQ * SR_NQ };
+    double dM_dq[NQ * NQ2], df_dq[NQ2], df_du[NQ2], dv_dx[2 * 2 * NQ], dT[2 * SR_NX], dTu[2 * SR_NU];
     sr_eq_dynamics_jacobian(p, q, u, dM_dq, df_dq, df_du);
     sr_eq_rolling_jacobian(p, q, u, dv_dx);
     motor_torque_jacobian(p, in, x, dT, dTu);
     memset(J, 0, SR_NX * SR_NX * sizeof(double));
-    for (int i = 0; i < 4; i++) J[(SR_X_phi + i) * SR_NX + SR_X_phi_dot + i] = 1.0;
+    for (int i = 0; i < NQ; i++) J[(SR_X_phi + i) * SR_NX + SR_X_phi_dot + i] = 1.0;
     for (int r = 0; r < 2; r++) {
-        for (int k = 0; k < 4; k++) {
-            J[(SR_X_X + r) * SR_NX + SR_X_phi + k] = dv_dx[r * 8 + k];
-            J[(SR_X_X + r) * SR_NX + SR_X_phi_dot + k] = dv_dx[r * 8 + 4 + k];
+        for (int k = 0; k < NQ; k++) {
+            J[(SR_X_X + r) * SR_NX + SR_X_phi + k] = dv_dx[r * 2 * NQ + k];
+            J[(SR_X_X + r) * SR_NX + SR_X_phi_dot + k] = dv_dx[r * 2 * NQ + NQ + k];
         }
     }
     /* d u_dot/dx_k = M^-1 (df/dx_k + B dT/dx_k - dM/dx_k u_dot): one
        Cholesky solve with SR_NX (+ SR_NU) right-hand sides. */
-    double R[4 * (SR_NX + SR_NU)];
+    double R[NQ * (SR_NX + SR_NU)];
     const int nrhs = SR_NX + SR_NU;
     memset(R, 0, sizeof(R));
-    for (int i = 0; i < 4; i++) {
-        for (int k = 0; k < 4; k++) {
+    for (int i = 0; i < NQ; i++) {
+        for (int k = 0; k < NQ; k++) {
             double dMa = 0.0;
-            for (int j = 0; j < 4; j++) dMa += dM_dq[k * 16 + i * 4 + j] * ev.u_dot[j];
-            R[i * nrhs + SR_X_phi + k] = df_dq[i * 4 + k] - dMa;
-            R[i * nrhs + SR_X_phi_dot + k] = df_du[i * 4 + k];
+            for (int j = 0; j < NQ; j++) dMa += dM_dq[k * NQ2 + i * NQ + j] * ev.u_dot[j];
+            R[i * nrhs + SR_X_phi + k] = df_dq[i * NQ + k] - dMa;
+            R[i * nrhs + SR_X_phi_dot + k] = df_du[i * NQ + k];
         }
     }
+    /* B: T_s acts on psi, T_p on beta */
+    const int torque_row[2] = {SR_Q_psi, SR_Q_beta};
     for (int j = 0; j < 2; j++) {
-        for (int k = 0; k < SR_NX; k++) R[(2 + j) * nrhs + k] += dT[j * SR_NX + k];
-        for (int k = 0; k < SR_NU; k++) R[(2 + j) * nrhs + SR_NX + k] += dTu[j * SR_NU + k];
+        for (int k = 0; k < SR_NX; k++) R[torque_row[j] * nrhs + k] += dT[j * SR_NX + k];
+        for (int k = 0; k < SR_NU; k++) R[torque_row[j] * nrhs + SR_NX + k] += dTu[j * SR_NU + k];
     }
-    if (sr_spd4_solve_many(ev.M, R, nrhs) != 0) return SR_SINGULAR;
-    for (int i = 0; i < 4; i++) {
+    if (sr_spd_solve_many(NQ, ev.M, R, nrhs) != 0) return SR_SINGULAR;
+    for (int i = 0; i < NQ; i++) {
         for (int k = 0; k < SR_NX; k++) J[(SR_X_phi_dot + i) * SR_NX + k] = R[i * nrhs + k];
     }
     /* actuator power T_s psi_dot + T_p beta_dot */
@@ -122,7 +147,7 @@ SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
     J[SR_X_actuator_work * SR_NX + SR_X_beta_dot] += ev.T_applied[1];
     if (Ju) {
         memset(Ju, 0, SR_NX * SR_NU * sizeof(double));
-        for (int i = 0; i < 4; i++) {
+        for (int i = 0; i < NQ; i++) {
             for (int k = 0; k < SR_NU; k++) Ju[(SR_X_phi_dot + i) * SR_NU + k] = R[i * nrhs + SR_NX + k];
         }
         for (int k = 0; k < SR_NU; k++) {
@@ -153,19 +178,20 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                         const double x[SR_NX], double Yx[SR_NY * SR_NX],
                         double Yu[SR_NY * SR_NU])
 {
-    double dv[16], dE[8], dT[2 * SR_NX], dTu[2 * SR_NU];
+    enum { NQ = SR_NQ };
+    double dv[2 * 2 * NQ], dE[2 * NQ], dT[2 * SR_NX], dTu[2 * SR_NU];
     sr_eq_rolling_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], dv);
     sr_eq_energy_gradient(p, &x[SR_X_phi], &x[SR_X_phi_dot], dE);
     motor_torque_jacobian(p, in, x, dT, dTu);
     memset(Yx, 0, SR_NY * SR_NX * sizeof(double));
     memset(Yu, 0, SR_NY * SR_NU * sizeof(double));
-    for (int k = 0; k < 4; k++) {
+    for (int k = 0; k < NQ; k++) {
         Yx[SR_Y_X_dot * SR_NX + SR_X_phi + k] = dv[k];
-        Yx[SR_Y_X_dot * SR_NX + SR_X_phi_dot + k] = dv[4 + k];
-        Yx[SR_Y_Z_dot * SR_NX + SR_X_phi + k] = dv[8 + k];
-        Yx[SR_Y_Z_dot * SR_NX + SR_X_phi_dot + k] = dv[12 + k];
+        Yx[SR_Y_X_dot * SR_NX + SR_X_phi_dot + k] = dv[NQ + k];
+        Yx[SR_Y_Z_dot * SR_NX + SR_X_phi + k] = dv[2 * NQ + k];
+        Yx[SR_Y_Z_dot * SR_NX + SR_X_phi_dot + k] = dv[3 * NQ + k];
         Yx[SR_Y_energy * SR_NX + SR_X_phi + k] = dE[k];
-        Yx[SR_Y_energy * SR_NX + SR_X_phi_dot + k] = dE[4 + k];
+        Yx[SR_Y_energy * SR_NX + SR_X_phi_dot + k] = dE[NQ + k];
     }
     for (int j = 0; j < 2; j++) {
         for (int k = 0; k < SR_NX; k++) Yx[(SR_Y_T_s_applied + j) * SR_NX + k] = dT[j * SR_NX + k];
@@ -196,6 +222,15 @@ void sr_explain_failure(SR_ModelStatus st, const double p[SR_P_COUNT], const dou
     if (st == SR_NONFINITE) {
         snprintf(text, size, "the equations produced a non-finite value (a state, input or "
                  "parameter too large for double precision)");
+        return;
+    }
+    if (st == SR_COORDINATES) {
+        char where[64] = "theta";
+        if (x) snprintf(where, sizeof(where), "theta = %.9g rad", x[SR_X_theta]);
+        snprintf(text, size, "the state is at a singularity of the model's coordinates: %s is "
+                 "within %.2g deg of +-90 deg, where the drive axis is vertical and phi and alpha "
+                 "turn about the same axis, so their rates are not determined", where,
+                 asin(SR_COORDINATE_MARGIN) * 180.0 / 3.14159265358979323846);
         return;
     }
     if (st != SR_SINGULAR) {

@@ -1,24 +1,29 @@
 /* The spherical robot's continuous dynamics: state derivatives, servo law,
    outputs and their analytic Jacobians. Pure functions of (parameters,
-   inputs, state); no FMI here. */
+   inputs, state); no FMI here. One source for every model: the model's
+   generated sr_variables.h and sr_equations.h say how many angles q it has
+   (SR_NQ) and where psi and beta are among them. */
 #ifndef SR_MODEL_H
 #define SR_MODEL_H
 
 #include <stddef.h>
 #include "sr_variables.h"
+#include "sr_equations.h"
 
 #define SR_NX SR_X_COUNT
 #define SR_NU SR_IN_COUNT
 #define SR_NY SR_Y_COUNT
 
-typedef enum { SR_OK = 0, SR_SINGULAR = 1, SR_NONFINITE = 2 } SR_ModelStatus;
+/* SR_COORDINATES: the state is at (within SR_COORDINATE_MARGIN of) a singularity of the
+   model's coordinates, where its equations lose meaning before M becomes singular. */
+typedef enum { SR_OK = 0, SR_SINGULAR = 1, SR_NONFINITE = 2, SR_COORDINATES = 3 } SR_ModelStatus;
 
 /* Everything the dynamics evaluate besides dx, kept so that outputs need no
    second evaluation. */
 typedef struct {
-    double M[16];          /* reduced mass matrix */
-    double f[4];           /* M u_dot = f + (0, 0, T_s, T_p) */
-    double u_dot[4];
+    double M[SR_NQ * SR_NQ];   /* reduced mass matrix */
+    double f[SR_NQ];           /* M u_dot = f + B (T_s, T_p): T_s on psi, T_p on beta */
+    double u_dot[SR_NQ];
     double T_applied[2];   /* (T_s, T_p) after the servo law */
     double v_rolling[2];   /* (X_dot, Z_dot) */
 } SR_Eval;

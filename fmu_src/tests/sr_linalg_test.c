@@ -41,23 +41,23 @@ static double lu_residual(int n, unsigned seed, int *interchanges)
     return worst;
 }
 
-static double spd4_residual(unsigned seed)
+static double spd_residual(int n, unsigned seed)
 {
-    double B[16], A[16], b[4], x[4];
-    for (int i = 0; i < 16; i++) B[i] = uniform(&seed);
-    for (int i = 0; i < 4; i++) {
-        for (int j = 0; j < 4; j++) {
+    double B[64] = {0}, A[64] = {0}, b[8] = {0}, x[8];
+    for (int i = 0; i < n * n; i++) B[i] = uniform(&seed);
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) {
             double s = i == j ? 0.1 : 0.0;
-            for (int k = 0; k < 4; k++) s += B[i * 4 + k] * B[j * 4 + k];
-            A[i * 4 + j] = s;
+            for (int k = 0; k < n; k++) s += B[i * n + k] * B[j * n + k];
+            A[i * n + j] = s;
         }
         b[i] = uniform(&seed);
     }
-    if (sr_spd4_solve(A, b, x) != 0) return INFINITY;
+    if (sr_spd_solve(n, A, b, x) != 0) return INFINITY;
     double worst = 0.0;
-    for (int i = 0; i < 4; i++) {
+    for (int i = 0; i < n; i++) {
         double r = -b[i], scale = fabs(b[i]);
-        for (int j = 0; j < 4; j++) { r += A[i * 4 + j] * x[j]; scale += fabs(A[i * 4 + j] * x[j]); }
+        for (int j = 0; j < n; j++) { r += A[i * n + j] * x[j]; scale += fabs(A[i * n + j] * x[j]); }
         worst = fmax(worst, fabs(r) / scale);
     }
     return worst;
@@ -72,10 +72,14 @@ int main(void)
         for (unsigned seed = 1; seed <= 200; seed++) worst = fmax(worst, lu_residual(sizes[s], seed, &interchanges));
     }
     double worst_spd = 0.0;
-    for (unsigned seed = 1; seed <= 1000; seed++) worst_spd = fmax(worst_spd, spd4_residual(seed));
+    /* the mass matrices' sizes: 4 (the paper's model), 5 (the free yoke), and the largest allowed */
+    const int spd_sizes[] = {4, 5, 8};
+    for (size_t s = 0; s < sizeof(spd_sizes) / sizeof(spd_sizes[0]); s++) {
+        for (unsigned seed = 1; seed <= 1000; seed++) worst_spd = fmax(worst_spd, spd_residual(spd_sizes[s], seed));
+    }
     const int ok = worst < 1e-12 && worst_spd < 1e-12 && interchanges > 0;
     printf("{\"lu_worst_relative_residual\": %.3g, \"row_interchanges\": %d, "
-           "\"spd4_worst_relative_residual\": %.3g, \"ok\": %s}\n",
+           "\"spd_worst_relative_residual\": %.3g, \"ok\": %s}\n",
            worst, interchanges, worst_spd, ok ? "true" : "false");
     return ok ? 0 : 1;
 }
