@@ -2,17 +2,17 @@ import os
 
 import pytest
 
-from spherical_robot import fmu_build
+from spherical_robot import build
 
 # SR_SANITIZE=1: the session tests the AddressSanitizer/UBSan build instead
-# (run through fmu_build.sanitizer_env(), which preloads the runtimes).
+# (run through build.sanitizer_env(), which preloads the runtimes).
 SANITIZED = os.environ.get("SR_SANITIZE") == "1"
 
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory):
     """Both FMUs, built once per test session from the sources in fmu_src/."""
-    return fmu_build.build(tmp_path_factory.mktemp("fmus"), sanitize=SANITIZED)
+    return build.build(tmp_path_factory.mktemp("fmus"), sanitize=SANITIZED)
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,8 @@ tolerances for random parameters, start states and piecewise-constant torques.""
 import numpy as np
 import pytest
 
-from spherical_robot import fmu_sim, reference, scenarios
+from spherical_robot import scenarios
+from spherical_robot.engines import fmu as fmu_engine, reference
 
 ANGLES = ("phi", "theta", "psi", "beta")
 
@@ -27,8 +28,8 @@ def random_scenario(seed: int) -> tuple[scenarios.Scenario, dict]:
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_cs_me_and_reference_agree_to_1e_6_rad(fmu3, seed):
     sc, params = random_scenario(seed)
-    cs = fmu_sim.simulate_cs(fmu3, sc, params, step=0.05, rtol=1e-10)
-    me = fmu_sim.simulate_me(fmu3, sc, params, output_interval=0.05, rtol=1e-10)
+    cs = fmu_engine.simulate_cs(fmu3, sc, params, step=0.05, rtol=1e-10)
+    me = fmu_engine.simulate_me(fmu3, sc, params, output_interval=0.05, rtol=1e-10)
     ref = reference.simulate(sc, params, t_eval=cs["time"], rtol=1e-10, atol=1e-12)
     for name in ANGLES:
         assert np.max(np.abs(cs[name] - ref[name])) < 1e-6, (name, "CS vs scipy")
@@ -39,12 +40,12 @@ def test_cs_me_and_reference_agree_to_1e_6_rad(fmu3, seed):
 
 def test_fmi2_and_fmi3_give_identical_trajectories(fmu2, fmu3):
     sc, params = random_scenario(7)
-    a = fmu_sim.simulate_cs(fmu2, sc, params, step=0.02)
-    b = fmu_sim.simulate_cs(fmu3, sc, params, step=0.02)
-    for name in fmu_sim.OUTPUT_NAMES:
+    a = fmu_engine.simulate_cs(fmu2, sc, params, step=0.02)
+    b = fmu_engine.simulate_cs(fmu3, sc, params, step=0.02)
+    for name in fmu_engine.OUTPUT_NAMES:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-    a = fmu_sim.simulate_me(fmu2, sc, params, output_interval=0.02)
-    b = fmu_sim.simulate_me(fmu3, sc, params, output_interval=0.02)
+    a = fmu_engine.simulate_me(fmu2, sc, params, output_interval=0.02)
+    b = fmu_engine.simulate_me(fmu3, sc, params, output_interval=0.02)
     for name in ANGLES:
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
 
@@ -53,7 +54,7 @@ def test_result_does_not_depend_on_the_communication_step(fmu3):
     """The embedded solver integrates to the exact end of every step, inputs held."""
     sc = scenarios.Scenario("turn10", "", 10.0, scenarios.TURNING.parameters, {},
                             scenarios.TURNING.schedule)
-    fine = fmu_sim.simulate_cs(fmu3, sc, step=0.001, rtol=1e-9)
-    coarse = fmu_sim.simulate_cs(fmu3, sc, step=0.1, rtol=1e-9)
+    fine = fmu_engine.simulate_cs(fmu3, sc, step=0.001, rtol=1e-9)
+    coarse = fmu_engine.simulate_cs(fmu3, sc, step=0.1, rtol=1e-9)
     for name in ANGLES:
         assert np.max(np.abs(fine[name][::100] - coarse[name])) < 1e-6, name

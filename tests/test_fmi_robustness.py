@@ -13,24 +13,17 @@ import ctypes
 import itertools
 import math
 import re
-import shutil
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, printLogMessage)
-from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
-from fmpy.logging import addLoggerProxy
 
-from spherical_robot import scenarios
+from spherical_robot import fmi, scenarios
 
-OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
-STATUS_NAME = {OK: "OK", WARNING: "Warning", DISCARD: "Discard", ERROR: "Error", 4: "Fatal"}
+OK, WARNING, DISCARD, ERROR = fmi.OK, fmi.WARNING, fmi.DISCARD, fmi.ERROR
+STATUS_NAME = dict(enumerate(fmi.STATUS_NAMES[:5]))
 VERSIONS = [2, 3]
 versions = pytest.mark.parametrize("version", VERSIONS)
 
@@ -51,18 +44,6 @@ ALLOWED_RANGE = {"m_H": POSITIVE, "m_Y": POSITIVE, "m_P": POSITIVE, "R_s": POSIT
                  "g": NON_NEGATIVE, "k_psi_dot": NON_NEGATIVE, "k_beta": NON_NEGATIVE,
                  "d_beta": NON_NEGATIVE, "rtol": r"\(0, 1\)"}
 
-# FMI 2.0 names of the functions whose FMI 3.0 name differs
-FMI2_NAMES = {"SetFloat64": "SetReal", "GetFloat64": "GetReal",
-              "GetContinuousStateDerivatives": "GetDerivatives",
-              "GetFMUState": "GetFMUstate", "FreeFMUState": "FreeFMUstate",
-              "SerializedFMUStateSize": "SerializedFMUstateSize", "SerializeFMUState": "SerializeFMUstate",
-              "DeserializeFMUState": "DeSerializeFMUstate"}
-
-
-def fmi_name(version, name):
-    """The name of an FMI function in `version`, given by its FMI 3.0 name."""
-    return FMI2_NAMES.get(name, name) if version == 2 else name
-
 # A running instance: servo on, moving, so that every state and output matters.
 RUN_START = {"servo": True, "theta": 0.1, "theta_dot": 0.3, "psi_dot": 0.5}
 RUN_INPUTS = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": 1.0, "beta_ref": 0.2}
@@ -82,140 +63,46 @@ class Message:
         return f"[{STATUS_NAME.get(self.status, self.status)} {self.category}] {self.text}"
 
 
-# fmpy's native proxy formats the FMI 2 logger's printf-style arguments but
-# forwards to one global Python function (the last one installed), so every
-# FMI 2 instance of this module logs through the same dispatcher, keyed by the
-# instance name. Instances of other modules keep fmpy's default printing.
-_FMI2_LOGS: dict[str, list[Message]] = {}
-
-
-def _fmi2_dispatch(env, instance_name, status, category, message):
-    log = _FMI2_LOGS.get(instance_name.decode())
-    if log is None:
-        printLogMessage(env, instance_name, status, category, message)
-    else:
-        log.append(Message(status, category.decode(), message.decode()))
-
-
-_FMI2_LOGGER = fmi2CallbackLoggerTYPE(_fmi2_dispatch)
-
-
-def _fmi2_callbacks():
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = _FMI2_LOGGER
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(ctypes.byref(callbacks))
-    return callbacks
-
-
-# ------------------------------------------------------------ the instance ---
-@dataclass
-class Unzipped:
-    """One FMU, extracted once per module."""
-    version: int
-    md: object
-    directory: str
-    vr: dict = field(init=False)
-    boolean: set = field(init=False)
-    categories: set = field(init=False)
-
-    def __post_init__(self):
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.boolean = {v.name for v in self.md.modelVariables if v.type == "Boolean"}
-        self.categories = {c.name for c in self.md.logCategories}
-
-
 def assert_finite(what, values):
     """Behaviour 7: whatever the FMU returns with status OK is a finite number."""
     values = np.atleast_1d(np.asarray(values, dtype=float))
     assert np.all(np.isfinite(values)), f"{what} returned OK with non-finite values {values}"
 
 
-class Robot:
+# ------------------------------------------------------------ the instance ---
+class Robot(fmi.Instance):
     """One FMU instance (Co-Simulation or Model Exchange) of either FMI version.
 
-    Calls return the FMI status instead of raising; the FMU's log messages are
-    collected in `log` (all of them) and handed out by `take_log` (new ones)."""
+    Calls return the FMI status instead of raising, and reach the functions of
+    both interfaces (a Co-Simulation instance must refuse Model Exchange
+    calls); the FMU's log messages are collected in `log` (all of them) and
+    handed out by `take_log` (new ones)."""
 
     _names = itertools.count()
 
-    def __init__(self, fmu: Unzipped, kind="CS", logging_on=True):
-        self.version, self.kind, self.fmu_info = fmu.version, kind, fmu
-        self.vr = fmu.vr
-        self.name = f"robot{next(self._names)}"
-        cls = {(2, "CS"): FMU2Slave, (2, "ME"): FMU2Model, (3, "CS"): FMU3Slave, (3, "ME"): FMU3Model}
-        interface = fmu.md.coSimulation if kind == "CS" else fmu.md.modelExchange
-        self.fmu = cls[fmu.version, kind](guid=fmu.md.guid, unzipDirectory=fmu.directory,
-                                          modelIdentifier=interface.modelIdentifier,
-                                          instanceName=self.name)
+    def __init__(self, fmu: fmi.FMU, kind="CS", logging_on=True):
         self.log: list[Message] = []
         self._taken = 0
-        if self.version == 2:
-            _FMI2_LOGS[self.name] = self.log
-            self.fmu.instantiate(callbacks=_fmi2_callbacks(), loggingOn=logging_on)
-        else:
-            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3)
-        self.c = self.fmu.component
+        super().__init__(fmu, kind.lower(), f"robot{next(self._names)}", logging_on=logging_on,
+                         logger=lambda status, category, text: self.log.append(Message(status, category, text)),
+                         functions=fmu.functions, strict=False)
         self.closed = False
-
-    def _log3(self, env, status, category, message):
-        self.log.append(Message(status, category.decode(), message.decode()))
-
-    def fn(self, name):
-        """The FMI function `name` (without fmi2/fmi3 prefix) as fmpy loaded it."""
-        full = f"fmi{self.version}{name}"
-        if hasattr(self.fmu, full):
-            return getattr(self.fmu, full)
-        # fmpy declares these on FMU2Model only; a Co-Simulation instance must refuse them
-        assert full in ("fmi2GetDerivatives", "fmi2GetContinuousStates"), full
-        raw = getattr(self.fmu.dll, full)
-        raw.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.c_size_t]
-        raw.restype = ctypes.c_int
-        return raw
-
-    def call(self, name, *args):
-        """Status of fmi<version><name>(component, *args); fmpy raises above Warning."""
-        try:
-            return self.fn(name)(self.c, *args)
-        except FMICallException as e:
-            return e.status
 
     def take_log(self):
         new = self.log[self._taken:]
         self._taken = len(self.log)
         return new
 
-    def fmi_name(self, name):
-        return fmi_name(self.version, name)
-
     # ---- values
     def set(self, **values):
         """Set Float64 and Boolean variables by name; Error stops at the first failing call."""
-        floats = {k: v for k, v in values.items() if k not in self.fmu_info.boolean}
-        bools = {k: v for k, v in values.items() if k in self.fmu_info.boolean}
-        status = OK
-        if floats:
-            vr = (ctypes.c_uint32 * len(floats))(*[self.vr[k] for k in floats])
-            val = (ctypes.c_double * len(floats))(*[float(v) for v in floats.values()])
-            args = (vr, len(floats), val) + ((len(floats),) if self.version == 3 else ())
-            status = self.call(self.fmi_name("SetFloat64"), *args)
-        if bools and status <= WARNING:
-            vr = (ctypes.c_uint32 * len(bools))(*[self.vr[k] for k in bools])
-            ctype = ctypes.c_int if self.version == 2 else ctypes.c_bool
-            val = (ctype * len(bools))(*[bool(v) for v in bools.values()])
-            args = (vr, len(bools), val) + ((len(bools),) if self.version == 3 else ())
-            status = self.call("SetBoolean", *args)
-        return status
+        return super().set(values)
 
     def try_get(self, *names):
-        vr = (ctypes.c_uint32 * len(names))(*[self.vr[n] for n in names])
-        out = (ctypes.c_double * len(names))()
-        args = (vr, len(names), out) + ((len(names),) if self.version == 3 else ())
-        status = self.call(self.fmi_name("GetFloat64"), *args)
+        status, values = super().try_get(names)
         if status == OK:
-            assert_finite(f"Get{names}", list(out))
-        return status, np.array(out)
+            assert_finite(f"Get{names}", values)
+        return status, values
 
     def get(self, *names):
         status, values = self.try_get(*names)
@@ -228,28 +115,17 @@ class Robot:
     # ---- life cycle
     def enter_init(self, start_time=0.0):
         """fmi2SetupExperiment + fmi2EnterInitializationMode, or fmi3EnterInitializationMode."""
-        if self.version == 2:
-            status = self.call("SetupExperiment", False, 0.0, start_time, False, 0.0)
-            return status if status > WARNING else self.enter_initialization_mode()
-        return self.enter_initialization_mode(start_time)
+        return super().enter_initialization_mode(start_time)
 
     def enter_initialization_mode(self, start_time=0.0):
-        if self.version == 2:
-            return self.call("EnterInitializationMode")
-        return self.call("EnterInitializationMode", False, 0.0, start_time, False, 0.0)
+        """EnterInitializationMode alone: without FMI 2's SetupExperiment."""
+        return super().enter_initialization_mode(start_time, setup_experiment=False)
 
     def exit_init(self):
-        status = self.call("ExitInitializationMode")
-        if status == OK and self.kind == "ME":
-            status = self._to_continuous_time()
+        status = self.exit_initialization_mode()
+        if status == OK and self.kind == "me":
+            status = self.enter_continuous_time_mode()
         return status
-
-    def _to_continuous_time(self):
-        if self.version == 2:
-            self.fmu.newDiscreteStates()
-        else:
-            self.fmu.updateDiscreteStates()
-        return self.call("EnterContinuousTimeMode")
 
     def start(self, **values):
         """Set start values and initialize (Model Exchange: into Continuous-Time
@@ -260,17 +136,10 @@ class Robot:
             assert status == OK, f"{what}: {STATUS_NAME[status]}: {self.take_log()}"
         return self
 
-    def terminate(self):
-        return self.call("Terminate")
-
     def do_step(self, t, h):
-        if self.version == 2:
-            return self.call("DoStep", t, h, True)
-        event, term, early, last = fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()
-        status = self.call("DoStep", t, h, True, ctypes.byref(event), ctypes.byref(term),
-                           ctypes.byref(early), ctypes.byref(last))
-        if status == OK:
-            assert_finite("DoStep lastSuccessfulTime", last.value)
+        status = super().do_step(t, h)
+        if status == OK and self.version == 3:
+            assert_finite("DoStep lastSuccessfulTime", self.last_successful_time)
         return status
 
     def set_debug_logging(self, on, categories=()):
@@ -282,7 +151,7 @@ class Robot:
         return self.call("SetTime", t)
 
     def set_states(self, x):
-        return self.call("SetContinuousStates", (ctypes.c_double * len(x))(*x), len(x))
+        return self.set_continuous_states(x)
 
     def _vector(self, name, n):
         out = (ctypes.c_double * n)()
@@ -295,54 +164,44 @@ class Robot:
         return self._vector("GetContinuousStates", len(STATES))
 
     def try_derivatives(self):
-        return self._vector(self.fmi_name("GetContinuousStateDerivatives"), len(STATES))
+        return self._vector("GetContinuousStateDerivatives", len(STATES))
 
     # ---- FMU state
     def get_state(self):
-        state = ctypes.c_void_p()
-        assert self.call(self.fmi_name("GetFMUState"), ctypes.byref(state)) == OK, self.take_log()
+        status, state = self.functions.get_fmu_state(self.component)
+        assert status == OK, self.take_log()
         return state
 
     def free_state(self, state):
-        assert self.call(self.fmi_name("FreeFMUState"), ctypes.byref(state)) == OK, self.take_log()
+        assert super().free_state(state) == OK, self.take_log()
 
     def serialize(self):
         """The current FMU state, serialized."""
         state = self.get_state()
-        size = ctypes.c_size_t()
-        assert self.call(self.fmi_name("SerializedFMUStateSize"), state, ctypes.byref(size)) == OK
-        buffer = ctypes.create_string_buffer(size.value)
-        status = self.call(self.fmi_name("SerializeFMUState"), state, self._bytes(buffer), size)
+        status, blob = self.functions.serialize_fmu_state(self.component, state)
         assert status == OK, self.take_log()
         self.free_state(state)
-        return buffer.raw
-
-    def _bytes(self, buffer):
-        """fmi2Byte is a char, fmi3Byte an uint8_t: fmpy wants the pointer type exact."""
-        return buffer if self.version == 2 else ctypes.cast(buffer, ctypes.POINTER(ctypes.c_uint8))
+        return blob
 
     def deserialize(self, blob):
         """(status, state): the state is NULL unless the status is OK."""
-        state = ctypes.c_void_p()
-        buffer = ctypes.create_string_buffer(blob, len(blob))
-        return self.call(self.fmi_name("DeserializeFMUState"), self._bytes(buffer), len(blob),
-                         ctypes.byref(state)), state
+        return self.functions.deserialize_fmu_state(self.component, blob)
 
     def close(self):
         if self.closed:
             return
         self.closed = True
-        self.fmu.freeInstance()   # also unloads (dlclose) this object's handle of the library
-        _FMI2_LOGS.pop(self.name, None)
+        self.free()
 
 
 # ----------------------------------------------------------------- fixtures ---
 @pytest.fixture(scope="module")
 def unzipped(fmus):
-    out = {v: Unzipped(v, read_model_description(str(fmus[v])), extract(str(fmus[v]))) for v in VERSIONS}
+    """Each FMU, extracted once per module."""
+    out = {v: fmi.FMU(fmus[v]) for v in VERSIONS}
     yield out
-    for u in out.values():
-        shutil.rmtree(u.directory, ignore_errors=True)
+    for fmu in out.values():
+        fmu.close()
 
 
 @pytest.fixture
@@ -359,7 +218,7 @@ def make(unzipped):
     for robot in made:
         robot.close()
     for robot in made:
-        undeclared = {m.category for m in robot.log} - robot.fmu_info.categories
+        undeclared = {m.category for m in robot.log} - robot.fmu.log_categories
         assert not undeclared, f"log categories not in modelDescription.xml: {undeclared}"
 
 
@@ -381,8 +240,10 @@ def names_value(name, value):
 
 
 def called_in(version, function, state):
-    """Regexes: the message names the function (with or without prefix) and the current state."""
-    return rf"\b(fmi{version})?{function}\b", rf"\bin {state}\b"
+    """Regexes: the message names the version's function (given by its FMI 3.0
+    name; with or without prefix) and the current state."""
+    prefix = f"fmi{version}"
+    return rf"\b({prefix})?{fmi.function_name(version, function).removeprefix(prefix)}\b", rf"\bin {state}\b"
 
 
 def assert_ok(robot, status, what):
@@ -513,7 +374,7 @@ ILLEGAL_CALLS = [
 @pytest.mark.parametrize("version, case", case_params(ILLEGAL_CALLS))
 def test_illegal_call_is_an_error_that_leaves_no_trace(make, version, case):
     assert_rejected_without_trace(make, version, case["phase"], case["call"],
-                                  *called_in(version, fmi_name(version, case["function"]), case["phase"]))
+                                  *called_in(version, case["function"], case["phase"]))
 
 
 @versions
@@ -810,7 +671,7 @@ def _categories(log):
 
 @versions
 def test_messages_carry_the_declared_categories(make, unzipped, version):
-    declared = unzipped[version].categories
+    declared = unzipped[version].log_categories
     robot = make(version)
     run(robot, lambda r, t: r.set(m_H=1.0), at="Step Mode")       # events, solver and an error
     me = make(version, "ME").start(theta=1.0, **SINGULAR_HULL)      # a discard

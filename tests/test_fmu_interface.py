@@ -11,7 +11,8 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from spherical_robot import fmu_build, fmu_sim, scenarios
+from spherical_robot import build, scenarios
+from spherical_robot.engines import fmu as fmu_engine
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -20,7 +21,7 @@ def test_fmpy_validate_finds_no_problems(fmus, version):
 
 
 def _declared_functions(version):
-    header = (fmu_build.fmi_headers_dir() / f"fmi{version}Functions.h").read_text()
+    header = (build.fmi_headers_dir() / f"fmi{version}Functions.h").read_text()
     return set(re.findall(rf"FMI{version}_Export\s+fmi{version}\w+TYPE\s+(fmi{version}\w+)\s*;", header))
 
 
@@ -75,7 +76,7 @@ def test_source_fmu_compiles_with_fmpy_and_matches_the_binary(fmus, tmp_path, ve
         assert any(n.startswith("binaries/") and n.endswith(".so") for n in z.namelist())
     sc = scenarios.TURNING
     short = scenarios.Scenario("short", "", 6.0, sc.parameters, {}, sc.schedule)
-    a = fmu_sim.simulate_cs(src, short, step=0.05)
-    b = fmu_sim.simulate_cs(fmus[version], short, step=0.05)
+    a = fmu_engine.simulate_cs(src, short, step=0.05)
+    b = fmu_engine.simulate_cs(fmus[version], short, step=0.05)
     np.testing.assert_allclose(a["phi"], b["phi"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(a["theta"], b["theta"], rtol=0, atol=1e-9)

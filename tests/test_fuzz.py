@@ -10,7 +10,7 @@ import textwrap
 
 import pytest
 
-from spherical_robot import fmu_build, fuzz
+from spherical_robot import build, fuzz
 
 # about 30 s of fuzzing on 2 cores with the sanitizer build, plus about 10 s
 # for the leak check at the end; `python -m spherical_robot.fuzz --sanitize
@@ -23,7 +23,7 @@ SANITIZER_TEXT = ("AddressSanitizer", "runtime error", "LeakSanitizer")
 @pytest.fixture(scope="module")
 def sanitized_fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fuzz-fmus")
-    fmu_build.build(out, sanitize=True)
+    build.build(out, sanitize=True)
     return out
 
 

@@ -1,9 +1,8 @@
-"""Checks of the MuJoCo side of the cross-check (validation/mujoco_sim.py).
+"""Checks of the MuJoCo engine of the cross-check (validation/engines/mujoco.py).
 
 Run:  .venv/bin/python -m pytest tests/test_mujoco_model.py -s   (-s prints the numbers)
-Runtime ~20 s (single core).  Uses only validation/mujoco_sim.py; the "ideal
-rolling" reference there is MuJoCo's rigid-body dynamics of the equivalent
-model with the paper's exact constraints (scipy Radau) instead of the contact.
+Where a check needs the paper's model with ideal rolling as its reference, that
+is the FMU (test_agreement.py: the scipy reference's trajectory to 1e-6 rad).
 """
 from __future__ import annotations
 
@@ -14,13 +13,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from spherical_robot import mujoco_sim as ms
-from spherical_robot.mujoco_sim import (
-    ContactSettings, RobotParameters, build_model, rot_x, rot_y, rot_z, simulate,
-    simulate_ideal_rolling, turning_inputs,
-)
+from spherical_robot import scenarios
+from spherical_robot.engines import fmu as fmu_engine, mujoco as ms, reference
+from spherical_robot.engines.mujoco import ContactSettings, RobotParameters, build_model, simulate
+from spherical_robot.rotations import rot_x, rot_y, rot_z
 
 P = RobotParameters()
+# The 0.1 ms step these checks were written at, ten times finer than the
+# cross-check's default: the bars below are the soft contact's error there.
+FINE = ContactSettings(timestep=1e-4)
+TURNING_INPUTS = scenarios.TURNING.inputs_at
 
 
 def _report(msg: str) -> None:
@@ -143,7 +145,7 @@ def test_free_yoke_initial_state_and_angle_extraction():
     init = dict(phi=0.5, theta=-0.2, psi=0.8, beta=0.1, X=0.3, Z=-0.4,
                 phi_dot=0.3, theta_dot=-0.4, psi_dot=2.0, beta_dot=0.5)
     for variant in ("equivalent", "free_yoke"):
-        r = simulate(P, 0.0, None, servo=False, initial=init, variant=variant)
+        r = simulate(P, 0.0, None, servo=False, initial=init, variant=variant, contact=FINE)
         for k, v in init.items():
             assert abs(r[k][0] - v) < 1e-9, (variant, k, r[k][0], v)
         assert abs(r["yoke_pitch"][0]) < 1e-12
@@ -165,8 +167,8 @@ def test_rolling_from_rest_constant_torque():
     psi_ddot = T_s / ((2/3 m_H + m_H + m_Y + m_P) R_s^2) and X_dot = -R_s psi_dot."""
     Ts = 0.05
     expect = Ts / ((2 / 3 * P.m_H + P.m_total) * P.R_s**2)
-    r = simulate(P, 0.5, lambda t: {"T_s": Ts}, servo=False, sample_dt=0.01)
-    t = r["t"]
+    r = simulate(P, 0.5, lambda t: {"T_s": Ts}, servo=False, sample_dt=0.01, contact=FINE)
+    t = r.time
     acc0 = r["psi_dot"][1] / t[1]
     acc_fit = np.polyfit(t, r["psi_dot"], 1)[0]
     rel = r["X_dot"][1:] / (-P.R_s * r["psi_dot"][1:])
@@ -180,8 +182,9 @@ def test_rolling_from_rest_constant_torque():
     assert np.abs(r["phi"]).max() < 1e-9 and np.abs(r["theta"]).max() < 1e-9
     assert np.abs(r["Z_dot"]).max() < 1e-9
     # the same with the servo on and k_psi_dot = 0 (the pendulum held by the beta servo)
-    r2 = simulate(replace(P, k_psi_dot=0.0), 0.1, lambda t: {"T_s": Ts}, servo=True, sample_dt=0.01)
-    assert abs(r2["psi_dot"][1] / r2["t"][1] / expect - 1) < 0.02
+    r2 = simulate(replace(P, k_psi_dot=0.0), 0.1, lambda t: {"T_s": Ts}, servo=True, sample_dt=0.01,
+                  contact=FINE)
+    assert abs(r2["psi_dot"][1] / r2.time[1] / expect - 1) < 0.02
 
 
 def test_free_yoke_rolling_initial_acceleration():
@@ -193,12 +196,13 @@ def test_free_yoke_rolling_initial_acceleration():
                   [-P.m_P * R * Rp, 0.25 * P.m_Y * R**2 + P.m_P * Rp**2 / 3 + P.m_P * Rp**2]])
     acc = np.linalg.solve(M, [Ts, -Ts])
     expect_rel = acc[0] - acc[1]
-    r = simulate(P, 0.002, lambda t: {"T_s": Ts}, servo=False, variant="free_yoke", sample_dt=0.001)
-    got = r["psi_dot"][1] / r["t"][1]
+    r = simulate(P, 0.002, lambda t: {"T_s": Ts}, servo=False, variant="free_yoke", sample_dt=0.001,
+                 contact=FINE)
+    got = r["psi_dot"][1] / r.time[1]
     _report(f"free yoke: psi_rel_ddot(0) = {got:.4f} vs planar model {expect_rel:.4f}; "
-            f"yoke pitch accel {r['yoke_pitch_dot'][1] / r['t'][1]:.4f} vs {acc[1]:.4f}")
+            f"yoke pitch accel {r['yoke_pitch_dot'][1] / r.time[1]:.4f} vs {acc[1]:.4f}")
     assert abs(got / expect_rel - 1) < 0.01
-    assert abs(r["yoke_pitch_dot"][1] / r["t"][1] / acc[1] - 1) < 0.01
+    assert abs(r["yoke_pitch_dot"][1] / r.time[1] / acc[1] - 1) < 0.01
 
 
 def test_rocking_frequency():
@@ -208,7 +212,7 @@ def test_rocking_frequency():
     w_expect = math.sqrt(P.m_P * P.g * P.R_p / Ic)
     r = simulate(P, 4.0, None, servo=True, initial={"theta": math.radians(2.0)}, sample_dt=0.001,
                  contact=ContactSettings(timestep=1e-4))
-    zc = _interp_zero_crossings(r["t"], r["theta"])
+    zc = _interp_zero_crossings(r.time, r["theta"])
     w = 2 * math.pi / np.diff(zc).mean()
     amp = np.abs(r["theta"]).max()
     _report(f"rocking: omega = {w:.5f} rad/s vs formula {w_expect:.5f} ({w / w_expect - 1:+.2e}); "
@@ -219,14 +223,19 @@ def test_rocking_frequency():
     for variant in ("free_yoke",):   # physical model: the yoke is pitch-free but symmetric here
         rf = simulate(P, 4.0, None, servo=True, initial={"theta": math.radians(2.0)}, sample_dt=0.001,
                       variant=variant, contact=ContactSettings(timestep=1e-4))
-        wf = 2 * math.pi / np.diff(_interp_zero_crossings(rf["t"], rf["theta"])).mean()
+        wf = 2 * math.pi / np.diff(_interp_zero_crossings(rf.time, rf["theta"])).mean()
         assert abs(wf / w_expect - 1) < 0.01
 
 
+def paper_model(fmu_path, scenario):
+    """The scenario through the FMU: the paper's model, with ideal rolling."""
+    return fmu_engine.simulate_cs(fmu_path, scenario, step=0.01, rtol=1e-10)
+
+
 @pytest.fixture(scope="module")
-def free_motion():
+def free_motion(fmu3):
     init = {"theta": math.radians(10.0), "psi_dot": 5.0, "phi_dot": 0.5}
-    ideal = simulate_ideal_rolling(P, 5.0, None, servo=False, initial=init, sample_dt=0.01)
+    ideal = paper_model(fmu3, scenarios.Scenario("free motion", "", 5.0, {"servo": False}, init))
     runs = {(v, dt): simulate(P, 5.0, None, servo=False, initial=init, variant=v,
                               contact=ContactSettings(timestep=dt))
             for v in ("equivalent", "free_yoke") for dt in (2e-4, 1e-4)}
@@ -236,14 +245,14 @@ def free_motion():
 def test_free_motion_energy_and_slip(free_motion):
     ideal, runs = free_motion
     K0 = ideal["energy"][0] - P.m_P * P.g * (-P.R_p * math.cos(math.radians(10.0)))
-    lines = [f"ideal (Radau): energy drift {ideal['energy'][-1] - ideal['energy'][0]:+.1e} J, "
+    lines = [f"ideal (FMU): energy drift {ideal['energy'][-1] - ideal['energy'][0]:+.1e} J, "
              f"phi(5) {math.degrees(ideal['phi'][-1]):.4f}, theta(5) {math.degrees(ideal['theta'][-1]):.4f} deg"]
     for (v, dt), r in runs.items():
         dE = r["energy_full"] - r["energy_full"][0]
         lines.append(f"{v:10s} dt {dt:.0e}: dE(5 s) {dE[-1]:+.2e} J (max |dE| {np.abs(dE).max():.1e}, K0 {K0:.3f} J), "
                      f"slip max {r['slip_speed_max'].max():.1e} m/s, phi(5) {math.degrees(r['phi'][-1]):.4f}, "
                      f"theta(5) {math.degrees(r['theta'][-1]):.4f}, |yoke pitch| max "
-                     f"{math.degrees(np.abs(r['yoke_pitch']).max()):.3f} deg, wall {float(r['wall_time']):.2f} s")
+                     f"{math.degrees(np.abs(r['yoke_pitch']).max()):.3f} deg, wall {r.info['wall_time_s']:.2f} s")
         assert np.abs(dE).max() < 2e-3 * K0
         assert r["contact_lost_steps"].sum() == 0
         if v == "equivalent":
@@ -261,13 +270,27 @@ def test_free_motion_energy_and_slip(free_motion):
     assert e1 < 0.7 * e2
 
 
+def normal_force_needed(run, k):
+    """The floor's normal force [N] that ideal rolling needs at sample k of a
+    turning manoeuvre of the paper's model, with the inputs of that time on.
+    The centre stays at height R_s and the hull's and yoke's centres of mass
+    are there, so N - m g = m_P d2/dt2 (-R_p cos(theta + beta)); the
+    accelerations are the generated equations' (engines.reference)."""
+    sc = scenarios.TURNING
+    x = np.array([run[name][k] for name in scenarios.STATE_NAMES])
+    dx = dict(zip(scenarios.STATE_NAMES, reference.derivatives(x, sc.with_parameters({}), sc.inputs_at(run.time[k]))))
+    a = run["theta"][k] + run["beta"][k]
+    a_dot = run["theta_dot"][k] + run["beta_dot"][k]
+    a_ddot = dx["theta_dot"] + dx["beta_dot"]
+    return P.m_total * P.g + P.m_P * P.R_p * (math.cos(a) * a_dot**2 + math.sin(a) * a_ddot)
+
+
 @pytest.fixture(scope="module")
-def turning():
-    u = turning_inputs()
-    ideal = simulate_ideal_rolling(P, 30.0, u, sample_dt=0.01, breakpoints=(5.0, 20.0))
-    default = simulate(P, 30.0, u)                     # recommended ContactSettings()
-    mj_default = simulate(P, 30.0, u, contact=ContactSettings.mujoco_default())
-    free = simulate(P, 30.0, u, variant="free_yoke")
+def turning(fmu3):
+    ideal = paper_model(fmu3, scenarios.TURNING)
+    default = simulate(P, 30.0, TURNING_INPUTS, contact=FINE)
+    mj_default = simulate(P, 30.0, TURNING_INPUTS, contact=ContactSettings.mujoco_default())
+    free = simulate(P, 30.0, TURNING_INPUTS, variant="free_yoke", contact=FINE)
     return ideal, default, mj_default, free
 
 
@@ -275,29 +298,29 @@ def test_turning_manoeuvre(turning):
     ideal, r, mjd, free = turning
     idx = [int(round(t / 0.01)) for t in (5, 10, 20, 30)]
     deg = lambda a: np.round(np.degrees(a[idx]), 3).tolist()
-    t = r["t"]
+    t = r.time
     pre = t < 20.0 - 1e-9
     e_phi = np.degrees(np.abs(r["phi"] - ideal["phi"]))
     e_th = np.degrees(np.abs(r["theta"] - ideal["theta"]))
     quiet = (t > 0.5) & ((t < 5) | (t > 5.5)) & ((t < 20) | (t > 20.5))
+    pull = normal_force_needed(ideal, idx[2])
     _report("turning manoeuvre (phi, theta in deg at t = 5, 10, 20, 30 s):\n"
-            f"  ideal rolling   phi {deg(ideal['phi'])} theta {deg(ideal['theta'])}; min normal force "
-            f"{ideal['normal_force'].min():.1f} N (tensile!), max |F_t|/F_n outside t=20 s "
-            f"{(ideal['tangential_force'] / np.maximum(ideal['normal_force'], 1e-9))[ideal['normal_force'] > 1].max():.1f}\n"
-            f"  MuJoCo recomm.  phi {deg(r['phi'])} theta {deg(r['theta'])}; max |dphi| <20 s {e_phi[pre].max():.4f}, "
+            f"  ideal rolling   phi {deg(ideal['phi'])} theta {deg(ideal['theta'])}; normal force "
+            f"needed right after the step back at 20 s {pull:.1f} N (tensile!)\n"
+            f"  MuJoCo 0.1 ms   phi {deg(r['phi'])} theta {deg(r['theta'])}; max |dphi| <20 s {e_phi[pre].max():.4f}, "
             f"all {e_phi.max():.4f}; max |dtheta| <20 s {e_th[pre].max():.4f}, all {e_th.max():.4f}; "
             f"slip quiet {r['slip_speed_max'][quiet].max():.1e}, max {r['slip_speed_max'].max():.1e} m/s; "
-            f"contact lost {r['contact_lost_steps'].sum()} steps; wall {float(r['wall_time']):.2f} s\n"
+            f"contact lost {r['contact_lost_steps'].sum()} steps; wall {r.info['wall_time_s']:.2f} s\n"
             f"  MuJoCo default  phi {deg(mjd['phi'])} theta {deg(mjd['theta'])}; slip max "
-            f"{mjd['slip_speed_max'].max():.2f} m/s; wall {float(mjd['wall_time']):.2f} s\n"
+            f"{mjd['slip_speed_max'].max():.2f} m/s; wall {mjd.info['wall_time_s']:.2f} s\n"
             f"  free yoke       phi {deg(free['phi'])} theta {deg(free['theta'])} yoke pitch "
-            f"{deg(free['yoke_pitch'])}; slip max {free['slip_speed_max'].max():.1e}; wall {float(free['wall_time']):.2f} s")
-    # recommended settings reproduce ideal rolling before the lift-off at t = 20 s ...
+            f"{deg(free['yoke_pitch'])}; slip max {free['slip_speed_max'].max():.1e}; wall {free.info['wall_time_s']:.2f} s")
+    # the fine contact reproduces ideal rolling before the lift-off at t = 20 s ...
     assert e_phi[pre].max() < 0.02 and e_th[pre].max() < 0.02
     # ... and stay within 0.1 deg afterwards (the paper's bilateral contact needs a
     # tensile normal force right after the beta step at 20 s; MuJoCo's ball hops ~1.4 ms)
     assert e_phi.max() < 0.1 and e_th.max() < 0.1
-    assert ideal["normal_force"].min() < 0.0
+    assert pull < 0.0
     assert r["slip_speed_max"][quiet].max() < 2e-5
     # turning direction with the stated conventions: beta = +15 deg, psi_dot = +1 -> phi decreases
     assert r["phi"][idx[2]] < -2.0 and ideal["phi"][idx[2]] < -2.0
@@ -309,9 +332,8 @@ def test_turning_manoeuvre(turning):
 
 def test_servo_law_reproduced(turning):
     _, r, _, free = turning
-    u = turning_inputs()
     for s in (r, free):
-        beta_ref = np.array([u(t)["beta_ref"] for t in s["t"]])
+        beta_ref = np.array([TURNING_INPUTS(t)["beta_ref"] for t in s.time])
         Ts = P.k_psi_dot * (1.0 - s["psi_dot"])
         Tp = (P.m_P * P.g * P.R_p * np.sin(s["theta"] + s["beta"]) + P.k_beta * (beta_ref - s["beta"])
               - P.d_beta * s["beta_dot"])
@@ -325,38 +347,29 @@ def test_servo_law_reproduced(turning):
 
 def test_sampling_times_and_errors():
     seen = []
-    r = simulate(P, 0.3, None, sample_dt=0.01, progress=seen.append)
-    np.testing.assert_allclose(r["t"], np.arange(31) * 0.01, rtol=0, atol=1e-12)
-    assert r["t"][0] == 0.0 and abs(r["t"][-1] - 0.3) < 1e-12
-    assert int(r["steps"]) == 3000
+    r = simulate(P, 0.3, None, sample_dt=0.01, progress=seen.append, contact=FINE)
+    np.testing.assert_allclose(r.time, np.arange(31) * 0.01, rtol=0, atol=1e-12)
+    assert r.time[0] == 0.0 and abs(r.time[-1] - 0.3) < 1e-12
+    assert r.info["steps"] == 3000
     assert seen and seen[-1] == 1.0 and all(0 < a <= 1 for a in seen)
     with pytest.raises(ValueError):
         simulate(P, 0.3, None, sample_dt=0.01, contact=ContactSettings(timestep=3e-4))
     with pytest.raises(ValueError):
-        simulate(P, 0.305, None, sample_dt=0.01)
+        simulate(P, 0.305, None, sample_dt=0.01, contact=FINE)
     with pytest.raises(ValueError):
-        simulate(P, 0.1, None, initial={"Y": 0.2})
+        simulate(P, 0.1, None, initial={"Y": 0.2}, contact=FINE)
 
 
 def test_servo_off_ignores_references():
-    r = simulate(P, 0.2, lambda t: {"psi_dot_ref": 1.0, "beta_ref": 0.3}, servo=False)
+    r = simulate(P, 0.2, lambda t: {"psi_dot_ref": 1.0, "beta_ref": 0.3}, servo=False, contact=FINE)
     assert np.abs(r["psi_dot"]).max() < 1e-9 and np.abs(r["beta"]).max() < 1e-9
     assert np.abs(r["T_s_applied"]).max() == 0.0 and np.abs(r["T_p_applied"]).max() == 0.0
 
 
 def test_at_rest_stays_at_rest():
     for v in ("equivalent", "free_yoke"):
-        r = simulate(P, 1.0, None, variant=v)
+        r = simulate(P, 1.0, None, variant=v, contact=FINE)
         for k in ("phi", "theta", "psi", "beta", "X", "Z", "yoke_pitch"):
             assert np.abs(r[k]).max() < 1e-9, (v, k)
         assert abs(r["Y"][-1] - r["Y"][0]) < 1e-9 and abs(r["Y"][0] - P.R_s) < 1e-5
         np.testing.assert_allclose(r["normal_force"], P.m_total * P.g, rtol=1e-6)
-
-
-def test_convergence_study_smoke():
-    cases = {"coarse": ContactSettings(timestep=1e-3), "MuJoCo default": ContactSettings.mujoco_default()}
-    rows = ms.turning_convergence_study(P, cases, t_end=6.0, report_times=(5.0, 6.0))
-    assert [r["label"] for r in rows] == ["ideal rolling (scipy Radau)", "coarse", "MuJoCo default"]
-    table = ms.format_study(rows, report_times=(5.0, 6.0))
-    assert table.count("\n") == 4
-    assert rows[1]["ephi_pre20"] < rows[2]["ephi_pre20"]

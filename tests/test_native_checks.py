@@ -10,7 +10,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from spherical_robot import fmu_build, native, scenarios
+from spherical_robot import build, scenarios
+from spherical_robot.engines import native
 
 TURNING_10MS = native.scenario_args(scenarios.TURNING, step=0.01)
 FREE_HOUR = native.scenario_args(scenarios.FREE, {"rtol": 1e-10}, step=0.01, t_end=3600.0)
@@ -20,7 +21,7 @@ FREE_HOUR = native.scenario_args(scenarios.FREE, {"rtol": 1e-10}, step=0.01, t_e
 def sanitized_build(tmp_path_factory):
     """Libraries and drivers compiled with -fsanitize=address,undefined."""
     build_dir = tmp_path_factory.mktemp("sanitized")
-    fmu_build.build_binaries(build_dir, sanitize=True)
+    build.build_binaries(build_dir, sanitize=True)
     return build_dir
 
 
@@ -28,7 +29,7 @@ def sanitizer_driver_env():
     """The drivers link the sanitizer runtimes themselves; leaks are checked
     at exit, and any report fails the run."""
     return dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:halt_on_error=1",
-                UBSAN_OPTIONS=fmu_build.UBSAN_OPTIONS)
+                UBSAN_OPTIONS=build.UBSAN_OPTIONS)
 
 
 def test_dense_solvers_leave_round_off_residuals(cmake_build):

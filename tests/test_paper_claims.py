@@ -5,12 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from spherical_robot import fmu_sim, scenarios
+from spherical_robot import scenarios
+from spherical_robot.engines import fmu as fmu_engine
 
 
 @pytest.fixture(scope="module")
 def turn(fmu3):
-    return fmu_sim.simulate_cs(fmu3, scenarios.TURNING, step=0.01, rtol=1e-8)
+    return fmu_engine.simulate_cs(fmu3, scenarios.TURNING, step=0.01, rtol=1e-8)
 
 
 def window(run, a, b):

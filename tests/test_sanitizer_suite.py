@@ -1,12 +1,12 @@
 """The FMI test suite again, against the AddressSanitizer + UBSan build of
 both FMUs: a child pytest with the sanitizer runtimes preloaded
-(fmu_build.sanitizer_env) and SR_SANITIZE=1, which makes conftest build the
+(build.sanitizer_env) and SR_SANITIZE=1, which makes conftest build the
 instrumented binaries. Any sanitizer report aborts the child."""
 import subprocess
 import sys
 from pathlib import Path
 
-from spherical_robot import fmu_build
+from spherical_robot import build
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -17,7 +17,7 @@ REPORTS = ("AddressSanitizer", "LeakSanitizer", "UndefinedBehaviorSanitizer", "r
 
 def test_fmi_suite_passes_under_address_and_undefined_behaviour_sanitizers():
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *SUITE],
-                          cwd=REPO, env=fmu_build.sanitizer_env(), capture_output=True, text=True,
+                          cwd=REPO, env=build.sanitizer_env(), capture_output=True, text=True,
                           timeout=1200)
     out = proc.stdout + proc.stderr
     summary = out.strip().splitlines()[-1] if out.strip() else "(no output)"

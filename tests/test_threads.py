@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from fmpy import extract
 
-from spherical_robot import fmu_sim, scenarios
+from spherical_robot import scenarios
+from spherical_robot.engines import fmu as fmu_engine
 
 INSTANCES = 16
 SCENARIO = dataclasses.replace(scenarios.TURNING, t_end=6.0)
@@ -17,7 +18,7 @@ SCENARIO = dataclasses.replace(scenarios.TURNING, t_end=6.0)
 
 def run(fmu, unzip_dir, i):
     params = {"m_P": 1.0 + 0.01 * i}
-    out = fmu_sim.simulate_cs(fmu, SCENARIO, params, step=0.01, outputs=scenarios.STATE_NAMES,
+    out = fmu_engine.simulate_cs(fmu, SCENARIO, params, step=0.01, outputs=scenarios.STATE_NAMES,
                               unzip_dir=unzip_dir)
     return np.array([out[n] for n in scenarios.STATE_NAMES])
 

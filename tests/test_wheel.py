@@ -77,9 +77,9 @@ def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(d
     assert version.startswith("spherical-robot ")
     assert _run([py, "-m", "spherical_robot", "--version"], cwd=work) == version
     # nothing at runtime imports SymPy, and it is not installed without the [dev] extra
-    probe = ("import sys, spherical_robot.cli, spherical_robot.crosscheck, spherical_robot.fmu_build;"
+    probe = ("import sys, spherical_robot.cli, spherical_robot.crosscheck, spherical_robot.build;"
              "import importlib.util; print(importlib.util.find_spec('sympy') is None, 'sympy' in sys.modules,"
-             " spherical_robot.fmu_build.FMU_SRC)")
+             " spherical_robot.build.FMU_SRC)")
     no_sympy, imported, src = _run([py, "-c", probe], cwd=work).split()
     assert (no_sympy, imported) == ("True", "False")
     assert Path(src).is_relative_to(env_dir), f"the C sources come from {src}, not the installed package"

@@ -26,7 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import crosscheck, fmu_build, fmu_sim, mujoco_sim, native, reference, scenarios
+from . import build, crosscheck, scenarios
+from .engines import fmu, mujoco, native, reference
+from .trajectory import Trajectory
 
 SAMPLE_DT = 0.01           # accuracy is compared on this grid
 REFERENCE_RTOL = 1e-11     # FMU native at this rtol is the reference...
@@ -65,27 +67,14 @@ def _angle_error(a, b) -> float:
     return float(np.max(np.abs(crosscheck.angle_difference(np.asarray(a), np.asarray(b)))))
 
 
-def _on_grid(run: dict, n: int) -> dict:
-    """Samples at 0, SAMPLE_DT, ... of a run recorded on a finer grid."""
-    t = np.asarray(run["time"])
-    stride = int(round(SAMPLE_DT / (t[1] - t[0])))
-    out = {k: np.asarray(run[k])[::stride][: n + 1] for k in RECORD}
-    out["time"] = t[::stride][: n + 1]
-    if len(out["time"]) != n + 1 or np.max(np.abs(out["time"] - np.arange(n + 1) * SAMPLE_DT)) > 1e-9:
+def _errors(run: Trajectory, ref: Trajectory) -> dict:
+    """The heading and wobble errors of a run on the reference's grid (a run at
+    a finer step is compared at the reference's samples)."""
+    g = run.every(SAMPLE_DT, RECORD)
+    if not g.on_grid_of(ref):
         raise RuntimeError("a run did not report on the 10 ms comparison grid")
-    return out
-
-
-def _errors(run: dict, ref: dict) -> dict:
-    n = len(ref["time"]) - 1
-    g = _on_grid(run, n)
     return {"max_error_phi_rad": _angle_error(g["phi"], ref["phi"]),
             "max_error_theta_rad": _angle_error(g["theta"], ref["theta"])}
-
-
-def _load_csv(path: Path) -> dict:
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    return {name: data[name] for name in data.dtype.names}
 
 
 class Bench:
@@ -101,21 +90,15 @@ class Bench:
         shutil.rmtree(self.tmp, ignore_errors=True)
 
     # -- engines ---------------------------------------------------------
-    def native_run(self, step: float, params: dict, repeats: int, record=True, t_end=None) -> dict:
+    def native_run(self, step: float, params: dict, repeats: int, record=True, t_end=None):
+        """sr_drive's JSON and (record) the trajectory of RECORD."""
         scenario = self.scenario if t_end is None else dataclasses.replace(self.scenario, t_end=t_end)
-        args = native.scenario_args(scenario, params, step=step) + ["--repeat", str(repeats)]
-        out = self.tmp / f"native_{step}.csv"
-        if record:
-            args += ["--record", ",".join(RECORD), "--out", str(out)]
-        r = native.run(self.build_dir, "run", args)
-        if record:
-            r["trajectory"] = _load_csv(out)
-        return r
+        return native.simulate(self.build_dir, scenario, params, step=step, repeats=repeats,
+                               outputs=RECORD if record else ())
 
-    def reference(self) -> tuple[dict, dict]:
+    def reference(self) -> tuple[Trajectory, dict]:
         self.say(f"reference: FMU native at rtol {REFERENCE_RTOL:g}")
-        r = self.native_run(SAMPLE_DT, {"rtol": REFERENCE_RTOL}, 1)
-        ref = r["trajectory"]
+        r, ref = self.native_run(SAMPLE_DT, {"rtol": REFERENCE_RTOL}, 1)
         info = {"engine": "fmu_native", "rtol": REFERENCE_RTOL, "wall_s": r["wall_s"][0]}
         if self.c.check_reference:
             self.say(f"reference check: scipy Radau at rtol {CHECK_RTOL:g}")
@@ -126,9 +109,9 @@ class Bench:
         return ref, info
 
     def fmu_native(self, step: float) -> dict:
-        r = self.native_run(step, self.params, self.c.repeats)
+        r, run = self.native_run(step, self.params, self.c.repeats)
         return {"wall_s": statistics.median(r["wall_s"]), "walls_s": r["wall_s"], "step_s": step,
-                "rtol": self.rtol, "solver": r["solver"], "_run": r["trajectory"]}
+                "rtol": self.rtol, "solver": r["solver"], "_run": run}
 
     def fmu_cs_fmpy(self, step: float) -> dict:
         unzip = self.tmp / "fmu3"
@@ -136,27 +119,21 @@ class Bench:
             from fmpy import extract
             extract(str(self.fmu3), str(unzip))
         wall, walls, run = _median_wall(
-            lambda: fmu_sim.simulate_cs(self.fmu3, self.scenario, self.params, step=step,
-                                        outputs=list(RECORD), unzip_dir=str(unzip)),
+            lambda: fmu.simulate_cs(self.fmu3, self.scenario, self.params, step=step,
+                                    outputs=list(RECORD), unzip_dir=str(unzip)),
             self.c.repeats)
         return {"wall_s": wall, "walls_s": walls, "step_s": step, "rtol": self.rtol, "_run": run}
 
     def fmu_me_fmpy(self) -> dict:
         wall, walls, run = _median_wall(
-            lambda: fmu_sim.simulate_me(self.fmu3, self.scenario, self.params, output_interval=SAMPLE_DT,
-                                        rtol=self.rtol, outputs=list(RECORD)),
+            lambda: fmu.simulate_me(self.fmu3, self.scenario, self.params, output_interval=SAMPLE_DT,
+                                    rtol=self.rtol, outputs=list(RECORD)),
             self.c.slow_repeats)
         return {"wall_s": wall, "walls_s": walls, "solver": "CVODE (FMPy)", "rtol": self.rtol, "_run": run}
 
     def mujoco(self) -> dict:
-        contact = crosscheck.study_cases()[crosscheck.CROSSCHECK_CASE]
-        p = self.scenario.with_parameters({})
         wall, walls, run = _median_wall(
-            lambda: mujoco_sim.simulate(crosscheck.robot_parameters(p), self.scenario.t_end,
-                                        self.scenario.inputs_at, servo=True, initial=self.scenario.initial,
-                                        contact=contact, sample_dt=SAMPLE_DT),
-            self.c.slow_repeats)
-        run["time"] = run["t"]
+            lambda: mujoco.simulate_scenario(self.scenario, sample_dt=SAMPLE_DT), self.c.slow_repeats)
         return {"wall_s": wall, "walls_s": walls, "settings": crosscheck.CROSSCHECK_CASE, "_run": run}
 
     def scipy_radau(self) -> dict:
@@ -165,7 +142,7 @@ class Bench:
             lambda: reference.simulate(self.scenario, rtol=self.rtol, atol=self.rtol),
             self.c.slow_repeats)
         return {"wall_s": wall, "walls_s": walls, "rtol": self.rtol, "atol": self.rtol,
-                "rhs_evaluations": int(run["nfev"]), "_run": run}
+                "rhs_evaluations": int(run.info["rhs_evaluations"]), "_run": run}
 
     # -- work-precision ----------------------------------------------------
     def work_precision(self, ref: dict) -> list[dict]:
@@ -173,9 +150,9 @@ class Bench:
         hide that the engines reach different accuracies with it."""
         rows = []
         for rtol in self.c.precision_rtols:
-            r = self.native_run(SAMPLE_DT, {"rtol": rtol}, self.c.repeats)
+            r, run = self.native_run(SAMPLE_DT, {"rtol": rtol}, self.c.repeats)
             rows.append({"engine": "fmu_native", "rtol": rtol, "wall_s": statistics.median(r["wall_s"]),
-                         **_errors(r["trajectory"], ref)})
+                         **_errors(run, ref)})
             wall, _, run = _median_wall(lambda: reference.simulate(self.scenario, rtol=rtol, atol=rtol), 1)
             rows.append({"engine": "scipy_radau", "rtol": rtol, "wall_s": wall, **_errors(run, ref)})
         return rows
@@ -184,7 +161,7 @@ class Bench:
     def duration_scaling(self) -> list[dict]:
         rows = []
         for t_end in self.c.durations:
-            r = self.native_run(SAMPLE_DT, self.params, self.c.repeats, record=False, t_end=t_end)
+            r, _ = self.native_run(SAMPLE_DT, self.params, self.c.repeats, record=False, t_end=t_end)
             wall = statistics.median(r["wall_s"])
             rows.append({"t_end_s": t_end, "wall_s": wall, "wall_per_simulated_s": wall / t_end,
                          "solver_steps": r["solver"]["steps"]})
@@ -320,7 +297,7 @@ def format_table(r: dict) -> str:
 def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=print) -> dict:
     """Build the FMUs and drivers (Release), run every engine, return the figures."""
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="sr-bench-build-"))
-    fmus = fmu_build.build(work / "fmus")
+    fmus = build.build(work / "fmus")
     b = Bench(work / "fmus" / "cmake-build", fmus[3], config, progress)
     try:
         return b.run()

@@ -3,7 +3,6 @@ benchmark the engines, fuzz the FMI interface."""
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -47,38 +46,31 @@ def _scenario_and_parameters(name, sets):
 
 def _fmu_or_build(args, out: Path, version: int = 3) -> Path:
     """--fmu if given, else both FMUs built under OUT/fmus and this version's path."""
-    from . import fmu_build
-    return Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")[version]
+    from . import build
+    return Path(args.fmu) if args.fmu else build.build(out / "fmus")[version]
 
 
 def cmd_build(args) -> int:
-    from . import fmu_build
-    fmus = fmu_build.build(Path(args.out), quiet=not args.verbose)
+    from . import build
+    fmus = build.build(Path(args.out), quiet=not args.verbose)
     for v, p in fmus.items():
         print(f"FMI {v}.0: {p}")
     return 0
 
 
-def write_csv(path: Path, run: dict, names) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["time"] + list(names))
-        for k in range(len(run["time"])):
-            w.writerow([f"{run['time'][k]:.6f}"] + [f"{run[n][k]:.12g}" for n in names])
-
-
 def cmd_simulate(args) -> int:
-    from . import fmu_sim, plots
+    from . import plots
+    from .engines import fmu as fmu_engine
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fmu = _fmu_or_build(args, out, args.fmi_version)
     scenario, params = _scenario_and_parameters(args.scenario, args.set)
     if args.interface == "cs":
-        run = fmu_sim.simulate_cs(fmu, scenario, params, step=args.step)
+        run = fmu_engine.simulate_cs(fmu, scenario, params, step=args.step)
     else:
-        run = fmu_sim.simulate_me(fmu, scenario, params, output_interval=args.step)
+        run = fmu_engine.simulate_me(fmu, scenario, params, output_interval=args.step)
     csv_path = out / f"{scenario.name}.csv"
-    write_csv(csv_path, run, fmu_sim.OUTPUT_NAMES)
+    run.write_csv(csv_path)
     png = out / f"{scenario.name}.png"
     plots.eight_panels({f"FMU ({args.interface.upper()}, FMI {args.fmi_version})": run}, png,
                        title=f"{scenario.name}: {scenario.description}")

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fmu_sim, plots, rerun_log, scenarios
-from . import mujoco_sim
+from . import plots, rerun_log, scenarios
+from .engines import fmu as fmu_engine, mujoco as mujoco_engine
 
 SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
 UNITS = {"phi": "rad", "theta": "rad", "psi_dot": "rad/s", "beta": "rad", "X": "m", "Z": "m"}
@@ -22,14 +22,18 @@ UNITS = {"phi": "rad", "theta": "rad", "psi_dot": "rad/s", "beta": "rad", "X": "
 TOLERANCES = {"phi": math.radians(1.0), "theta": math.radians(0.3), "X": 0.02, "Z": 0.02}
 FMU_RTOL = 1e-8
 SAMPLE_DT = 0.01
+# The study's name of MuJoCo's default contact settings, which the cross-check
+# runs: the coarsest setting of the study that meets the bar on the turning
+# manoeuvre (tests/test_crosscheck.py re-derives this choice).
+CROSSCHECK_CASE = "discrete, solref 1e-6, dt 1 ms"
 
 
-def study_cases() -> dict[str, "mujoco_sim.ContactSettings"]:
+def study_cases() -> dict[str, mujoco_engine.ContactSettings]:
     """Contact settings from MuJoCo's defaults to stiff contact and small steps.
 
     Two ladders: contact stiffness at a 0.2 ms step (soft -> stiff solref), then
     the step size at the stiffest contact (1 ms -> 0.05 ms)."""
-    C = mujoco_sim.ContactSettings
+    C = mujoco_engine.ContactSettings
     grip = dict(cone="elliptic", impratio=100.0, friction=(100.0, 0.0, 0.0))
     return {
         "MuJoCo default contact, dt 2 ms": C.mujoco_default(),
@@ -38,22 +42,12 @@ def study_cases() -> dict[str, "mujoco_sim.ContactSettings"]:
                                                         solref=(0.02, 1.0), **grip),
         "discrete, solref 2e-3, dt 0.2 ms": C(timestep=2e-4, solref=(2e-3, 1.0)),
         "discrete, solref 1e-6, dt 0.2 ms": C(timestep=2e-4),
-        "discrete, solref 1e-6, dt 1 ms": C(timestep=1e-3),
+        CROSSCHECK_CASE: C(),
         "discrete, solref 1e-6, dt 0.5 ms": C(timestep=5e-4),
         "discrete, solref 1e-6, dt 0.1 ms": C(timestep=1e-4),
         "discrete, solref 1e-6, dt 0.05 ms": C(timestep=5e-5),
     }
 
-
-# The cross-check's setting: the coarsest of the study that meets the bar on
-# the turning manoeuvre (tests/test_crosscheck.py re-derives this choice).
-CROSSCHECK_CASE = "discrete, solref 1e-6, dt 1 ms"
-
-
-def robot_parameters(p: dict) -> mujoco_sim.RobotParameters:
-    """MuJoCo's parameters from the FMU's: never typed twice."""
-    names = {f.name for f in dataclasses.fields(mujoco_sim.RobotParameters)}
-    return mujoco_sim.RobotParameters(**{k: float(v) for k, v in p.items() if k in names})
 
 
 class ProgressBar:
@@ -73,21 +67,17 @@ class ProgressBar:
 
 
 def run_engines(fmu_path, scenario: scenarios.Scenario, params: dict, *, variant="equivalent",
-                contact: mujoco_sim.ContactSettings | None = None, progress=True,
+                contact: mujoco_engine.ContactSettings | None = None, progress=True,
                 mujoco_overrides: dict | None = None):
-    p = scenario.with_parameters(params)
-    p_mj = {**p, **(mujoco_overrides or {})}
     t0 = time.perf_counter()
-    fmu = fmu_sim.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
+    fmu = fmu_engine.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
     fmu_wall = time.perf_counter() - t0
     bar = ProgressBar(f"MuJoCo ({variant}) {scenario.name}") if progress else None
     t0 = time.perf_counter()
-    mj = mujoco_sim.simulate(robot_parameters(p_mj), scenario.t_end, scenario.inputs_at,
-                             servo=bool(p_mj["servo"]), initial=scenario.initial, variant=variant,
-                             contact=contact, sample_dt=SAMPLE_DT, progress=bar)
-    mj["time"] = mj["t"]
+    mj = mujoco_engine.simulate_scenario(scenario, {**params, **(mujoco_overrides or {})}, variant=variant,
+                                         contact=contact, sample_dt=SAMPLE_DT, progress=bar)
     mj_wall = time.perf_counter() - t0
-    if len(mj["time"]) != len(fmu["time"]) or np.max(np.abs(mj["time"] - fmu["time"])) > 1e-9:
+    if not mj.on_grid_of(fmu):
         raise RuntimeError("the two engines did not report on the same time grid")
     return fmu, mj, {"fmu_wall_s": fmu_wall, "mujoco_wall_s": mj_wall}
 
@@ -142,7 +132,7 @@ def report_markdown(scenario, variant, params, contact, m, walls, figures, mujoc
              "## Settings", "",
              f"- FMU: Co-Simulation, embedded RODAS at rtol = {FMU_RTOL:g}, communication step "
              f"{SAMPLE_DT} s (wall {walls['fmu_wall_s']:.2f} s)",
-             f"- MuJoCo {mujoco_sim.mujoco.__version__}: `{variant}` model, contact "
+             f"- MuJoCo {mujoco_engine.mujoco.__version__}: `{variant}` model, contact "
              f"{dataclasses.asdict(contact)} (wall {walls['mujoco_wall_s']:.2f} s)",
              "- parameters (both engines): " + ", ".join(f"{k} = {v}" for k, v in params.items()),
              *([f"- **MuJoCo only, deliberately different**: {mujoco_overrides}"] if mujoco_overrides else []),
@@ -205,7 +195,7 @@ def discrepancy_figure(t, m, mj, path):
 
 
 def crosscheck(fmu_path, scenario: scenarios.Scenario, out_dir, params: dict | None = None,
-               variant: str = "equivalent", contact: mujoco_sim.ContactSettings | None = None,
+               variant: str = "equivalent", contact: mujoco_engine.ContactSettings | None = None,
                progress: bool = True, mujoco_overrides: dict | None = None) -> dict:
     """Run, judge and report; returns the metrics (without the error arrays).
 
@@ -214,7 +204,7 @@ def crosscheck(fmu_path, scenario: scenarios.Scenario, out_dir, params: dict | N
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
-    contact = contact or study_cases()[CROSSCHECK_CASE]
+    contact = contact or mujoco_engine.ContactSettings()
     fmu, mj, walls = run_engines(fmu_path, scenario, params, variant=variant, contact=contact,
                                  progress=progress, mujoco_overrides=mujoco_overrides)
     m = metrics(fmu, mj, variant)

@@ -1277,12 +1277,12 @@ def format_summary(stats: dict, failures: int = 0) -> str:
 def default_fmus(sanitize: bool, fmu_dir: Path | None = None) -> dict:
     """The FMUs in fmu_dir if there, else built there (default out/fuzz[-sanitize] in the
     working directory)."""
-    from . import fmu_build
+    from . import build
     out = Path(fmu_dir) if fmu_dir else Path("out") / ("fuzz-sanitize" if sanitize else "fuzz")
-    paths = {v: out / f"fmi{v}" / f"{fmu_build.MODEL_IDENTIFIER}.fmu" for v in (2, 3)}
+    paths = {v: out / f"fmi{v}" / f"{build.MODEL_IDENTIFIER}.fmu" for v in (2, 3)}
     if fmu_dir and all(p.exists() for p in paths.values()):
         return paths
-    return fmu_build.build(out, sanitize=sanitize)
+    return build.build(out, sanitize=sanitize)
 
 
 def under_sanitizer() -> bool:
@@ -1299,8 +1299,8 @@ def fuzz_env(base: dict | None = None) -> dict:
     """sanitizer_env() with LeakSanitizer on, but without its check at exit:
     the interpreter's own memory is not ours to check, so fuzz.run checks
     once at the end of the run and keeps only leaks the FMU allocated."""
-    from . import fmu_build
-    env = fmu_build.sanitizer_env(base)
+    from . import build
+    env = build.sanitizer_env(base)
     env["ASAN_OPTIONS"] += ":detect_leaks=1:leak_check_at_exit=0"
     return env
 
@@ -1391,7 +1391,7 @@ def command(args) -> int:
         raise SystemExit(f"--versions {args.versions}: expected 2, 3 or 2,3")
     if args.sanitize and not under_sanitizer():
         # the runtimes must be loaded before the interpreter starts: build, then run again under them
-        from . import fmu_build
+        from . import build
         fmus = default_fmus(True, args.fmu_dir)
         cmd = [sys.executable, "-m", "spherical_robot.fuzz", "--calls", str(args.calls), "--seed", str(args.seed),
                "--sanitize", "--fmu-dir", str(Path(fmus[2]).parents[1]), "--versions", args.versions,
@@ -1399,12 +1399,12 @@ def command(args) -> int:
         if args.trace_from is not None:
             cmd += ["--trace-from", str(args.trace_from)]
         cmd += ["--keep-going"] * args.keep_going + ["--quiet"] * args.quiet
-        env = fmu_build.sanitizer_env() if args.no_leak_check else fuzz_env()
+        env = build.sanitizer_env() if args.no_leak_check else fuzz_env()
         rc = subprocess.call(cmd, env=env)
         return rc if rc >= 0 else 128 - rc
     fmus = default_fmus(args.sanitize, args.fmu_dir)
-    build = "sanitizer build" if under_sanitizer() else "build"
-    print(f"fuzz: seed {args.seed}, {args.calls} calls, FMI {' and '.join(map(str, versions))}, {build} in "
+    which = "sanitizer build" if under_sanitizer() else "build"
+    print(f"fuzz: seed {args.seed}, {args.calls} calls, FMI {' and '.join(map(str, versions))}, {which} in "
           f"{Path(fmus[versions[0]]).parents[1]}", flush=True)
     try:
         stats = run(args.calls, args.seed, versions, fmus, call_timeout_s=args.call_timeout,

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import json
 import subprocess
+import tempfile
 from pathlib import Path
 
-from . import fmu_build
-from .scenarios import Scenario
-
-MODEL_IDENTIFIER = fmu_build.MODEL_IDENTIFIER
+from ..build import MODEL_IDENTIFIER
+from ..scenarios import Scenario
+from ..trajectory import Trajectory
 
 
 class DriverError(RuntimeError):
@@ -54,6 +54,20 @@ def run(build_dir: Path, command: str, args: list[str] = (), *, wrapper: list[st
         raise DriverError(f"{' '.join(cmd)} exited with {proc.returncode}:\n"
                           f"{proc.stdout[-2000:]}\n{proc.stderr[-6000:]}")
     return _json(proc.stdout, cmd, proc.stderr)
+
+
+def simulate(build_dir: Path, scenario: Scenario, params: dict | None = None, *, step: float,
+             outputs=(), repeats: int = 1) -> tuple[dict, Trajectory | None]:
+    """The scenario under sr_drive, `repeats` times: its JSON (wall times,
+    solver work) and the trajectory of `outputs` (None without outputs: a long
+    run then keeps no rows)."""
+    args = scenario_args(scenario, params, step=step) + ["--repeat", str(repeats)]
+    if not outputs:
+        return run(build_dir, "run", args), None
+    with tempfile.TemporaryDirectory(prefix="sr-drive-") as tmp:
+        csv = Path(tmp) / "trajectory.csv"
+        result = run(build_dir, "run", args + ["--record", ",".join(outputs), "--out", str(csv)])
+        return result, Trajectory.read_csv(csv)
 
 
 def rhs_cost(build_dir: Path, calls: int = 2_000_000) -> dict:

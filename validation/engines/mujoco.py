@@ -1,4 +1,4 @@
-"""MuJoCo side of the cross-check for the pendulum-actuated spherical robot.
+"""MuJoCo, the cross-check's independent engine, on the models of mujoco_model/.
 
 Two MuJoCo models live in ``mujoco_model/``:
 
@@ -67,11 +67,12 @@ chain (observed: 1e-5 m/s per 1e-4 s of timestep; the free body of the
 free_yoke model has practically none, ~1e-9 m/s).  MuJoCo's default solref
 (0.02, 1) turns this into degrees of heading error; ``noslip_iterations`` do
 not help (they remove the regularisation slip R*f, not this drift).  Hence the
-recommended default: ``discrete``, solref timeconst 1e-6 (refsafe left on: the
-discrete integrator then substitutes the stiffest row the step can resolve),
-elliptic cone, friction 100 (ideal rolling needs |F_t|/F_n up to ~38 in the
-turning manoeuvre's servo transients), timestep 1e-4.  See
-``turning_convergence_study`` for the numbers.
+default ``ContactSettings()``: ``discrete``, solref timeconst 1e-6 (refsafe left
+on: the discrete integrator then substitutes the stiffest row the step can
+resolve), elliptic cone, friction 100 (ideal rolling needs |F_t|/F_n up to ~38
+in the turning manoeuvre's servo transients), timestep 1 ms: the coarsest
+setting of the contact study (crosscheck.contact_study, which measures the
+numbers) that meets the cross-check's bar, and so the one the cross-check runs.
 
 Sampling: every ``sample_dt`` (which must be an integer multiple of the
 timestep, otherwise ``ValueError``) the state is recorded after
@@ -88,14 +89,16 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Callable, Mapping
 
 import mujoco
 import numpy as np
 
-from . import resources
-from .rotations import rot_x, rot_y, rot_z  # noqa: F401  (part of this module's API)
+from .. import resources
+from ..rotations import rot_x, rot_y, rot_z
+from ..scenarios import DEFAULT_PARAMETERS, STATE_NAMES, Scenario
+from ..trajectory import Trajectory
 
 MODEL_FILES = {
     "equivalent": resources.mujoco_model("spherical_robot.xml"),
@@ -124,17 +127,24 @@ _CONES = {
 
 @dataclass
 class RobotParameters:
-    """Physical parameters and servo gains; names follow the paper and the FMU."""
+    """The FMU's parameters that MuJoCo's model takes, by the variable table's
+    names and with its defaults (see the README's interface table for units)."""
 
-    m_H: float = 0.6   # hull mass [kg]
-    m_Y: float = 0.4   # yoke mass [kg]
-    m_P: float = 1.0   # pendulum mass [kg]
-    R_s: float = 0.15  # sphere radius [m]
-    R_p: float = 0.09  # pendulum COM distance from the centre [m]
-    g: float = 9.81    # gravity [m/s^2]
-    k_psi_dot: float = 50.0  # speed servo gain [N m s/rad]
-    k_beta: float = 400.0    # pendulum servo stiffness [N m/rad]
-    d_beta: float = 40.0     # pendulum servo damping [N m s/rad]
+    m_H: float = DEFAULT_PARAMETERS["m_H"]
+    m_Y: float = DEFAULT_PARAMETERS["m_Y"]
+    m_P: float = DEFAULT_PARAMETERS["m_P"]
+    R_s: float = DEFAULT_PARAMETERS["R_s"]
+    R_p: float = DEFAULT_PARAMETERS["R_p"]
+    g: float = DEFAULT_PARAMETERS["g"]
+    k_psi_dot: float = DEFAULT_PARAMETERS["k_psi_dot"]
+    k_beta: float = DEFAULT_PARAMETERS["k_beta"]
+    d_beta: float = DEFAULT_PARAMETERS["d_beta"]
+
+    @classmethod
+    def from_values(cls, values: Mapping) -> "RobotParameters":
+        """From the FMU's parameter values; those MuJoCo has no use for (servo, rtol) are left out."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: float(v) for k, v in values.items() if k in names})
 
     # -- the paper's inertia approximations -------------------------------
     @property
@@ -157,17 +167,17 @@ class RobotParameters:
 
 @dataclass
 class ContactSettings:
-    """Every MuJoCo setting varied by the convergence study.
+    """Every MuJoCo setting the contact study varies.
 
-    Defaults = the recommended "converged" settings (see the module docstring
-    and ``turning_convergence_study``).  ``refsafe``: MuJoCo's safety flag (on
-    by default); with implicit/implicitfast it clamps solref[0] to >= 2*timestep,
-    with ``discrete`` it replaces rows stiffer than the step can resolve by the
-    stiffest zero-restitution row.  ``friction`` = (sliding, torsional, rolling);
-    with condim 3 only the sliding coefficient is used.
+    The defaults are the cross-check's (see the module docstring).  ``refsafe``:
+    MuJoCo's safety flag (on by default); with implicit/implicitfast it clamps
+    solref[0] to >= 2*timestep, with ``discrete`` it replaces rows stiffer than
+    the step can resolve by the stiffest zero-restitution row.  ``friction`` =
+    (sliding, torsional, rolling); with condim 3 only the sliding coefficient is
+    used.
     """
 
-    timestep: float = 1e-4
+    timestep: float = 1e-3
     cone: str = "elliptic"
     impratio: float = 100.0
     noslip_iterations: int = 0
@@ -298,8 +308,8 @@ def _mat2quat(R: np.ndarray) -> np.ndarray:
 # state handling
 # ---------------------------------------------------------------------------
 
-_INITIAL_KEYS = ("phi", "theta", "psi", "beta", "X", "Z",
-                 "phi_dot", "theta_dot", "psi_dot", "beta_dot")
+# the FMU's states but the motors' work, which MuJoCo does not integrate
+_INITIAL_KEYS = tuple(name for name in STATE_NAMES if name != "actuator_work")
 
 
 class _Indices:
@@ -400,7 +410,7 @@ def initialize(m: mujoco.MjModel, d: mujoco.MjData, params: RobotParameters, var
 # simulation
 # ---------------------------------------------------------------------------
 
-_OUTPUT_KEYS = ("t", "phi", "theta", "psi", "beta", "X", "Z", "phi_dot", "theta_dot", "psi_dot",
+_OUTPUT_KEYS = ("phi", "theta", "psi", "beta", "X", "Z", "phi_dot", "theta_dot", "psi_dot",
                 "beta_dot", "X_dot", "Z_dot", "T_s_applied", "T_p_applied", "energy", "slip_speed",
                 "yoke_pitch", "yoke_pitch_dot", "hull_psi", "Y", "energy_full", "normal_force",
                 "tangential_force", "slip_speed_max", "normal_force_min", "contact_lost_steps")
@@ -415,7 +425,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
              servo: bool = True, initial: Mapping[str, float] | None = None,
              variant: str = "equivalent", contact: ContactSettings | None = None,
              sample_dt: float = 0.01, progress: Callable[[float], None] | None = None,
-             ) -> dict[str, np.ndarray]:
+             ) -> Trajectory:
     """Simulate the robot in MuJoCo and return signals sampled every ``sample_dt``.
 
     params   -- RobotParameters (masses, radii, g, servo gains); default RobotParameters()
@@ -430,12 +440,12 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                 X_dot, Z_dot follow from the rolling constraints, the centre height
                 is the static contact equilibrium, the yoke pitch (free_yoke) is 0
     variant  -- "equivalent" (paper's kinematics) or "free_yoke" (physical)
-    contact  -- ContactSettings; default ContactSettings() (recommended)
+    contact  -- ContactSettings; default ContactSettings() (the cross-check's)
     sample_dt-- output interval, an integer multiple of contact.timestep
     progress -- optional callable(fraction in (0, 1]), called about 100 times
 
-    Returned arrays (length n+1, t = 0, sample_dt, ..., t_end):
-      t, phi, theta, psi, beta, X, Z, phi_dot, theta_dot, psi_dot, beta_dot,
+    Returned signals (length n+1, time = 0, sample_dt, ..., t_end):
+      phi, theta, psi, beta, X, Z, phi_dot, theta_dot, psi_dot, beta_dot,
       X_dot, Z_dot            -- paper's coordinates.  For free_yoke: phi, theta
                                  and yoke_pitch from the YXZ decomposition of the
                                  yoke orientation; psi, psi_dot = hull relative
@@ -456,7 +466,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                                  step of the interval ending at the sample (the
                                  samples alone miss ~1 ms servo transients)
       contact_lost_steps       -- steps of that interval without contact force
-    Also ``wall_time`` (0-d array, seconds) and ``steps``.
+    Its ``info``: ``wall_time_s`` and ``steps`` (MuJoCo steps).
     """
     params = RobotParameters() if params is None else params
     contact = ContactSettings() if contact is None else contact
@@ -523,7 +533,6 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     def record(k: int, t: float):
         set_controls(t)
         mujoco.mj_forward(m, d)
-        out["t"][k] = k * sample_dt      # == t up to rounding (t = k * nsub * timestep)
         Ryoke = d.xmat[ix.yoke].reshape(3, 3)
         if equivalent:
             q, v = ix.q, ix.v
@@ -624,260 +633,14 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
         out["phi"] = unwrap_to(out["phi"], float((initial or {}).get("phi", 0.0)))
         out["yoke_pitch"] = unwrap_to(out["yoke_pitch"], 0.0)
     out["hull_psi"] = unwrap_to(out["hull_psi"], out["psi"][0] + out["yoke_pitch"][0])
-    out["wall_time"] = np.array(time.perf_counter() - t0)
-    out["steps"] = np.array(n)
-    return out
+    # k * sample_dt is the time of sample k up to rounding (it is k * nsub steps)
+    return Trajectory(np.arange(nsamp + 1) * sample_dt, out,
+                      {"wall_time_s": time.perf_counter() - t0, "steps": n})
 
 
-def turning_inputs(psi_dot_ref: float = 1.0, beta_turn: float = math.radians(15.0),
-                   t_on: float = 5.0, t_off: float = 20.0) -> Callable[[float], dict]:
-    """The paper's turning manoeuvre: psi_dot_ref from t=0, beta_ref = beta_turn on [t_on, t_off)."""
-    def u(t: float) -> dict:
-        return {"psi_dot_ref": psi_dot_ref,
-                "beta_ref": beta_turn if t_on - 1e-12 <= t < t_off - 1e-12 else 0.0}
-    return u
-
-
-# ---------------------------------------------------------------------------
-# ideal rolling (no contact model) -- auxiliary cross-check
-# ---------------------------------------------------------------------------
-
-def _full_mass_matrix(m: mujoco.MjModel, d: mujoco.MjData, dst: np.ndarray) -> None:
-    try:
-        mujoco.mj_fullM(m, d, dst)            # MuJoCo 4 signature
-    except TypeError:
-        mujoco.mj_fullM(m, dst, d.qM)         # MuJoCo 3 signature
-
-
-def simulate_ideal_rolling(params: RobotParameters | None = None, t_end: float = 1.0,
-                           inputs: Callable[[float], Mapping[str, float]] | None = None, *,
-                           servo: bool = True, initial: Mapping[str, float] | None = None,
-                           sample_dt: float = 0.01, breakpoints: tuple[float, ...] = (),
-                           rtol: float = 1e-10, atol: float = 1e-12, method: str = "Radau",
-                           ) -> dict[str, np.ndarray]:
-    """The equivalent model with the contact replaced by the paper's ideal constraints.
-
-    MuJoCo supplies the rigid-body dynamics of the equivalent model (mass matrix
-    M(q) and bias forces c(q, v) incl. gravity, contacts disabled); the floor is
-    replaced by the exact constraints Y = R_s (Y_dot = 0) and the paper's two
-    rolling constraints A(q) v = 0, enforced with Lagrange multipliers:
-
-        [M  A^T] [v_dot ]   [tau - c         ]
-        [A  0  ] [-lam  ] = [-A_dot(q, v) v   ]
-
-    integrated with scipy's ``solve_ivp`` (stiff method, tight tolerances).  Up
-    to the integration tolerance this IS the paper's model built from MuJoCo's
-    kinematics, so the difference to ``simulate(..., variant="equivalent")`` is
-    the soft-contact error alone.  ``breakpoints``: times where ``inputs`` jump
-    (each segment [a, b) is integrated separately and ``inputs`` is evaluated
-    at t clipped to [a, b - 1e-9], so a jump at b does not leak into the step
-    ending at b).  Returns the same signal names as ``simulate`` (slip_speed = 0
-    by construction) plus the constraint forces ``normal_force`` (lam_Y) and
-    ``tangential_force`` (|(lam_X, lam_Z)|) that the floor must supply.
-    """
-    from scipy.integrate import solve_ivp
-
-    if inputs is None:
-        inputs = _zero_inputs
-    p = RobotParameters() if params is None else params
-    m = build_model(p, "equivalent", ContactSettings())
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
-    d = mujoco.MjData(m)
-    ix = _Indices(m, "equivalent")
-    init = {k: float((initial or {}).get(k, 0.0)) for k in _INITIAL_KEYS}
-    _set_state(m, d, ix, p, init, p.R_s)
-    nv = m.nv
-    iX, iY, iZ = ix.v["X"], ix.v["Y"], ix.v["Z"]
-    iphi, ith, ipsi, ibeta = ix.v["phi"], ix.v["theta"], ix.v["psi"], ix.v["beta"]
-    R = p.R_s
-    ff = p.m_P * p.g * p.R_p
-    Mfull = np.zeros((nv, nv))
-    K = np.zeros((nv + 3, nv + 3))
-    rhs_vec = np.zeros(nv + 3)
-
-    def torques(t, q, v):
-        u = inputs(t)
-        Ts = float(u.get("T_s", 0.0))
-        Tp = float(u.get("T_p", 0.0))
-        if servo:
-            Ts += p.k_psi_dot * (float(u.get("psi_dot_ref", 0.0)) - v[ipsi])
-            Tp += (ff * math.sin(q[ith] + q[ibeta]) + p.k_beta * (float(u.get("beta_ref", 0.0)) - q[ibeta])
-                   - p.d_beta * v[ibeta])
-        return Ts, Tp
-
-    def solve(t, x):
-        q, v = x[:nv], x[nv:]
-        d.qpos[:] = q
-        d.qvel[:] = v
-        mujoco.mj_fwdPosition(m, d)
-        mujoco.mj_fwdVelocity(m, d)
-        _full_mass_matrix(m, d, Mfull)
-        phi, th = q[iphi], q[ith]
-        phid, thd, psid = v[iphi], v[ith], v[ipsi]
-        sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
-        A = np.zeros((3, nv))
-        A[0, iX], A[0, ith], A[0, ipsi] = 1.0, -R * sp, R * cp * ct
-        A[1, iZ], A[1, ith], A[1, ipsi] = 1.0, -R * cp, -R * sp * ct
-        A[2, iY] = 1.0
-        Adv = np.array([
-            -R * cp * phid * thd + R * (-sp * phid * ct - cp * st * thd) * psid,
-            R * sp * phid * thd - R * (cp * phid * ct - sp * st * thd) * psid,
-            0.0])
-        Ts, Tp = torques(t, q, v)
-        tau = -d.qfrc_bias.copy()
-        tau[ipsi] += Ts
-        tau[ibeta] += Tp
-        K[:nv, :nv] = Mfull
-        K[:nv, nv:] = A.T
-        K[nv:, :nv] = A
-        K[nv:, nv:] = 0.0
-        rhs_vec[:nv] = tau
-        rhs_vec[nv:] = -Adv
-        sol = np.linalg.solve(K, rhs_vec)
-        return sol[:nv], -sol[nv:], Ts, Tp   # qacc, lam (constraint force on q = A^T lam)
-
-    seg_end = [0.0]
-
-    def f(t, x):
-        tt = min(t, seg_end[0] - 1e-9)
-        acc, _, _, _ = solve(tt, x)
-        return np.concatenate((x[nv:], acc))
-
-    nsamp = int(round(t_end / sample_dt))
-    t_samples = np.arange(nsamp + 1) * sample_dt
-    edges = sorted({0.0, float(t_end), *[b for b in breakpoints if 0.0 < b < t_end]})
-    x = np.concatenate((d.qpos.copy(), d.qvel.copy()))
-    X = np.zeros((nsamp + 1, 2 * nv))
-    X[0] = x
-    seg_of_sample = np.zeros(nsamp + 1, dtype=int)
-    t0 = time.perf_counter()
-    for si, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
-        seg_end[0] = b
-        sel = np.where((t_samples > a + 1e-12) & (t_samples <= b + 1e-12))[0]
-        res = solve_ivp(f, (a, b), x, method=method, t_eval=t_samples[sel], rtol=rtol, atol=atol,
-                        dense_output=False)
-        if not res.success:
-            raise RuntimeError(res.message)
-        X[sel] = res.y.T
-        seg_of_sample[sel] = si
-        x = res.y[:, -1] if len(sel) and abs(t_samples[sel[-1]] - b) < 1e-12 else \
-            solve_ivp(f, (a, b), x, method=method, rtol=rtol, atol=atol).y[:, -1]
-    wall = time.perf_counter() - t0
-
-    out = {k: np.zeros(nsamp + 1) for k in _OUTPUT_KEYS}
-    for k in range(nsamp + 1):
-        t = t_samples[k]
-        q, v = X[k, :nv], X[k, nv:]
-        # outputs at a sample use the inputs of the segment that starts there
-        b = edges[min(np.searchsorted(edges, t + 1e-12, side="right"), len(edges) - 1)]
-        seg_end[0] = b if b > t else t + 1.0
-        acc, lam, Ts, Tp = solve(min(t, seg_end[0] - 1e-9), X[k])
-        out["t"][k] = t
-        for n in ("phi", "theta", "psi", "beta", "X", "Y", "Z"):
-            out[n][k] = q[ix.q[n]]
-        for n in ("phi", "theta", "psi", "beta", "X", "Z"):
-            out[n + "_dot"][k] = v[ix.v[n]]
-        out["T_s_applied"][k], out["T_p_applied"][k] = Ts, Tp
-        Kin = 0.5 * float(v @ Mfull @ v)
-        V = p.m_P * p.g * (d.xipos[ix.pend][1] - d.xpos[ix.hull][1])
-        out["energy"][k] = out["energy_full"][k] = Kin + V
-        out["normal_force"][k] = lam[2]
-        out["tangential_force"][k] = math.hypot(lam[0], lam[1])
-    out["hull_psi"] = out["psi"].copy()
-    out["wall_time"] = np.array(wall)
-    return out
-
-
-# ---------------------------------------------------------------------------
-# convergence study of the contact settings (turning manoeuvre)
-# ---------------------------------------------------------------------------
-
-def study_cases() -> dict[str, ContactSettings]:
-    """The contact settings of the turning-manoeuvre convergence study, coarse to fine."""
-    D = ContactSettings
-    hi = dict(cone="elliptic", impratio=100.0, friction=(100.0, 0.0, 0.0))
-    return {
-        "MuJoCo default (pyramidal, solref .02, mu 1), dt 2e-3": D.mujoco_default(),
-        "MuJoCo default, dt 2e-4": D.mujoco_default(timestep=2e-4),
-        "elliptic mu100 imp100, solref .02, dt 2e-4": D(integrator="implicitfast", timestep=2e-4, solref=(0.02, 1.0), **hi),
-        "implicitfast solref 5e-4 (clamped to 2e-3), dt 1e-3": D(integrator="implicitfast", timestep=1e-3, solref=(5e-4, 1.0), **hi),
-        "implicitfast solref 4e-4, dt 2e-4": D(integrator="implicitfast", timestep=2e-4, solref=(4e-4, 1.0), **hi),
-        "implicitfast solref 4e-4, noslip 20, dt 2e-4": D(integrator="implicitfast", timestep=2e-4, solref=(4e-4, 1.0), noslip_iterations=20, **hi),
-        "implicitfast direct solref (-1e6,-2e3), dt 2e-4": D(integrator="implicitfast", timestep=2e-4, solref=(-1e6, -2e3), **hi),
-        "implicitfast solref 2e-4, dt 1e-4": D(integrator="implicitfast", timestep=1e-4, solref=(2e-4, 1.0), **hi),
-        "discrete solref 2e-3, dt 2e-4": D(timestep=2e-4, solref=(2e-3, 1.0)),
-        "discrete solref 1e-6, dt 1e-3": D(timestep=1e-3),
-        "discrete solref 1e-6, dt 2e-4": D(timestep=2e-4),
-        "discrete solref 1e-6, dt 1e-4 (recommended default)": D(timestep=1e-4),
-        "discrete solref 1e-6, dt 5e-5": D(timestep=5e-5),
-    }
-
-
-def turning_convergence_study(params: RobotParameters | None = None,
-                              cases: Mapping[str, ContactSettings] | None = None,
-                              variant: str = "equivalent", t_end: float = 30.0,
-                              report_times: tuple[float, ...] = (5.0, 10.0, 20.0, 30.0),
-                              with_ideal: bool = True, sample_dt: float = 0.01) -> list[dict]:
-    """Run the paper's turning manoeuvre for every contact setting.
-
-    Each row: label, phi/theta [deg] at ``report_times``, max slip speed over
-    every step (all; outside the 0.5 s after the input steps at 0, 5, 20 s;
-    within 0.5 s after each of them), total time without contact force [ms],
-    wall time, and
-    -- if ``with_ideal`` -- the max |phi - phi_ideal|, |theta - theta_ideal| [deg]
-    before t = 20 s and over the whole run, against ``simulate_ideal_rolling``
-    (first row, label "ideal rolling (scipy Radau)").
-    """
-    cases = study_cases() if cases is None else cases
-    params = RobotParameters() if params is None else params
-    u = turning_inputs()
-    idx = [int(round(t / sample_dt)) for t in report_times]
-    rows = []
-    ref = None
-    if with_ideal and variant == "equivalent":
-        ref = simulate_ideal_rolling(params, t_end, u, sample_dt=sample_dt, breakpoints=(5.0, 20.0))
-        rows.append({"label": "ideal rolling (scipy Radau)",
-                     "phi": np.degrees(ref["phi"][idx]), "theta": np.degrees(ref["theta"][idx]),
-                     "slip_max": 0.0, "slip_quiet": 0.0, "wall": float(ref["wall_time"]),
-                     "normal_force_min": float(ref["normal_force"].min())})
-    for label, c in cases.items():
-        r = simulate(params, t_end, u, contact=c, variant=variant, sample_dt=sample_dt)
-        t = r["t"]
-        quiet = (t > 0.5) & ((t < 5.0) | (t > 5.5)) & ((t < 20.0) | (t > 20.5))
-        sm = r["slip_speed_max"]
-        wmax = lambda sel: float(sm[sel].max()) if sel.any() else float("nan")
-        win = lambda a: (t > a - 1e-9) & (t < a + 0.5)
-        row = {"label": label, "phi": np.degrees(r["phi"][idx]), "theta": np.degrees(r["theta"][idx]),
-               "slip_max": float(sm.max()), "slip_quiet": wmax(quiet),
-               "slip_t0": wmax(win(0.0)), "slip_t5": wmax(win(5.0)), "slip_t20": wmax(win(20.0)),
-               "lost_ms": float(r["contact_lost_steps"].sum() * c.timestep * 1e3),
-               "wall": float(r["wall_time"]), "normal_force_min": float(r["normal_force_min"].min())}
-        if ref is not None:
-            pre = t < 20.0 - 1e-9
-            ephi = np.degrees(np.abs(r["phi"] - ref["phi"]))
-            eth = np.degrees(np.abs(r["theta"] - ref["theta"]))
-            row.update(ephi_pre20=float(ephi[pre].max()), etheta_pre20=float(eth[pre].max()),
-                       ephi_all=float(ephi.max()), etheta_all=float(eth.max()))
-        rows.append(row)
-    return rows
-
-
-def format_study(rows: list[dict], report_times: tuple[float, ...] = (5.0, 10.0, 20.0, 30.0)) -> str:
-    """Markdown table of ``turning_convergence_study`` rows."""
-    hdr = (["setting"] + [f"phi({t:g})" for t in report_times] + [f"theta({t:g})" for t in report_times]
-           + ["slip quiet", "slip @0s", "slip @5s", "slip @20s", "no contact ms",
-              "|dphi| <20s", "|dtheta| <20s", "|dphi| all", "|dtheta| all", "wall s"])
-    lines = ["| " + " | ".join(hdr) + " |", "|" + "---|" * len(hdr)]
-    for r in rows:
-        cells = [r["label"]] + [f"{v:.3f}" for v in r["phi"]] + [f"{v:.3f}" for v in r["theta"]]
-        cells += [f"{r.get(k, 0.0):.1e}" for k in ("slip_quiet", "slip_t0", "slip_t5", "slip_t20")]
-        cells.append(f"{r.get('lost_ms', 0.0):.1f}")
-        for k in ("ephi_pre20", "etheta_pre20", "ephi_all", "etheta_all"):
-            cells.append(f"{r[k]:.4f}" if k in r else "-")
-        cells.append(f"{r['wall']:.2f}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-if __name__ == "__main__":  # python validation/mujoco_sim.py -> the convergence table
-    print(format_study(turning_convergence_study()))
+def simulate_scenario(scenario: Scenario, params: Mapping | None = None, **options) -> Trajectory:
+    """simulate() on a scenario with the FMU's parameter values (the scenario's
+    with `params` over them); options: those of simulate()."""
+    values = scenario.with_parameters(dict(params or {}))
+    return simulate(RobotParameters.from_values(values), scenario.t_end, scenario.inputs_at,
+                    servo=bool(values["servo"]), initial=scenario.initial, **options)

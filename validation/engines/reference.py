@@ -8,8 +8,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import generated_equations as eq
-from .scenarios import PARAMETER_NAMES, STATE_NAMES, Scenario
+from .. import generated_equations as eq
+from ..scenarios import STATE_NAMES, Scenario
+from ..trajectory import Trajectory
 
 PHYSICAL = ("m_H", "m_Y", "m_P", "R_s", "R_p", "g")
 IX = {name: i for i, name in enumerate(STATE_NAMES)}
@@ -41,7 +42,7 @@ def energy(x, p: dict) -> float:
 
 
 def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rtol=1e-10,
-             atol=1e-12, method="Radau") -> dict[str, np.ndarray]:
+             atol=1e-12, method="Radau") -> Trajectory:
     """Integrate the scenario segment by segment (inputs switch between segments)."""
     p = scenario.with_parameters(params or {})
     x = np.array([float(scenario.initial.get(n, 0.0)) for n in STATE_NAMES])
@@ -65,11 +66,8 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
         ts.append(sol.t[keep])
         xs.append(sol.y[:, keep])
         x = sol.y[:, -1]
-    t = np.concatenate(ts)
     X = np.concatenate(xs, axis=1)
-    out = {"time": t, "nfev": nfev}
-    for i, name in enumerate(STATE_NAMES):
-        out[name] = X[i]
-    out["energy"] = np.array([energy(X[:, k], p) for k in range(X.shape[1])])
-    return out
+    signals = dict(zip(STATE_NAMES, X))
+    signals["energy"] = np.array([energy(X[:, k], p) for k in range(X.shape[1])])
+    return Trajectory(np.concatenate(ts), signals, {"rhs_evaluations": nfev})
 

@@ -1,0 +1,77 @@
+"""The FMU through FMPy: Co-Simulation by our own master loop (inputs set
+before each DoStep, switches on communication points), Model Exchange under
+FMPy's CVODE."""
+from __future__ import annotations
+
+import fmpy
+import numpy as np
+
+from .. import fmi
+from ..codegen import interface
+from ..scenarios import INPUT_NAMES, Scenario
+from ..trajectory import Trajectory
+
+OUTPUT_NAMES = [v.name for v in interface.VARIABLES if v.causality == "output"]
+
+
+def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,
+                rtol=None, outputs=OUTPUT_NAMES, unzip_dir=None) -> Trajectory:
+    """Co-Simulation at a fixed communication step; switch times must lie on the grid."""
+    p = scenario.with_parameters(params or {})
+    if rtol is not None:
+        p["rtol"] = rtol
+    n = int(round(scenario.t_end / step))
+    scenario.check_grid(step)
+    inst = fmi.Instance(fmi.FMU(fmu_path, unzip_dir) if unzip_dir else fmu_path)
+    try:
+        inst.set(p)
+        inst.set(scenario.initial)
+        inst.set(scenario.inputs_at(0.0))
+        inst.initialize()
+        loop = inst.step_loop(INPUT_NAMES, outputs)
+        rows = np.empty((n + 1, len(outputs)))
+        rows[0] = loop.get_outputs()
+        # the FMU holds its inputs: set them at the start and at each switch
+        switches = scenario.switch_times() + [np.inf]
+        next_switch = 0
+        loop.set_inputs([scenario.inputs_at(0.0)[name] for name in INPUT_NAMES])
+        for k in range(n):
+            t = k * step
+            if t >= switches[next_switch] - 1e-12:
+                while t >= switches[next_switch] - 1e-12:
+                    next_switch += 1
+                in_force = scenario.inputs_at(t)
+                loop.set_inputs([in_force[name] for name in INPUT_NAMES])
+            loop.do_step(t, step)
+            rows[k + 1] = loop.get_outputs()
+        inst.terminate()
+    finally:
+        inst.free()
+    return Trajectory.from_rows(np.arange(n + 1) * step, outputs, rows)
+
+
+def input_table(scenario: Scenario) -> np.ndarray:
+    """FMPy input signals: a repeated time marks a discontinuity (value before, then after)."""
+    rows, previous = [], 0.0
+    for ts in scenario.switch_times():
+        rows.append((ts, scenario.inputs_at(previous)))
+        rows.append((ts, scenario.inputs_at(ts)))
+        previous = ts
+    rows = [(0.0, scenario.inputs_at(0.0))] + rows + [(scenario.t_end, scenario.inputs_at(previous))]
+    dtype = [("time", np.float64)] + [(n, np.float64) for n in INPUT_NAMES]
+    return np.array([(t, *[v[n] for n in INPUT_NAMES]) for t, v in rows], dtype=dtype)
+
+
+def simulate_me(fmu_path, scenario: Scenario, params: dict | None = None, *, output_interval=0.01,
+                rtol=1e-10, outputs=OUTPUT_NAMES) -> Trajectory:
+    """Model Exchange with FMPy's CVODE."""
+    p = scenario.with_parameters(params or {})
+    start = dict(p)
+    start.update(scenario.initial)
+    res = fmpy.simulate_fmu(fmu_path, fmi_type="ModelExchange", stop_time=scenario.t_end,
+                            output_interval=output_interval, relative_tolerance=rtol,
+                            start_values=start, input=input_table(scenario), output=list(outputs))
+    # FMPy records both sides of an input event at the same time: keep one
+    # row per time (the states are continuous across it)
+    _, keep = np.unique(res["time"], return_index=True)
+    return Trajectory(res["time"][keep], {name: res[name][keep] for name in outputs})
