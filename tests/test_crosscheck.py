@@ -6,6 +6,7 @@ import math
 import pytest
 
 from spherical_robot import cli, crosscheck, scenarios
+from spherical_robot.crosscheck import contact_study, metrics
 
 
 @pytest.fixture(scope="module")
@@ -17,17 +18,17 @@ def turning(fmu3, tmp_path_factory):
 def test_equivalent_model_meets_the_turning_bar(turning):
     out, result = turning
     assert result["passed"] is True
-    assert result["max_abs_error"]["phi"] <= crosscheck.TOLERANCES["phi"]
-    assert result["max_abs_error"]["theta"] <= crosscheck.TOLERANCES["theta"]
+    assert result["max_abs_error"]["phi"] <= metrics.TOLERANCES["phi"]
+    assert result["max_abs_error"]["theta"] <= metrics.TOLERANCES["theta"]
     assert result["max_abs_error"]["X"] <= 0.02 and result["max_abs_error"]["Z"] <= 0.02
 
 
 def test_outputs_are_written(turning):
     out, _ = turning
-    metrics = json.loads((out / "metrics.json").read_text())
+    written = json.loads((out / "metrics.json").read_text())
     for key in ("max_abs_error", "rms_error", "max_slip_speed", "passed"):
-        assert key in metrics
-    assert set(metrics["max_abs_error"]) == set(crosscheck.SIGNALS)
+        assert key in written
+    assert set(written["max_abs_error"]) == set(metrics.SIGNALS)
     for name in ("report.md", "eight_panels.png", "discrepancy.png", "crosscheck.rrd"):
         assert (out / name).stat().st_size > 1000, name
     report = (out / "report.md").read_text()
@@ -45,9 +46,9 @@ def test_a_wrong_parameter_on_one_side_fails_the_check(fmu3, tmp_path):
     code = cli.main(["crosscheck", "--scenario", "turning", "--fmu", str(fmu3), "--out", str(tmp_path),
                      "--mujoco-set", "m_P=1.1"])
     assert code == 1
-    metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert metrics["passed"] is False
-    assert metrics["mujoco_overrides"] == {"m_P": 1.1}
+    written = json.loads((tmp_path / "metrics.json").read_text())
+    assert written["passed"] is False
+    assert written["mujoco_overrides"] == {"m_P": 1.1}
 
 
 def test_free_yoke_model_is_reported_without_a_pass_mark(fmu3, tmp_path):
@@ -58,7 +59,7 @@ def test_free_yoke_model_is_reported_without_a_pass_mark(fmu3, tmp_path):
 
 @pytest.fixture(scope="module")
 def study(fmu3):
-    return {r["label"]: r for r in crosscheck.contact_study(fmu3)}
+    return {r["label"]: r for r in contact_study.run(fmu3)}
 
 
 def _err(study, labels, signal):
@@ -83,5 +84,7 @@ def test_contact_study_converges_towards_the_fmu(study):
     assert not study["MuJoCo default contact, dt 2 ms"]["passed"]
 
 
-def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(study):
-    assert crosscheck.coarsest_passing(list(study.values())) == crosscheck.CROSSCHECK_CASE
+def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(study, turning):
+    coarsest = contact_study.coarsest_passing(list(study.values()))
+    assert coarsest == contact_study.CROSSCHECK_CASE
+    assert turning[1]["contact"] == study[coarsest]["contact"]

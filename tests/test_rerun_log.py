@@ -15,7 +15,8 @@ rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
-from spherical_robot import rerun_log  # noqa: E402
+from spherical_robot import rotations  # noqa: E402
+from spherical_robot.crosscheck import rerun_log  # noqa: E402
 
 DT = 0.01
 R_S, R_P = 0.3, 0.18
@@ -262,9 +263,9 @@ def test_poses(recording, data):
 def test_rotation_helpers_are_right_handed():
     a = 0.3
     # R_X turns y towards z, R_Y turns z towards x, R_Z turns x towards y
-    np.testing.assert_allclose(rerun_log.rot_x(a) @ [0, 1, 0], [0, math.cos(a), math.sin(a)], atol=1e-15)
-    np.testing.assert_allclose(rerun_log.rot_y(a) @ [0, 0, 1], [math.sin(a), 0, math.cos(a)], atol=1e-15)
-    np.testing.assert_allclose(rerun_log.rot_z(a) @ [1, 0, 0], [math.cos(a), math.sin(a), 0], atol=1e-15)
+    np.testing.assert_allclose(rotations.rot_x(a) @ [0, 1, 0], [0, math.cos(a), math.sin(a)], atol=1e-15)
+    np.testing.assert_allclose(rotations.rot_y(a) @ [0, 0, 1], [math.sin(a), 0, math.cos(a)], atol=1e-15)
+    np.testing.assert_allclose(rotations.rot_z(a) @ [1, 0, 0], [math.cos(a), math.sin(a), 0], atol=1e-15)
     q = rerun_log.body_quaternions(0.2, -0.1, 1.7, 0.4)
     np.testing.assert_allclose(_matrix_from_quaternion(q["hull"]), _ry(0.2) @ _rx(-0.1) @ _rz(1.7), atol=1e-12)
     np.testing.assert_allclose(rerun_log.quat_from_matrix(_ry(0.2) @ _rx(0.3)), q["pendulum"], atol=1e-12)

@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, crosscheck, scenarios
+from . import build, scenarios
+from .crosscheck import contact_study, metrics
 from .engines import fmu, mujoco, native, reference
 from .trajectory import Trajectory
 
@@ -64,7 +65,7 @@ def _median_wall(fn, repeats: int):
 
 
 def _angle_error(a, b) -> float:
-    return float(np.max(np.abs(crosscheck.angle_difference(np.asarray(a), np.asarray(b)))))
+    return float(np.max(np.abs(metrics.angle_difference(np.asarray(a), np.asarray(b)))))
 
 
 def _errors(run: Trajectory, ref: Trajectory) -> dict:
@@ -134,7 +135,7 @@ class Bench:
     def mujoco(self) -> dict:
         wall, walls, run = _median_wall(
             lambda: mujoco.simulate_scenario(self.scenario, sample_dt=SAMPLE_DT), self.c.slow_repeats)
-        return {"wall_s": wall, "walls_s": walls, "settings": crosscheck.CROSSCHECK_CASE, "_run": run}
+        return {"wall_s": wall, "walls_s": walls, "settings": contact_study.CROSSCHECK_CASE, "_run": run}
 
     def scipy_radau(self) -> dict:
         # the FMU's tolerances: atol = rtol on every state

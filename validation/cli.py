@@ -59,7 +59,7 @@ def cmd_build(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from . import plots
+    from .crosscheck import figures
     from .engines import fmu as fmu_engine
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -72,7 +72,7 @@ def cmd_simulate(args) -> int:
     csv_path = out / f"{scenario.name}.csv"
     run.write_csv(csv_path)
     png = out / f"{scenario.name}.png"
-    plots.eight_panels({f"FMU ({args.interface.upper()}, FMI {args.fmi_version})": run}, png,
+    figures.eight_panels({f"FMU ({args.interface.upper()}, FMI {args.fmi_version})": run}, png,
                        title=f"{scenario.name}: {scenario.description}")
     k = {t: int(round(t / (run["time"][1] - run["time"][0]))) for t in (5.0, 20.0, scenario.t_end)
          if t <= scenario.t_end}
@@ -101,16 +101,12 @@ def cmd_crosscheck(args) -> int:
 
 
 def cmd_contact_study(args) -> int:
-    from . import crosscheck
+    from .crosscheck import contact_study
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fmu = _fmu_or_build(args, out)
-    rows = crosscheck.contact_study(fmu, progress=True)
-    table = crosscheck.format_study(rows)
-    chosen = crosscheck.coarsest_passing(rows)
-    text = ("# MuJoCo contact convergence study (turning manoeuvre, equivalent model)\n\n"
-            "Discrepancy MuJoCo - FMU over the 30 s, bar: 1 deg phi, 0.3 deg theta, 2 cm X and Z.\n\n"
-            f"{table}\n\nCoarsest setting that meets the bar: **{chosen}**.\n")
+    rows = contact_study.run(fmu, progress=True)
+    text = contact_study.document(rows)
     (out / "contact_study.md").write_text(text)
     (out / "contact_study.json").write_text(json.dumps(rows, indent=2, default=float))
     print(text)
@@ -118,7 +114,7 @@ def cmd_contact_study(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from . import rerun_log
+    from .crosscheck import rerun_log
     try:
         return rerun_log.view(args.recording, web=args.web)
     except FileNotFoundError as e:

@@ -1,4 +1,5 @@
-"""The paper's eight panels of the turning manoeuvre, for one or more runs."""
+"""The figures: the paper's eight panels of the turning manoeuvre for one or
+more runs, and the cross-check's discrepancies."""
 from __future__ import annotations
 
 import matplotlib
@@ -6,6 +7,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from . import metrics  # noqa: E402
 
 PANELS = [  # (title, y label, function of a run, in display units)
     ("Trajectory", "Z [m]", None),
@@ -20,8 +23,8 @@ PANELS = [  # (title, y label, function of a run, in display units)
 ]
 
 
-def eight_panels(runs: dict[str, dict], path, title: str = "") -> None:
-    """runs: {label: {signal: array}} with 'time' and the states."""
+def eight_panels(runs: dict, path, title: str = "") -> None:
+    """runs: {label: Trajectory} with the states."""
     fig, axes = plt.subplots(4, 2, figsize=(11, 12), constrained_layout=True)
     for ax, (name, ylabel, fn) in zip(axes.flat, PANELS):
         for label, r in runs.items():
@@ -39,5 +42,32 @@ def eight_panels(runs: dict[str, dict], path, title: str = "") -> None:
         axes.flat[0].legend()
     if title:
         fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def discrepancy(m: dict, mj, path) -> None:
+    """MuJoCo - FMU of every signal with its tolerance band, and MuJoCo's slip;
+    m: metrics.measure's result, mj: MuJoCo's trajectory."""
+    t = mj.time
+    fig, axes = plt.subplots(4, 2, figsize=(11, 10), constrained_layout=True)
+    for ax, s in zip(axes.flat, metrics.SIGNALS):
+        unit, scale, _ = metrics.DISPLAY[metrics.UNITS[s]]
+        ax.plot(t, m["errors"][s] * scale)
+        tol = m["tolerances"].get(s)
+        if tol:
+            ax.axhline(tol * scale, color="r", ls="--", lw=0.8)
+            ax.axhline(-tol * scale, color="r", ls="--", lw=0.8)
+        ax.set_title(f"MuJoCo - FMU: {s}")
+        ax.set_ylabel(unit)
+        ax.grid(True, alpha=0.3)
+    ax = axes.flat[6]
+    ax.semilogy(t, np.maximum(mj["slip_speed_max"], 1e-12))
+    ax.set_title("MuJoCo contact slip speed (max per sample)")
+    ax.set_ylabel("m/s")
+    ax.grid(True, alpha=0.3)
+    axes.flat[7].axis("off")
+    for ax in axes.flat[:7]:
+        ax.set_xlabel("t [s]")
     fig.savefig(path, dpi=110)
     plt.close(fig)

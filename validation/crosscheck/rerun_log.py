@@ -34,20 +34,15 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .rotations import rot_x, rot_y, rot_z  # noqa: F401  (part of this module's API)
+from ..rotations import rot_x, rot_y
+from ..trajectory import Trajectory
+from .metrics import SIGNALS, UNITS
 
 TIMELINE = "sim_time"
-SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
 STATES = ("phi", "theta", "psi", "beta", "X", "Z")      # what the 3D scene needs
-# display unit and factor from SI per signal
-DISPLAY = {
-    "phi": ("deg", 180.0 / math.pi),
-    "theta": ("deg", 180.0 / math.pi),
-    "beta": ("deg", 180.0 / math.pi),
-    "psi_dot": ("rad/s", 1.0),
-    "X": ("m", 1.0),
-    "Z": ("m", 1.0),
-}
+# display unit and factor from SI per signal: angles in degrees, the rest in SI
+# (metres, as the 3D scene)
+DISPLAY = {s: ("deg", 180.0 / math.pi) if UNITS[s] == "rad" else (UNITS[s], 1.0) for s in SIGNALS}
 ENGINE_LABELS = {"fmu": "FMU", "mujoco": "MuJoCo"}
 ENGINE_COLORS = {"fmu": (31, 119, 180), "mujoco": (255, 127, 14)}
 _PALETTE = [(44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
@@ -121,33 +116,30 @@ def _engine_colors(engines) -> dict[str, tuple]:
     return colors
 
 
-def _check_inputs(runs, errors, slip_speed, params):
+def _check_inputs(runs, errors, slip_speed, params) -> dict[str, Trajectory]:
+    """The runs as trajectories (which checks each run's lengths), on one grid,
+    with what the recording draws; errors and slip_speed on that grid."""
     if not runs:
         raise ValueError("log_crosscheck: no runs given")
     for key in ("R_s", "R_p"):
         if key not in params:
             raise ValueError(f"log_crosscheck: params lacks {key!r} (needed to draw the robot)")
-    first = next(iter(runs))
-    t = np.asarray(runs[first]["time"], dtype=float)
-    if t.ndim != 1 or len(t) == 0:
-        raise ValueError("log_crosscheck: run['time'] must be a non-empty 1-D array")
+    trajectories = {engine: Trajectory.of(run) for engine, run in runs.items()}
+    first, grid = next(iter(trajectories.items()))
     needed = set(SIGNALS) | set(STATES)
-    for engine, run in runs.items():
+    for engine, run in trajectories.items():
         missing = sorted(needed - set(run))
         if missing:
             raise ValueError(f"log_crosscheck: run {engine!r} lacks {missing}")
-        if len(run["time"]) != len(t) or np.max(np.abs(np.asarray(run["time"]) - t)) > 1e-9:
+        if not run.on_grid_of(grid):
             raise ValueError(f"log_crosscheck: run {engine!r} is not on the time grid of {first!r}")
-        for k in needed:
-            if np.shape(run[k]) != t.shape:
-                raise ValueError(f"log_crosscheck: run {engine!r}[{k!r}] has shape "
-                                 f"{np.shape(run[k])}, expected {t.shape}")
+    t = grid.time
     for k, v in errors.items():
         if np.shape(v) != t.shape:
             raise ValueError(f"log_crosscheck: errors[{k!r}] has shape {np.shape(v)}, expected {t.shape}")
     if slip_speed is not None and np.shape(slip_speed) != t.shape:
         raise ValueError(f"log_crosscheck: slip_speed has shape {np.shape(slip_speed)}, expected {t.shape}")
-    return t
+    return trajectories
 
 
 def seconds_to_ns(t) -> np.ndarray:
@@ -219,15 +211,15 @@ def make_blueprint(signals=SIGNALS, engines=("fmu", "mujoco")) -> rrb.Blueprint:
 
 # ---------------------------------------------------------------- logging
 
-def log_crosscheck(path, runs: dict[str, dict[str, np.ndarray]], errors: dict[str, np.ndarray],
+def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarray],
                    slip_speed: np.ndarray, summary_markdown: str, params: dict,
                    title: str = "crosscheck", *, separation: float = 0.0,
                    max_frames: int = MAX_3D_FRAMES) -> Path:
     """Write the cross-check as a Rerun recording at path and return the path.
 
-    runs: {"fmu": run, "mujoco": run}; each run holds equal-length arrays on the
-    same grid run["time"] [s]: time, phi, theta, psi, beta, X, Z, psi_dot, ...
-    (radians, metres, SI). errors: {signal: mujoco - fmu} on that grid.
+    runs: {"fmu": run, "mujoco": run}, trajectories (or mappings with "time")
+    on one grid with phi, theta, psi, beta, X, Z, psi_dot, ... (radians,
+    metres, SI). errors: {signal: mujoco - fmu} on that grid.
     slip_speed: MuJoCo's contact slip speed [m/s] on that grid. params: at
     least R_s and R_p [m]. The two robots are overlaid in distinct colours;
     separation > 0 [m] shifts each further engine by that much along world z
@@ -235,7 +227,8 @@ def log_crosscheck(path, runs: dict[str, dict[str, np.ndarray]], errors: dict[st
     the time series keep every sample.
     """
     path = Path(path)
-    t = _check_inputs(runs, errors, slip_speed, params)
+    runs = _check_inputs(runs, errors, slip_speed, params)
+    t = next(iter(runs.values())).time
     R_s, R_p = float(params["R_s"]), float(params["R_p"])
     engines = list(runs)
     colors = _engine_colors(engines)

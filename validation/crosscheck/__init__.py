@@ -1,0 +1,47 @@
+"""The MuJoCo cross-check: a scenario through the FMU and through MuJoCo on the
+same parameters and inputs (`run`), the discrepancies and the verdict
+(`metrics`), the summary (`report`), the figures (`figures`) and a Rerun
+recording (`rerun_log`), all written by crosscheck(); and the study that chose
+MuJoCo's contact settings (`contact_study`)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from ..engines.mujoco import ContactSettings
+from ..scenarios import Scenario
+from . import figures, metrics, report, rerun_log
+from .run import FMU_RTOL, run_engines
+
+
+def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
+               variant: str = "equivalent", contact: ContactSettings | None = None,
+               progress: bool = True, mujoco_overrides: dict | None = None) -> dict:
+    """Run, judge and report into out_dir: report.md, metrics.json, the figures
+    and crosscheck.rrd; returns the metrics (without the error arrays).
+
+    mujoco_overrides: parameters given to MuJoCo only, to see that (and how much)
+    the check fails when the two sides do not describe the same robot."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    params = dict(params or {})
+    contact = contact or ContactSettings()
+    fmu, mj, walls = run_engines(fmu_path, scenario, params, variant=variant, contact=contact,
+                                 progress=progress, mujoco_overrides=mujoco_overrides)
+    m = metrics.measure(fmu, mj, variant)
+    p = {**scenario.with_parameters(params), "rtol": FMU_RTOL}
+    pictures = [out / "eight_panels.png", out / "discrepancy.png"]
+    figures.eight_panels({"FMU": fmu, f"MuJoCo ({variant})": mj}, pictures[0],
+                         title=f"{scenario.name}: FMU and MuJoCo")
+    figures.discrepancy(m, mj, pictures[1])
+    summary = report.markdown(scenario, variant, p, contact, m, walls, pictures, mujoco_overrides, mj)
+    (out / "report.md").write_text(summary)
+    result = {k: v for k, v in m.items() if k != "errors"}
+    result.update(scenario=scenario.name, variant=variant, parameters=p,
+                  mujoco_overrides=dict(mujoco_overrides or {}),
+                  contact=dataclasses.asdict(contact), **walls)
+    (out / "metrics.json").write_text(json.dumps(result, indent=2, default=float))
+    rerun_log.log_crosscheck(out / "crosscheck.rrd", {"fmu": fmu, "mujoco": mj}, m["errors"],
+                             mj["slip_speed"], summary, p, title=f"crosscheck {scenario.name}")
+    return result

@@ -1,0 +1,59 @@
+"""The discrepancies MuJoCo - FMU on the common grid, and the verdict against the bar."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..codegen import interface
+from ..trajectory import Trajectory
+
+SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
+UNITS = {s: interface.BY_NAME[s].unit for s in SIGNALS}
+# The bar for the equivalent model (the issue's, for the default robot's turning
+# manoeuvre; the other scenarios are held to the same bar). Signals without an
+# entry are reported, not judged.
+TOLERANCES = {"phi": math.radians(1.0), "theta": math.radians(0.3), "X": 0.02, "Z": 0.02}
+# How the report and the figures show a discrepancy in each SI unit: (unit, factor, format)
+DISPLAY = {"rad": ("deg", 180.0 / math.pi, ".4f"), "rad/s": ("rad/s", 1.0, ".3e"), "m": ("cm", 100.0, ".3f")}
+
+
+def display(value: float, signal: str, fmt: str | None = None) -> str:
+    """A discrepancy of `signal` (SI) as the report writes it, e.g. "0.1647 deg"
+    (fmt: another format than DISPLAY's)."""
+    unit, factor, default_fmt = DISPLAY[UNITS[signal]]
+    return f"{factor * value:{fmt or default_fmt}} {unit}"
+
+
+def angle_difference(a, b):
+    """a - b for angles, in (-pi, pi]: a full turn is no discrepancy."""
+    return (a - b + np.pi) % (2 * np.pi) - np.pi
+
+
+def measure(fmu: Trajectory, mj: Trajectory, variant: str) -> dict:
+    """Errors, their maxima and RMS, MuJoCo's slip and both engines' energy
+    balance; with the equivalent model also the checks against TOLERANCES and
+    the verdict (the free-yoke model is a finding: passed is None)."""
+    errors = {s: angle_difference(mj[s], fmu[s]) if UNITS[s] == "rad" else mj[s] - fmu[s] for s in SIGNALS}
+    max_abs = {s: float(np.max(np.abs(e))) for s, e in errors.items()}
+    rms = {s: float(np.sqrt(np.mean(e**2))) for s, e in errors.items()}
+    # MuJoCo's energy balance: E(t) - E(0) - work of its actuators (trapezoid on
+    # the samples, so servo transients shorter than a sample blur it)
+    power = mj["T_s_applied"] * mj["psi_dot"] + mj["T_p_applied"] * mj["beta_dot"]
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(mj.time))])
+    balance = mj["energy"] - mj["energy"][0] - work
+    judged = variant == "equivalent"
+    checks = {s: max_abs[s] <= tol for s, tol in TOLERANCES.items()}
+    return {
+        "errors": errors,
+        "max_abs_error": max_abs,
+        "rms_error": rms,
+        "max_slip_speed": float(np.max(mj["slip_speed_max"])),
+        "rms_slip_speed": float(np.sqrt(np.mean(mj["slip_speed"] ** 2))),
+        "mujoco_energy_drift": float(np.max(np.abs(balance))),
+        "fmu_energy_drift": float(np.max(np.abs(fmu["energy"] - fmu["energy"][0]
+                                                - (fmu["actuator_work"] - fmu["actuator_work"][0])))),
+        "tolerances": dict(TOLERANCES) if judged else {},
+        "checks": checks if judged else {},
+        "passed": bool(all(checks.values())) if judged else None,
+    }

@@ -1,0 +1,45 @@
+"""The cross-check's two engines on one scenario, one parameter set and one sample grid."""
+from __future__ import annotations
+
+import sys
+import time
+
+from ..engines import fmu as fmu_engine, mujoco as mujoco_engine
+from ..scenarios import Scenario
+
+FMU_RTOL = 1e-8
+SAMPLE_DT = 0.01
+
+
+class ProgressBar:
+    def __init__(self, label: str, stream=sys.stderr, width: int = 40):
+        self.label, self.stream, self.width, self.last = label, stream, width, -1
+
+    def __call__(self, fraction: float) -> None:
+        filled = int(round(self.width * min(max(fraction, 0.0), 1.0)))
+        if filled == self.last:
+            return
+        self.last = filled
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
+                          f"{100 * fraction:5.1f} %")
+        if fraction >= 1.0:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def run_engines(fmu_path, scenario: Scenario, params: dict, *, variant="equivalent",
+                contact: mujoco_engine.ContactSettings | None = None, progress=True,
+                mujoco_overrides: dict | None = None):
+    """(FMU trajectory, MuJoCo trajectory, wall times). mujoco_overrides:
+    parameters given to MuJoCo only, over `params`."""
+    t0 = time.perf_counter()
+    fmu = fmu_engine.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
+    fmu_wall = time.perf_counter() - t0
+    bar = ProgressBar(f"MuJoCo ({variant}) {scenario.name}") if progress else None
+    t0 = time.perf_counter()
+    mj = mujoco_engine.simulate_scenario(scenario, {**params, **(mujoco_overrides or {})}, variant=variant,
+                                         contact=contact, sample_dt=SAMPLE_DT, progress=bar)
+    mj_wall = time.perf_counter() - t0
+    if not mj.on_grid_of(fmu):
+        raise RuntimeError("the two engines did not report on the same time grid")
+    return fmu, mj, {"fmu_wall_s": fmu_wall, "mujoco_wall_s": mj_wall}
