@@ -21,7 +21,7 @@
 
   All numbers below are placeholders with the default parameter values: masses,
   inertias, radius, pendulum offset, gravity, gains and contact options are
-  overwritten from RobotParameters / ContactSettings by validation/mujoco_sim.py
+  overwritten from RobotParameters / ContactSettings by validation/engines/mujoco.py
   (build_model), so parameters are never duplicated by hand.
 
   Default values: m_H=0.6, m_Y=0.4, m_P=1.0, R_s=0.15, R_p=0.09, g=9.81
@@ -31,22 +31,22 @@
              MuJoCo's compiler rejects the paper's exact zero ("mass and inertia
              of moving bodies must be larger than mjMINVAL"), so the axial entry
              is 1e-9 * m_P R_p^2 = 8.1e-12 (PENDULUM_AXIAL_INERTIA_EPS in
-             validation/mujoco_sim.py).
+             validation/engines/mujoco.py).
 
-  Contact defaults (the recommended ContactSettings, also overwritten by
+  Contact defaults (ContactSettings(), the cross-check's, also overwritten by
   build_model): elliptic cone, friction 100 (the paper's ideal rolling needs
   |F_t|/F_n up to ~38 during the servo transients of the turning manoeuvre),
-  solref timeconst 1e-6 s with the "discrete" integrator, timestep 1e-4 s.
+  solref timeconst 1e-6 s with the "discrete" integrator, timestep 1e-3 s.
   The hull sphere is the only colliding geom (visual geoms: contype=conaffinity=0).
 
   Actuators: explicit motors carry the feed-forward (T_s_in; T_p_in + gravity
-  compensation, set every step by mujoco_sim.simulate), the velocity-dependent
+  compensation, set every step by engines.mujoco.simulate), the velocity-dependent
   servo terms are MuJoCo velocity/position actuators so that the integrator
-  treats their damping implicitly (see validation/mujoco_sim.py).
+  treats their damping implicitly (see validation/engines/mujoco.py).
 -->
 <mujoco model="spherical_robot_equivalent">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0001" gravity="0 -9.81 0" integrator="discrete"
+  <option timestep="0.001" gravity="0 -9.81 0" integrator="discrete"
           cone="elliptic" impratio="100" noslip_iterations="0"/>
 
   <worldbody>

@@ -12,12 +12,12 @@
                its orientation is decomposed as G_R_Yoke = R_Y(phi) R_X(theta) R_Z(yoke_pitch).
     pendulum : child of the yoke, hinge `beta` about the yoke x axis.
   Y axis up.  All parameter values are placeholders overwritten by
-  validation/mujoco_sim.py (build_model); see spherical_robot.xml for the inertias
+  validation/engines/mujoco.py (build_model); see spherical_robot.xml for the inertias
   and the pendulum's 1e-9 * m_P R_p^2 inertia epsilon.
 -->
 <mujoco model="spherical_robot_free_yoke">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.0001" gravity="0 -9.81 0" integrator="discrete"
+  <option timestep="0.001" gravity="0 -9.81 0" integrator="discrete"
           cone="elliptic" impratio="100" noslip_iterations="0"/>
 
   <worldbody>

@@ -29,7 +29,7 @@ def fmi_headers_dir() -> Path:
 def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str = "Release",
                    quiet: bool = True) -> dict[int, Path]:
     """Configure and build both shared libraries and the C drivers
-    (fmu_src/drivers/, see validation/native.py); returns {version: library path}."""
+    (fmu_src/drivers/, see validation/engines/native.py); returns {version: library path}."""
     if platform.system() != "Linux" or platform.machine() != "x86_64":
         raise RuntimeError(f"building is supported on x86_64 Linux only, not "
                            f"{platform.system()} {platform.machine()}")

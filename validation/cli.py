@@ -143,8 +143,8 @@ def cmd_bench(args) -> int:
 
 
 def cmd_fuzz(args) -> int:
-    from . import fuzz
-    return fuzz.command(args)
+    from .fuzz import cli
+    return cli.command(args)
 
 
 def main(argv=None) -> int:
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
     p.set_defaults(func=cmd_bench)
 
-    from .fuzz import add_arguments as fuzz_arguments
+    from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "
                                     "report, leak, hang or non-finite output")
     fuzz_arguments(p)
