@@ -3,11 +3,11 @@ import sys
 
 import pytest
 
-from spherical_robot import fmu_build
+from spherical_robot import build
 
 # `pytest --sanitize` runs the session against the AddressSanitizer + UBSan build of both
 # FMUs. The runtimes must be loaded before the interpreter starts, so the option re-executes
-# pytest under fmu_build.sanitizer_env(); any sanitizer report then aborts the run.
+# pytest under build.sanitizer_env(); any sanitizer report then aborts the run.
 
 
 def pytest_addoption(parser):
@@ -31,7 +31,7 @@ def pytest_configure(config):
     sys.stderr.flush()
     args = [sys.executable, "-m", "pytest", *config.invocation_params.args]
     os.chdir(config.invocation_params.dir)
-    os.execve(sys.executable, args, fmu_build.sanitizer_env())
+    os.execve(sys.executable, args, build.sanitizer_env())
 
 
 @pytest.fixture(scope="session")
@@ -45,7 +45,7 @@ def sanitizer_build(tmp_path_factory):
     """Both FMUs and the C drivers compiled with -fsanitize=address,undefined, built once
     per session for every test that needs them."""
     out = tmp_path_factory.mktemp("sanitized")
-    fmus = fmu_build.build(out, sanitize=True)
+    fmus = build.build(out, sanitize=True)
     return {"fmus": fmus["paper"], "all": fmus, "dir": out, "cmake": out / "cmake-build"}
 
 
@@ -55,7 +55,7 @@ def fmus(request, sanitized, tmp_path_factory):
     build under --sanitize)."""
     if sanitized:
         return request.getfixturevalue("sanitizer_build")["fmus"]
-    return fmu_build.build(tmp_path_factory.mktemp("fmus"))["paper"]
+    return build.build(tmp_path_factory.mktemp("fmus"))["paper"]
 
 
 @pytest.fixture(scope="session")

@@ -3,7 +3,6 @@ benchmark the engines, fuzz the FMI interface."""
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -47,41 +46,34 @@ def _scenario_and_parameters(name, sets):
 
 def _fmu_or_build(args, out: Path, version: int = 3) -> Path:
     """--fmu if given, else both FMUs built under OUT/fmus and this version's path."""
-    from . import fmu_build
-    return Path(args.fmu) if args.fmu else fmu_build.build(out / "fmus")["paper"][version]
+    from . import build
+    return Path(args.fmu) if args.fmu else build.build(out / "fmus")["paper"][version]
 
 
 def cmd_build(args) -> int:
-    from . import fmu_build
-    fmus = fmu_build.build(Path(args.out), quiet=not args.verbose)
-    for model, paths in fmus.items():
+    from . import build
+    fmus = build.build(Path(args.out), quiet=not args.verbose)
+    for paths in fmus.values():
         for v, p in paths.items():
             print(f"FMI {v}.0: {p}")
     return 0
 
 
-def write_csv(path: Path, run: dict, names) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["time"] + list(names))
-        for k in range(len(run["time"])):
-            w.writerow([f"{run['time'][k]:.6f}"] + [f"{run[n][k]:.12g}" for n in names])
-
-
 def cmd_simulate(args) -> int:
-    from . import fmu_sim, plots
+    from .crosscheck import figures
+    from .engines import fmu as fmu_engine
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fmu = _fmu_or_build(args, out, args.fmi_version)
     scenario, params = _scenario_and_parameters(args.scenario, args.set)
     if args.interface == "cs":
-        run = fmu_sim.simulate_cs(fmu, scenario, params, step=args.step)
+        run = fmu_engine.simulate_cs(fmu, scenario, params, step=args.step)
     else:
-        run = fmu_sim.simulate_me(fmu, scenario, params, output_interval=args.step)
+        run = fmu_engine.simulate_me(fmu, scenario, params, output_interval=args.step)
     csv_path = out / f"{scenario.name}.csv"
-    write_csv(csv_path, run, fmu_sim.OUTPUT_NAMES)
+    run.write_csv(csv_path)
     png = out / f"{scenario.name}.png"
-    plots.eight_panels({f"FMU ({args.interface.upper()}, FMI {args.fmi_version})": run}, png,
+    figures.eight_panels({f"FMU ({args.interface.upper()}, FMI {args.fmi_version})": run}, png,
                        title=f"{scenario.name}: {scenario.description}")
     k = {t: int(round(t / (run["time"][1] - run["time"][0]))) for t in (5.0, 20.0, scenario.t_end)
          if t <= scenario.t_end}
@@ -110,16 +102,12 @@ def cmd_crosscheck(args) -> int:
 
 
 def cmd_contact_study(args) -> int:
-    from . import crosscheck
+    from .crosscheck import contact_study
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fmu = _fmu_or_build(args, out)
-    rows = crosscheck.contact_study(fmu, progress=True)
-    table = crosscheck.format_study(rows)
-    chosen = crosscheck.coarsest_passing(rows)
-    text = ("# MuJoCo contact convergence study (turning manoeuvre, equivalent model)\n\n"
-            "Discrepancy MuJoCo - FMU over the 30 s, bar: 1 deg phi, 0.3 deg theta, 2 cm X and Z.\n\n"
-            f"{table}\n\nCoarsest setting that meets the bar: **{chosen}**.\n")
+    rows = contact_study.run(fmu, progress=True)
+    text = contact_study.document(rows)
     (out / "contact_study.md").write_text(text)
     (out / "contact_study.json").write_text(json.dumps(rows, indent=2, default=float))
     print(text)
@@ -127,7 +115,7 @@ def cmd_contact_study(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from . import rerun_log
+    from .crosscheck import rerun_log
     try:
         return rerun_log.view(args.recording, web=args.web)
     except FileNotFoundError as e:
@@ -156,8 +144,8 @@ def cmd_bench(args) -> int:
 
 
 def cmd_fuzz(args) -> int:
-    from . import fuzz
-    return fuzz.command(args)
+    from .fuzz import cli
+    return cli.command(args)
 
 
 def main(argv=None) -> int:
@@ -167,7 +155,7 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build the FMI 2.0 and FMI 3.0 FMUs")
-    p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for the models SphericalRobot and SphericalRobotFreeYoke")
+    p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for SphericalRobot and SphericalRobotFreeYoke")
     p.add_argument("--verbose", action="store_true", help="show the compiler output")
     p.set_defaults(func=cmd_build)
 
@@ -210,7 +198,7 @@ def main(argv=None) -> int:
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
     p.set_defaults(func=cmd_bench)
 
-    from .fuzz import add_arguments as fuzz_arguments
+    from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "
                                     "report, leak, hang or non-finite output")
     fuzz_arguments(p)

@@ -10,11 +10,23 @@ from dataclasses import dataclass, field
 
 from .codegen import interface
 
+
+
+def parameter_defaults(model: str = "paper") -> dict:
+    """Every parameter of a model with its start value from the variable table."""
+    return {v.name: (bool(v.start) if v.type == "Boolean" else v.start)
+            for v in interface.model(model).slot_members("parameter")}
+
+
+def state_names(model: str = "paper") -> list[str]:
+    return [v.name for v in interface.model(model).slot_members("state")]
+
+
+# the paper's model; the inputs are the same in every model
 PARAMETER_NAMES = [v.name for v in interface.PAPER.slot_members("parameter")]
-STATE_NAMES = [v.name for v in interface.PAPER.slot_members("state")]
+STATE_NAMES = state_names("paper")
 INPUT_NAMES = [v.name for v in interface.PAPER.slot_members("input")]
-DEFAULT_PARAMETERS = {v.name: (bool(v.start) if v.type == "Boolean" else v.start)
-                      for v in interface.PAPER.slot_members("parameter")}
+DEFAULT_PARAMETERS = parameter_defaults("paper")
 
 
 @dataclass(frozen=True)
@@ -43,8 +55,9 @@ class Scenario:
             if abs(ts / step - round(ts / step)) > 1e-9:
                 raise ValueError(f"input switch at t = {ts} s is not on the communication grid of {step} s")
 
-    def with_parameters(self, params: dict) -> dict:
-        merged = dict(DEFAULT_PARAMETERS)
+    def with_parameters(self, params: dict, model: str = "paper") -> dict:
+        """The model's defaults, then the scenario's parameters, then params."""
+        merged = parameter_defaults(model)
         merged.update(self.parameters)
         merged.update(params)
         return merged

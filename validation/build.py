@@ -30,7 +30,7 @@ def fmi_headers_dir() -> Path:
 def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str = "Release",
                    quiet: bool = True) -> dict[str, dict[int, Path]]:
     """Configure and build every model's shared libraries and C drivers
-    (fmu_src/drivers/, see native.py); returns {model key: {version: library path}}."""
+    (fmu_src/drivers/, see engines/native.py); returns {model key: {version: library path}}."""
     if platform.system() != "Linux" or platform.machine() != "x86_64":
         raise RuntimeError(f"building is supported on x86_64 Linux only, not "
                            f"{platform.system()} {platform.machine()}")

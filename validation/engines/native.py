@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import json
 import subprocess
+import tempfile
 from pathlib import Path
 
-from .codegen import interface
-from .scenarios import Scenario
+from ..codegen import interface
+from ..scenarios import Scenario
+from ..trajectory import Trajectory
 
 
 class DriverError(RuntimeError):
@@ -46,13 +48,27 @@ def run(build_dir: Path, command: str, args: list[str] = (), *, wrapper: list[st
     valgrind); returns its JSON. Raises DriverError with its stderr when it
     fails, so that a failed check says why."""
     build_dir = Path(build_dir)
-    identifier = interface.model(model).identifier
-    cmd = [*wrapper, str(build_dir / f"sr_drive_{identifier}"), str(binary(build_dir, model)), command, *args]
+    driver = build_dir / f"sr_drive_{interface.model(model).identifier}"
+    cmd = [*wrapper, str(driver), str(binary(build_dir, model)), command, *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if proc.returncode != 0:
         raise DriverError(f"{' '.join(cmd)} exited with {proc.returncode}:\n"
                           f"{proc.stdout[-2000:]}\n{proc.stderr[-6000:]}")
     return _json(proc.stdout, cmd, proc.stderr)
+
+
+def simulate(build_dir: Path, scenario: Scenario, params: dict | None = None, *, step: float,
+             outputs=(), repeats: int = 1, model: str = "paper") -> tuple[dict, Trajectory | None]:
+    """The scenario under sr_drive, `repeats` times: its JSON (wall times,
+    solver work) and the trajectory of `outputs` (None without outputs: a long
+    run then keeps no rows)."""
+    args = scenario_args(scenario, params, step=step) + ["--repeat", str(repeats)]
+    if not outputs:
+        return run(build_dir, "run", args, model=model), None
+    with tempfile.TemporaryDirectory(prefix="sr-drive-") as tmp:
+        csv = Path(tmp) / "trajectory.csv"
+        result = run(build_dir, "run", args + ["--record", ",".join(outputs), "--out", str(csv)], model=model)
+        return result, Trajectory.read_csv(csv)
 
 
 def rhs_cost(build_dir: Path, calls: int = 2_000_000, model: str = "paper") -> dict:
