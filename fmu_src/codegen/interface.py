@@ -219,6 +219,15 @@ FREE_YOKE = Model("free_yoke", "SphericalRobotFreeYoke",
 MODELS = {m.key: m for m in (PAPER, FREE_YOKE)}
 
 
+def model_of_fmu(model_name: str) -> Model:
+    """The model whose identifier is an FMU's modelName (its modelDescription says)."""
+    for m in MODELS.values():
+        if m.identifier == model_name:
+            return m
+    raise ValueError(f"{model_name!r} is not one of this project's models "
+                     f"({', '.join(m.identifier for m in MODELS.values())})")
+
+
 def model(key: str) -> Model:
     """The model named by the CLI's --model (paper | free-yoke) or its key."""
     name = key.replace("-", "_")

@@ -11,13 +11,26 @@ from ..codegen import interface
 from ..scenarios import INPUT_NAMES, Scenario
 from ..trajectory import Trajectory
 
-OUTPUT_NAMES = [v.name for v in interface.PAPER.variables if v.causality == "output"]
+def output_names(model: str = "paper") -> list[str]:
+    """Every output of a model, in the variable table's order."""
+    return [v.name for v in interface.model(model).variables if v.causality == "output"]
+
+
+OUTPUT_NAMES = output_names("paper")
+
+
+def model_of(fmu_path) -> str:
+    """The key of the model an FMU archive holds (from its modelDescription)."""
+    return interface.model_of_fmu(fmpy.read_model_description(str(fmu_path)).modelName).key
 
 
 def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,
-                rtol=None, outputs=OUTPUT_NAMES, unzip_dir=None) -> Trajectory:
-    """Co-Simulation at a fixed communication step; switch times must lie on the grid."""
-    p = scenario.with_parameters(params or {})
+                rtol=None, outputs=None, unzip_dir=None) -> Trajectory:
+    """Co-Simulation at a fixed communication step; switch times must lie on the grid.
+    outputs: default every output of the FMU's model."""
+    model = model_of(fmu_path)
+    outputs = output_names(model) if outputs is None else outputs
+    p = scenario.with_parameters(params or {}, model=model)
     if rtol is not None:
         p["rtol"] = rtol
     n = int(round(scenario.t_end / step))
@@ -63,9 +76,11 @@ def input_table(scenario: Scenario) -> np.ndarray:
 
 
 def simulate_me(fmu_path, scenario: Scenario, params: dict | None = None, *, output_interval=0.01,
-                rtol=1e-10, outputs=OUTPUT_NAMES) -> Trajectory:
-    """Model Exchange with FMPy's CVODE."""
-    p = scenario.with_parameters(params or {})
+                rtol=1e-10, outputs=None) -> Trajectory:
+    """Model Exchange with FMPy's CVODE. outputs: default every output of the FMU's model."""
+    model = model_of(fmu_path)
+    outputs = output_names(model) if outputs is None else outputs
+    p = scenario.with_parameters(params or {}, model=model)
     start = dict(p)
     start.update(scenario.initial)
     res = fmpy.simulate_fmu(fmu_path, fmi_type="ModelExchange", stop_time=scenario.t_end,

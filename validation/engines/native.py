@@ -26,11 +26,11 @@ def binary(build_dir: Path, model: str = "paper") -> Path:
 
 
 def scenario_args(scenario: Scenario, params: dict | None = None, *, step: float,
-                  t_end: float | None = None) -> list[str]:
+                  t_end: float | None = None, model: str = "paper") -> list[str]:
     """sr_drive options that run `scenario` (parameters, start values, input switches)."""
     t_end = scenario.t_end if t_end is None else t_end
     args = ["--step", repr(step), "--stop", repr(t_end)]
-    values = scenario.with_parameters(params or {})
+    values = scenario.with_parameters(params or {}, model=model)
     values.update(scenario.initial)
     for name, value in values.items():
         text = ("true" if value else "false") if isinstance(value, bool) else repr(float(value))
@@ -62,7 +62,7 @@ def simulate(build_dir: Path, scenario: Scenario, params: dict | None = None, *,
     """The scenario under sr_drive, `repeats` times: its JSON (wall times,
     solver work) and the trajectory of `outputs` (None without outputs: a long
     run then keeps no rows)."""
-    args = scenario_args(scenario, params, step=step) + ["--repeat", str(repeats)]
+    args = scenario_args(scenario, params, step=step, model=model) + ["--repeat", str(repeats)]
     if not outputs:
         return run(build_dir, "run", args, model=model), None
     with tempfile.TemporaryDirectory(prefix="sr-drive-") as tmp:
