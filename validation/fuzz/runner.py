@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from .. import build, fmi
+from ..codegen import interface
 from . import sanitizers
 from .actions import ACTIONS, Actions
 from .calls import Caller
