@@ -403,15 +403,17 @@ def test_viewer_command_prefers_the_rerun_beside_the_interpreter(tmp_path, monke
     monkeypatch.setattr(sys, "executable", str(tmp_path / "venv" / "bin" / "python"))
     monkeypatch.setenv("PATH", str(tmp_path / "elsewhere"))
     rrd = tmp_path / "x.rrd"
-    assert rerun_log.viewer_command(rrd) == [str(venv_rerun), str(rrd)]
-    assert rerun_log.viewer_command(rrd, web=True) == [str(venv_rerun), str(rrd), "--web-viewer"]
+    assert rerun_log.viewer_command(rrd) == [str(venv_rerun), str(rrd), "--bind", "127.0.0.1"]
+    assert rerun_log.viewer_command(rrd, web=True) == [str(venv_rerun), str(rrd), "--bind", "127.0.0.1",
+                                                       "--web-viewer"]
 
 
 def test_viewer_command_falls_back_to_path(tmp_path, monkeypatch):
     on_path = _fake_executable(tmp_path / "elsewhere")
     monkeypatch.setattr(sys, "executable", str(tmp_path / "no_venv" / "python"))
     monkeypatch.setenv("PATH", str(tmp_path / "elsewhere"))
-    assert rerun_log.viewer_command("r.rrd", web=True) == [str(on_path), "r.rrd", "--web-viewer"]
+    assert rerun_log.viewer_command("r.rrd", web=True) == [str(on_path), "r.rrd", "--bind", "127.0.0.1",
+                                                           "--web-viewer"]
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     with pytest.raises(FileNotFoundError, match="rerun"):
         rerun_log.viewer_command("r.rrd")
@@ -438,4 +440,16 @@ def test_view_runs_the_viewer_command_and_returns_its_exit_code(tmp_path, monkey
     monkeypatch.setattr(rerun_log.subprocess, "call", lambda cmd, **k: calls.append(cmd) or 3)
     assert rerun_log.view(rrd, web=True) == 3
     assert calls == [rerun_log.viewer_command(rrd, web=True)]
-    assert calls[0][-2:] == [str(rrd), "--web-viewer"]
+    assert calls[0][1:] == [str(rrd), "--bind", "127.0.0.1", "--web-viewer"]
+
+
+def test_view_binds_to_this_machine_unless_asked(tmp_path, monkeypatch):
+    """The viewer's own default is 0.0.0.0; the command passes 127.0.0.1 unless --bind says."""
+    from spherical_robot import cli
+    rrd = tmp_path / "r.rrd"
+    rrd.write_bytes(b"")
+    calls = []
+    monkeypatch.setattr(rerun_log.subprocess, "call", lambda cmd, **k: calls.append(cmd) or 0)
+    assert cli.main(["view", str(rrd), "--web"]) == 0
+    assert cli.main(["view", str(rrd), "--bind", "0.0.0.0"]) == 0
+    assert [c[c.index("--bind") + 1] for c in calls] == ["127.0.0.1", "0.0.0.0"]

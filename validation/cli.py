@@ -117,7 +117,7 @@ def cmd_contact_study(args) -> int:
 def cmd_view(args) -> int:
     from .crosscheck import rerun_log
     try:
-        return rerun_log.view(args.recording, web=args.web)
+        return rerun_log.view(args.recording, web=args.web, bind=args.bind)
     except FileNotFoundError as e:
         print(f"spherical-robot view: {e}", file=sys.stderr)
         return 2
@@ -189,6 +189,9 @@ def main(argv=None) -> int:
     p = sub.add_parser("view", help="open a cross-check recording in the Rerun viewer")
     p.add_argument("recording", help="an .rrd file, e.g. out/crosscheck/crosscheck.rrd")
     p.add_argument("--web", action="store_true", help="use the web viewer in a browser")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
+                   help="address the viewer's servers listen on (default 127.0.0.1: this machine "
+                        "only; 0.0.0.0 for every interface)")
     p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("bench", help="the turning manoeuvre in every engine: speed, accuracy, cost growth")

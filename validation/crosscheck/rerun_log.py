@@ -342,18 +342,24 @@ def rerun_executable() -> str:
                             "install rerun-sdk (pip install 'rerun-sdk>=0.41')")
 
 
-def viewer_command(path, web: bool = False) -> list[str]:
-    """The command line that opens the recording: `rerun PATH [--web-viewer]`."""
-    cmd = [rerun_executable(), str(Path(path))]
+# The viewer's own default is every interface (0.0.0.0): a recording is served to this
+# machine only unless the user asks otherwise.
+DEFAULT_BIND = "127.0.0.1"
+
+
+def viewer_command(path, web: bool = False, bind: str = DEFAULT_BIND) -> list[str]:
+    """The command line that opens the recording: `rerun PATH --bind ADDRESS [--web-viewer]`
+    (the address every server the viewer starts listens on)."""
+    cmd = [rerun_executable(), str(Path(path)), "--bind", bind]
     if web:
         cmd.append("--web-viewer")
     return cmd
 
 
-def view(path, web: bool = False) -> int:
+def view(path, web: bool = False, bind: str = DEFAULT_BIND) -> int:
     """Open the recording in the viewer shipped with the wheel (native, or the web
-    viewer with web=True) and return its exit code."""
+    viewer with web=True), its servers bound to `bind`, and return its exit code."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"no Rerun recording at {p} (write one with `spherical-robot crosscheck`)")
-    return subprocess.call(viewer_command(p, web))
+    return subprocess.call(viewer_command(p, web, bind))
