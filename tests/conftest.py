@@ -50,12 +50,25 @@ def sanitizer_build(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def fmus(request, sanitized, tmp_path_factory):
-    """Both FMUs, built once per test session from the sources in fmu_src/ (the sanitizer
-    build under --sanitize)."""
+def all_fmus(request, sanitized, tmp_path_factory):
+    """Every model's FMI 2.0 and 3.0 FMUs, {model key: {version: path}}, from one build per
+    test session of the sources in fmu_src/ (the sanitizer build under --sanitize); the
+    per-model fixtures below are views of it."""
     if sanitized:
-        return request.getfixturevalue("sanitizer_build")["fmus"]
-    return build.build(tmp_path_factory.mktemp("fmus"))["paper"]
+        return request.getfixturevalue("sanitizer_build")["all"]
+    return build.build(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def fmus(all_fmus):
+    """The paper's FMUs (SphericalRobot), {2: path, 3: path}."""
+    return all_fmus["paper"]
+
+
+@pytest.fixture(scope="session")
+def free_yoke_fmus(all_fmus):
+    """The free-yoke model's FMUs (SphericalRobotFreeYoke), {2: path, 3: path}."""
+    return all_fmus["free_yoke"]
 
 
 @pytest.fixture(scope="session")
