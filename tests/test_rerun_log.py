@@ -5,7 +5,6 @@ import math
 import os
 import stat
 import sys
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import rerun.blueprint as rrb  # noqa: E402
 
 from spherical_robot import rotations  # noqa: E402
 from spherical_robot.crosscheck import rerun_log  # noqa: E402
+from rrd_reading import Recording, matrix_from_quaternion, ns, rx, ry, rz  # noqa: E402
 
 DT = 0.01
 R_S, R_P = 0.3, 0.18
@@ -53,39 +53,6 @@ def synthetic(t_end=3.0, dt=DT):
     return runs, errors, slip
 
 
-class Recording:
-    """One .rrd read back: chunks of the recording store and of the blueprint store."""
-
-    def __init__(self, path):
-        self.reader = RrdReader(path)
-        self.recordings = self.reader.recordings()
-        self.blueprints = self.reader.blueprints()
-        self.static = defaultdict(dict)      # entity -> component -> first row's value
-        self.temporal = defaultdict(list)    # entity -> [record batch, ...]
-        for chunk in self.reader.stream():   # the first (here: only) recording store
-            batch = chunk.to_record_batch()
-            if chunk.is_static:
-                for name in batch.schema.names:
-                    if ":" in name:
-                        self.static[chunk.entity_path][name] = batch.column(name).to_pylist()[0]
-            else:
-                self.temporal[chunk.entity_path].append(batch)
-
-    def entities(self):
-        return set(self.static) | set(self.temporal)
-
-    def column(self, entity, component, timeline=rerun_log.TIMELINE):
-        """(times [ns], values) of a temporal component, sorted by time, over all chunks."""
-        times, values = [], []
-        for batch in self.temporal[entity]:
-            if component not in batch.schema.names:
-                continue
-            times += batch.column(timeline).cast("int64").to_pylist()
-            values += [v[0] if len(v) == 1 else v for v in batch.column(component).to_pylist()]
-        order = np.argsort(times, kind="stable")
-        return np.asarray(times)[order], np.asarray(values, dtype=float)[order]
-
-
 @pytest.fixture(scope="module")
 def data():
     return synthetic()
@@ -98,34 +65,6 @@ def recording(data, tmp_path_factory):
     returned = rerun_log.log_crosscheck(path, runs, errors, slip, SUMMARY, PARAMS, title="crosscheck synthetic")
     assert Path(returned) == path and path.is_file() and path.stat().st_size > 0
     return Recording(path)
-
-
-def _ns(t):
-    return np.round(np.asarray(t) * 1e9).astype(np.int64)
-
-
-def _matrix_from_quaternion(q):
-    x, y, z, w = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def _rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def _rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
 # ------------------------------------------------------------------ the file
@@ -151,7 +90,7 @@ def test_time_series_of_both_engines(recording, data):
             entity = f"/signals/{s}/{e}"
             times, values = recording.column(entity, "Scalars:scalars")
             assert len(values) == len(t), entity
-            np.testing.assert_array_equal(times, _ns(t))
+            np.testing.assert_array_equal(times, ns(t))
             np.testing.assert_allclose(values, runs[e][s] * scale, rtol=0, atol=1e-12)
             name = recording.static[entity]["SeriesLines:names"][0]
             assert s in name and f"[{unit}]" in name and rerun_log.ENGINE_LABELS[e] in name
@@ -175,12 +114,12 @@ def test_discrepancy_and_slip_series(recording, data):
     t = runs["fmu"]["time"]
     for s in rerun_log.SIGNALS:
         times, values = recording.column(f"/discrepancy/{s}", "Scalars:scalars")
-        np.testing.assert_array_equal(times, _ns(t))
+        np.testing.assert_array_equal(times, ns(t))
         np.testing.assert_allclose(values, errors[s] * SCALE[s], atol=1e-12)
         assert f"[{UNIT[s]}]" in recording.static[f"/discrepancy/{s}"]["SeriesLines:names"][0]
         assert s in recording.static[f"/discrepancy/{s}"]["SeriesLines:names"][0]
     times, values = recording.column("/mujoco/slip_speed", "Scalars:scalars")
-    np.testing.assert_array_equal(times, _ns(t))
+    np.testing.assert_array_equal(times, ns(t))
     np.testing.assert_allclose(values, slip, rtol=1e-15)
     assert "m/s" in recording.static["/mujoco/slip_speed"]["SeriesLines:names"][0]
 
@@ -241,13 +180,13 @@ def test_poses(recording, data):
             times, translation = recording.column(entity, "Transform3D:translation")
             times_q, quaternion = recording.column(entity, "Transform3D:quaternion")
             np.testing.assert_array_equal(times, times_q)
-            np.testing.assert_array_equal(times, _ns(t))       # 301 frames: not subsampled
-            poses[part] = (translation, _matrix_from_quaternion(quaternion))
+            np.testing.assert_array_equal(times, ns(t))       # 301 frames: not subsampled
+            poses[part] = (translation, matrix_from_quaternion(quaternion))
         for i in (0, 57, 150, len(t) - 1):
             centre = np.array([run["X"][i], R_S, run["Z"][i]])
-            yoke = _ry(run["phi"][i]) @ _rx(run["theta"][i])
-            hull = yoke @ _rz(run["psi"][i])
-            pend = _ry(run["phi"][i]) @ _rx(run["theta"][i] + run["beta"][i])
+            yoke = ry(run["phi"][i]) @ rx(run["theta"][i])
+            hull = yoke @ rz(run["psi"][i])
+            pend = ry(run["phi"][i]) @ rx(run["theta"][i] + run["beta"][i])
             for part, r in (("hull", hull), ("yoke", yoke), ("pendulum", pend)):
                 translation, rotation = poses[part]
                 np.testing.assert_allclose(translation[i], centre, atol=1e-6, err_msg=part)
@@ -267,8 +206,8 @@ def test_rotation_helpers_are_right_handed():
     np.testing.assert_allclose(rotations.rot_y(a) @ [0, 0, 1], [math.sin(a), 0, math.cos(a)], atol=1e-15)
     np.testing.assert_allclose(rotations.rot_z(a) @ [1, 0, 0], [math.cos(a), math.sin(a), 0], atol=1e-15)
     q = rerun_log.body_quaternions(0.2, -0.1, 1.7, 0.4)
-    np.testing.assert_allclose(_matrix_from_quaternion(q["hull"]), _ry(0.2) @ _rx(-0.1) @ _rz(1.7), atol=1e-12)
-    np.testing.assert_allclose(rerun_log.quat_from_matrix(_ry(0.2) @ _rx(0.3)), q["pendulum"], atol=1e-12)
+    np.testing.assert_allclose(matrix_from_quaternion(q["hull"]), ry(0.2) @ rx(-0.1) @ rz(1.7), atol=1e-12)
+    np.testing.assert_allclose(rerun_log.quat_from_matrix(ry(0.2) @ rx(0.3)), q["pendulum"], atol=1e-12)
 
 
 def test_long_runs_subsample_the_3d_scene_only(tmp_path):
@@ -281,7 +220,7 @@ def test_long_runs_subsample_the_3d_scene_only(tmp_path):
     assert len(values) == n
     times, translation = rec.column("/world/mujoco/hull", "Transform3D:translation")
     assert 500 <= len(times) <= rerun_log.MAX_3D_FRAMES
-    assert times[0] == 0 and times[-1] == _ns(runs["fmu"]["time"][-1])
+    assert times[0] == 0 and times[-1] == ns(runs["fmu"]["time"][-1])
     assert np.all(np.diff(times) > 0)
     # side by side: the second engine is shifted along world z
     np.testing.assert_allclose(rec.static["/world/mujoco"]["Transform3D:translation"], [[0, 0, 1.0]])
@@ -368,7 +307,8 @@ def test_calls_are_independent_and_leave_no_global_recording(tmp_path, data):
     assert rr.get_thread_local_data_recording() is None
 
 
-@pytest.mark.parametrize("breakage", ["short_run", "short_error", "short_slip", "no_R_p", "no_psi"])
+@pytest.mark.parametrize("breakage", ["short_run", "short_error", "short_slip", "no_R_p", "no_psi",
+                                      "no_psi_dot"])
 def test_bad_inputs_are_refused(tmp_path, breakage):
     runs, errors, slip = synthetic(t_end=0.5)
     runs = {e: dict(r) for e, r in runs.items()}
@@ -381,10 +321,58 @@ def test_bad_inputs_are_refused(tmp_path, breakage):
         slip = slip[:-1]
     elif breakage == "no_R_p":
         del params["R_p"]
+    elif breakage == "no_psi_dot":          # a plotted signal; only the yoke pitch may be absent
+        del runs["mujoco"]["psi_dot"]
     else:
         del runs["fmu"]["psi"]
     with pytest.raises(ValueError):
         rerun_log.log_crosscheck(tmp_path / "bad.rrd", runs, errors, slip, SUMMARY, params)
+
+
+# ------------------------------------------------------------------ a model with the yoke pitch
+
+def test_yoke_pitch_poses_and_series(tmp_path):
+    """Two models, one with the yoke pitch alpha: its series is drawn for that
+    model only, its yoke pitched by alpha (yoke R_Y(phi) R_X(theta) R_Z(alpha),
+    hull yoke R_Z(psi), pendulum yoke R_X(beta)); the other's yoke stays level.
+    Without MuJoCo there is no slip series and no slip view; the differences
+    are named as asked."""
+    t = np.round(np.arange(0.0, 2.0 + DT / 2, DT), 12)
+    level = synthetic_run(t, 0.0)
+    pitched = {**synthetic_run(t, 0.02), "alpha": 0.3 * np.sin(2.1 * t)}
+    runs = {"paper": level, "free_yoke": pitched}
+    signals = ("phi", "theta", "alpha", "psi_dot", "beta", "X", "Z")
+    errors = {s: pitched[s] - level[s] for s in rerun_log.SIGNALS}
+    path = rerun_log.log_crosscheck(tmp_path / "models.rrd", runs, errors, None, SUMMARY, PARAMS,
+                                    signals=signals, difference="free_yoke - paper")
+    rec = Recording(path)
+    entities = rec.entities()
+    assert "/signals/alpha/free_yoke" in entities and "/signals/alpha/paper" not in entities
+    _, values = rec.column("/signals/alpha/free_yoke", "Scalars:scalars")
+    np.testing.assert_allclose(values, np.degrees(pitched["alpha"]), atol=1e-12)
+    assert "[deg]" in rec.static["/signals/alpha/free_yoke"]["SeriesLines:names"][0]
+    assert not any(e.startswith("/mujoco") for e in entities)
+    assert "free_yoke - paper" in rec.static["/discrepancy/phi"]["SeriesLines:names"][0]
+    for e, run in runs.items():
+        alpha = run.get("alpha", np.zeros_like(t))
+        poses = {part: matrix_from_quaternion(rec.column(f"/world/{e}/{part}", "Transform3D:quaternion")[1])
+                 for part in ("hull", "yoke", "pendulum")}
+        translation = rec.column(f"/world/{e}/pendulum", "Transform3D:translation")[1]
+        for i in (0, 77, len(t) - 1):
+            yoke = ry(run["phi"][i]) @ rx(run["theta"][i]) @ rz(alpha[i])
+            np.testing.assert_allclose(poses["yoke"][i], yoke, atol=2e-6)
+            np.testing.assert_allclose(poses["hull"][i], yoke @ rz(run["psi"][i]), atol=2e-6)
+            np.testing.assert_allclose(poses["pendulum"][i], yoke @ rx(run["beta"][i]), atol=2e-6)
+            mass = translation[i] + poses["pendulum"][i] @ np.array([0.0, -R_P, 0.0])
+            np.testing.assert_allclose(rerun_log.pendulum_mass_position(
+                {k: run[k][i] for k in run if k != "time"}, R_S, R_P), mass, atol=2e-6)
+    # the yoke does pitch in the drawing: alpha reaches 0.3 rad
+    assert np.max(np.abs(pitched["alpha"])) > 0.29
+    views, _, _ = _blueprint(rec)
+    origins = {v["ViewBlueprint:space_origin"][0]: v["ViewBlueprint:display_name"][0]
+               if "ViewBlueprint:display_name" in v else None for v in views.values()}
+    assert "mujoco/slip_speed" not in origins and "signals/alpha" in origins
+    assert origins["discrepancy"] == "discrepancy free_yoke - paper"
 
 
 # ------------------------------------------------------------------ viewer

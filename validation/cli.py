@@ -143,6 +143,22 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_compare_models(args) -> int:
+    from . import build, comparison
+    from .scenarios import SCENARIOS
+    out = Path(args.out)
+    try:
+        fmus = (comparison.fmus_in(args.fmu_dir) if args.fmu_dir else
+                {key: paths[3] for key, paths in build.build(out / "fmus").items()})
+    except FileNotFoundError as e:
+        print(f"spherical-robot compare-models: {e}", file=sys.stderr)
+        return 2
+    comparison.compare(fmus, SCENARIOS[args.scenario], out)
+    print((out / "report.md").read_text())
+    print(f"wrote {out / 'report.md'}, {out / 'comparison.json'}, figures and {out / 'comparison.rrd'}")
+    return 0
+
+
 def cmd_fuzz(args) -> int:
     from .fuzz import cli
     return cli.command(args)
@@ -197,6 +213,14 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, help="repeats per engine (median reported; default 5, slow engines 3)")
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("compare-models", help="the paper's model and the free yoke on one scenario: which of "
+                                              "the paper's claims hold for each, figures, a Rerun recording")
+    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
+    p.add_argument("--out", default="out/compare-models")
+    p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
+                                     "(default: build them under OUT/fmus)")
+    p.set_defaults(func=cmd_compare_models)
 
     from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "

@@ -1,5 +1,6 @@
 """The figures: the paper's eight panels of the turning manoeuvre for one or
-more runs, and the cross-check's discrepancies."""
+more runs, the cross-check's discrepancies, and the comparison of the models
+(heading, wobble, yoke pitch)."""
 from __future__ import annotations
 
 import matplotlib
@@ -40,10 +41,46 @@ def eight_panels(runs: dict, path, title: str = "") -> None:
         ax.grid(True, alpha=0.3)
     if len(runs) > 1:
         axes.flat[0].legend()
+    _save(fig, path, title)
+
+
+def _save(fig, path, title: str = "") -> None:
     if title:
         fig.suptitle(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def models(runs: dict, path, title: str = "", averages: dict | None = None) -> None:
+    """Runs of different models on one manoeuvre: heading, heading less the
+    first run's, wobble and yoke pitch (of the runs that have it: the paper's
+    model keeps its yoke level). runs: {label: Trajectory} on one grid;
+    averages: {label: (times, period-averaged phi)} marked on the heading."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
+    (heading, difference), (wobble, pitch) = axes
+    first, base = next(iter(runs.items()))
+    for label, r in runs.items():
+        line, = heading.plot(r["time"], np.degrees(r["phi"]), label=label)
+        if averages and label in averages:
+            t, mean = averages[label]
+            heading.plot(t, np.degrees(mean), "o", ms=3, color=line.get_color(),
+                         label=f"{label}: mean over each wobble period")
+        if label != first:
+            difference.plot(r["time"], np.degrees(r["phi"] - base["phi"]), color=line.get_color(),
+                            label=f"{label} - {first}")
+        wobble.plot(r["time"], np.degrees(r["theta"]), color=line.get_color(), label=label)
+        if "alpha" in r:
+            pitch.plot(r["time"], np.degrees(r["alpha"]), color=line.get_color(), label=label)
+    for ax, name, ylabel in ((heading, "Heading phi", "phi [deg]"),
+                             (difference, f"Heading difference to {first}", "d phi [deg]"),
+                             (wobble, "Wobble theta", "theta [deg]"),
+                             (pitch, "Yoke pitch alpha (the paper's yoke stays level)", "alpha [deg]")):
+        ax.set_title(name)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    _save(fig, path, title)
 
 
 def discrepancy(m: dict, mj, path) -> None:
@@ -69,5 +106,4 @@ def discrepancy(m: dict, mj, path) -> None:
     axes.flat[7].axis("off")
     for ax in axes.flat[:7]:
         ax.set_xlabel("t [s]")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)

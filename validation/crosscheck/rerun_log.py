@@ -5,12 +5,13 @@ viewer (``spherical-robot view crosscheck.rrd`` or :func:`view`):
 
 - ``signals/<signal>/<engine>``: the time series of both engines for phi,
   theta, psi_dot, beta, X, Z (angles in degrees, psi_dot in rad/s, X and Z
-  in metres; the unit is in each series' name),
-- ``discrepancy/<signal>``: MuJoCo - FMU on the common grid, same units,
-- ``mujoco/slip_speed``: MuJoCo's contact slip speed [m/s],
+  in metres; the unit is in each series' name), or the signals asked for,
+- ``discrepancy/<signal>``: MuJoCo - FMU (or the difference named) on the
+  common grid, same units,
+- ``mujoco/slip_speed``: MuJoCo's contact slip speed [m/s], when given,
 - ``world/...``: a 3D scene (Y up) with both robots, each a hull with a spin
-  marker, the yoke, the pendulum and the path of its contact point, over a
-  ground grid,
+  marker, the yoke (pitched by alpha where the run has the yoke pitch), the
+  pendulum and the path of its contact point, over a ground grid,
 - ``summary``: the markdown report,
 
 all on the ``sim_time`` duration timeline (seconds), plus a default
@@ -34,20 +35,26 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from ..rotations import rot_x, rot_y
+from ..codegen import interface
+from ..rotations import rot_x, rot_y, rot_z
 from ..trajectory import Trajectory
-from .metrics import SIGNALS, UNITS
+from .metrics import SIGNALS
 
 TIMELINE = "sim_time"
 STATES = ("phi", "theta", "psi", "beta", "X", "Z")      # what the 3D scene needs
-# display unit and factor from SI per signal: angles in degrees, the rest in SI
-# (metres, as the 3D scene)
-DISPLAY = {s: ("deg", 180.0 / math.pi) if UNITS[s] == "rad" else (UNITS[s], 1.0) for s in SIGNALS}
+# The yoke pitch is optional: a model without it (the paper's) keeps its yoke
+# level, alpha = 0; its series is drawn for the runs that have it.
+YOKE_PITCH = "alpha"
+# display unit and factor from SI per variable of every model: angles in
+# degrees, the rest in SI (metres, as the 3D scene)
+DISPLAY = {v.name: ("deg", 180.0 / math.pi) if v.unit == "rad" else (v.unit, 1.0)
+           for m in interface.MODELS.values() for v in m.variables}
 ENGINE_LABELS = {"fmu": "FMU", "mujoco": "MuJoCo"}
 ENGINE_COLORS = {"fmu": (31, 119, 180), "mujoco": (255, 127, 14)}
 _PALETTE = [(44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
             (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 MAX_3D_FRAMES = 1000
+CROSSCHECK_DIFFERENCE = "MuJoCo - FMU"     # what the discrepancy series are
 
 
 # ---------------------------------------------------------------- rotations
@@ -84,22 +91,23 @@ def quat_from_matrix(m) -> np.ndarray:
     return np.stack([x, y, z, w], -1)
 
 
-def body_quaternions(phi, theta, psi, beta) -> dict[str, np.ndarray]:
-    """Orientations (x, y, z, w) of hull R_Y(phi) R_X(theta) R_Z(psi), yoke
-    R_Y(phi) R_X(theta) and pendulum R_Y(phi) R_X(theta + beta)."""
-    q_heading = _quat_axis(1, phi)
-    yoke = _quat_mul(q_heading, _quat_axis(0, theta))
+def body_quaternions(phi, theta, psi, beta, alpha=0.0) -> dict[str, np.ndarray]:
+    """Orientations (x, y, z, w) of yoke R_Y(phi) R_X(theta) R_Z(alpha), hull
+    yoke R_Z(psi) and pendulum yoke R_X(beta) (docs/free_yoke.md); alpha = 0, the
+    paper's level yoke, makes the pendulum R_Y(phi) R_X(theta + beta)."""
+    yoke = _quat_mul(_quat_mul(_quat_axis(1, phi), _quat_axis(0, theta)), _quat_axis(2, alpha))
     return {
         "yoke": yoke,
         "hull": _quat_mul(yoke, _quat_axis(2, psi)),
-        "pendulum": _quat_mul(q_heading, _quat_axis(0, np.asarray(theta) + np.asarray(beta))),
+        "pendulum": _quat_mul(yoke, _quat_axis(0, beta)),
     }
 
 
 def pendulum_mass_position(run: dict, R_s: float, R_p: float) -> np.ndarray:
-    """World position of the pendulum mass, centre + R_Y(phi) R_X(theta + beta) (0, -R_p, 0)."""
+    """World position of the pendulum mass, centre + R_Y(phi) R_X(theta) R_Z(alpha) R_X(beta)
+    (0, -R_p, 0), alpha = 0 where the run has no yoke pitch."""
     centre = np.stack([run["X"], np.full_like(run["X"], R_s), run["Z"]], -1)
-    r = rot_y(run["phi"]) @ rot_x(np.asarray(run["theta"]) + np.asarray(run["beta"]))
+    r = rot_y(run["phi"]) @ rot_x(run["theta"]) @ rot_z(run.get(YOKE_PITCH, 0.0)) @ rot_x(run["beta"])
     return centre + r @ np.array([0.0, -R_p, 0.0])
 
 
@@ -116,9 +124,10 @@ def _engine_colors(engines) -> dict[str, tuple]:
     return colors
 
 
-def _check_inputs(runs, errors, slip_speed, params) -> dict[str, Trajectory]:
+def _check_inputs(runs, errors, slip_speed, params, signals) -> dict[str, Trajectory]:
     """The runs as trajectories (which checks each run's lengths), on one grid,
-    with what the recording draws; errors and slip_speed on that grid."""
+    with what the recording draws (the yoke pitch only where a model has it);
+    errors and slip_speed on that grid."""
     if not runs:
         raise ValueError("log_crosscheck: no runs given")
     for key in ("R_s", "R_p"):
@@ -126,7 +135,7 @@ def _check_inputs(runs, errors, slip_speed, params) -> dict[str, Trajectory]:
             raise ValueError(f"log_crosscheck: params lacks {key!r} (needed to draw the robot)")
     trajectories = {engine: Trajectory.of(run) for engine, run in runs.items()}
     first, grid = next(iter(trajectories.items()))
-    needed = set(SIGNALS) | set(STATES)
+    needed = (set(signals) - {YOKE_PITCH}) | set(STATES)
     for engine, run in trajectories.items():
         missing = sorted(needed - set(run))
         if missing:
@@ -187,12 +196,15 @@ def _signal_view_name(signal: str) -> str:
     return f"{signal} [{DISPLAY[signal][0]}]"
 
 
-def make_blueprint(signals=SIGNALS, engines=("fmu", "mujoco")) -> rrb.Blueprint:
+def make_blueprint(signals=SIGNALS, engines=("fmu", "mujoco"), difference=CROSSCHECK_DIFFERENCE,
+                   slip: bool = True) -> rrb.Blueprint:
     """3D view over the summary on the left; a grid of plots on the right:
-    one per signal (all engines), one with every discrepancy, one with the slip speed."""
+    one per signal (all engines), one with every discrepancy, one with the slip speed
+    (slip: MuJoCo's slip is in the recording)."""
     plots = [rrb.TimeSeriesView(origin=f"signals/{s}", name=_signal_view_name(s)) for s in signals]
-    plots.append(rrb.TimeSeriesView(origin="discrepancy", name="discrepancy MuJoCo - FMU"))
-    plots.append(rrb.TimeSeriesView(origin="mujoco/slip_speed", name="MuJoCo slip speed [m/s]"))
+    plots.append(rrb.TimeSeriesView(origin="discrepancy", name=f"discrepancy {difference}"))
+    if slip:
+        plots.append(rrb.TimeSeriesView(origin="mujoco/slip_speed", name="MuJoCo slip speed [m/s]"))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -214,20 +226,24 @@ def make_blueprint(signals=SIGNALS, engines=("fmu", "mujoco")) -> rrb.Blueprint:
 def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarray],
                    slip_speed: np.ndarray, summary_markdown: str, params: dict,
                    title: str = "crosscheck", *, separation: float = 0.0,
-                   max_frames: int = MAX_3D_FRAMES) -> Path:
+                   max_frames: int = MAX_3D_FRAMES, signals=SIGNALS,
+                   difference: str = CROSSCHECK_DIFFERENCE) -> Path:
     """Write the cross-check as a Rerun recording at path and return the path.
 
     runs: {"fmu": run, "mujoco": run}, trajectories (or mappings with "time")
     on one grid with phi, theta, psi, beta, X, Z, psi_dot, ... (radians,
     metres, SI). errors: {signal: mujoco - fmu} on that grid.
-    slip_speed: MuJoCo's contact slip speed [m/s] on that grid. params: at
-    least R_s and R_p [m]. The two robots are overlaid in distinct colours;
+    slip_speed: MuJoCo's contact slip speed [m/s] on that grid, or None (no
+    MuJoCo run). params: at least R_s and R_p [m]. signals: the series to plot
+    (every run must have them but the yoke pitch, drawn where a run has it);
+    difference: what errors are, e.g. "MuJoCo - FMU". A run with the yoke pitch
+    alpha draws its yoke pitched. The two robots are overlaid in distinct colours;
     separation > 0 [m] shifts each further engine by that much along world z
     (side by side). The 3D scene is subsampled to at most max_frames frames;
     the time series keep every sample.
     """
     path = Path(path)
-    runs = _check_inputs(runs, errors, slip_speed, params)
+    runs = _check_inputs(runs, errors, slip_speed, params, signals)
     t = next(iter(runs.values())).time
     R_s, R_p = float(params["R_s"]), float(params["R_p"])
     engines = list(runs)
@@ -237,25 +253,26 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
     rec = rr.RecordingStream("spherical_robot_crosscheck", recording_id=uuid.uuid4())
     try:
         # the blueprint goes into the same file, as a store of kind "blueprint"
-        rec.save(path, default_blueprint=make_blueprint(SIGNALS, engines))
+        rec.save(path, default_blueprint=make_blueprint(signals, engines, difference,
+                                                        slip=slip_speed is not None))
         rec.send_recording_name(title)
         times = rr.TimeColumn(TIMELINE, duration=seconds_to_ns(t))
 
         # --- time series, one column each
-        for s in SIGNALS:
+        for s in signals:
             unit, k = DISPLAY[s]
-            for e in engines:
+            for e in [e for e in engines if s in runs[e]]:
                 entity = f"signals/{s}/{e}"
                 rec.log(entity, rr.SeriesLines(names=f"{_engine_label(e)} {s} [{unit}]",
                                                colors=colors[e], widths=1.5), static=True)
                 rec.send_columns(entity, indexes=[times],
                                  columns=rr.Scalars.columns(scalars=np.asarray(runs[e][s], float) * k),
                                  strict=True)
-        ordered = [s for s in SIGNALS if s in errors] + [s for s in errors if s not in SIGNALS]
+        ordered = [s for s in signals if s in errors] + [s for s in errors if s not in signals]
         for i, s in enumerate(ordered):
             unit, k = DISPLAY.get(s, ("SI", 1.0))
             entity = f"discrepancy/{s}"
-            rec.log(entity, rr.SeriesLines(names=f"{s} MuJoCo - FMU [{unit}]",
+            rec.log(entity, rr.SeriesLines(names=f"{s} {difference} [{unit}]",
                                            colors=_PALETTE[i % len(_PALETTE)], widths=1.5), static=True)
             rec.send_columns(entity, indexes=[times],
                              columns=rr.Scalars.columns(scalars=np.asarray(errors[s], float) * k),
@@ -281,6 +298,7 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
         thin = 0.04 * R_s
         for e in engines:
             run = {k: np.asarray(runs[e][k], dtype=float) for k in STATES}
+            alpha = np.asarray(runs[e][YOKE_PITCH], dtype=float)[idx] if YOKE_PITCH in runs[e] else 0.0
             c = colors[e]
             base = f"world/{e}"
             rec.log(base, rr.Transform3D(translation=offsets[e]), static=True)
@@ -291,7 +309,7 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
                                                           radii=rr.components.Radius.ui_points(1.5),
                                                           labels=f"{_engine_label(e)} contact path"),
                     static=True)
-            q = body_quaternions(run["phi"][idx], run["theta"][idx], run["psi"][idx], run["beta"][idx])
+            q = body_quaternions(run["phi"][idx], run["theta"][idx], run["psi"][idx], run["beta"][idx], alpha)
             translation = centre[idx]
             # hull: a wireframe sphere and a meridian + spoke that turn with psi
             rec.log(f"{base}/hull", rr.Ellipsoids3D(half_sizes=[[R_s, R_s, R_s]], colors=c,

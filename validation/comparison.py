@@ -1,0 +1,190 @@
+"""The paper's model against the physical robot (`spherical-robot compare-models`).
+
+Both FMUs, SphericalRobot (the paper's level yoke) and SphericalRobotFreeYoke
+(the yoke pitches about the drive axis), run one scenario on the same inputs
+and parameters. compare() writes report.md (the paper's claims judged on each
+model, with the numbers, and how far the robots part), comparison.json, the
+figures and a Rerun recording, comparison.rrd (both robots in 3D, heading,
+wobble, yoke pitch)."""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import claims
+from .codegen import interface
+from .crosscheck import figures, metrics, rerun_log
+from .crosscheck.run import FMU_RTOL, SAMPLE_DT
+from .engines import fmu as fmu_engine
+from .scenarios import Scenario
+
+BASE = interface.PAPER.key                  # the differences are each model less the paper's
+SIGNALS = ("phi", "theta", rerun_log.YOKE_PITCH, "psi_dot", "beta", "X", "Z")
+DIFFERENCE = f"{interface.FREE_YOKE.key} - {BASE}"
+
+
+def fmus_in(fmu_dir) -> dict[str, Path]:
+    """Every model's FMI 3.0 FMU in a folder as `build` writes it: DIR/fmi3/<Identifier>.fmu."""
+    found = {key: Path(fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for key, m in interface.MODELS.items()}
+    missing = [str(p) for p in found.values() if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"--fmu-dir {fmu_dir}: no {', '.join(missing)} "
+                                "(write them with `spherical-robot build --out DIR`)")
+    return found
+
+
+def _phases(scenario: Scenario):
+    """The turning manoeuvre's phases, or None: the paper's claims are about that manoeuvre."""
+    try:
+        return claims.Phases.of(scenario)
+    except ValueError:
+        return None
+
+
+def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None) -> dict:
+    """Run both models (fmus: {model key: FMI 3.0 FMU}) and write the report,
+    comparison.json, the figures and comparison.rrd into out_dir; returns the
+    figures of comparison.json."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    params = dict(params or {})
+    runs, walls = {}, {}
+    for key in interface.MODELS:
+        t0 = time.perf_counter()
+        runs[key] = fmu_engine.simulate_cs(fmus[key], scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
+        walls[key] = time.perf_counter() - t0
+    phases = _phases(scenario)
+    verdicts = {key: claims.evaluate(run, scenario) for key, run in runs.items()} if phases else {}
+    robots = _robots(runs, scenario)
+    p = {key: {**scenario.with_parameters(params, model=key), "rtol": FMU_RTOL} for key in runs}
+    result = {"scenario": scenario.name, "communication_step_s": SAMPLE_DT, "rtol": FMU_RTOL,
+              "fmus": {key: str(path) for key, path in fmus.items()}, "wall_s": walls, "parameters": p,
+              "claims": {key: [c.as_dict() for c in v.values()] for key, v in verdicts.items()},
+              "robots": robots}
+    (out / "comparison.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+
+    labels = {key: interface.MODELS[key].identifier for key in runs}
+    by_label = {labels[key]: run for key, run in runs.items()}
+    pictures = [out / "eight_panels.png", out / "models.png"]
+    figures.eight_panels(by_label, pictures[0], title=f"{scenario.name}: the paper's model and the free yoke")
+    averages = ({labels[key]: tuple(np.concatenate(pair) for pair in
+                                    zip(claims.period_means(run, *phases.circle), claims.period_means(run, *phases.after)))
+                 for key, run in runs.items()} if phases else None)
+    figures.models(by_label, pictures[1], title=f"{scenario.name}: heading, wobble, yoke pitch",
+                   averages=averages)
+    summary = markdown(scenario, labels, p, verdicts, robots, walls, pictures)
+    (out / "report.md").write_text(summary)
+    base = runs[BASE]
+    # plain differences: phi is a continuous state, a wrapped difference would hide whole turns
+    differences = {s: run[s] - base[s] for key, run in runs.items() if key != BASE for s in metrics.SIGNALS}
+    rerun_log.log_crosscheck(out / "comparison.rrd", by_label, differences, None, summary, p[BASE],
+                             title=f"compare-models {scenario.name}", signals=SIGNALS, difference=DIFFERENCE)
+    return result
+
+
+def _at(run, t: float, name: str) -> float:
+    return float(run[name][int(np.argmin(np.abs(run.time - t)))])
+
+
+def _robots(runs: dict, scenario: Scenario) -> dict:
+    """How each robot moved, at the input switches and the end, and how far apart they end up."""
+    times = sorted(set(scenario.switch_times()) | {scenario.t_end})
+    intervals = list(zip([0.0] + times[:-1], times))
+    base = runs[BASE]
+    rows = {}
+    for key, run in runs.items():
+        centre = np.stack([run["X"], run["Z"]], -1)
+        row = {"phi_deg_at": {t: np.degrees(_at(run, t, "phi")) for t in times},
+               "X_Z_end_m": centre[-1].tolist(),
+               "max_abs_theta_deg": float(np.degrees(np.max(np.abs(run["theta"])))),
+               "alpha_range_deg": ({f"{a:g}-{b:g} s": [float(np.degrees(run["alpha"][claims.window(run, a, b)].min())),
+                                                       float(np.degrees(run["alpha"][claims.window(run, a, b)].max()))]
+                                    for a, b in intervals} if rerun_log.YOKE_PITCH in run else None)}
+        if key != BASE:
+            d_phi = np.degrees(run["phi"] - base["phi"])
+            distance = np.hypot(run["X"] - base["X"], run["Z"] - base["Z"])
+            row.update(heading_difference_deg_at={t: float(d_phi[int(np.argmin(np.abs(run.time - t)))])
+                                                  for t in times},
+                       max_abs_heading_difference_deg=float(np.max(np.abs(d_phi))),
+                       centre_distance_end_m=float(distance[-1]), max_centre_distance_m=float(np.max(distance)))
+        rows[key] = row
+    return rows
+
+
+def _md(text: str) -> str:
+    """Text for a Markdown table cell: a | would end the cell."""
+    return text.replace("|", "\\|")
+
+
+def _claims_section(labels, verdicts) -> list[str]:
+    """The verdicts per claim and model, then each claim's numbers and conditions."""
+    keys = list(labels)
+    head = "| | " + " | ".join(f"`{labels[k]}`" for k in keys) + " |"
+    rule = "|---|" + "---|" * len(keys)
+    first = next(iter(verdicts.values()))
+    lines = ["## The paper's claims", ""]
+    for key in (k for k in keys if k != BASE):
+        failed = [c for c in verdicts[key].values() if not c.holds]
+        lines.append(f"For `{labels[key]}` {len(first) - len(failed)} of {len(first)} claims hold"
+                     + ("; " + "; ".join(
+                         f"**{c.key}** does not (not met: " + ", ".join(t for t, met in c.conditions if not met)
+                         + "; measured: " + ", ".join(f"{n.label} {n}" for n in c.numbers.values()) + ")"
+                         for c in failed) if failed else "") + ".")
+    lines += ["", head.replace("| |", "| claim |", 1), rule]
+    for ck, c in first.items():
+        lines.append(f"| **{ck}**: {_md(c.statement)} | " + " | ".join(
+            "holds" if verdicts[k][ck].holds else "**does not hold**" for k in keys) + " |")
+    for ck, c in first.items():
+        lines += ["", f"### {ck}", "", c.statement, "", head.replace("| |", "| measured |", 1), rule]
+        for nk, n in c.numbers.items():
+            lines.append(f"| {_md(n.label)} | " + " | ".join(_md(str(verdicts[k][ck].numbers[nk])) for k in keys) + " |")
+        for i, (text, _) in enumerate(c.conditions):
+            lines.append(f"| condition: {_md(text)} | " + " | ".join(
+                "met" if verdicts[k][ck].conditions[i][1] else "**not met**" for k in keys) + " |")
+    return lines + [""]
+
+
+def markdown(scenario, labels, params, verdicts, robots, walls, pictures) -> str:
+    keys = list(labels)
+    head = "| | " + " | ".join(f"`{labels[k]}`" for k in keys) + " |"
+    rule = "|---|" + "---|" * len(keys)
+    lines = [f"# The paper's model and the free yoke: {scenario.name}", "", scenario.description, "",
+             "## Settings", "",
+             f"- both FMUs (FMI 3.0): Co-Simulation, embedded RODAS at rtol = {FMU_RTOL:g}, communication "
+             f"step {SAMPLE_DT} s, the same inputs (wall " + ", ".join(f"{labels[k]} {walls[k]:.2f} s" for k in keys) + ")",
+             "- parameters (both models): " + ", ".join(f"{k} = {v}" for k, v in params[BASE].items())]
+    for key in keys:
+        extra = {k: v for k, v in params[key].items() if k not in params[BASE]}
+        if extra:
+            lines.append(f"- `{labels[key]}` only: " + ", ".join(f"{k} = {v}" for k, v in extra.items()))
+    lines.append("")
+    if verdicts:
+        lines += _claims_section(labels, verdicts)
+    else:
+        lines += ["## The paper's claims", "", f"The paper's claims are about the turning manoeuvre; "
+                  f"`{scenario.name}` has none to judge.", ""]
+    lines += ["## How the two robots move", "", head.replace("| |", "| figure |", 1), rule]
+    times = list(robots[BASE]["phi_deg_at"])
+    for t in times:
+        lines.append(f"| heading phi at {t:g} s | " + " | ".join(f"{robots[k]['phi_deg_at'][t]:.2f} deg" for k in keys) + " |")
+    lines.append("| hull centre (X, Z) at the end | " + " | ".join(
+        "({:.3f}, {:.3f}) m".format(*robots[k]["X_Z_end_m"]) for k in keys) + " |")
+    lines.append("| max abs theta | " + " | ".join(f"{robots[k]['max_abs_theta_deg']:.2f} deg" for k in keys) + " |")
+    for window in next((r["alpha_range_deg"] for r in robots.values() if r["alpha_range_deg"]), {}):
+        lines.append(f"| yoke pitch alpha, {window} | " + " | ".join(
+            "{:.2f} .. {:.2f} deg".format(*robots[k]["alpha_range_deg"][window]) if robots[k]["alpha_range_deg"]
+            else "0 (level by the model)" for k in keys) + " |")
+    lines.append("")
+    for key in (k for k in keys if k != BASE):
+        r = robots[key]
+        lines.append(f"`{labels[key]}` less `{labels[BASE]}`: heading " + ", ".join(
+            f"{d:+.2f} deg at {t:g} s" for t, d in r["heading_difference_deg_at"].items())
+            + f" (max {r['max_abs_heading_difference_deg']:.2f} deg); the hull centres end "
+              f"{r['centre_distance_end_m']:.3f} m apart (max {r['max_centre_distance_m']:.3f} m).")
+    lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in pictures] + [
+        "", "The Rerun recording `comparison.rrd` (`spherical-robot view comparison.rrd`) shows both robots "
+        "in 3D, the heading, wobble and yoke pitch, and the differences.", ""]
+    return "\n".join(lines)
