@@ -1,14 +1,22 @@
 """Smoke run of the benchmark (`spherical-robot bench --quick`): every engine
-runs and reports the figures the JSON promises. No timing assertions: the
-machines are shared; the figures are printed, not judged."""
+runs, for every model, and reports the figures the JSON promises. No timing
+assertions: the machines are shared; the figures are printed, not judged."""
 import json
 import math
 
 import pytest
 
 from spherical_robot import bench, cli
+from spherical_robot.codegen import interface
 
-ENGINES = ("fmu_native", "fmu_cs_fmpy", "fmu_me_fmpy", "mujoco", "scipy_radau")
+# the quick run builds the FMUs itself (about 15 s) and runs both models: 25 s here
+pytestmark = pytest.mark.slow
+
+# every model's engines; MuJoCo's equivalent MJCF is the paper's model
+ENGINES = {"paper": ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms", "fmu_me_fmpy", "mujoco",
+                     "scipy_radau"),
+           "free_yoke": ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms", "fmu_me_fmpy",
+                         "scipy_radau")}
 
 
 @pytest.fixture(scope="module")
@@ -18,29 +26,67 @@ def quick(tmp_path_factory):
     return json.loads(path.read_text())
 
 
-def test_every_engine_reports_speed_and_accuracy(quick):
-    for name in ENGINES + ("fmu_native_1ms", "fmu_cs_fmpy_1ms"):
-        e = quick["engines"][name]
+def test_every_model_is_benchmarked(quick):
+    assert list(quick["models"]) == list(interface.MODELS) == list(ENGINES)
+    for key, m in quick["models"].items():
+        assert m["identifier"] == interface.MODELS[key].identifier
+
+
+@pytest.mark.parametrize("model", ENGINES)
+def test_every_engine_reports_speed_and_accuracy(quick, model):
+    engines = quick["models"][model]["engines"]
+    assert list(engines) == list(ENGINES[model])
+    for name, e in engines.items():
         for key in ("wall_s", "realtime_factor", "max_error_phi_rad", "max_error_theta_rad"):
-            assert math.isfinite(e[key]) and e[key] >= 0.0, (name, key, e[key])
+            assert math.isfinite(e[key]) and e[key] >= 0.0, (model, name, key, e[key])
         assert e["realtime_factor"] == pytest.approx(quick["t_end_s"] / e["wall_s"])
+    # each model against its own converged run: the same FMU at rtol 1e-11
+    ref = quick["models"][model]["reference"]
+    assert ref["engine"] == "fmu_native" and ref["rtol"] == bench.REFERENCE_RTOL == 1e-11
 
 
-def test_solver_work_and_rhs_cost_are_reported(quick):
-    solver = quick["engines"]["fmu_native"]["solver"]
+@pytest.mark.parametrize("model", ENGINES)
+def test_solver_work_and_rhs_cost_are_reported(quick, model):
+    m = quick["models"][model]
+    solver = m["engines"]["fmu_native"]["solver"]
     assert solver["reported"] and solver["rhs_evaluations"] > solver["steps"] > 0
-    c = quick["rhs_cost"]
+    c = m["rhs_cost"]
     assert c["ns_rhs"] > 0 and c["ns_generated_expressions"] > 0
     assert c["rhs_over_expressions"] == pytest.approx(c["ns_rhs"] / c["ns_generated_expressions"], rel=1e-3)
 
 
-def test_growth_tables_and_targets(quick):
-    assert [d["t_end_s"] for d in quick["duration_scaling"]] == list(bench.QUICK.durations)
-    assert [d["instances"] for d in quick["instance_scaling"]] == list(bench.QUICK.instances)
-    assert all(d["identical"] for d in quick["instance_scaling"])
-    rtols = [w["rtol"] for w in quick["work_precision"] if w["engine"] == "fmu_native"]
-    assert rtols == list(bench.QUICK.precision_rtols)
-    assert len(quick["targets"]) == 7 and all(isinstance(t["met"], bool) for t in quick["targets"])
+@pytest.mark.parametrize("model", ENGINES)
+def test_growth_and_work_precision_tables(quick, model):
+    m = quick["models"][model]
+    assert [d["t_end_s"] for d in m["duration_scaling"]] == list(bench.QUICK.durations)
+    assert [d["instances"] for d in m["instance_scaling"]] == list(bench.QUICK.instances)
+    assert all(d["identical"] for d in m["instance_scaling"])
+    for engine in ("fmu_native", "scipy_radau"):
+        rows = [w for w in m["work_precision"] if w["engine"] == engine]
+        assert [w["rtol"] for w in rows] == list(bench.QUICK.precision_rtols)
+        assert all(math.isfinite(w["max_error_phi_rad"]) and w["wall_s"] > 0 for w in rows)
+
+
+def test_targets_and_table(quick):
+    targets = {t["target"]: t for t in quick["targets"]}
+    assert len(targets) == 8 and all(isinstance(t["met"], bool) for t in targets.values())
+    # the issue's target for the free yoke, with its heading error printed beside it
+    free = targets["free_yoke: fmu_native realtime factor >= 1000"]
+    native = quick["models"]["free_yoke"]["engines"]["fmu_native"]
+    assert free["measured"] == native["realtime_factor"]
+    assert f"{native['max_error_phi_rad']:.2e} rad" in free["note"]
     text = bench.format_table(quick)
-    for name in ENGINES:
-        assert name in text
+    for model, engines in ENGINES.items():
+        for name in engines:
+            assert any(line.split()[:2] == [model, name] for line in text.splitlines()), (model, name)
+        for engine in ("fmu_native", "scipy_radau"):      # work-precision rows
+            assert any(line.split()[:3] == [model, engine, "1e-04"] for line in text.splitlines())
+    assert f"free_yoke: fmu_native realtime factor >= 1000: measured {free['measured']:.3g} ({free['note']})" in text
+
+
+def test_one_model_only(tmp_path):
+    path = tmp_path / "bench.json"
+    assert cli.main(["bench", "--quick", "--model", "free-yoke", "--repeats", "1", "--json", str(path)]) == 0
+    r = json.loads(path.read_text())
+    assert list(r["models"]) == ["free_yoke"]
+    assert [t["target"] for t in r["targets"]] == ["free_yoke: fmu_native realtime factor >= 1000"]

@@ -1,15 +1,16 @@
-"""Benchmark: the paper's turning manoeuvre (servo on) in every engine, in one
+"""Benchmark: the paper's turning manoeuvre (servo on) in every engine, for
+each model (the paper's SphericalRobot and SphericalRobotFreeYoke), in one
 process and one sitting, so that ratios between engines are fair on a shared,
 noisy machine. Every speed figure comes with its accuracy against a tight
-reference (a work-precision table).
+reference of the same model (a work-precision table).
 
-Engines (the names are the JSON keys):
+Engines (the names are the JSON keys, under models/<model key>/engines):
   fmu_native       C master (fmu_src/drivers/sr_drive.c) calling fmi3DoStep, 10 ms steps
   fmu_native_1ms   the same at 1 ms steps
   fmu_cs_fmpy      FMI 3.0 Co-Simulation through FMPy, our Python master loop, 10 ms
   fmu_cs_fmpy_1ms  the same at 1 ms
   fmu_me_fmpy      FMI 3.0 Model Exchange through FMPy's CVODE
-  mujoco           the equivalent MJCF at the cross-check's contact settings
+  mujoco           the equivalent MJCF at the cross-check's contact settings (the paper's model only)
   scipy_radau      solve_ivp(Radau) on the Python form of the generated equations
 """
 from __future__ import annotations
@@ -27,14 +28,18 @@ from pathlib import Path
 import numpy as np
 
 from . import build, scenarios
+from .codegen import interface
 from .crosscheck import contact_study, metrics
 from .engines import fmu, mujoco, native, reference
 from .trajectory import Trajectory
 
 SAMPLE_DT = 0.01           # accuracy is compared on this grid
-REFERENCE_RTOL = 1e-11     # FMU native at this rtol is the reference...
+REFERENCE_RTOL = 1e-11     # the model's FMU, native, at this rtol is its reference...
 CHECK_RTOL = 1e-10         # ...checked against scipy Radau at this one
 RECORD = ("phi", "theta")
+# MuJoCo's equivalent MJCF is the paper's model; the free-yoke MJCF needs the
+# contact settings of its own cross-check, not this benchmark's
+MUJOCO_MODEL = interface.PAPER.key
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +53,7 @@ class Config:
     precision_rtols: tuple = (1e-4, 1e-6, 1e-8, 1e-10)
     rhs_calls: int = 2_000_000
     check_reference: bool = True
+    models: tuple = tuple(interface.MODELS)     # model keys, each in every table
 
 
 QUICK = Config(t_end=6.0, repeats=1, slow_repeats=1, durations=(3.0, 6.0), instances=(1, 2),
@@ -79,23 +85,25 @@ def _errors(run: Trajectory, ref: Trajectory) -> dict:
 
 
 class Bench:
-    def __init__(self, build_dir: Path, fmu3: Path, config: Config, progress=print):
-        self.build_dir, self.fmu3, self.c, self.say = Path(build_dir), Path(fmu3), config, progress
+    """One model's benchmark: its FMU and drivers in a CMake build folder."""
+
+    def __init__(self, build_dir: Path, fmu3: Path, config: Config, progress=print, *,
+                 model: str = "paper", tmp: Path):
+        self.build_dir, self.fmu3, self.c = Path(build_dir), Path(fmu3), config
+        self.model = interface.model(model).key
+        self.say = lambda text: progress(f"{self.model}: {text}")
         self.scenario = dataclasses.replace(scenarios.TURNING, t_end=config.t_end)
-        default_rtol = scenarios.DEFAULT_PARAMETERS["rtol"]
+        default_rtol = scenarios.parameter_defaults(self.model)["rtol"]
         self.rtol = config.rtol if config.rtol is not None else default_rtol
         self.params = {"rtol": self.rtol}
-        self.tmp = Path(tempfile.mkdtemp(prefix="sr-bench-"))
-
-    def close(self):
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        self.tmp = Path(tmp) / interface.model(model).identifier
 
     # -- engines ---------------------------------------------------------
     def native_run(self, step: float, params: dict, repeats: int, record=True, t_end=None):
         """sr_drive's JSON and (record) the trajectory of RECORD."""
         scenario = self.scenario if t_end is None else dataclasses.replace(self.scenario, t_end=t_end)
         return native.simulate(self.build_dir, scenario, params, step=step, repeats=repeats,
-                               outputs=RECORD if record else ())
+                               outputs=RECORD if record else (), model=self.model)
 
     def reference(self) -> tuple[Trajectory, dict]:
         self.say(f"reference: FMU native at rtol {REFERENCE_RTOL:g}")
@@ -103,7 +111,7 @@ class Bench:
         info = {"engine": "fmu_native", "rtol": REFERENCE_RTOL, "wall_s": r["wall_s"][0]}
         if self.c.check_reference:
             self.say(f"reference check: scipy Radau at rtol {CHECK_RTOL:g}")
-            rad = reference.simulate(self.scenario, rtol=CHECK_RTOL, atol=CHECK_RTOL * 1e-2)
+            rad = reference.simulate(self.scenario, rtol=CHECK_RTOL, atol=CHECK_RTOL * 1e-2, model=self.model)
             info["scipy_radau_rtol"] = CHECK_RTOL
             info["agreement_phi_rad"] = _angle_error(rad["phi"], ref["phi"])
             info["agreement_theta_rad"] = _angle_error(rad["theta"], ref["theta"])
@@ -140,7 +148,7 @@ class Bench:
     def scipy_radau(self) -> dict:
         # the FMU's tolerances: atol = rtol on every state
         wall, walls, run = _median_wall(
-            lambda: reference.simulate(self.scenario, rtol=self.rtol, atol=self.rtol),
+            lambda: reference.simulate(self.scenario, rtol=self.rtol, atol=self.rtol, model=self.model),
             self.c.slow_repeats)
         return {"wall_s": wall, "walls_s": walls, "rtol": self.rtol, "atol": self.rtol,
                 "rhs_evaluations": int(run.info["rhs_evaluations"]), "_run": run}
@@ -154,7 +162,8 @@ class Bench:
             r, run = self.native_run(SAMPLE_DT, {"rtol": rtol}, self.c.repeats)
             rows.append({"engine": "fmu_native", "rtol": rtol, "wall_s": statistics.median(r["wall_s"]),
                          **_errors(run, ref)})
-            wall, _, run = _median_wall(lambda: reference.simulate(self.scenario, rtol=rtol, atol=rtol), 1)
+            wall, _, run = _median_wall(
+                lambda: reference.simulate(self.scenario, rtol=rtol, atol=rtol, model=self.model), 1)
             rows.append({"engine": "scipy_radau", "rtol": rtol, "wall_s": wall, **_errors(run, ref)})
         return rows
 
@@ -174,8 +183,9 @@ class Bench:
         for n in self.c.instances:
             threads = min(n, os.cpu_count() or 1)
             args = native.scenario_args(dataclasses.replace(self.scenario, t_end=t_end), self.params,
-                                        step=SAMPLE_DT) + ["--instances", str(n), "--threads", str(threads)]
-            r = native.run(self.build_dir, "threads", args)
+                                        step=SAMPLE_DT, model=self.model) + ["--instances", str(n),
+                                                                             "--threads", str(threads)]
+            r = native.run(self.build_dir, "threads", args, model=self.model)
             rows.append({"instances": n, "t_end_s": t_end, "wall_s_one_thread": r["wall_s_one_thread"],
                          "wall_s_per_instance": r["wall_s_one_thread"] / n, "threads": threads,
                          "wall_s_threads": r["wall_s_threads"], "identical": r["identical"]})
@@ -183,13 +193,15 @@ class Bench:
 
     # -- all -------------------------------------------------------------
     def run(self) -> dict:
+        """This model's part of the figures: reference, engines, rhs cost,
+        work-precision, growth."""
         ref, ref_info = self.reference()
         plan = [("fmu_native", lambda: self.fmu_native(0.01)),
                 ("fmu_native_1ms", lambda: self.fmu_native(0.001)),
                 ("fmu_cs_fmpy", lambda: self.fmu_cs_fmpy(0.01)),
                 ("fmu_cs_fmpy_1ms", lambda: self.fmu_cs_fmpy(0.001)),
                 ("fmu_me_fmpy", self.fmu_me_fmpy),
-                ("mujoco", self.mujoco),
+                *([("mujoco", self.mujoco)] if self.model == MUJOCO_MODEL else []),
                 ("scipy_radau", self.scipy_radau)]
         engines = {}
         for name, fn in plan:
@@ -200,18 +212,14 @@ class Bench:
             e["realtime_factor"] = self.c.t_end / e["wall_s"]
             engines[name] = e
         self.say("right-hand-side cost ...")
-        rhs = native.rhs_cost(self.build_dir, self.c.rhs_calls)
+        rhs = native.rhs_cost(self.build_dir, self.c.rhs_calls, model=self.model)
         rhs.pop("stderr", None)
+        self.say("work-precision ...")
+        precision = self.work_precision(ref)
         self.say("growth with duration and instances ...")
-        result = {
-            "scenario": self.scenario.name, "t_end_s": self.c.t_end, "rtol": self.rtol,
-            "machine": machine(), "reference": ref_info, "engines": engines,
-            "rhs_cost": rhs, "work_precision": self.work_precision(ref),
-            "duration_scaling": self.duration_scaling(),
-            "instance_scaling": self.instance_scaling(),
-        }
-        result["targets"] = targets(result)
-        return result
+        return {"identifier": interface.model(self.model).identifier, "rtol": self.rtol,
+                "reference": ref_info, "engines": engines, "rhs_cost": rhs, "work_precision": precision,
+                "duration_scaling": self.duration_scaling(), "instance_scaling": self.instance_scaling()}
 
 
 def machine() -> dict:
@@ -232,80 +240,115 @@ def machine() -> dict:
 
 
 def targets(r: dict) -> list[dict]:
-    """The issue's targets, as figures measured in this run."""
-    e = r["engines"]
-    nat, cs = e["fmu_native"], e["fmu_cs_fmpy"]
-    rows = [
-        ("fmu_native realtime factor", nat["realtime_factor"], ">=", 1000.0),
-        ("fmu_native max heading error [rad]", nat["max_error_phi_rad"], "<", 1e-6),
-        ("fmu_cs_fmpy (10 ms) speed-up over mujoco", e["mujoco"]["wall_s"] / cs["wall_s"], ">=", 10.0),
-        ("fmu_cs_fmpy (10 ms) speed-up over scipy_radau", e["scipy_radau"]["wall_s"] / cs["wall_s"], ">=", 20.0),
-        ("mujoco heading error / fmu_cs_fmpy heading error",
-         e["mujoco"]["max_error_phi_rad"] / max(cs["max_error_phi_rad"], 1e-300), ">", 1.0),
-        ("scipy_radau heading error / fmu_cs_fmpy heading error",
-         e["scipy_radau"]["max_error_phi_rad"] / max(cs["max_error_phi_rad"], 1e-300), ">", 1.0),
-        ("one rhs evaluation / generated expressions alone", r["rhs_cost"]["rhs_over_expressions"], "<=", 2.0),
-    ]
+    """The issue's targets, as figures measured in this run, for the models run:
+    native >= 1000x real time for each (with its heading error against the
+    converged run beside it), and the paper's model's comparisons of the engines."""
+    rows = []
+    for key, m in r["models"].items():
+        e = m["engines"]
+        nat = e["fmu_native"]
+        rows.append((f"{key}: fmu_native realtime factor", nat["realtime_factor"], ">=", 1000.0,
+                     f"max heading error against the converged run at rtol {m['reference']['rtol']:g}: "
+                     f"{nat['max_error_phi_rad']:.2e} rad"))
+        if key != interface.PAPER.key:
+            continue
+        cs = e["fmu_cs_fmpy"]
+        rows += [
+            (f"{key}: fmu_native max heading error [rad]", nat["max_error_phi_rad"], "<", 1e-6, None),
+            (f"{key}: fmu_cs_fmpy (10 ms) speed-up over mujoco", e["mujoco"]["wall_s"] / cs["wall_s"], ">=", 10.0, None),
+            (f"{key}: fmu_cs_fmpy (10 ms) speed-up over scipy_radau", e["scipy_radau"]["wall_s"] / cs["wall_s"],
+             ">=", 20.0, None),
+            (f"{key}: mujoco heading error / fmu_cs_fmpy heading error",
+             e["mujoco"]["max_error_phi_rad"] / max(cs["max_error_phi_rad"], 1e-300), ">", 1.0, None),
+            (f"{key}: scipy_radau heading error / fmu_cs_fmpy heading error",
+             e["scipy_radau"]["max_error_phi_rad"] / max(cs["max_error_phi_rad"], 1e-300), ">", 1.0, None),
+            (f"{key}: one rhs evaluation / generated expressions alone", m["rhs_cost"]["rhs_over_expressions"],
+             "<=", 2.0, None),
+        ]
     test = {">=": lambda a, b: a >= b, ">": lambda a, b: a > b, "<": lambda a, b: a < b,
             "<=": lambda a, b: a <= b}
-    return [{"target": f"{name} {sense} {bar:g}", "measured": value, "met": bool(test[sense](value, bar))}
-            for name, value, sense, bar in rows]
+    return [{"target": f"{name} {sense} {bar:g}", "measured": value, "met": bool(test[sense](value, bar)),
+             **({"note": note} if note else {})}
+            for name, value, sense, bar, note in rows]
 
 
 def format_table(r: dict) -> str:
     m = r["machine"]
+    models = r["models"]
     lines = [f"Turning manoeuvre, {r['t_end_s']:g} s simulated, rtol {r['rtol']:g}; "
              f"{m['cpu']}, {m['cores']} cores, {m['system']}", ""]
-    lines.append(f"{'engine':<17} {'wall [s]':>9} {'x realtime':>11} {'max |d phi| [rad]':>18} "
+    width = max(len(k) for k in models)
+    lines.append(f"{'model':<{width}} {'engine':<17} {'wall [s]':>9} {'x realtime':>11} {'max |d phi| [rad]':>18} "
                  f"{'max |d theta| [rad]':>20}  settings")
-    for name, e in r["engines"].items():
-        settings = (f"step {e['step_s']:g} s, rtol {e['rtol']:g}" if "step_s" in e else
-                    e.get("settings") or f"rtol {e.get('rtol', float('nan')):g}")
-        lines.append(f"{name:<17} {e['wall_s']:>9.4f} {e['realtime_factor']:>11.1f} "
-                     f"{e['max_error_phi_rad']:>18.2e} {e['max_error_theta_rad']:>20.2e}  {settings}")
-    ref = r["reference"]
-    lines.append("")
-    lines.append(f"reference: {ref['engine']} at rtol {ref['rtol']:g}"
-                 + (f"; scipy Radau at rtol {ref['scipy_radau_rtol']:g} agrees to "
-                    f"{ref['agreement_phi_rad']:.1e} rad (phi), {ref['agreement_theta_rad']:.1e} rad (theta)"
-                    if "agreement_phi_rad" in ref else ""))
-    s = r["engines"]["fmu_native"]["solver"]
-    c = r["rhs_cost"]
-    lines.append(f"FMU solver work (native, 10 ms): {s['steps']:.0f} steps, {s['rejected']:.0f} rejected, "
-                 f"{s['rhs_evaluations']:.0f} rhs evaluations, {s['jacobians']:.0f} Jacobians")
-    lines.append(f"one rhs evaluation: {c['ns_rhs']:.0f} ns; generated expressions alone "
-                 f"{c['ns_generated_expressions']:.0f} ns (ratio {c['rhs_over_expressions']:.2f}); "
-                 f"one Jacobian {c['ns_jacobian']:.0f} ns")
+    for key, mr in models.items():
+        for name, e in mr["engines"].items():
+            settings = (f"step {e['step_s']:g} s, rtol {e['rtol']:g}" if "step_s" in e else
+                        e.get("settings") or f"rtol {e.get('rtol', float('nan')):g}")
+            lines.append(f"{key:<{width}} {name:<17} {e['wall_s']:>9.4f} {e['realtime_factor']:>11.1f} "
+                         f"{e['max_error_phi_rad']:>18.2e} {e['max_error_theta_rad']:>20.2e}  {settings}")
+    lines += ["", "reference: each model's own FMU, native, at rtol "
+              + ", ".join(sorted({f"{mr['reference']['rtol']:g}" for mr in models.values()}))]
+    for key, mr in models.items():
+        ref = mr["reference"]
+        if "agreement_phi_rad" in ref:
+            lines.append(f"  {key}: scipy Radau at rtol {ref['scipy_radau_rtol']:g} agrees to "
+                         f"{ref['agreement_phi_rad']:.1e} rad (phi), {ref['agreement_theta_rad']:.1e} rad (theta)")
+    lines.append("FMU solver work (native, 10 ms):")
+    for key, mr in models.items():
+        s = mr["engines"]["fmu_native"]["solver"]
+        lines.append(f"  {key}: {s['steps']:.0f} steps, {s['rejected']:.0f} rejected, "
+                     f"{s['rhs_evaluations']:.0f} rhs evaluations, {s['jacobians']:.0f} Jacobians")
+    lines.append("one rhs evaluation:")
+    for key, mr in models.items():
+        c = mr["rhs_cost"]
+        lines.append(f"  {key}: {c['ns_rhs']:.0f} ns; generated expressions alone "
+                     f"{c['ns_generated_expressions']:.0f} ns (ratio {c['rhs_over_expressions']:.2f}); "
+                     f"one Jacobian {c['ns_jacobian']:.0f} ns")
     lines.append("")
     lines.append("work-precision (10 ms grid, atol = rtol):")
-    lines.append(f"  {'engine':<12} {'rtol':>7} {'wall [s]':>9} {'max |d phi| [rad]':>18}")
-    for w in r["work_precision"]:
-        lines.append(f"  {w['engine']:<12} {w['rtol']:>7.0e} {w['wall_s']:>9.4f} {w['max_error_phi_rad']:>18.2e}")
+    lines.append(f"  {'model':<{width}} {'engine':<12} {'rtol':>7} {'wall [s]':>9} {'max |d phi| [rad]':>18}")
+    for key, mr in models.items():
+        for w in mr["work_precision"]:
+            lines.append(f"  {key:<{width}} {w['engine']:<12} {w['rtol']:>7.0e} {w['wall_s']:>9.4f} "
+                         f"{w['max_error_phi_rad']:>18.2e}")
     lines.append("")
-    lines.append("growth with simulated duration (native, 10 ms): " + "; ".join(
-        f"{d['t_end_s']:g} s -> {d['wall_s']:.3f} s ({1e3 * d['wall_per_simulated_s']:.2f} ms per s)"
-        for d in r["duration_scaling"]))
-    lines.append("growth with instances in one process (native, 10 ms, one thread): " + "; ".join(
-        f"{d['instances']} -> {d['wall_s_one_thread']:.3f} s ({1e3 * d['wall_s_per_instance']:.1f} ms each)"
-        for d in r["instance_scaling"]))
+    lines.append("growth with simulated duration (native, 10 ms):")
+    for key, mr in models.items():
+        lines.append(f"  {key}: " + "; ".join(
+            f"{d['t_end_s']:g} s -> {d['wall_s']:.3f} s ({1e3 * d['wall_per_simulated_s']:.2f} ms per s)"
+            for d in mr["duration_scaling"]))
+    lines.append("growth with instances in one process (native, 10 ms, one thread):")
+    for key, mr in models.items():
+        lines.append(f"  {key}: " + "; ".join(
+            f"{d['instances']} -> {d['wall_s_one_thread']:.3f} s ({1e3 * d['wall_s_per_instance']:.1f} ms each)"
+            for d in mr["instance_scaling"]))
     lines.append("")
     lines.append("targets:")
     for t in r["targets"]:
-        lines.append(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.3g}")
+        lines.append(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.3g}"
+                     + (f" ({t['note']})" if "note" in t else ""))
     return "\n".join(lines)
 
 
 def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=print) -> dict:
-    """Build the FMUs and drivers (Release), run every engine, return the figures."""
+    """Build the FMUs and drivers (Release), run every engine for each model of
+    config.models, return the figures."""
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="sr-bench-build-"))
-    fmus = build.build(work / "fmus")["paper"]
-    b = Bench(work / "fmus" / "cmake-build", fmus[3], config, progress)
+    fmus = build.build(work / "fmus")
+    tmp = Path(tempfile.mkdtemp(prefix="sr-bench-"))
     try:
-        return b.run()
+        models = {key: Bench(work / "fmus" / "cmake-build", fmus[key][3], config, progress, model=key,
+                             tmp=tmp).run()
+                  for key in config.models}
     finally:
-        b.close()
+        shutil.rmtree(tmp, ignore_errors=True)
         if out_dir is None:
             shutil.rmtree(work, ignore_errors=True)
+    # the models share the rtol row of the variable table: one default for all
+    result = {"scenario": scenarios.TURNING.name, "t_end_s": config.t_end,
+              "rtol": next(iter(models.values()))["rtol"], "machine": machine(), "models": models}
+    result["targets"] = targets(result)
+    return result
 
 
 def write_json(result: dict, path: Path) -> None:

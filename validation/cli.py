@@ -135,6 +135,9 @@ def cmd_bench(args) -> int:
         if not 0.0 < args.rtol < 1.0:
             raise SystemExit(f"--rtol {args.rtol}: expected a value in (0, 1)")
         config = dataclasses.replace(config, rtol=args.rtol)
+    if args.model is not None:
+        from .codegen import interface
+        config = dataclasses.replace(config, models=(interface.model(args.model).key,))
     result = bench.bench(config, progress=lambda text: print(text, file=sys.stderr))
     print(bench.format_table(result))
     if args.json:
@@ -207,11 +210,15 @@ def main(argv=None) -> int:
     p.add_argument("--web", action="store_true", help="use the web viewer in a browser")
     p.set_defaults(func=cmd_view)
 
-    p = sub.add_parser("bench", help="the turning manoeuvre in every engine: speed, accuracy, cost growth")
+    p = sub.add_parser("bench", help="the turning manoeuvre in every engine, for both models: speed, accuracy, "
+                                     "cost growth")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--quick", action="store_true", help="a short smoke run (6 s manoeuvre, one repeat)")
     p.add_argument("--repeats", type=int, help="repeats per engine (median reported; default 5, slow engines 3)")
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
+    from .codegen.interface import MODELS
+    p.add_argument("--model", choices=[k.replace("_", "-") for k in MODELS],
+                   help="only this model (default: every model, each in every table)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("compare-models", help="the paper's model and the free yoke on one scenario: which of "
