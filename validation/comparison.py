@@ -22,7 +22,7 @@ from .engines import fmu as fmu_engine
 from .scenarios import Scenario
 
 BASE = interface.PAPER.key                  # the differences are each model less the paper's
-SIGNALS = ("phi", "theta", rerun_log.YOKE_PITCH, "psi_dot", "beta", "X", "Z")
+SIGNALS = ("phi", "theta", metrics.YOKE_PITCH, "psi_dot", "beta", "X", "Z")
 DIFFERENCE = f"{interface.FREE_YOKE.key} - {BASE}"
 
 
@@ -70,8 +70,9 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
     by_label = {labels[key]: run for key, run in runs.items()}
     pictures = [out / "eight_panels.png", out / "models.png"]
     figures.eight_panels(by_label, pictures[0], title=f"{scenario.name}: the paper's model and the free yoke")
-    averages = ({labels[key]: tuple(np.concatenate(pair) for pair in
-                                    zip(claims.period_means(run, *phases.circle), claims.period_means(run, *phases.after)))
+    # the means the heading claim is judged on, on the circle and after it
+    averages = ({labels[key]: tuple(np.concatenate(pair) for pair in zip(claims.period_means(run, *phases.circle),
+                                                                         claims.period_means(run, *phases.after)))
                  for key, run in runs.items()} if phases else None)
     figures.models(by_label, pictures[1], title=f"{scenario.name}: heading, wobble, yoke pitch",
                    averages=averages)
@@ -85,8 +86,13 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
     return result
 
 
-def _at(run, t: float, name: str) -> float:
-    return float(run[name][int(np.argmin(np.abs(run.time - t)))])
+def _sample(run, t: float) -> int:
+    return int(np.argmin(np.abs(run.time - t)))
+
+
+def _range_deg(run, name: str, a: float, b: float) -> list[float]:
+    x = np.degrees(run[name][claims.window(run, a, b)])
+    return [float(x.min()), float(x.max())]
 
 
 def _robots(runs: dict, scenario: Scenario) -> dict:
@@ -97,17 +103,16 @@ def _robots(runs: dict, scenario: Scenario) -> dict:
     rows = {}
     for key, run in runs.items():
         centre = np.stack([run["X"], run["Z"]], -1)
-        row = {"phi_deg_at": {t: np.degrees(_at(run, t, "phi")) for t in times},
+        pitch = metrics.YOKE_PITCH
+        row = {"phi_deg_at": {t: float(np.degrees(run["phi"][_sample(run, t)])) for t in times},
                "X_Z_end_m": centre[-1].tolist(),
                "max_abs_theta_deg": float(np.degrees(np.max(np.abs(run["theta"])))),
-               "alpha_range_deg": ({f"{a:g}-{b:g} s": [float(np.degrees(run["alpha"][claims.window(run, a, b)].min())),
-                                                       float(np.degrees(run["alpha"][claims.window(run, a, b)].max()))]
-                                    for a, b in intervals} if rerun_log.YOKE_PITCH in run else None)}
+               "alpha_range_deg": ({f"{a:g}-{b:g} s": _range_deg(run, pitch, a, b) for a, b in intervals}
+                                   if pitch in run else None)}
         if key != BASE:
             d_phi = np.degrees(run["phi"] - base["phi"])
             distance = np.hypot(run["X"] - base["X"], run["Z"] - base["Z"])
-            row.update(heading_difference_deg_at={t: float(d_phi[int(np.argmin(np.abs(run.time - t)))])
-                                                  for t in times},
+            row.update(heading_difference_deg_at={t: float(d_phi[_sample(run, t)]) for t in times},
                        max_abs_heading_difference_deg=float(np.max(np.abs(d_phi))),
                        centre_distance_end_m=float(distance[-1]), max_centre_distance_m=float(np.max(distance)))
         rows[key] = row

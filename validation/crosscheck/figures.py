@@ -69,8 +69,8 @@ def models(runs: dict, path, title: str = "", averages: dict | None = None) -> N
             difference.plot(r["time"], np.degrees(r["phi"] - base["phi"]), color=line.get_color(),
                             label=f"{label} - {first}")
         wobble.plot(r["time"], np.degrees(r["theta"]), color=line.get_color(), label=label)
-        if "alpha" in r:
-            pitch.plot(r["time"], np.degrees(r["alpha"]), color=line.get_color(), label=label)
+        if metrics.YOKE_PITCH in r:
+            pitch.plot(r["time"], np.degrees(r[metrics.YOKE_PITCH]), color=line.get_color(), label=label)
     for ax, name, ylabel in ((heading, "Heading phi", "phi [deg]"),
                              (difference, f"Heading difference to {first}", "d phi [deg]"),
                              (wobble, "Wobble theta", "theta [deg]"),

@@ -9,6 +9,8 @@ from ..codegen import interface
 from ..trajectory import Trajectory
 
 SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
+# the free-yoke model's yoke pitch; a model without it (the paper's) keeps its yoke level, alpha = 0
+YOKE_PITCH = "alpha"
 UNITS = {s: interface.PAPER.by_name[s].unit for s in SIGNALS}
 # The bar for the equivalent model (the issue's, for the default robot's turning
 # manoeuvre; the other scenarios are held to the same bar). Signals without an

@@ -38,13 +38,12 @@ import rerun.blueprint as rrb
 from ..codegen import interface
 from ..rotations import rot_x, rot_y, rot_z
 from ..trajectory import Trajectory
-from .metrics import SIGNALS
+from .metrics import SIGNALS, YOKE_PITCH
 
 TIMELINE = "sim_time"
 STATES = ("phi", "theta", "psi", "beta", "X", "Z")      # what the 3D scene needs
-# The yoke pitch is optional: a model without it (the paper's) keeps its yoke
-# level, alpha = 0; its series is drawn for the runs that have it.
-YOKE_PITCH = "alpha"
+# The yoke pitch (YOKE_PITCH) is optional: a model without it keeps its yoke
+# level; its series is drawn for the runs that have it.
 # display unit and factor from SI per variable of every model: angles in
 # degrees, the rest in SI (metres, as the 3D scene)
 DISPLAY = {v.name: ("deg", 180.0 / math.pi) if v.unit == "rad" else (v.unit, 1.0)
