@@ -135,11 +135,30 @@ def cmd_bench(args) -> int:
         if not 0.0 < args.rtol < 1.0:
             raise SystemExit(f"--rtol {args.rtol}: expected a value in (0, 1)")
         config = dataclasses.replace(config, rtol=args.rtol)
+    if args.model is not None:
+        from .codegen import interface
+        config = dataclasses.replace(config, models=(interface.model(args.model).key,))
     result = bench.bench(config, progress=lambda text: print(text, file=sys.stderr))
     print(bench.format_table(result))
     if args.json:
         bench.write_json(result, Path(args.json))
         print(f"figures: {args.json}")
+    return 0
+
+
+def cmd_compare_models(args) -> int:
+    from . import build, comparison
+    from .scenarios import SCENARIOS
+    out = Path(args.out)
+    try:
+        fmus = (comparison.fmus_in(args.fmu_dir) if args.fmu_dir else
+                {key: paths[3] for key, paths in build.build(out / "fmus").items()})
+    except FileNotFoundError as e:
+        print(f"spherical-robot compare-models: {e}", file=sys.stderr)
+        return 2
+    comparison.compare(fmus, SCENARIOS[args.scenario], out)
+    print((out / "report.md").read_text())
+    print(f"wrote {out / 'report.md'}, {out / 'comparison.json'}, figures and {out / 'comparison.rrd'}")
     return 0
 
 
@@ -194,12 +213,24 @@ def main(argv=None) -> int:
                         "only; 0.0.0.0 for every interface)")
     p.set_defaults(func=cmd_view)
 
-    p = sub.add_parser("bench", help="the turning manoeuvre in every engine: speed, accuracy, cost growth")
+    p = sub.add_parser("bench", help="the turning manoeuvre in every engine, for both models: speed, accuracy, "
+                                     "cost growth")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     p.add_argument("--quick", action="store_true", help="a short smoke run (6 s manoeuvre, one repeat)")
     p.add_argument("--repeats", type=int, help="repeats per engine (median reported; default 5, slow engines 3)")
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
+    from .codegen.interface import MODELS
+    p.add_argument("--model", choices=[k.replace("_", "-") for k in MODELS],
+                   help="only this model (default: every model, each in every table)")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("compare-models", help="the paper's model and the free yoke on one scenario: which of "
+                                              "the paper's claims hold for each, figures, a Rerun recording")
+    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
+    p.add_argument("--out", default="out/compare-models")
+    p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
+                                     "(default: build them under OUT/fmus)")
+    p.set_defaults(func=cmd_compare_models)
 
     from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "
