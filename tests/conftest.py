@@ -4,6 +4,7 @@ import sys
 import pytest
 
 from spherical_robot import build
+from spherical_robot.codegen import interface
 
 # `pytest --sanitize` runs the session against the AddressSanitizer + UBSan build of both
 # FMUs. The runtimes must be loaded before the interpreter starts, so the option re-executes
@@ -50,12 +51,56 @@ def sanitizer_build(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def fmus(request, sanitized, tmp_path_factory):
-    """Both FMUs, built once per test session from the sources in fmu_src/ (the sanitizer
-    build under --sanitize)."""
+def all_fmus(request, sanitized, tmp_path_factory):
+    """Every model's FMUs, {model key: {version: path}}, built once per test session from
+    the sources in fmu_src/ (the sanitizer build under --sanitize)."""
     if sanitized:
-        return request.getfixturevalue("sanitizer_build")["fmus"]
-    return build.build(tmp_path_factory.mktemp("fmus"))["paper"]
+        return request.getfixturevalue("sanitizer_build")["all"]
+    return build.build(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def fmus(all_fmus):
+    """The paper's FMUs {version: path}: for what only the paper's model claims."""
+    return all_fmus["paper"]
+
+
+# A test that asks for `model` (or `model_fmus`) runs once per model; a test whose
+# parameters depend on the model parametrizes "model" itself with model_params().
+MODELS = tuple(interface.MODELS.values())
+
+
+def _id(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def model_params(cases_of=None, where=None) -> list:
+    """pytest params over every model (where(model) is true, if given): (model,) or, with
+    cases_of(model) -> [case, ...], (model, *case) for each case of each model. A case is
+    a tuple of arguments or a pytest.param with an id; the ids start with the model's key."""
+    models = [m for m in MODELS if where is None or where(m)]
+    assert models, "no model is selected: the tests would be void"
+    if cases_of is None:
+        return [pytest.param(m, id=m.key) for m in models]
+    params = []
+    for m in models:
+        for case in cases_of(m):
+            if not hasattr(case, "values"):
+                case = pytest.param(*case, id="-".join(map(_id, case)))
+            params.append(pytest.param(m, *case.values, marks=case.marks, id=f"{m.key}-{case.id}"))
+    return params
+
+
+@pytest.fixture(params=model_params())
+def model(request) -> interface.Model:
+    """Each model of the variable table (interface.Model), one test per model."""
+    return request.param
+
+
+@pytest.fixture
+def model_fmus(all_fmus, model):
+    """The FMUs of the test's model, {version: path}."""
+    return all_fmus[model.key]
 
 
 @pytest.fixture(scope="session")
@@ -69,6 +114,6 @@ def fmu3(fmus):
 
 
 @pytest.fixture(scope="session")
-def cmake_build(fmus):
-    """The CMake folder of the session's build: the libraries and the C drivers."""
-    return fmus[3].parent.parent / "cmake-build"
+def cmake_build(all_fmus):
+    """The CMake folder of the session's build: every model's libraries and C drivers."""
+    return all_fmus["paper"][3].parent.parent / "cmake-build"

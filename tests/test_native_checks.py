@@ -1,6 +1,7 @@
-"""Checks run through the C master sr_drive (fmu_src/drivers/): threads,
-instantiate/free cycles, valgrind memcheck on the full manoeuvre, the
-AddressSanitizer/UBSan build with leak checking, and the one-hour run."""
+"""Checks run through the C masters sr_drive_<model> (fmu_src/drivers/): threads,
+instantiate/free cycles, valgrind memcheck on the full manoeuvre and the
+AddressSanitizer/UBSan build with leak checking, for every model; the default
+rtol's accuracy and the one-hour run of the paper's model."""
 import json
 import math
 import os
@@ -13,7 +14,22 @@ import pytest
 from spherical_robot import build, scenarios
 from spherical_robot.engines import native
 
-TURNING_10MS = native.scenario_args(scenarios.TURNING, step=0.01)
+
+
+def turning_10ms(model: str) -> list[str]:
+    """sr_drive's arguments for the paper's 30 s manoeuvre at 10 ms steps, with the model's defaults."""
+    return native.scenario_args(scenarios.TURNING, step=0.01, model=model)
+
+
+def threads_6s(model: str) -> list[str]:
+    return (native.scenario_args(scenarios.TURNING, step=0.01, t_end=6.0, model=model)
+            + ["--instances", "64", "--threads", "8"])
+
+
+def cycles(count: int):
+    return lambda model: ["--count", str(count), "--step", "0.01"]
+
+
 FREE_HOUR = native.scenario_args(scenarios.FREE, {"rtol": 1e-10}, step=0.01, t_end=3600.0)
 
 
@@ -48,43 +64,44 @@ def test_default_rtol_meets_1e_6_rad_heading_in_few_steps(cmake_build, tmp_path)
     assert r["solver"]["steps"] <= 1.5 * r["communication_steps"], r["solver"]
 
 
-def test_64_instances_on_8_threads_match_one_at_a_time(cmake_build):
-    r = native.run(cmake_build, "threads", native.scenario_args(scenarios.TURNING, step=0.01, t_end=8.0)
-                   + ["--instances", "64", "--threads", "8"])
-    print(f"threads: {r}")
+def test_64_instances_on_8_threads_match_one_at_a_time(cmake_build, model):
+    r = native.run(cmake_build, "threads",
+                   native.scenario_args(scenarios.TURNING, step=0.01, t_end=8.0, model=model.key)
+                   + ["--instances", "64", "--threads", "8"], model=model.key)
+    print(f"threads ({model.identifier}): {r}")
     assert r["instances_distinct"], "instances with different m_P gave equal results: the check is void"
     assert r["identical"], f"{r['differing_instances']} of 64 instances differ when stepped from threads"
 
 
-def test_10000_instantiate_free_cycles_keep_memory_flat(cmake_build):
-    r = native.run(cmake_build, "cycles", ["--count", "10000", "--step", "0.01"])
-    print(f"cycles: {r}")
+def test_10000_instantiate_free_cycles_keep_memory_flat(cmake_build, model):
+    r = native.run(cmake_build, "cycles", cycles(10000)(model.key), model=model.key)
+    print(f"cycles ({model.identifier}): {r}")
     # one page of slack for the C library's arena bookkeeping
     assert r["private_rss_growth_kb"] <= 4, f"resident memory grew by {r['private_rss_growth_kb']} kB over 10,000 cycles"
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
-@pytest.mark.parametrize("command,args", [
-    ("run", TURNING_10MS),
-    ("cycles", ["--count", "300", "--step", "0.01"]),
+@pytest.mark.parametrize("command,args_of", [
+    ("run", turning_10ms),
+    ("cycles", cycles(300)),
 ], ids=["turning-30s", "cycles"])
-def test_valgrind_memcheck_reports_no_errors_or_leaks(cmake_build, command, args):
+def test_valgrind_memcheck_reports_no_errors_or_leaks(cmake_build, model, command, args_of):
     wrapper = ["valgrind", "--error-exitcode=99", "--leak-check=full", "--show-leak-kinds=all",
                "--errors-for-leak-kinds=all", "--track-origins=yes", "-q"]
-    r = native.run(cmake_build, command, args, wrapper=wrapper)
+    r = native.run(cmake_build, command, args_of(model.key), wrapper=wrapper, model=model.key)
     assert r["stderr"].strip() == "", f"valgrind reported:\n{r['stderr']}"
 
 
-@pytest.mark.parametrize("command,args", [
-    ("run", TURNING_10MS),
-    ("threads", native.scenario_args(scenarios.TURNING, step=0.01, t_end=6.0)
-     + ["--instances", "64", "--threads", "8"]),
-    ("cycles", ["--count", "10000", "--step", "0.01"]),
+@pytest.mark.parametrize("command,args_of", [
+    ("run", turning_10ms),
+    ("threads", threads_6s),
+    ("cycles", cycles(10000)),
 ], ids=["turning-30s", "threads", "cycles"])
 @pytest.mark.slow
-def test_sanitizer_build_of_the_drivers_is_clean(sanitizer_build, command, args):
-    r = native.run(sanitizer_build["cmake"], command, args, env=sanitizer_driver_env())
+def test_sanitizer_build_of_the_drivers_is_clean(sanitizer_build, model, command, args_of):
+    r = native.run(sanitizer_build["cmake"], command, args_of(model.key), env=sanitizer_driver_env(),
+                   model=model.key)
     for marker in ("AddressSanitizer", "LeakSanitizer", "runtime error"):
         assert marker not in r["stderr"], r["stderr"]
 

@@ -14,7 +14,8 @@ def _links_asan(fmu, tmp_path) -> bool:
     return "libasan" in out
 
 
-def test_the_session_tests_the_build_it_says(fmus, sanitized, tmp_path):
-    for fmu in fmus.values():
-        assert _links_asan(fmu, tmp_path) == sanitized, (fmu, sanitized)
+def test_the_session_tests_the_build_it_says(all_fmus, sanitized, tmp_path):
+    for fmus in all_fmus.values():      # every model's
+        for fmu in fmus.values():
+            assert _links_asan(fmu, tmp_path) == sanitized, (fmu, sanitized)
     assert ("libasan" in os.environ.get("LD_PRELOAD", "")) == sanitized
