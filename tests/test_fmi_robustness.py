@@ -6,10 +6,16 @@ tolerance, corrupted serialized FMU states and the logger: each is rejected
 with the right status and a message that says what was wrong, and leaves the
 instance exactly (bitwise) as it was. The tests talk to the FMU through fmpy's
 low-level classes so that they see every status and every log message.
+
+Every test runs for every model (SphericalRobot and SphericalRobotFreeYoke): the
+variables each model has come from its variable table. Where the models behave
+differently, at theta = 90 deg, the expectation follows the model's equations
+(see "4. singularities").
 """
 from __future__ import annotations
 
 import ctypes
+import importlib
 import itertools
 import math
 import re
@@ -19,33 +25,66 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from conftest import model_params
 
-from spherical_robot import fmi, scenarios
+from spherical_robot import fmi
+from spherical_robot.codegen import interface
 
 OK, WARNING, DISCARD, ERROR = fmi.OK, fmi.WARNING, fmi.DISCARD, fmi.ERROR
 STATUS_NAME = dict(enumerate(fmi.STATUS_NAMES[:5]))
 VERSIONS = [2, 3]
 versions = pytest.mark.parametrize("version", VERSIONS)
 
-STATES = scenarios.STATE_NAMES
-OUTPUTS = ["X_dot", "Z_dot", "energy", "T_s_applied", "T_p_applied"]
-INPUTS = ["T_s", "T_p", "psi_dot_ref", "beta_ref"]
-# everything an importer can observe of a running Co-Simulation instance
-OBSERVED = ["time"] + STATES + OUTPUTS
-FLOAT_PARAMETERS = ["m_H", "m_Y", "m_P", "R_s", "R_p", "g", "k_psi_dot", "k_beta", "d_beta", "rtol"]
-TUNABLE = ["k_psi_dot", "k_beta", "d_beta", "rtol"]
+
+
+# ------------------------------------------------ the models' variables ---
+def names_of(model: interface.Model, slot: str) -> list[str]:
+    """The model's variables of a slot of its table (state, input, output: the
+    outputs that are not states, parameter), in the table's order."""
+    return [v.name for v in model.slot_members(slot)]
+
+
+def float_parameters(model: interface.Model) -> list[str]:
+    return [v.name for v in model.slot_members("parameter") if v.type == "Float64"]
+
+
+def tunable_parameters(model: interface.Model) -> list[str]:
+    return [v.name for v in model.slot_members("parameter") if v.variability == "tunable"]
+
+
 NON_FINITE = [math.nan, math.inf, -math.inf]
 
-# How a message states an allowed range: the initialization check and the
-# setter word it differently ("> 0" or "(0, inf)"), either names the range.
+# What the tests expect of each Float64 parameter of any model (the table must
+# not have one they do not know, test_parameter_table_is_covered): how a message
+# states its allowed range (the initialization check and the setter word it
+# differently, "> 0" or "(0, inf)": either names the range), values outside it,
+# and for the tunable ones a value inside it that Step Mode takes.
 POSITIVE = r"> ?0\b|\(0, inf\)"
 NON_NEGATIVE = r">= ?0\b|\[0, inf\]"
 ALLOWED_RANGE = {"m_H": POSITIVE, "m_Y": POSITIVE, "m_P": POSITIVE, "R_s": POSITIVE, "R_p": POSITIVE,
                  "g": NON_NEGATIVE, "k_psi_dot": NON_NEGATIVE, "k_beta": NON_NEGATIVE,
-                 "d_beta": NON_NEGATIVE, "rtol": r"\(0, 1\)"}
+                 "d_beta": NON_NEGATIVE, "rtol": r"\(0, 1\)", "k_alpha": NON_NEGATIVE,
+                 "d_alpha": NON_NEGATIVE}
+OUT_OF_RANGE = {**{n: (0.0, -1.0) for n in ("m_H", "m_Y", "m_P", "R_s", "R_p")}, "g": (-9.81,),
+                **{n: (-1.0,) for n in ("k_psi_dot", "k_beta", "d_beta", "k_alpha", "d_alpha")},
+                "rtol": (0.0, 1.0, 1.5, -1.0)}
+IN_RANGE = {"k_psi_dot": 10.0, "k_beta": 0.0, "d_beta": 5.0, "rtol": 1e-8, "k_alpha": 2.0, "d_alpha": 0.1}
 
-# A running instance: servo on, moving, so that every state and output matters.
+# A running instance: servo on, moving, so that every state and output matters
+# (the free-yoke model's yoke pitch too).
 RUN_START = {"servo": True, "theta": 0.1, "theta_dot": 0.3, "psi_dot": 0.5}
+YOKE_PITCH_START = {"alpha": 0.05, "alpha_dot": -0.1}
+
+
+def run_start(model: interface.Model) -> dict:
+    return {**RUN_START, **{n: x for n, x in YOKE_PITCH_START.items() if n in model.by_name}}
+
+
+def running(robot):
+    """The robot started (initialized) from run_start."""
+    return robot.start(**run_start(robot.model))
+
+
 RUN_INPUTS = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": 1.0, "beta_ref": 0.2}
 H = 0.05          # communication step
 WARM_UP = 4       # steps before the bad call, so that the solver has a memory
@@ -83,6 +122,11 @@ class Robot(fmi.Instance):
     def __init__(self, fmu: fmi.FMU, kind="CS", logging_on=True):
         self.log: list[Message] = []
         self._taken = 0
+        self.model = interface.model_of_fmu(fmu.md.modelName)
+        self.states = names_of(self.model, "state")
+        self.outputs = names_of(self.model, "output")
+        # everything an importer can observe of a running Co-Simulation instance
+        self.observed = ["time"] + self.states + self.outputs
         super().__init__(fmu, kind.lower(), f"robot{next(self._names)}", logging_on=logging_on,
                          logger=lambda status, category, text: self.log.append(Message(status, category, text)),
                          functions=fmu.functions, strict=False)
@@ -161,10 +205,10 @@ class Robot(fmi.Instance):
         return status, np.array(out)
 
     def try_states(self):
-        return self._vector("GetContinuousStates", len(STATES))
+        return self._vector("GetContinuousStates", len(self.states))
 
     def try_derivatives(self):
-        return self._vector("GetContinuousStateDerivatives", len(STATES))
+        return self._vector("GetContinuousStateDerivatives", len(self.states))
 
     # ---- FMU state
     def get_state(self):
@@ -196,18 +240,25 @@ class Robot(fmi.Instance):
 
 # ----------------------------------------------------------------- fixtures ---
 @pytest.fixture(scope="module")
-def unzipped(fmus):
-    """Each FMU, extracted once per module."""
-    out = {v: fmi.FMU(fmus[v]) for v in VERSIONS}
+def extracted(all_fmus):
+    """Every model's FMUs, extracted once per module: {model key: {version: fmi.FMU}}."""
+    out = {key: {v: fmi.FMU(paths[v]) for v in VERSIONS} for key, paths in all_fmus.items()}
     yield out
-    for fmu in out.values():
-        fmu.close()
+    for fmus in out.values():
+        for fmu in fmus.values():
+            fmu.close()
+
+
+@pytest.fixture
+def unzipped(extracted, model):
+    """The test's model's FMUs, extracted: {version: fmi.FMU}."""
+    return extracted[model.key]
 
 
 @pytest.fixture
 def make(unzipped):
-    """make(version, kind="CS", logging_on=True) -> a new Robot, freed after the test,
-    whose messages must all be of categories the modelDescription declares."""
+    """make(version, kind="CS", logging_on=True) -> a new Robot of the test's model, freed
+    after the test, whose messages must all be of categories the modelDescription declares."""
     made = []
 
     def factory(version, kind="CS", logging_on=True):
@@ -253,18 +304,19 @@ def assert_ok(robot, status, what):
 def observe(robot, phase):
     """Everything an importer can see of the instance, bitwise: the observed
     values (where Get is allowed) and the serialized FMU state."""
-    values = None if phase == "Instantiated" else robot.get(*OBSERVED).tobytes()
+    values = None if phase == "Instantiated" else robot.get(*robot.observed).tobytes()
     return values, robot.serialize()
 
 
-def run(robot, bad_call=None, at=None, start=RUN_START):
-    """The standard run: start values, initialization, WARM_UP + CONTINUE steps,
+def run(robot, bad_call=None, at=None, start=None):
+    """The standard run: start values (default run_start), initialization, WARM_UP + CONTINUE steps,
     Terminate. When the run reaches phase `at` (Instantiated, Initialization
     Mode, Step Mode after WARM_UP steps, Terminated), bad_call(robot, t) is made.
 
     Returns the bad call's status, its log messages, whether it changed what
     `observe` sees, and the observed values after every step and at the end."""
     t = 0.0
+    start = run_start(robot.model) if start is None else start
     outcome = dict(status=None, log=[], changed=False)
 
     def checkpoint(phase):
@@ -286,15 +338,15 @@ def run(robot, bad_call=None, at=None, start=RUN_START):
             checkpoint("Step Mode")
         assert_ok(robot, robot.do_step(t, H), f"DoStep at t = {t}")
         t = (k + 1) * H
-        rows.append(robot.get(*OBSERVED))
+        rows.append(robot.get(*robot.observed))
     assert_ok(robot, robot.terminate(), "Terminate")
     checkpoint("Terminated")
-    rows.append(robot.get(*OBSERVED))
+    rows.append(robot.get(*robot.observed))
     return outcome["status"], outcome["log"], outcome["changed"], np.array(rows)
 
 
 def assert_rejected_without_trace(make, version, at, bad_call, *patterns, expected=ERROR,
-                                  start=RUN_START):
+                                  start=None):
     """bad_call, made in phase `at` of the standard run, returns `expected` with a
     message matching patterns, and leaves no trace: right after it the instance
     (time, states, outputs, FMU state) is bitwise unchanged, and the run goes on
@@ -380,7 +432,7 @@ def test_illegal_call_is_an_error_that_leaves_no_trace(make, version, case):
 @versions
 def test_model_exchange_call_sequence_is_checked(make, version):
     me = make(version, "ME")
-    assert_ok(me, me.set(**RUN_START), "Set")
+    assert_ok(me, me.set(**run_start(me.model)), "Set")
     assert_ok(me, me.enter_init(), "EnterInitializationMode")
     me.take_log()
     assert_reported(me.call("EnterContinuousTimeMode"), me.take_log(), ERROR,
@@ -391,29 +443,38 @@ def test_model_exchange_call_sequence_is_checked(make, version):
     assert_ok(me, me.exit_init(), "ExitInitializationMode")
     status, x = me.try_states()
     assert_ok(me, status, "GetContinuousStates")
-    np.testing.assert_array_equal(x, [RUN_START.get(n, 0.0) for n in STATES])
+    np.testing.assert_array_equal(x, [run_start(me.model).get(n, 0.0) for n in me.states])
 
 
 # --------------------------------------------------------- 2. parameters ---
-INVALID_AT_INIT = ([(n, x) for n in ("m_H", "m_Y", "m_P", "R_s", "R_p") for x in (0.0, -1.0)]
-                   + [("g", -9.81)] + [(n, -1.0) for n in ("k_psi_dot", "k_beta", "d_beta")]
-                   + [("rtol", x) for x in (0.0, 1.0, 1.5, -1.0)])
+def _out_of_range(names):
+    return [pytest.param(n, x, id=f"{n}={x:g}") for n in names for x in OUT_OF_RANGE[n]]
 
 
 @versions
-def test_parameter_table_is_covered(unzipped, version):
-    """FLOAT_PARAMETERS and ALLOWED_RANGE cover every Float64 parameter, with the declared bounds."""
+def test_parameter_table_is_covered(unzipped, model, version):
+    """The expectations above cover every Float64 parameter the modelDescription declares,
+    and those parameters are the table's, with the declared bounds."""
     md_vars = {v.name: v for v in unzipped[version].md.modelVariables}
     declared = {n for n, v in md_vars.items() if v.causality == "parameter" and v.type != "Boolean"}
-    assert declared == set(FLOAT_PARAMETERS) == set(ALLOWED_RANGE)
-    assert {n for n in declared if md_vars[n].variability == "tunable"} == set(TUNABLE)
-    for name in FLOAT_PARAMETERS:
+    assert declared == set(float_parameters(model))
+    assert declared <= set(ALLOWED_RANGE) and declared <= set(OUT_OF_RANGE), declared - set(ALLOWED_RANGE)
+    assert {n for n in declared if md_vars[n].variability == "tunable"} == set(tunable_parameters(model))
+    assert set(tunable_parameters(model)) <= set(IN_RANGE)
+    for name in declared:
         assert float(md_vars[name].min) == 0.0, name
     assert float(md_vars["rtol"].max) == 1.0
 
 
+def test_the_expectations_name_only_parameters_of_a_model():
+    """No stale entry: every parameter the expectations name is some model's."""
+    known = {n for m in interface.MODELS.values() for n in float_parameters(m)}
+    assert set(ALLOWED_RANGE) == set(OUT_OF_RANGE) == known
+    assert set(IN_RANGE) == {n for m in interface.MODELS.values() for n in tunable_parameters(m)}
+
+
 @versions
-@pytest.mark.parametrize("name, value", INVALID_AT_INIT, ids=[f"{n}={x:g}" for n, x in INVALID_AT_INIT])
+@pytest.mark.parametrize("model, name, value", model_params(lambda m: _out_of_range(float_parameters(m))))
 def test_out_of_range_parameter_is_rejected_at_exit_initialization(make, version, name, value):
     robot = make(version)
     assert_ok(robot, robot.set(**{name: value}), "Set")   # checked as a set, at ExitInitializationMode
@@ -434,7 +495,7 @@ def test_pendulum_outside_the_hull_is_rejected_at_exit_initialization(make, vers
 
 
 @versions
-@pytest.mark.parametrize("name", FLOAT_PARAMETERS)
+@pytest.mark.parametrize("model, name", model_params(lambda m: [(n,) for n in float_parameters(m)]))
 @pytest.mark.parametrize("value", NON_FINITE, ids=["nan", "inf", "-inf"])
 def test_non_finite_parameter_is_rejected_at_set(make, unzipped, version, name, value):
     robot = make(version)
@@ -446,13 +507,8 @@ def test_non_finite_parameter_is_rejected_at_set(make, unzipped, version, name, 
     assert robot.value(name) == start, "the rejected value was stored"
 
 
-TUNABLE_OUT_OF_RANGE = [(n, -1.0) for n in ("k_psi_dot", "k_beta", "d_beta")] + \
-                       [("rtol", x) for x in (0.0, 1.0, 1.5, -1.0)]
-
-
 @versions
-@pytest.mark.parametrize("name, value", TUNABLE_OUT_OF_RANGE,
-                         ids=[f"{n}={x:g}" for n, x in TUNABLE_OUT_OF_RANGE])
+@pytest.mark.parametrize("model, name, value", model_params(lambda m: _out_of_range(tunable_parameters(m))))
 def test_tunable_parameter_out_of_range_in_step_mode_is_rejected_at_once(make, version, name, value):
     def bad_call(robot, t):
         previous = robot.value(name)
@@ -467,8 +523,8 @@ def test_tunable_parameter_out_of_range_in_step_mode_is_rejected_at_once(make, v
 @versions
 def test_tunable_parameters_can_be_changed_in_step_mode(make, version):
     """The control for the test above: values in range are taken."""
-    robot = make(version).start(**RUN_START)
-    new = {"k_psi_dot": 10.0, "k_beta": 0.0, "d_beta": 5.0, "rtol": 1e-8}
+    robot = running(make(version))
+    new = {n: IN_RANGE[n] for n in tunable_parameters(robot.model)}
     assert_ok(robot, robot.set(**new), "Set")
     np.testing.assert_array_equal(robot.get(*new), list(new.values()))
     assert_ok(robot, robot.do_step(0.0, H), "DoStep")
@@ -476,7 +532,7 @@ def test_tunable_parameters_can_be_changed_in_step_mode(make, version):
 
 # ------------------------------------------------------ 3. inputs, steps ---
 @versions
-@pytest.mark.parametrize("name", INPUTS)
+@pytest.mark.parametrize("model, name", model_params(lambda m: [(n,) for n in names_of(m, "input")]))
 @pytest.mark.parametrize("value", NON_FINITE, ids=["nan", "inf", "-inf"])
 def test_non_finite_input_is_rejected_without_trace(make, version, name, value):
     assert_rejected_without_trace(make, version, "Step Mode", lambda r, t: r.set(**{name: value}),
@@ -504,7 +560,7 @@ def test_bad_do_step_arguments_are_rejected_without_trace(make, version, point, 
 
 
 def _continuous_time(make, version):
-    me = make(version, "ME").start(**RUN_START)
+    me = running(make(version, "ME"))
     assert_ok(me, me.set(**RUN_INPUTS), "Set")
     me.take_log()
     return me
@@ -514,7 +570,7 @@ def _me_observation(me):
     status_x, x = me.try_states()
     status_dx, dx = me.try_derivatives()
     assert status_x == status_dx == OK, me.take_log()
-    return me.get("time", *OUTPUTS).tobytes(), x.tobytes(), dx.tobytes(), me.serialize()
+    return me.get("time", *me.outputs).tobytes(), x.tobytes(), dx.tobytes(), me.serialize()
 
 
 @versions
@@ -523,7 +579,7 @@ def test_model_exchange_rejects_non_finite_states_and_time(make, version, value)
     me = _continuous_time(make, version)
     before = _me_observation(me)
     x = np.frombuffer(before[1])
-    for i in range(len(STATES)):
+    for i in range(len(me.states)):
         bad = x.copy()
         bad[i] = value
         assert_reported(me.set_states(list(bad)), me.take_log(), ERROR, "SetContinuousStates", "finite")
@@ -540,14 +596,34 @@ TUMBLE = {"theta": 1.5, "theta_dot": 20.0}    # servo off: reaches theta = 90 de
 STEP_DEADLINE = 60.0                           # s: far beyond any DoStep of these tests
 
 
-# With a hull of negligible mass the mass matrix is singular at theta = 90 deg
-# (the spin axis is vertical there, so only the hull's own inertia resists its
-# spin): the FMU's handling of a singular configuration, which default
-# parameters never reach. The message must say so: what is singular, where,
-# and the parameter that makes it so (not theta = 90 deg as the cause).
+# Where each model cannot be evaluated at theta = 90 deg, and what the message must say.
+#
+# The paper's model: its mass matrix stays regular there, unless the hull has
+# negligible mass (the spin axis is vertical there, so only the hull's own inertia
+# resists its spin): the FMU's handling of a singular configuration, which default
+# parameters never reach. The message must say what is singular, where, and the
+# parameter that makes it so (not theta = 90 deg as the cause).
 SINGULAR_HULL = {"m_H": 1e-14}
 SINGULAR_MESSAGE = ("singular mass matrix", names_value("theta", math.pi / 2), names_value("m_H", 1e-14),
                     "negligible")
+# The free-yoke model: theta = +-90 deg is a singularity of its coordinates (phi and
+# alpha turn about one axis there) with any parameters; the message names the
+# configuration: the angle, its value where known, and why it is singular.
+COORDINATE_MESSAGE = ("singularity of the model's coordinates", r"\btheta\b", r"\+-90 deg", r"phi and alpha")
+
+
+def has_coordinate_singularity(model: interface.Model) -> bool:
+    """Whether the model's generated equations guard a singularity of its coordinates."""
+    return hasattr(importlib.import_module(f"spherical_robot.equations.{model.key}"), "coordinate_margin")
+
+
+def singular_at_90_deg(model: interface.Model) -> tuple[dict, tuple]:
+    """(parameters, message patterns): the parameters with which the model cannot be
+    evaluated at theta = 90 deg, and what its message says there."""
+    if has_coordinate_singularity(model):
+        where = rf"\btheta = {re.escape(f'{math.pi / 2:.9g}')} rad"   # the C's %.9g
+        return {}, COORDINATE_MESSAGE + (where,)
+    return SINGULAR_HULL, SINGULAR_MESSAGE
 
 
 @versions
@@ -555,9 +631,9 @@ def test_do_step_whose_result_would_overflow_is_discarded(make, version):
     """A finite but absurd input torque drives the states past the double
     range within the step: DoStep returns Discard (never OK with Inf or NaN,
     never a hang), says why, and the instance keeps the last good values.
-    (The mass matrix itself stays regular at theta = 90 deg unless the hull is
-    massless, see below, so this is how a step meets a model failure.)"""
-    robot = make(version).start(**RUN_START)
+    (Default parameters away from theta = 90 deg never make the model fail, see
+    below, so this is how a step meets a model failure.)"""
+    robot = running(make(version))
     assert_ok(robot, robot.do_step(0.0, H), "DoStep")
     assert_ok(robot, robot.set(T_s=1e300), "Set")
     before = observe(robot, "Step Mode")
@@ -568,29 +644,79 @@ def test_do_step_whose_result_would_overflow_is_discarded(make, version):
 
 
 @versions
-def test_exit_initialization_at_a_singular_configuration_is_an_error(make, version):
+def test_exit_initialization_at_a_singular_configuration_is_an_error(make, model, version):
+    parameters, message = singular_at_90_deg(model)
     robot = make(version)
-    assert_ok(robot, robot.set(theta=math.pi / 2, **SINGULAR_HULL), "Set")
+    assert_ok(robot, robot.set(theta=math.pi / 2, **parameters), "Set")
     assert_ok(robot, robot.enter_init(), "EnterInitializationMode")
     robot.take_log()
-    assert_reported(robot.exit_init(), robot.take_log(), ERROR, "ExitInitializationMode", *SINGULAR_MESSAGE)
+    assert_reported(robot.exit_init(), robot.take_log(), ERROR, "ExitInitializationMode", *message)
+
+
+def _at_theta_90_deg(me):
+    """Model Exchange: the states set to theta = 90 deg (from a good state)."""
+    x = me.try_states()[1]
+    x[me.states.index("theta")] = math.pi / 2
+    assert_ok(me, me.set_states(list(x)), "SetContinuousStates")
 
 
 @versions
-def test_model_exchange_at_a_singular_configuration_is_discarded_with_the_last_good_values(make, version):
-    me = make(version, "ME").start(theta=1.0, **SINGULAR_HULL)
+def test_model_exchange_at_a_singular_configuration_is_discarded_with_the_last_good_values(make, model,
+                                                                                          version):
+    parameters, message = singular_at_90_deg(model)
+    me = make(version, "ME").start(theta=1.0, **parameters)
     assert_ok(me, me.try_derivatives()[0], "GetDerivatives at theta = 1 rad")
-    good_outputs = me.get(*OUTPUTS)
-    x = me.try_states()[1]
-    x[STATES.index("theta")] = math.pi / 2
-    assert_ok(me, me.set_states(list(x)), "SetContinuousStates")
+    good_outputs = me.get(*me.outputs)
+    _at_theta_90_deg(me)
     me.take_log()
     assert_reported(me.try_derivatives()[0], me.take_log(), DISCARD,
-                    fmi.function_name(version, "GetContinuousStateDerivatives"), *SINGULAR_MESSAGE)
-    status, outputs = me.try_get(*OUTPUTS)
+                    fmi.function_name(version, "GetContinuousStateDerivatives"), *message)
+    status, outputs = me.try_get(*me.outputs)
     assert status in (OK, DISCARD), STATUS_NAME[status]
     np.testing.assert_array_equal(outputs, good_outputs, err_msg="outputs are not the last good values")
     assert np.all(np.isfinite(outputs))
+
+
+# Rolling slowly onto its side, the pendulum hanging straight down (beta = -theta),
+# servo off: theta reaches +90 deg (or -90 deg) at t = 0.1 s, slowly enough that the
+# solver cannot step over the point.
+ONTO_ITS_SIDE = {sign: {"theta": sign * (math.pi / 2 - 1e-4), "beta": -sign * (math.pi / 2 - 1e-4),
+                        "theta_dot": sign * 1e-3, "beta_dot": -sign * 1e-3} for sign in (1, -1)}
+SIDES = pytest.mark.parametrize("sign", [1, -1], ids=["+90deg", "-90deg"])
+
+
+@versions
+@SIDES
+@pytest.mark.parametrize("model", model_params(where=lambda m: not has_coordinate_singularity(m)))
+def test_rolling_onto_its_side_steps_through_theta_90_deg(make, version, sign):
+    """Without a singularity of the coordinates (the paper's model, whose mass
+    matrix stays regular at theta = +-90 deg) the run goes through: OK, finite,
+    and it conserves the energy (servo off, no input)."""
+    robot = make(version).start(**ONTO_ITS_SIDE[sign])
+    e0, t = robot.value("energy"), 0.0
+    for _ in range(4):
+        assert_ok(robot, robot.do_step(t, 0.05), f"DoStep at t = {t:g} s")
+        t += 0.05
+        assert abs(robot.value("energy") - e0) <= 1e-9 * abs(e0)
+    assert sign * (robot.value("theta") - sign * math.pi / 2) > 5e-5, "theta did not pass 90 deg"
+
+
+@versions
+@SIDES
+@pytest.mark.parametrize("model", model_params(where=has_coordinate_singularity))
+def test_rolling_onto_its_side_is_discarded_at_the_coordinate_singularity(make, version, sign):
+    """With one (the free-yoke model) the step that reaches theta = +-90 deg
+    returns Discard, before anything is NaN, says why (the configuration), and
+    leaves the instance at the last good values, all finite; it never hangs."""
+    robot = make(version).start(**ONTO_ITS_SIDE[sign])
+    assert_ok(robot, robot.do_step(0.0, 0.05), "DoStep to t = 0.05 s")
+    before = observe(robot, "Step Mode")
+    robot.take_log()
+    status, seconds = within(STEP_DEADLINE, robot, lambda: robot.do_step(0.05, 0.05))
+    assert_reported(status, robot.take_log(), DISCARD, "DoStep", "discarded", *COORDINATE_MESSAGE)
+    assert observe(robot, "Step Mode") == before, "the discarded step changed the instance"
+    assert_finite("the last good values", robot.get(*robot.observed))
+    print(f"FMI {version}: the step onto theta = {90 * sign} deg discarded after {seconds:.2f} s")
 
 
 @versions
@@ -613,7 +739,7 @@ def test_tumbling_through_theta_90_deg_never_returns_garbage(make, version):
 
 
 @versions
-def test_solver_work_is_bounded(make, version):
+def test_solver_work_is_bounded(make, model, version):
     """rtol = 1e-14 and a communication step of 1000 s: the step is discarded
     after a bounded amount of work, not a hang, and leaves no trace."""
     timing = {}
@@ -623,7 +749,7 @@ def test_solver_work_is_bounded(make, version):
         return status
 
     assert_rejected_without_trace(make, version, "Step Mode", bad_call, r"work limit|could not meet rtol",
-                                  expected=DISCARD, start={**RUN_START, "rtol": 1e-14})
+                                  expected=DISCARD, start={**run_start(model), "rtol": 1e-14})
     print(f"FMI {version}: DoStep with rtol = 1e-14 over 1000 s discarded after {timing['s']:.2f} s")
     assert timing["s"] < 20.0, f"the discarded step took {timing['s']:.1f} s"
 
@@ -673,14 +799,12 @@ def _categories(log):
 
 
 @versions
-def test_messages_carry_the_declared_categories(make, unzipped, version):
+def test_messages_carry_the_declared_categories(make, unzipped, model, version):
     declared = unzipped[version].log_categories
     robot = make(version)
     run(robot, lambda r, t: r.set(m_H=1.0), at="Step Mode")       # events, solver and an error
-    me = make(version, "ME").start(theta=1.0, **SINGULAR_HULL)      # a discard
-    x = me.try_states()[1]
-    x[STATES.index("theta")] = math.pi / 2
-    assert_ok(me, me.set_states(list(x)), "SetContinuousStates")
+    me = make(version, "ME").start(theta=1.0, **singular_at_90_deg(model)[0])     # a discard
+    _at_theta_90_deg(me)
     assert me.try_derivatives()[0] == DISCARD
     log = robot.log + me.log
     assert _categories(log) <= declared
@@ -697,7 +821,7 @@ def test_set_debug_logging_switches_a_category_on_and_off(make, version):
     robot = make(version, logging_on=False)
     assert robot.take_log() == [], "logging off: no message at instantiation"
     assert_ok(robot, robot.set_debug_logging(True, ["logEvents"]), "SetDebugLogging")
-    robot.start(**RUN_START)
+    running(robot)
     assert "logEvents" in _categories(robot.take_log()), "logEvents on: no message at initialization"
     assert_ok(robot, robot.set_debug_logging(True, ["logSolver"]), "SetDebugLogging")
     assert_ok(robot, robot.do_step(0.0, H), "DoStep")
@@ -715,7 +839,7 @@ def test_set_debug_logging_enables_only_the_named_categories(make, version):
     """FMI: loggingOn = true with categories: only debug messages of those categories."""
     robot = make(version, logging_on=False)
     assert_ok(robot, robot.set_debug_logging(True, ["logEvents"]), "SetDebugLogging")
-    robot.start(**RUN_START)
+    running(robot)
     assert_ok(robot, robot.do_step(0.0, H), "DoStep")
     log = robot.take_log()
     assert "logEvents" in _categories(log)
@@ -725,7 +849,7 @@ def test_set_debug_logging_enables_only_the_named_categories(make, version):
 @versions
 def test_set_debug_logging_off_for_one_category_keeps_the_others(make, version):
     """FMI: loggingOn = false with categories: those categories only are switched off."""
-    robot = make(version).start(**RUN_START)
+    robot = running(make(version))
     robot.take_log()
     assert_ok(robot, robot.set_debug_logging(False, ["logSolver"]), "SetDebugLogging")
     assert_ok(robot, robot.do_step(0.0, H), "DoStep")
