@@ -10,15 +10,27 @@ from pathlib import Path
 import numpy as np
 
 
-def _parse_sets(items):
+def model_option(key: str) -> str:
+    """The --model value that names a model: its key with - for _ (paper, free-yoke)."""
+    return key.replace("_", "-")
+
+
+def model_options() -> list[str]:
+    from .codegen import interface
+    return [model_option(key) for key in interface.MODELS]
+
+
+def _parse_sets(items, model: str = "paper"):
+    """--set NAME=VALUE items: parameters and start values of the model."""
+    from .scenarios import parameter_defaults, state_names
+    known = list(parameter_defaults(model)) + state_names(model)
     values = {}
     for item in items or []:
         if "=" not in item:
             raise SystemExit(f"--set {item!r}: expected NAME=VALUE")
         name, text = item.split("=", 1)
-        from .scenarios import PARAMETER_NAMES, STATE_NAMES
-        if name not in PARAMETER_NAMES + STATE_NAMES:
-            raise SystemExit(f"--set {name}: unknown; expected one of {', '.join(PARAMETER_NAMES + STATE_NAMES)}")
+        if name not in known:
+            raise SystemExit(f"--set {name}: unknown; expected one of {', '.join(known)}")
         if name == "servo":
             if text.lower() not in ("true", "false", "1", "0"):
                 raise SystemExit(f"--set servo={text}: expected true or false")
@@ -31,12 +43,12 @@ def _parse_sets(items):
     return values
 
 
-def _scenario_and_parameters(name, sets):
+def _scenario_and_parameters(name, sets, model: str = "paper"):
     """The named scenario with --set start values applied, and the --set parameters."""
     from . import scenarios
     import dataclasses
-    values = _parse_sets(sets)
-    initial = {k: v for k, v in values.items() if k in scenarios.STATE_NAMES}
+    values = _parse_sets(sets, model)
+    initial = {k: v for k, v in values.items() if k in scenarios.state_names(model)}
     params = {k: v for k, v in values.items() if k not in initial}
     scenario = scenarios.SCENARIOS[name]
     if initial:
@@ -44,10 +56,25 @@ def _scenario_and_parameters(name, sets):
     return scenario, params
 
 
-def _fmu_or_build(args, out: Path, version: int = 3) -> Path:
-    """--fmu if given, else both FMUs built under OUT/fmus and this version's path."""
+def _fmu_or_build(args, out: Path, version: int = 3, model: str = "paper") -> Path:
+    """--fmu if given, else every model's FMUs built under OUT/fmus and the path of this
+    model's, of this version."""
     from . import build
-    return Path(args.fmu) if args.fmu else build.build(out / "fmus")["paper"][version]
+    from .codegen import interface
+    return Path(args.fmu) if args.fmu else build.build(out / "fmus")[interface.model(model).key][version]
+
+
+def _model(args) -> str:
+    """The model key of --model, or of the --fmu given (default the paper's); they must agree."""
+    from .codegen import interface
+    from .engines import fmu as fmu_engine
+    chosen = interface.model(args.model).key if args.model else None
+    if args.fmu:
+        held = fmu_engine.model_of(args.fmu)
+        if chosen not in (None, held):
+            raise SystemExit(f"--model {args.model}: the FMU {args.fmu} holds the model {model_option(held)}")
+        return held
+    return chosen or "paper"
 
 
 def cmd_build(args) -> int:
@@ -64,22 +91,25 @@ def cmd_simulate(args) -> int:
     from .engines import fmu as fmu_engine
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fmu = _fmu_or_build(args, out, args.fmi_version)
-    scenario, params = _scenario_and_parameters(args.scenario, args.set)
+    model = _model(args)
+    scenario, params = _scenario_and_parameters(args.scenario, args.set, model)
+    fmu = _fmu_or_build(args, out, args.fmi_version, model)
     if args.interface == "cs":
         run = fmu_engine.simulate_cs(fmu, scenario, params, step=args.step)
     else:
         run = fmu_engine.simulate_me(fmu, scenario, params, output_interval=args.step)
     csv_path = out / f"{scenario.name}.csv"
-    run.write_csv(csv_path)
+    run.write_csv(csv_path)     # every output of the model: its states (alpha too), energy, ...
     png = out / f"{scenario.name}.png"
-    figures.eight_panels({f"FMU ({args.interface.upper()}, FMI {args.fmi_version})": run}, png,
-                       title=f"{scenario.name}: {scenario.description}")
+    from .codegen import interface
+    figures.eight_panels({f"{interface.model(model).identifier} ({args.interface.upper()}, FMI "
+                          f"{args.fmi_version})": run}, png, title=f"{scenario.name}: {scenario.description}")
     k = {t: int(round(t / (run["time"][1] - run["time"][0]))) for t in (5.0, 20.0, scenario.t_end)
          if t <= scenario.t_end}
     for t, i in k.items():
+        alpha = f"alpha = {np.degrees(run['alpha'][i]):8.3f} deg, " if "alpha" in run.signals else ""
         print(f"t = {t:5.1f} s: phi = {np.degrees(run['phi'][i]):9.3f} deg, "
-              f"theta = {np.degrees(run['theta'][i]):8.3f} deg, X = {run['X'][i]:7.3f} m, "
+              f"theta = {np.degrees(run['theta'][i]):8.3f} deg, {alpha}X = {run['X'][i]:7.3f} m, "
               f"Z = {run['Z'][i]:7.3f} m")
     print(f"wrote {csv_path} and {png}")
     return 0
@@ -163,6 +193,8 @@ def main(argv=None) -> int:
     p = sub.add_parser("simulate", help="run a scenario through the FMU with FMPy: CSV and the paper's eight panels")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
     p.add_argument("--out", default="out/simulate")
+    p.add_argument("--model", choices=model_options(),
+                   help="the model to run (default: paper, or the model of --fmu)")
     p.add_argument("--fmu", help="an FMU to run (default: build one)")
     p.add_argument("--fmi-version", type=int, choices=(2, 3), default=3)
     p.add_argument("--interface", choices=("cs", "me"), default="cs")
