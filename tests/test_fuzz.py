@@ -1,7 +1,8 @@
 """The bounded fuzz test (validation/fuzz/): random FMI call sequences
-against the AddressSanitizer/UBSan build must give no crash, sanitizer
-report, leak, hang or non-finite output. The other tests show that each of
-these checks can fail, so that a passing fuzz run means something."""
+against the AddressSanitizer/UBSan build of every model's FMUs must give no
+crash, sanitizer report, leak, hang or non-finite output. The other tests
+show that each of these checks can fail, so that a passing fuzz run means
+something, and that the fuzzer's values are the fuzzed model's."""
 import math
 import re
 import subprocess
@@ -10,39 +11,47 @@ import textwrap
 
 import pytest
 
+from spherical_robot import fmi
+from spherical_robot.codegen import interface
 from spherical_robot.fuzz import checks, runner, sanitizers
+from spherical_robot.fuzz.values import Table
 
-# about 30 s of fuzzing on 2 cores with the sanitizer build, plus about 10 s
-# for the leak check at the end; `python -m spherical_robot.fuzz --sanitize
-# --calls 1000000` is the longer run by hand
+# per model, about 30 s of fuzzing on 2 cores with the sanitizer build, plus
+# about 10 s for the leak check at the end; `python -m spherical_robot.fuzz
+# --sanitize --calls 1000000` is the longer run by hand
 FUZZ_CALLS = 200_000
 FUZZ_SEED = 1
 SANITIZER_TEXT = ("AddressSanitizer", "runtime error", "LeakSanitizer")
 
 
-def _summary(stdout: str):
-    """The fuzzer's summary line and the number of calls it names."""
+def _summaries(stdout: str) -> dict:
+    """{model identifier: (the fuzzer's summary line for it, the number of calls it names)}."""
+    found = {}
     for line in stdout.splitlines():
-        m = re.match(r"fuzz: (\d+) calls, seed", line)
+        m = re.match(r"fuzz: (\d+) calls on (\w+), seed", line)
         if m:
-            return line, int(m.group(1))
-    return "fuzz: no summary line", 0
+            found[m.group(2)] = (line, int(m.group(1)))
+    return found
 
 
 @pytest.mark.slow
 def test_fuzz_the_sanitizer_build(sanitizer_build, capsys):
+    """`python -m spherical_robot.fuzz` with no --model fuzzes every model."""
     # a subprocess: the sanitizer runtimes must be preloaded, and a report aborts the process
     cmd = [sys.executable, "-m", "spherical_robot.fuzz", "--calls", str(FUZZ_CALLS), "--seed", str(FUZZ_SEED),
            "--fmu-dir", str(sanitizer_build["dir"]), "--quiet"]
-    r = subprocess.run(cmd, env=sanitizers.fuzz_env(), capture_output=True, text=True, timeout=1800)
+    r = subprocess.run(cmd, env=sanitizers.fuzz_env(), capture_output=True, text=True, timeout=3600)
     output = r.stdout + r.stderr
-    summary, calls = _summary(r.stdout)
-    with capsys.disabled():         # the call count belongs in the CI log
-        print(f"\n{summary}")
+    summaries = _summaries(r.stdout)
+    with capsys.disabled():         # the call counts belong in the CI log
+        for line, _ in summaries.values():
+            print(f"\n{line}")
     reports = [text for text in SANITIZER_TEXT if text in output]
-    assert r.returncode == 0 and not reports and calls >= FUZZ_CALLS, (
-        f"{summary}\nexit status {r.returncode}, sanitizer text {reports}; replay: "
-        f"python -m spherical_robot.fuzz --sanitize --seed {FUZZ_SEED} --calls {FUZZ_CALLS}\n{output[-8000:]}")
+    short = [m.identifier for m in interface.MODELS.values() if summaries.get(m.identifier, ("", 0))[1] < FUZZ_CALLS]
+    assert r.returncode == 0 and not reports and not short, (
+        f"{[line for line, _ in summaries.values()]}\nexit status {r.returncode}, sanitizer text {reports}, "
+        f"models without {FUZZ_CALLS} calls {short}; replay: python -m spherical_robot.fuzz --sanitize "
+        f"--seed {FUZZ_SEED} --calls {FUZZ_CALLS} [--model ...]\n{output[-8000:]}")
 
 
 def test_the_value_and_status_checks_can_fail():
@@ -116,13 +125,48 @@ def test_a_leak_in_the_fmu_is_found(sanitizer_build):
     assert found and 1 <= int(found.group(1)) <= 5, r.stdout + r.stderr[-3000:]
 
 
-def test_runs_are_reproducible_and_reach_every_interface(fmus):
+def test_runs_are_reproducible_and_reach_every_interface(model_fmus):
     """The same seed gives the same calls (what makes a finding replayable),
-    on CS and ME instances of both FMI versions."""
-    a, b = (runner.run(3000, 7, fmus=fmus, keep_going=True) for _ in range(2))
+    on CS and ME instances of both FMI versions, for every model."""
+    # 5000 calls: with 3000, 4 of the 20 runs of seeds 1-10 on the two models left one
+    # version's SetContinuousStates without an OK (no ME instance reached Continuous-Time Mode)
+    a, b = (runner.run(5000, 7, fmus=model_fmus, keep_going=True) for _ in range(2))
     for key in ("calls", "statuses", "functions", "instances"):
         assert a[key] == b[key], key
     assert [f["index"] for f in a["findings"]] == [f["index"] for f in b["findings"]]
     for name in ("fmi2DoStep", "fmi3DoStep", "fmi2SetContinuousStates", "fmi3SetContinuousStates"):
         assert a["functions"][name].get("OK", 0) > 0, name
-    assert a["calls"] >= 3000
+    assert a["calls"] >= 5000
+
+
+def test_the_fuzzer_s_value_references_are_the_model_s(model_fmus, model):
+    """Valid and invalid value references come from the fuzzed model's table: the
+    FMU takes every valid one and refuses every invalid one (the ends of the gaps of
+    its own table among them)."""
+    fmu = fmi.FMU(model_fmus[3])
+    table = Table.of(fmu)
+    assert table.model == model and table.nx == fmu.md.numberOfContinuousStates
+    assert not set(table.invalid_vrs) & set(table.var_by_vr)
+    inst = fmi.Instance(fmu, strict=False)
+    inst.enter_initialization_mode()        # where every variable may be read
+    try:
+        for vr in table.float_vrs:
+            assert inst.functions.get_float64(inst.component, [vr])[0] == fmi.OK, table.vr_name(vr)
+        for vr in table.invalid_vrs:
+            assert inst.functions.get_float64(inst.component, [vr])[0] == fmi.ERROR, vr
+    finally:
+        inst.free()
+        fmu.close()
+    # each model's table is its own: a value reference valid in one is invalid in another
+    others = [Table(m) for m in interface.MODELS.values() if m != model]
+    assert all(set(t.var_by_vr) != set(table.var_by_vr) for t in others)
+
+
+def test_one_run_fuzzes_one_model(all_fmus):
+    fmus = {2: fmi.FMU(all_fmus["paper"][2]), 3: fmi.FMU(all_fmus["free_yoke"][3])}
+    try:
+        with pytest.raises(ValueError, match="one model"):
+            runner.Fuzzer(fmus, 0)
+    finally:
+        for fmu in fmus.values():
+            fmu.close()

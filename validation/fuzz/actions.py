@@ -16,8 +16,7 @@ from .calls import Caller
 from .checks import FuzzFinding, check_finite
 from .heap import Heap
 from .instances import AFTER_INIT, ANY, CT, EVENT, INIT, INST, ME_READ, RUNNING, SETTABLE, STEP, TERM, Instance
-from .values import (FLOAT_VRS, INSTANCE_NAMES, INVALID_VRS, KNOWN_SLOTS, LOG_CATEGORY_CHOICES,
-                     NX, SETTABLE_SLOTS, STATE_NAMES, UNKNOWN_SLOTS, VAR_BY_VR, Values, vr_name)
+from .values import INSTANCE_NAMES, KNOWN_SLOTS, LOG_CATEGORY_CHOICES, SETTABLE_SLOTS, UNKNOWN_SLOTS, Values
 
 MAX_STATES = 4          # FMU states held per instance
 
@@ -76,6 +75,7 @@ class Actions:
     def __init__(self, call: Caller, values: Values):
         self.call = call
         self.values = values
+        self.table = values.table
         self.rng = values.rng
         self.instances: list[Instance] = []
         self.blobs = {v: collections.deque(maxlen=8) for v in call.fmus}   # serialized states: (bytes, meta)
@@ -129,7 +129,8 @@ class Actions:
             n_required = 0 if rng.random() < 0.97 else rng.randint(1, 3)
             valid = valid and not event_mode and not n_required
             with Heap() as heap:
-                required = heap.array(c_uint, n_required, [rng.choice(FLOAT_VRS) for _ in range(n_required)])
+                required = heap.array(c_uint, n_required,
+                                      [rng.choice(self.table.float_vrs) for _ in range(n_required)])
                 handle = self.call(version, "InstantiateCoSimulation", name, token,
                                    str(fmu.resources).encode(), visible, logging_on, event_mode,
                                    rng.random() < 0.5, required, n_required, number, self.call.logger3,
@@ -144,7 +145,7 @@ class Actions:
                               f"arguments (token {token!r})", (version, kind, "instantiate invalid"))
         if handle:
             self.instantiated += 1
-            inst = Instance(number, version, kind, handle, keepalive)
+            inst = Instance(number, version, kind, handle, keepalive, x=[0.0] * self.table.nx)
             inst.history.append(self.call.recent[-1])
             self.instances.append(inst)
 
@@ -207,7 +208,7 @@ class Actions:
 
     def reset(self, inst):
         if self.call(inst, "Reset", inst.handle) <= 1:
-            inst.phase, inst.time, inst.setup_done, inst.x = INST, 0.0, False, [0.0] * NX
+            inst.phase, inst.time, inst.setup_done, inst.x = INST, 0.0, False, [0.0] * self.table.nx
 
     # -------------------------------------------------------- get/set ---
     def set_float64(self, inst):
@@ -226,8 +227,7 @@ class Actions:
                                log=(("vr", vrs), ("values", values), ("nValues", nv)))
         if st <= 1:
             for vr, value in zip(vrs, values):
-                if VAR_BY_VR[vr].slot == "state":
-                    inst.x[STATE_NAMES.index(VAR_BY_VR[vr].name)] = value
+                self.table.set_state(inst.x, vr, value)
 
     def get_float64(self, inst):
         n = self.values.count()
@@ -243,13 +243,14 @@ class Actions:
                 st = self.call(inst, "GetFloat64", inst.handle, vr_arr, n, out, nv,
                                log=(("vr", vrs), ("nValues", nv)))
             values = out[:n]
-        check_finite(fmi.function_name(inst.version, "GetFloat64"), st, [vr_name(vr) for vr in vrs], values)
+        check_finite(fmi.function_name(inst.version, "GetFloat64"), st, [self.table.vr_name(vr) for vr in vrs],
+                     values)
         if st <= 1:
             for vr, value in zip(vrs, values):
                 if vr == 0:
                     inst.time = value       # the independent variable: resynchronize
-                elif VAR_BY_VR[vr].slot == "state":
-                    inst.x[STATE_NAMES.index(VAR_BY_VR[vr].name)] = value
+                else:
+                    self.table.set_state(inst.x, vr, value)
 
     def set_boolean(self, inst):
         rng = self.rng
@@ -284,7 +285,7 @@ class Actions:
         """Getters and setters of types the model has no variables of."""
         rng = self.rng
         n = rng.choice((0, 1, 1, 2))
-        vrs = [rng.choice(FLOAT_VRS + INVALID_VRS) for _ in range(n)]
+        vrs = [rng.choice(self.table.float_vrs + self.table.invalid_vrs) for _ in range(n)]
         if inst.version == 2:
             name, ctype = rng.choice((("GetInteger", c_int), ("SetInteger", c_int),
                                       ("GetString", c_char_p), ("SetString", c_char_p)))
@@ -471,8 +472,8 @@ class Actions:
             context = " (all seeds finite, one beyond 1e10)"
         else:
             context = " (all seeds finite and at most 1e10)"
-        check_finite(fmi.function_name(inst.version, name), st, [f"sensitivity of {vr_name(vr)}" for vr in rows],
-                     values, context)
+        check_finite(fmi.function_name(inst.version, name), st,
+                     [f"sensitivity of {self.table.vr_name(vr)}" for vr in rows], values, context)
 
     def directional_derivative(self, inst):
         self._partial(inst, adjoint=False)
@@ -490,13 +491,14 @@ class Actions:
     def set_continuous_states(self, inst):
         rng = self.rng
         n = self.values.nx()
-        base = inst.x + [0.0] * max(0, n - NX)
+        nx = self.table.nx
+        base = inst.x + [0.0] * max(0, n - nx)
         values = [self.values.value(lambda i=i: base[i] + rng.gauss(0.0, 0.01), (0.94,) + (0.06 / 7,) * 7)
                   for i in range(n)]
         with Heap() as heap:
             st = self.call(inst, "SetContinuousStates", inst.handle,
                            heap.array(c_double, n, values), n, log=(("x", values),))
-        if st <= 1 and n == NX:
+        if st <= 1 and n == nx:
             inst.x = values
 
     def _me_get(self, inst, name, what):
@@ -506,12 +508,13 @@ class Actions:
             st = self.call(inst, name, inst.handle, out, n, log=(("n", n),))
             values = out[:n]
         check_finite(fmi.function_name(inst.version, name), st,
-                     [f"{what}[{i}] ({STATE_NAMES[i] if i < NX else '?'})" for i in range(n)], values)
+                     [f"{what}[{i}] ({self.table.state_names[i] if i < self.table.nx else '?'})"
+                      for i in range(n)], values)
         return st, values
 
     def get_continuous_states(self, inst):
         st, values = self._me_get(inst, "GetContinuousStates", "x")
-        if st <= 1 and len(values) == NX:
+        if st <= 1 and len(values) == self.table.nx:
             inst.x = values
 
     def get_derivatives(self, inst):
@@ -562,7 +565,7 @@ class Actions:
         n = c_size_t(99)
         name = self.rng.choice(("GetNumberOfContinuousStates", "GetNumberOfEventIndicators"))
         st = self.call(inst, name, inst.handle, byref(n))
-        want = NX if name == "GetNumberOfContinuousStates" else 0
+        want = self.table.nx if name == "GetNumberOfContinuousStates" else 0
         if st <= 1 and n.value != want:
             full = fmi.function_name(3, name)
             raise FuzzFinding(f"{full} returned {n.value}, but the modelDescription declares {want}",
@@ -573,7 +576,8 @@ class Actions:
         dependencies, input/output derivatives, ...): they must say so, not crash."""
         rng = self.rng
         n = rng.choice((0, 1, 1, 2))
-        vr_values = [rng.choice(FLOAT_VRS + INVALID_VRS) for _ in range(n)]
+        float_vrs, invalid_vrs = self.table.float_vrs, self.table.invalid_vrs
+        vr_values = [rng.choice(float_vrs + invalid_vrs) for _ in range(n)]
         with Heap() as heap:
             vrs = heap.array(c_uint, n, vr_values)
 
@@ -608,10 +612,10 @@ class Actions:
                     "GetBinary": lambda: (vrs, n, arr(c_size_t), arr(fmi3.fmi3Binary), n),
                     "SetBinary": lambda: (vrs, n, arr(c_size_t, [1] * n),
                                               arr(fmi3.fmi3Binary, [heap.bytes(b"x", ctypes.c_uint8)] * n), n),
-                    "GetNumberOfVariableDependencies": lambda: (rng.choice(FLOAT_VRS), byref(c_size_t())),
-                    "GetVariableDependencies": lambda: (rng.choice(FLOAT_VRS), arr(c_size_t), arr(c_uint),
+                    "GetNumberOfVariableDependencies": lambda: (rng.choice(float_vrs), byref(c_size_t())),
+                    "GetVariableDependencies": lambda: (rng.choice(float_vrs), arr(c_size_t), arr(c_uint),
                                                             arr(c_size_t), arr(c_int), n),
-                    "ActivateModelPartition": lambda: (rng.choice(FLOAT_VRS + INVALID_VRS),
+                    "ActivateModelPartition": lambda: (rng.choice(float_vrs + invalid_vrs),
                                                            self.values.value(lambda: inst.time)),
                 }
             name = rng.choice(sorted(table))

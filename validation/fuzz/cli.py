@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 
 from .. import build
+from ..cli import model_options
+from ..codegen import interface
 from .checks import FuzzFailure
 from .report import format_failure, format_summary
 from .runner import DEFAULT_CALL_TIMEOUT_S, DEFAULT_CALLS, default_fmus, run
@@ -17,10 +19,12 @@ from .sanitizers import fuzz_env, under_sanitizer
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calls", type=int, default=DEFAULT_CALLS, help="number of FMI calls")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--model", choices=model_options(),
+                   help="the model whose FMUs to fuzz (default: every model, one run each, same seed and calls)")
     p.add_argument("--sanitize", action="store_true",
                    help="fuzz the AddressSanitizer/UBSan build (re-runs itself with the runtimes preloaded)")
-    p.add_argument("--fmu-dir", help="use DIR/fmi2 and DIR/fmi3 (built there if missing; default: "
-                                     "out/fuzz or out/fuzz-sanitize in the working directory)")
+    p.add_argument("--fmu-dir", help="use DIR/fmi2 and DIR/fmi3, every model's FMUs (built there if one is "
+                                     "missing; default: out/fuzz or out/fuzz-sanitize in the working directory)")
     p.add_argument("--versions", default="2,3", help="FMI versions to fuzz, e.g. 3 or 2,3")
     p.add_argument("--call-timeout", type=float, default=DEFAULT_CALL_TIMEOUT_S,
                    help="seconds one FMI call may take before it counts as a hang")
@@ -36,12 +40,15 @@ def command(args) -> int:
     versions = tuple(sorted({int(v) for v in str(args.versions).split(",")}))
     if not set(versions) <= {2, 3}:
         raise SystemExit(f"--versions {args.versions}: expected 2, 3 or 2,3")
+    model = args.model
     if args.sanitize and not under_sanitizer():
         # the runtimes must be loaded before the interpreter starts: build, then run again under them
         fmus = default_fmus(True, args.fmu_dir)
         cmd = [sys.executable, "-m", "spherical_robot.fuzz", "--calls", str(args.calls), "--seed", str(args.seed),
-               "--sanitize", "--fmu-dir", str(Path(fmus[2]).parents[1]), "--versions", args.versions,
+               "--sanitize", "--fmu-dir", str(Path(fmus["paper"][2]).parents[1]), "--versions", args.versions,
                "--call-timeout", str(args.call_timeout)]
+        if model is not None:
+            cmd += ["--model", model]
         if args.trace_from is not None:
             cmd += ["--trace-from", str(args.trace_from)]
         cmd += ["--keep-going"] * args.keep_going + ["--quiet"] * args.quiet
@@ -49,9 +56,15 @@ def command(args) -> int:
         rc = subprocess.call(cmd, env=env)
         return rc if rc >= 0 else 128 - rc
     fmus = default_fmus(args.sanitize, args.fmu_dir)
+    keys = [interface.model(model).key] if model else list(interface.MODELS)
+    # every model, one run each: a finding in one does not keep the others from being fuzzed
+    return max(_fuzz_one(args, versions, interface.MODELS[key], fmus[key]) for key in keys)
+
+
+def _fuzz_one(args, versions, model: interface.Model, fmus: dict) -> int:
     which = "sanitizer build" if under_sanitizer() else "build"
-    print(f"fuzz: seed {args.seed}, {args.calls} calls, FMI {' and '.join(map(str, versions))}, {which} in "
-          f"{Path(fmus[versions[0]]).parents[1]}", flush=True)
+    print(f"fuzz: {model.identifier}, seed {args.seed}, {args.calls} calls, FMI "
+          f"{' and '.join(map(str, versions))}, {which} in {Path(fmus[versions[0]]).parents[1]}", flush=True)
     try:
         stats = run(args.calls, args.seed, versions, fmus, call_timeout_s=args.call_timeout,
                     progress=None if args.quiet else True, trace_from=args.trace_from,

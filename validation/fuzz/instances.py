@@ -7,8 +7,6 @@ from __future__ import annotations
 import collections
 from dataclasses import dataclass, field
 
-from .values import NX
-
 INST, INIT, EVENT, CT, STEP, TERM = "instantiated", "initialization", "event", "continuous-time", "step", "terminated"
 ANY = frozenset((INST, INIT, EVENT, CT, STEP, TERM))
 AFTER_INIT = frozenset((INIT, EVENT, CT, STEP, TERM))
@@ -27,7 +25,7 @@ class Instance:
     phase: str = INST
     time: float = 0.0
     setup_done: bool = False
-    x: list = field(default_factory=lambda: [0.0] * NX)
+    x: list = field(default_factory=list)     # the states: the model's number of them, 0 at first
     states: list = field(default_factory=list)   # [[c_void_p, (phase, time, x)]]
     # the calls that changed it (see calls.CHANGING), for the report of a
     # finding: the values behind one are often set long before the last calls

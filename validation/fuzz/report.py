@@ -1,6 +1,7 @@
 """The fuzzer's text: one call as a line, a finding with what replays it, the summary of a run."""
 from __future__ import annotations
 
+from ..cli import model_option
 from ..fmi import STATUS_NAMES, status_name
 
 
@@ -24,21 +25,22 @@ def _short(v) -> str:
 
 def format_failure(report: dict) -> str:
     k = report["index"]
-    lines = [f"fuzz: FINDING at call {k} (seed {report['seed']}): {report['finding']}"]
+    lines = [f"fuzz: FINDING at call {k} on {report['identifier']} (seed {report['seed']}): {report['finding']}"]
     if report["recent"]:
         lines.append(f"fuzz: the last {len(report['recent'])} calls, oldest first:")
         lines += [f"  {r}" for r in report["recent"]]
     if report.get("history"):
         lines.append(f"fuzz: the calls that changed {report['instance']} (OK or Warning), oldest first:")
         lines += [f"  {r}" for r in report["history"]]
-    lines.append(f"fuzz: replay with --seed {report['seed']} --calls {k + 1} "
-                 f"--trace-from {max(0, k - 20)} (and the same --versions and build)")
+    lines.append(f"fuzz: replay with --model {model_option(report['model'])} --seed {report['seed']} "
+                 f"--calls {k + 1} --trace-from {max(0, k - 20)} (and the same --versions and build)")
     return "\n".join(lines)
 
 
 def format_summary(stats: dict, failures: int = 0) -> str:
     s = stats["statuses"]
-    lines = [f"fuzz: {stats['calls']} calls, seed {stats['seed']}, {failures} failures; statuses "
+    lines = [f"fuzz: {stats['calls']} calls on {stats['identifier']}, seed {stats['seed']}, {failures} failures; "
+             "statuses "
              + ", ".join(f"{name} {s[name]}" for name in STATUS_NAMES[:5])
              + f"; {stats['instances']} instances, {stats['log_messages']} log messages, "
              f"{stats['cleanup_calls']} calls to clean up, leak check {'on' if stats.get('leak_check') else 'off'}"]

@@ -10,13 +10,14 @@ import time
 from pathlib import Path
 
 from .. import build, fmi
+from ..codegen import interface
 from . import sanitizers
 from .actions import ACTIONS, Actions
 from .calls import Caller
 from .checks import FuzzFailure, FuzzFinding
 from .instances import Instance
 from .report import format_failure, format_record
-from .values import Values
+from .values import Table, Values
 
 MAX_INSTANCES = 3
 ILLEGAL_FACTOR = 0.12   # relative weight of a call the standard does not allow now
@@ -25,17 +26,23 @@ DEFAULT_CALL_TIMEOUT_S = 30.0
 
 
 class Fuzzer:
-    """fmus: {version: fmi.FMU}. Every choice comes from one random.Random(seed),
-    so a run replays exactly."""
+    """fmus: {version: fmi.FMU}, of one model. Every choice comes from one
+    random.Random(seed), so a run replays exactly."""
 
     def __init__(self, fmus: dict, seed: int, *, call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S,
                  trace_from: int | None = None, out=sys.stdout):
         self.versions = sorted(fmus)
         self.seed = seed
         self.rng = random.Random(seed)
+        tables = {v: Table.of(fmu) for v, fmu in fmus.items()}
+        self.table = tables[self.versions[0]]
+        if {t.model.key for t in tables.values()} != {self.table.model.key}:
+            raise ValueError(f"the FMUs of one fuzz run must be of one model, not "
+                             f"{sorted(t.model.identifier for t in tables.values())}")
+        self.model = self.table.model
         self.call = Caller(fmus, call_timeout_s=call_timeout_s, on_hang=self._report_and_print,
                            trace_from=trace_from, out=out)
-        self.actions = Actions(self.call, Values(self.rng))
+        self.actions = Actions(self.call, Values(self.rng, self.table))
         self.findings = {}              # key: report of its first occurrence (keep_going)
         self.finding_counts = collections.Counter()
         self.leak_check = sanitizers.leak_check_enabled()     # at the end of the run, see check_leaks
@@ -106,7 +113,7 @@ class Fuzzer:
         allocated, FMU states included)."""
         if not self.leak_check:
             return
-        leaks = sanitizers.fmu_leaks()
+        leaks = sanitizers.fmu_leaks([self.model.identifier])
         if leaks:
             e = FuzzFinding(f"LeakSanitizer: {len(leaks)} leaks of memory the FMU allocated, e.g.\n"
                             + "\n".join(leaks[:3]), ("leak",), whole_run=True)
@@ -122,6 +129,8 @@ class Fuzzer:
     def stats(self) -> dict:
         c = self.call
         return {
+            "model": self.model.key,
+            "identifier": self.model.identifier,
             "seed": self.seed,
             "calls": c.index,
             "cleanup_calls": c.cleanup_calls,
@@ -140,10 +149,11 @@ class Fuzzer:
         that failed (the last one made) and the calls before it."""
         c = self.call
         index = c.recent[-1][0] if c.recent else c.index
+        replay = {"model": self.model.key, "identifier": self.model.identifier, "seed": self.seed}
         if whole_run:
-            return {"seed": self.seed, "finding": finding, "index": index, "recent": [], "history": []}
+            return {**replay, "finding": finding, "index": index, "recent": [], "history": []}
         inst = c.last_instance
-        return {"seed": self.seed, "finding": finding, "index": index,
+        return {**replay, "finding": finding, "index": index,
                 "recent": [format_record(r) for r in c.recent],
                 "instance": inst.label if inst else None,
                 "history": [format_record(r) for r in inst.history] if inst else []}
@@ -154,25 +164,27 @@ class Fuzzer:
 
 
 def default_fmus(sanitize: bool, fmu_dir: Path | None = None) -> dict:
-    """The FMUs in fmu_dir if there, else built there (default out/fuzz[-sanitize] in the
-    working directory)."""
+    """Every model's FMUs, {model key: {version: path}}: those in fmu_dir if all are there,
+    else built there (default out/fuzz[-sanitize] in the working directory)."""
     out = Path(fmu_dir) if fmu_dir else Path("out") / ("fuzz-sanitize" if sanitize else "fuzz")
-    paths = {v: out / f"fmi{v}" / f"{interface.PAPER.identifier}.fmu" for v in (2, 3)}
-    if fmu_dir and all(p.exists() for p in paths.values()):
+    paths = {m.key: {v: out / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)}
+             for m in interface.MODELS.values()}
+    if fmu_dir and all(p.exists() for model in paths.values() for p in model.values()):
         return paths
-    return build.build(out, sanitize=sanitize)["paper"]
+    return build.build(out, sanitize=sanitize)
 
 
-def run(calls: int, seed: int, versions=(2, 3), fmus: dict | None = None, *,
+def run(calls: int, seed: int, versions=(2, 3), fmus: dict | None = None, *, model: str = "paper",
         call_timeout_s: float = DEFAULT_CALL_TIMEOUT_S, progress=None, trace_from: int | None = None,
         keep_going: bool = False) -> dict:
-    """Make `calls` random FMI calls; returns the statistics: calls, statuses,
-    calls per function and status, the slowest calls. Raises FuzzFailure at
-    the first finding, or with keep_going lists the first of each kind under
-    "findings". fmus: {version: path}, default: built (with the sanitizers
-    when this process runs under them). progress: None, True (print to
-    stderr) or a function (calls made, calls)."""
-    fmus = fmus or default_fmus(sanitizers.under_sanitizer())
+    """Make `calls` random FMI calls on one model's FMUs; returns the statistics:
+    calls, statuses, calls per function and status, the slowest calls. Raises
+    FuzzFailure at the first finding, or with keep_going lists the first of
+    each kind under "findings". fmus: {version: path} of one model, default:
+    the FMUs of `model` (paper | free-yoke), built (with the sanitizers when
+    this process runs under them). progress: None, True (print to stderr) or
+    a function (calls made, calls)."""
+    fmus = fmus or default_fmus(sanitizers.under_sanitizer())[interface.model(model).key]
     if progress is True:
         def progress(done, total):
             print(f"fuzz: {done}/{total} calls", file=sys.stderr, flush=True)

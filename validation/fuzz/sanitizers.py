@@ -35,11 +35,12 @@ def fuzz_env(base: dict | None = None) -> dict:
     return env
 
 
-def fmu_leaks() -> list[str]:
-    """LeakSanitizer's reports of memory allocated in the FMU's binary and no
-    longer reachable. The libraries must still be loaded, so that the report
-    can name them. Python's own allocations (reported too, as the interpreter
-    keeps pointers where LeakSanitizer does not look) are left out."""
+def fmu_leaks(identifiers=None) -> list[str]:
+    """LeakSanitizer's reports of memory allocated in the binary of an FMU
+    (of the models with these identifiers, default every model) and no longer
+    reachable. The libraries must still be loaded, so that the report can name
+    them. Python's own allocations (reported too, as the interpreter keeps
+    pointers where LeakSanitizer does not look) are left out."""
     try:
         check = ctypes.CDLL(None).__lsan_do_recoverable_leak_check
     except AttributeError:
@@ -58,9 +59,10 @@ def fmu_leaks() -> list[str]:
         text = tmp.read().decode("utf-8", "replace")
     if not found:
         return []
-    binary = f"{interface.PAPER.identifier}.so"
+    binaries = [f"{name}.so" for name in identifiers or (m.identifier for m in interface.MODELS.values())]
     blocks = re.split(r"\n(?=(?:Direct|Indirect) leak of)", text)
-    return ["\n".join(b.strip().splitlines()[:6]) for b in blocks if "leak of" in b and binary in b]
+    return ["\n".join(b.strip().splitlines()[:6]) for b in blocks
+            if "leak of" in b and any(binary in b for binary in binaries)]
 
 
 def death_callback(report=None):

@@ -1,6 +1,6 @@
-"""The fuzzer's random arguments, from the variable table and one random.Random:
-values (ordinary ones and 0, negative, huge, tiny, NaN, +-Inf), value
-references valid and invalid, counts, step sizes."""
+"""The fuzzer's random arguments, from the fuzzed model's variable table and one
+random.Random: values (ordinary ones and 0, negative, huge, tiny, NaN, +-Inf),
+value references valid and invalid, counts, step sizes."""
 from __future__ import annotations
 
 import math
@@ -10,15 +10,43 @@ import sys
 from ..codegen import interface
 
 LOG_CATEGORIES = frozenset(name for name, _ in interface.LOG_CATEGORIES)
-STATE_NAMES = [v.name for v in interface.PAPER.slot_members("state")]
-NX = len(STATE_NAMES)
-VAR_BY_VR = {v.vr: v for v in interface.PAPER.variables}
-FLOAT_VRS = [v.vr for v in interface.PAPER.variables if v.type == "Float64"]
-BOOLEAN_VRS = [v.vr for v in interface.PAPER.variables if v.type == "Boolean"]
-# value references the model does not have: the ends of the table's gaps, just
-# past the end, far away and the largest unsigned int
-INVALID_VRS = (sorted({vr + d for vr in VAR_BY_VR for d in (-1, 1) if vr + d >= 0} - set(VAR_BY_VR))
-               + [max(VAR_BY_VR) + 2, 1000, 65535, 2**31, 2**32 - 1])
+
+
+class Table:
+    """The variables of the fuzzed model, from its variable table."""
+
+    def __init__(self, model: interface.Model):
+        self.model = model
+        self.state_names = [v.name for v in model.slot_members("state")]
+        self.nx = len(self.state_names)
+        self.var_by_vr = {v.vr: v for v in model.variables}
+        self.float_vrs = [v.vr for v in model.variables if v.type == "Float64"]
+        self.boolean_vrs = [v.vr for v in model.variables if v.type == "Boolean"]
+        # value references the model does not have: the ends of its table's gaps, just
+        # past the end, far away and the largest unsigned int
+        vrs = self.var_by_vr
+        self.invalid_vrs = (sorted({vr + d for vr in vrs for d in (-1, 1) if vr + d >= 0} - set(vrs))
+                            + [max(vrs) + 2, 1000, 65535, 2**31, 2**32 - 1])
+
+    @classmethod
+    def of(cls, fmu) -> "Table":
+        """The table of the model an FMU (fmi.FMU) holds, as its modelDescription names it."""
+        return cls(interface.model_of_fmu(fmu.md.modelName))
+
+    def vr_name(self, vr: int) -> str:
+        v = self.var_by_vr.get(vr)
+        return f"{v.name} (vr {vr})" if v else f"vr {vr}"
+
+    def float_vrs_in(self, slots) -> list[int]:
+        return [v for v in self.float_vrs if self.var_by_vr[v].slot in slots]
+
+    def set_state(self, x: list, vr: int, value: float) -> None:
+        """x[i] = value if vr is the i-th state."""
+        v = self.var_by_vr[vr]
+        if v.slot == "state":
+            x[self.state_names.index(v.name)] = value
+
+
 SETTABLE_SLOTS = ("parameter", "input", "state")
 KNOWN_SLOTS = ("state", "input")
 UNKNOWN_SLOTS = ("derivative", "output", "state")
@@ -37,20 +65,13 @@ LOG_CATEGORY_CHOICES = sorted(LOG_CATEGORIES) + ["logAll", "", "LOGEVENTS", "log
                                                  "%s%n", "logStatusError\tx"]
 
 
-def vr_name(vr: int) -> str:
-    v = VAR_BY_VR.get(vr)
-    return f"{v.name} (vr {vr})" if v else f"vr {vr}"
-
-
-def _float_vrs_in(slots) -> list[int]:
-    return [v for v in FLOAT_VRS if VAR_BY_VR[v].slot in slots]
-
-
 class Values:
-    """Every random argument of a run; rng is the run's one random.Random."""
+    """Every random argument of a run; rng is the run's one random.Random, table the
+    fuzzed model's."""
 
-    def __init__(self, rng: random.Random):
+    def __init__(self, rng: random.Random, table: Table):
         self.rng = rng
+        self.table = table
 
     def kind(self, weights=VALUE_WEIGHTS) -> str:
         return self.rng.choices(VALUE_KINDS, weights)[0]
@@ -73,7 +94,7 @@ class Values:
 
     def ordinary(self, vr: int) -> float:
         """A plausible value for the variable: near its start value, in its range."""
-        rng, v = self.rng, VAR_BY_VR.get(vr)
+        rng, v = self.rng, self.table.var_by_vr.get(vr)
         if v is None:
             return rng.gauss(0.0, 1.0)
         if v.name == "rtol":
@@ -88,25 +109,25 @@ class Values:
     def float_vr(self, slots=None) -> int:
         """Mostly a Float64 variable (of slots, if given), sometimes an invalid
         one or a Boolean (the wrong type)."""
-        r = self.rng.random()
+        r, table = self.rng.random(), self.table
         if r < 0.08:
-            return self.rng.choice(INVALID_VRS)
+            return self.rng.choice(table.invalid_vrs)
         if r < 0.11:
-            return self.rng.choice(BOOLEAN_VRS)
+            return self.rng.choice(table.boolean_vrs)
         if slots and r < 0.9:
-            return self.rng.choice(_float_vrs_in(slots))
-        return self.rng.choice(FLOAT_VRS)
+            return self.rng.choice(table.float_vrs_in(slots))
+        return self.rng.choice(table.float_vrs)
 
     def boolean_vrs(self, n: int) -> list[int]:
-        rng = self.rng
-        return [rng.choice(BOOLEAN_VRS) if rng.random() < 0.8 else
-                rng.choice(INVALID_VRS + FLOAT_VRS) for _ in range(n)]
+        rng, table = self.rng, self.table
+        return [rng.choice(table.boolean_vrs) if rng.random() < 0.8 else
+                rng.choice(table.invalid_vrs + table.float_vrs) for _ in range(n)]
 
     def partial_vrs(self, slots, n: int) -> list[int]:
         """Knowns or unknowns of a partial derivative: mostly of slots."""
-        rng = self.rng
-        return [rng.choice(_float_vrs_in(slots)) if rng.random() < 0.85 else
-                rng.choice(INVALID_VRS + FLOAT_VRS + BOOLEAN_VRS) for _ in range(n)]
+        rng, table = self.rng, self.table
+        return [rng.choice(table.float_vrs_in(slots)) if rng.random() < 0.85 else
+                rng.choice(table.invalid_vrs + table.float_vrs + table.boolean_vrs) for _ in range(n)]
 
     def count(self) -> int:
         """How many values a get/set passes: mostly one, sometimes none or many."""
@@ -125,7 +146,8 @@ class Values:
 
     def nx(self) -> int:
         """The number of states a Model Exchange call passes: mostly right."""
-        return NX if self.rng.random() < 0.9 else self.rng.choice([n for n in range(0, NX + 3) if n != NX])
+        nx = self.table.nx
+        return nx if self.rng.random() < 0.9 else self.rng.choice([n for n in range(0, nx + 3) if n != nx])
 
     def step_size(self) -> float:
         rng, r = self.rng, self.rng.random()
