@@ -74,14 +74,16 @@ def _id(value) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
-def model_params(cases_of=None, where=None) -> list:
+def model_params(cases_of=None, where=None, slow=()) -> list:
     """pytest params over every model (where(model) is true, if given): (model,) or, with
     cases_of(model) -> [case, ...], (model, *case) for each case of each model. A case is
-    a tuple of arguments or a pytest.param with an id; the ids start with the model's key."""
+    a tuple of arguments or a pytest.param with an id; the ids start with the model's key.
+    The models whose keys are in slow are marked slow (without cases_of)."""
     models = [m for m in MODELS if where is None or where(m)]
     assert models, "no model is selected: the tests would be void"
     if cases_of is None:
-        return [pytest.param(m, id=m.key) for m in models]
+        return [pytest.param(m, id=m.key, marks=[pytest.mark.slow] if m.key in slow else [])
+                for m in models]
     params = []
     for m in models:
         for case in cases_of(m):

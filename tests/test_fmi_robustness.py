@@ -36,7 +36,6 @@ VERSIONS = [2, 3]
 versions = pytest.mark.parametrize("version", VERSIONS)
 
 
-
 # ------------------------------------------------ the models' variables ---
 def names_of(model: interface.Model, slot: str) -> list[str]:
     """The model's variables of a slot of its table (state, input, output: the
@@ -74,6 +73,10 @@ IN_RANGE = {"k_psi_dot": 10.0, "k_beta": 0.0, "d_beta": 5.0, "rtol": 1e-8, "k_al
 # (the free-yoke model's yoke pitch too).
 RUN_START = {"servo": True, "theta": 0.1, "theta_dot": 0.3, "psi_dot": 0.5}
 YOKE_PITCH_START = {"alpha": 0.05, "alpha_dot": -0.1}
+RUN_INPUTS = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": 1.0, "beta_ref": 0.2}
+H = 0.05          # communication step
+WARM_UP = 4       # steps before the bad call, so that the solver has a memory
+CONTINUE = 8      # steps compared after it
 
 
 def run_start(model: interface.Model) -> dict:
@@ -83,12 +86,6 @@ def run_start(model: interface.Model) -> dict:
 def running(robot):
     """The robot started (initialized) from run_start."""
     return robot.start(**run_start(robot.model))
-
-
-RUN_INPUTS = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": 1.0, "beta_ref": 0.2}
-H = 0.05          # communication step
-WARM_UP = 4       # steps before the bad call, so that the solver has a memory
-CONTINUE = 8      # steps compared after it
 
 
 # ------------------------------------------------------------------ logging ---
@@ -702,7 +699,8 @@ def test_rolling_onto_its_side_steps_through_theta_90_deg(make, version, sign):
 
 
 @versions
-@SIDES
+# the discarded step takes about a second (the solver's work bound): -90 deg with the slow tests
+@pytest.mark.parametrize("sign", [1, pytest.param(-1, marks=pytest.mark.slow)], ids=["+90deg", "-90deg"])
 @pytest.mark.parametrize("model", model_params(where=has_coordinate_singularity))
 def test_rolling_onto_its_side_is_discarded_at_the_coordinate_singularity(make, version, sign):
     """With one (the free-yoke model) the step that reaches theta = +-90 deg

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import model_params
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -96,6 +97,8 @@ def test_the_free_yoke_fmu_has_the_paper_s_variables_as_they_are(all_fmus, versi
 
 
 @pytest.mark.parametrize("version", [2, 3])
+# about 4 s each (fmpy compile): the free-yoke model's run with the slow tests
+@pytest.mark.parametrize("model", model_params(slow=("free_yoke",)))
 def test_source_fmu_compiles_with_fmpy_and_matches_the_binary(model_fmus, model, tmp_path, version):
     src = tmp_path / "source.fmu"
     with zipfile.ZipFile(model_fmus[version]) as zin, zipfile.ZipFile(src, "w") as zout:

@@ -13,7 +13,8 @@ def _columns(path):
         return next(csv.reader(f))
 
 
-@pytest.mark.parametrize("how", ["--model", "--fmu alone"], ids=["model-option", "fmu-alone"])
+@pytest.mark.parametrize("how", ["--model", pytest.param("--fmu alone", marks=pytest.mark.slow)],
+                         ids=["model-option", "fmu-alone"])
 def test_simulate_writes_every_output_of_the_model(all_fmus, model, tmp_path, capsys, how):
     fmu = all_fmus[model.key][3]
     args = ["simulate", "--scenario", "free", "--fmu", str(fmu), "--out", str(tmp_path)]

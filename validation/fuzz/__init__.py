@@ -1,4 +1,10 @@
-"""Fuzz the FMU's FMI interface: random FMI 2.0/3.0 call sequences with random values.
+"""Fuzz the FMUs' FMI interface: random FMI 2.0/3.0 call sequences with random values.
+
+A run fuzzes one model's FMUs (SphericalRobot or SphericalRobotFreeYoke): the
+value references, states and invalid value references (the ends of the gaps
+of its variable table) are that model's. `python -m spherical_robot.fuzz`
+fuzzes every model, one run each with the same seed and number of calls, or
+the one --model names.
 
 Every fuzz call is one FMI function on one of one to three live instances
 (Co-Simulation and Model Exchange, FMI 2.0 and FMI 3.0), mostly in an order
@@ -19,16 +25,16 @@ the standard lets an FMU crash on anything else. A run fails on
     FMU allocated and did not free by the end of the run, when every
     instance has been freed.
 
-A run is deterministic for its seed, calls and versions (the FMU is, and all
-choices come from one random.Random), so a finding replays exactly:
+A run is deterministic for its model, seed, calls and versions (the FMU is,
+and all choices come from one random.Random), so a finding replays exactly:
 
-    python -m spherical_robot.fuzz --calls 20000 --seed 1 [--sanitize] [--fmu-dir DIR]
+    python -m spherical_robot.fuzz --calls 20000 --seed 1 [--model M] [--sanitize] [--fmu-dir DIR]
     python -m spherical_robot.fuzz ... --trace-from K   # print every call from index K on
     python -m spherical_robot.fuzz ... --keep-going     # the first finding of each kind, all in one run
 
 The CLI's `spherical-robot fuzz` takes the same arguments.
 
-The parts, one job each: `values` (the random arguments), `instances` (the
+The parts, one job each: `values` (the model's table and the random arguments), `instances` (the
 fuzzer's model of a live instance), `actions` (what can be done to an
 instance, one method each), `calls` (one call: counted, checked, recorded),
 `checks` (what fails a run), `heap` (the C arrays the FMU sees), `watchdog`
