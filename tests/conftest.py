@@ -72,3 +72,13 @@ def fmu3(fmus):
 def cmake_build(fmus):
     """The CMake folder of the session's build: the libraries and the C drivers."""
     return fmus[3].parent.parent / "cmake-build"
+
+
+@pytest.fixture(scope="session")
+def free_yoke_fmu3(fmus):
+    """The free-yoke model's FMI 3.0 FMU: build.build writes every model's beside the paper's
+    (the sanitizer build's under --sanitize)."""
+    from spherical_robot.codegen import interface
+    path = fmus[3].parent / f"{interface.FREE_YOKE.identifier}.fmu"
+    assert path.is_file(), path
+    return path

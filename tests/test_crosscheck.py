@@ -1,5 +1,8 @@
-"""The MuJoCo cross-check: the equivalent model meets the turning bar, every
-scenario runs and writes its report, and a wrong parameter on one side fails."""
+"""The MuJoCo cross-check: each model's FMU against its MJCF (the paper's against the
+equivalent model, the free-yoke FMU against the free-yoke model) meets the turning bar,
+every scenario runs and writes its report, a wrong parameter on one side fails, and
+each model's contact study picks the setting the cross-check runs."""
+import dataclasses
 import json
 import math
 
@@ -7,43 +10,74 @@ import pytest
 
 from spherical_robot import cli, crosscheck, scenarios
 from spherical_robot.crosscheck import contact_study, metrics
+from spherical_robot.crosscheck.run import run_engines
+from spherical_robot.engines import mujoco as mujoco_engine
 
 
-@pytest.fixture(scope="module")
-def turning(fmu3, tmp_path_factory):
-    out = tmp_path_factory.mktemp("turning")
-    return out, crosscheck.crosscheck(fmu3, scenarios.TURNING, out, progress=False)
+@pytest.fixture(scope="session")
+def model_fmus(fmu3, free_yoke_fmu3):
+    return {"paper": fmu3, "free_yoke": free_yoke_fmu3}
 
 
-def test_equivalent_model_meets_the_turning_bar(turning):
-    out, result = turning
-    assert result["passed"] is True
-    assert result["max_abs_error"]["phi"] <= metrics.TOLERANCES["phi"]
-    assert result["max_abs_error"]["theta"] <= metrics.TOLERANCES["theta"]
+@pytest.fixture(scope="module", params=["paper", "free_yoke"])
+def turning(request, model_fmus, tmp_path_factory):
+    out = tmp_path_factory.mktemp(f"turning_{request.param}")
+    return request.param, out, crosscheck.crosscheck(model_fmus[request.param], scenarios.TURNING, out,
+                                                     progress=False)
+
+
+def test_each_model_meets_the_turning_bar(turning):
+    model, out, result = turning
+    assert result["model"] == model
+    assert result["passed"] is True, result["max_abs_error"]
+    assert result["max_abs_error"]["phi"] <= math.radians(1.0)
+    assert result["max_abs_error"]["theta"] <= math.radians(0.3)
     assert result["max_abs_error"]["X"] <= 0.02 and result["max_abs_error"]["Z"] <= 0.02
+    if model == "free_yoke":
+        assert result["tolerances"]["alpha"] == pytest.approx(math.radians(0.5))
+        assert result["max_abs_error"]["alpha"] <= math.radians(0.5)
 
 
 def test_outputs_are_written(turning):
-    out, _ = turning
+    model, out, _ = turning
     written = json.loads((out / "metrics.json").read_text())
-    for key in ("max_abs_error", "rms_error", "max_slip_speed", "passed"):
+    for key in ("max_abs_error", "rms_error", "max_slip_speed", "passed", "model", "mujoco_model"):
         assert key in written
-    assert set(written["max_abs_error"]) == set(metrics.SIGNALS)
+    assert set(written["max_abs_error"]) == set(metrics.MODEL_SIGNALS[model])
+    assert ("alpha" in written["max_abs_error"]) == (model == "free_yoke")
+    assert written["mujoco_model"] == mujoco_engine.MODEL_FILES[model].name
+    assert written["contact"] == json.loads(json.dumps(dataclasses.asdict(mujoco_engine.CROSSCHECK_CONTACT[model])))
     for name in ("report.md", "eight_panels.png", "discrepancy.png", "crosscheck.rrd"):
         assert (out / name).stat().st_size > 1000, name
     report = (out / "report.md").read_text()
     assert "Verdict: PASS" in report and "| phi |" in report
+    assert ("| alpha |" in report) == (model == "free_yoke")
 
 
+@pytest.mark.parametrize("model", ["paper", "free_yoke"])
 @pytest.mark.parametrize("name", ["straight", "free", "rocking"])
-def test_each_scenario_runs(fmu3, tmp_path, name):
-    result = crosscheck.crosscheck(fmu3, scenarios.SCENARIOS[name], tmp_path, progress=False)
+def test_each_scenario_runs(model_fmus, tmp_path, model, name):
+    result = crosscheck.crosscheck(model_fmus[model], scenarios.SCENARIOS[name], tmp_path, progress=False)
     assert result["passed"] is True, result["max_abs_error"]
     assert (tmp_path / "report.md").exists()
 
 
-def test_a_wrong_parameter_on_one_side_fails_the_check(fmu3, tmp_path):
-    code = cli.main(["crosscheck", "--scenario", "turning", "--fmu", str(fmu3), "--out", str(tmp_path),
+def test_the_yoke_pitch_spring_and_damper_act_in_mujoco_too(model_fmus):
+    """k_alpha and d_alpha on both sides: the check passes; on the MuJoCo side only it fails."""
+    spring = {"k_alpha": 2.0, "d_alpha": 0.05}
+    for params, overrides, passes in ((spring, {}, True), ({}, spring, False)):
+        fmu, mj, _ = run_engines(model_fmus["free_yoke"], scenarios.TURNING, params, progress=False,
+                                 mujoco_overrides=overrides)
+        m = metrics.measure(fmu, mj, "free_yoke")
+        assert m["passed"] is passes, (params, overrides, m["max_abs_error"])
+        if not passes:
+            assert m["max_abs_error"]["alpha"] > 10 * math.radians(0.5)
+
+
+@pytest.mark.parametrize("model", ["paper", "free-yoke"])
+def test_a_wrong_parameter_on_one_side_fails_the_check(model_fmus, tmp_path, model):
+    code = cli.main(["crosscheck", "--model", model, "--scenario", "turning",
+                     "--fmu", str(model_fmus[model.replace("-", "_")]), "--out", str(tmp_path),
                      "--mujoco-set", "m_P=1.1"])
     assert code == 1
     written = json.loads((tmp_path / "metrics.json").read_text())
@@ -51,30 +85,34 @@ def test_a_wrong_parameter_on_one_side_fails_the_check(fmu3, tmp_path):
     assert written["mujoco_overrides"] == {"m_P": 1.1}
 
 
-def test_free_yoke_model_is_reported_without_a_pass_mark(fmu3, tmp_path):
-    result = crosscheck.crosscheck(fmu3, scenarios.ROCKING, tmp_path, variant="free_yoke", progress=False)
-    assert result["passed"] is None
-    assert "no pass mark" in (tmp_path / "report.md").read_text()
+def test_the_fmu_must_hold_the_model(model_fmus, tmp_path):
+    with pytest.raises(SystemExit, match="holds the paper model"):
+        cli.main(["crosscheck", "--model", "free-yoke", "--fmu", str(model_fmus["paper"]), "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="k_alpha: unknown"):
+        cli.main(["crosscheck", "--fmu", str(model_fmus["paper"]), "--out", str(tmp_path), "--set", "k_alpha=1"])
 
 
 @pytest.fixture(scope="module")
-def study(fmu3):
-    return {r["label"]: r for r in contact_study.run(fmu3)}
+def studies(model_fmus):
+    return {model: {r["label"]: r for r in contact_study.run(fmu)} for model, fmu in model_fmus.items()}
 
 
 def _err(study, labels, signal):
     return [study[label]["max_abs_error"][signal] for label in labels]
 
 
+STIFFNESS = ["MuJoCo default contact, dt 0.2 ms", "elliptic, mu 100, solref 0.02, dt 0.2 ms",
+             "discrete, solref 2e-3, dt 0.2 ms", "discrete, solref 1e-6, dt 0.2 ms"]
+
+
 @pytest.mark.slow
-def test_contact_study_converges_towards_the_fmu(study):
-    stiffness = ["MuJoCo default contact, dt 0.2 ms", "elliptic, mu 100, solref 0.02, dt 0.2 ms",
-                 "discrete, solref 2e-3, dt 0.2 ms", "discrete, solref 1e-6, dt 0.2 ms"]
+def test_contact_study_converges_towards_the_fmu(studies):
+    study = studies["paper"]
     steps = ["discrete, solref 1e-6, dt 1 ms", "discrete, solref 1e-6, dt 0.5 ms",
              "discrete, solref 1e-6, dt 0.2 ms", "discrete, solref 1e-6, dt 0.1 ms",
              "discrete, solref 1e-6, dt 0.05 ms"]
     for signal in ("phi", "theta", "X", "Z"):
-        e = _err(study, stiffness, signal)
+        e = _err(study, STIFFNESS, signal)
         assert all(a > b for a, b in zip(e, e[1:])), (signal, e)
     for signal in ("phi", "X", "Z"):
         e = _err(study, steps, signal)
@@ -86,7 +124,25 @@ def test_contact_study_converges_towards_the_fmu(study):
 
 
 @pytest.mark.slow
-def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(study, turning):
+def test_free_yoke_contact_study_converges_at_first_order(studies):
+    """Stiffer contact shrinks every discrepancy; at the stiffest contact every
+    discrepancy is proportional to the step (the free body hardly slips: what is left
+    is the integrator's first-order error), within 10 % from 2 ms to 0.05 ms."""
+    study = studies["free_yoke"]
+    for signal in ("phi", "theta", "alpha", "X", "Z"):
+        e = _err(study, STIFFNESS, signal)
+        assert all(a > b for a, b in zip(e, e[1:])), (signal, e)
+        rows = [r for r in study.values() if r["label"].startswith("discrete, solref 1e-6")]
+        per_step = [r["max_abs_error"][signal] / r["contact"]["timestep"] for r in rows]
+        assert max(per_step) < 1.1 * min(per_step), (signal, per_step)
+    assert not study["MuJoCo default contact, dt 2 ms"]["passed"]
+    assert not study["discrete, solref 1e-6, dt 1 ms"]["passed"]     # the paper's model's setting
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["paper", "free_yoke"])
+def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(studies, model):
+    study = studies[model]
     coarsest = contact_study.coarsest_passing(list(study.values()))
-    assert coarsest == contact_study.CROSSCHECK_CASE
-    assert turning[1]["contact"] == study[coarsest]["contact"]
+    assert coarsest == contact_study.crosscheck_case(model)
+    assert study[coarsest]["contact"] == dataclasses.asdict(mujoco_engine.CROSSCHECK_CONTACT[model])

@@ -10,15 +10,16 @@ from pathlib import Path
 import numpy as np
 
 
-def _parse_sets(items):
+def _parse_sets(items, model="paper"):
     values = {}
     for item in items or []:
         if "=" not in item:
             raise SystemExit(f"--set {item!r}: expected NAME=VALUE")
         name, text = item.split("=", 1)
-        from .scenarios import PARAMETER_NAMES, STATE_NAMES
-        if name not in PARAMETER_NAMES + STATE_NAMES:
-            raise SystemExit(f"--set {name}: unknown; expected one of {', '.join(PARAMETER_NAMES + STATE_NAMES)}")
+        from .scenarios import parameter_defaults, state_names
+        known = list(parameter_defaults(model)) + state_names(model)
+        if name not in known:
+            raise SystemExit(f"--set {name}: unknown; expected one of {', '.join(known)}")
         if name == "servo":
             if text.lower() not in ("true", "false", "1", "0"):
                 raise SystemExit(f"--set servo={text}: expected true or false")
@@ -31,12 +32,12 @@ def _parse_sets(items):
     return values
 
 
-def _scenario_and_parameters(name, sets):
+def _scenario_and_parameters(name, sets, model="paper"):
     """The named scenario with --set start values applied, and the --set parameters."""
     from . import scenarios
     import dataclasses
-    values = _parse_sets(sets)
-    initial = {k: v for k, v in values.items() if k in scenarios.STATE_NAMES}
+    values = _parse_sets(sets, model)
+    initial = {k: v for k, v in values.items() if k in scenarios.state_names(model)}
     params = {k: v for k, v in values.items() if k not in initial}
     scenario = scenarios.SCENARIOS[name]
     if initial:
@@ -44,10 +45,17 @@ def _scenario_and_parameters(name, sets):
     return scenario, params
 
 
-def _fmu_or_build(args, out: Path, version: int = 3) -> Path:
-    """--fmu if given, else both FMUs built under OUT/fmus and this version's path."""
+def _fmu_or_build(args, out: Path, version: int = 3, model: str = "paper") -> Path:
+    """--fmu if given (it must hold the model), else every FMU built under
+    OUT/fmus and the model's of this version."""
     from . import build
-    return Path(args.fmu) if args.fmu else build.build(out / "fmus")["paper"][version]
+    if not args.fmu:
+        return build.build(out / "fmus")[model][version]
+    from .engines.fmu import model_of
+    if model_of(args.fmu) != model:
+        raise SystemExit(f"--fmu {args.fmu} holds the {model_of(args.fmu).replace('_', '-')} model, "
+                         f"not the {model.replace('_', '-')} model (--model)")
+    return Path(args.fmu)
 
 
 def cmd_build(args) -> int:
@@ -88,11 +96,11 @@ def cmd_simulate(args) -> int:
 def cmd_crosscheck(args) -> int:
     from . import crosscheck
     out = Path(args.out)
-    scenario, params = _scenario_and_parameters(args.scenario, args.set)
-    fmu = _fmu_or_build(args, out)
-    mujoco_only = _parse_sets(args.mujoco_set)
-    result = crosscheck.crosscheck(fmu, scenario, out, params, variant=args.mujoco_model,
-                                   mujoco_overrides=mujoco_only)
+    model = args.model.replace("-", "_")
+    scenario, params = _scenario_and_parameters(args.scenario, args.set, model)
+    fmu = _fmu_or_build(args, out, model=model)
+    mujoco_only = _parse_sets(args.mujoco_set, model)
+    result = crosscheck.crosscheck(fmu, scenario, out, params, mujoco_overrides=mujoco_only)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, figures and {out / 'crosscheck.rrd'}")
     if result["passed"] is False:
@@ -105,11 +113,13 @@ def cmd_contact_study(args) -> int:
     from .crosscheck import contact_study
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fmu = _fmu_or_build(args, out)
+    model = args.model.replace("-", "_")
+    fmu = _fmu_or_build(args, out, model=model)
     rows = contact_study.run(fmu, progress=True)
     text = contact_study.document(rows)
-    (out / "contact_study.md").write_text(text)
-    (out / "contact_study.json").write_text(json.dumps(rows, indent=2, default=float))
+    path = out / contact_study.file_name(model)
+    path.write_text(text)
+    path.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=float))
     print(text)
     return 0
 
@@ -160,6 +170,8 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_build)
 
     from .scenarios import SCENARIOS
+    from .codegen.interface import MODELS
+    MODEL_CHOICES = [key.replace("_", "-") for key in MODELS]
     p = sub.add_parser("simulate", help="run a scenario through the FMU with FMPy: CSV and the paper's eight panels")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
     p.add_argument("--out", default="out/simulate")
@@ -173,8 +185,10 @@ def main(argv=None) -> int:
     p = sub.add_parser("crosscheck", help="run a scenario through the FMU and MuJoCo; report the discrepancies")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
     p.add_argument("--out", default="out/crosscheck")
-    p.add_argument("--fmu", help="the FMU to check (default: build one)")
-    p.add_argument("--mujoco-model", choices=("equivalent", "free_yoke"), default="equivalent")
+    p.add_argument("--model", choices=MODEL_CHOICES, default="paper",
+                   help="the FMU's model and its MuJoCo model: paper (spherical_robot.xml, the "
+                        "equivalent model) or free-yoke (spherical_robot_free_yoke.xml)")
+    p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="parameter or start value, applied to both engines")
     p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
@@ -183,7 +197,8 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("contact-study", help="MuJoCo contact settings vs discrepancy to the FMU (turning)")
     p.add_argument("--out", default="out/contact-study")
-    p.add_argument("--fmu", help="the FMU to check (default: build one)")
+    p.add_argument("--model", choices=MODEL_CHOICES, default="paper", help="whose study (as crosscheck)")
+    p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
     p.set_defaults(func=cmd_contact_study)
 
     p = sub.add_parser("view", help="open a cross-check recording in the Rerun viewer")

@@ -9,36 +9,42 @@ import dataclasses
 import json
 from pathlib import Path
 
-from ..engines.mujoco import ContactSettings
+from ..engines import fmu as fmu_engine
+from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, MODEL_FILES, ContactSettings
 from ..scenarios import Scenario
 from . import figures, metrics, report, rerun_log
 from .run import FMU_RTOL, run_engines
 
 
 def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
-               variant: str = "equivalent", contact: ContactSettings | None = None,
+               contact: ContactSettings | None = None,
                progress: bool = True, mujoco_overrides: dict | None = None) -> dict:
     """Run, judge and report into out_dir: report.md, metrics.json, the figures
     and crosscheck.rrd; returns the metrics (without the error arrays).
+
+    The FMU's model picks MuJoCo's: the paper's model runs against the
+    equivalent MJCF, the free-yoke model against the free-yoke MJCF; contact:
+    default the cross-check's setting for that model (CROSSCHECK_CONTACT).
 
     mujoco_overrides: parameters given to MuJoCo only, to see that (and how much)
     the check fails when the two sides do not describe the same robot."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
-    contact = contact or ContactSettings()
-    fmu, mj, walls = run_engines(fmu_path, scenario, params, variant=variant, contact=contact,
+    model = fmu_engine.model_of(fmu_path)
+    contact = contact or CROSSCHECK_CONTACT[model]
+    fmu, mj, walls = run_engines(fmu_path, scenario, params, contact=contact,
                                  progress=progress, mujoco_overrides=mujoco_overrides)
-    m = metrics.measure(fmu, mj, variant)
-    p = {**scenario.with_parameters(params), "rtol": FMU_RTOL}
+    m = metrics.measure(fmu, mj, model)
+    p = {**scenario.with_parameters(params, model=model), "rtol": FMU_RTOL}
     pictures = [out / "eight_panels.png", out / "discrepancy.png"]
-    figures.eight_panels({"FMU": fmu, f"MuJoCo ({variant})": mj}, pictures[0],
+    figures.eight_panels({"FMU": fmu, f"MuJoCo ({MJCF_NAMES[model]})": mj}, pictures[0],
                          title=f"{scenario.name}: FMU and MuJoCo")
     figures.discrepancy(m, mj, pictures[1])
-    summary = report.markdown(scenario, variant, p, contact, m, walls, pictures, mujoco_overrides, mj)
+    summary = report.markdown(scenario, model, p, contact, m, walls, pictures, mujoco_overrides, mj)
     (out / "report.md").write_text(summary)
     result = {k: v for k, v in m.items() if k != "errors"}
-    result.update(scenario=scenario.name, variant=variant, parameters=p,
+    result.update(scenario=scenario.name, model=model, mujoco_model=MODEL_FILES[model].name, parameters=p,
                   mujoco_overrides=dict(mujoco_overrides or {}),
                   contact=dataclasses.asdict(contact), **walls)
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=float))

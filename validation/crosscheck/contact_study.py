@@ -1,50 +1,70 @@
 """The contact study: the turning manoeuvre at MuJoCo contact settings from
 MuJoCo's defaults to stiff contact and small steps, each setting's discrepancy
-to the FMU, and the coarsest setting that meets the bar, which is MuJoCo's
-default ContactSettings() and the one the cross-check runs."""
+to the FMU, and the coarsest setting that meets the bar, which is the one the
+cross-check runs (engines.mujoco.CROSSCHECK_CONTACT). Each model has its own
+study: the FMU decides which (the free-yoke FMU against the free-yoke MJCF)."""
 from __future__ import annotations
 
 import dataclasses
 
 from .. import scenarios
-from ..engines.mujoco import ContactSettings
+from ..engines import fmu as fmu_engine
+from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, ContactSettings
 from . import metrics
 from .run import run_engines
 
-# The study's name of ContactSettings(), the setting the cross-check runs:
-# the coarsest that meets the bar on the turning manoeuvre (tests/test_crosscheck.py
-# re-derives this choice)
-CROSSCHECK_CASE = "discrete, solref 1e-6, dt 1 ms"
+# The step ladder at the stiffest contact, per model. The free-yoke model's
+# discrepancy is first order in the step (its free body hardly slips), so its
+# ladder starts coarser and has a step between 0.5 and 0.2 ms.
+STEP_LADDER = {"paper": (1e-3, 5e-4, 1e-4, 5e-5),
+               "free_yoke": (2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4, 5e-5)}
 
 
-def cases() -> dict[str, ContactSettings]:
+def cases(model: str = "paper") -> dict[str, ContactSettings]:
     """Two ladders: contact stiffness at a 0.2 ms step (soft -> stiff solref),
-    then the step size at the stiffest contact (1 ms -> 0.05 ms)."""
+    then the step size at the stiffest contact (the model's STEP_LADDER)."""
     C = ContactSettings
     grip = dict(cone="elliptic", impratio=100.0, friction=(100.0, 0.0, 0.0))
-    return {
+    ladder = {
         "MuJoCo default contact, dt 2 ms": C.mujoco_default(),
         "MuJoCo default contact, dt 0.2 ms": C.mujoco_default(timestep=2e-4),
         "elliptic, mu 100, solref 0.02, dt 0.2 ms": C(integrator="implicitfast", timestep=2e-4,
                                                         solref=(0.02, 1.0), **grip),
         "discrete, solref 2e-3, dt 0.2 ms": C(timestep=2e-4, solref=(2e-3, 1.0)),
         "discrete, solref 1e-6, dt 0.2 ms": C(timestep=2e-4),
-        CROSSCHECK_CASE: C(),
-        "discrete, solref 1e-6, dt 0.5 ms": C(timestep=5e-4),
-        "discrete, solref 1e-6, dt 0.1 ms": C(timestep=1e-4),
-        "discrete, solref 1e-6, dt 0.05 ms": C(timestep=5e-5),
     }
+    ladder.update({f"discrete, solref 1e-6, dt {dt * 1e3:g} ms": C(timestep=dt) for dt in STEP_LADDER[model]})
+    return ladder
+
+
+def crosscheck_case(model: str = "paper") -> str:
+    """The study's name of the setting the cross-check runs for the model."""
+    for label, contact in cases(model).items():
+        if contact == CROSSCHECK_CONTACT[model]:
+            return label
+    raise LookupError(f"the cross-check's contact setting of the {model} model is not in its study")
+
+
+def file_name(model: str = "paper") -> str:
+    """Where `contact-study` writes the model's study (and docs/ holds it)."""
+    return "contact_study.md" if model == "paper" else f"contact_study_{model}.md"
+
+
+def judged_signals(model: str) -> list[str]:
+    """The signals with a tolerance, in the order the tables show them."""
+    return [s for s in metrics.MODEL_SIGNALS[model] if s in metrics.MODEL_TOLERANCES[model]]
 
 
 def run(fmu_path, params: dict | None = None, settings: dict | None = None, progress=False) -> list[dict]:
-    """The turning manoeuvre at every setting (default: cases()): discrepancy
-    to the FMU, slip, MuJoCo's wall time."""
+    """The turning manoeuvre at every setting (default: the FMU's model's cases()):
+    discrepancy to the FMU, slip, MuJoCo's wall time."""
+    model = fmu_engine.model_of(fmu_path)
     rows = []
-    for label, contact in (cases() if settings is None else settings).items():
+    for label, contact in (cases(model) if settings is None else settings).items():
         fmu, mj, walls = run_engines(fmu_path, scenarios.TURNING, dict(params or {}),
                                      contact=contact, progress=progress)
-        m = metrics.measure(fmu, mj, "equivalent")
-        rows.append({"label": label, "contact": dataclasses.asdict(contact),
+        m = metrics.measure(fmu, mj, model)
+        rows.append({"label": label, "model": model, "contact": dataclasses.asdict(contact),
                      "max_abs_error": m["max_abs_error"], "max_slip_speed": m["max_slip_speed"],
                      "rms_slip_speed": m["rms_slip_speed"], "passed": m["passed"],
                      "mujoco_wall_s": walls["mujoco_wall_s"]})
@@ -52,24 +72,32 @@ def run(fmu_path, params: dict | None = None, settings: dict | None = None, prog
 
 
 def coarsest_passing(rows: list[dict]) -> str | None:
-    """The cheapest setting (MuJoCo wall time) that meets the bar."""
+    """The setting with the largest step that meets the bar, of those the cheapest
+    (MuJoCo wall time): the step sets the cost, and the step decides where wall
+    times measured on a busy machine would not."""
     passing = [r for r in rows if r["passed"]]
-    return min(passing, key=lambda r: r["mujoco_wall_s"])["label"] if passing else None
+    if not passing:
+        return None
+    return min(passing, key=lambda r: (-r["contact"]["timestep"], r["mujoco_wall_s"]))["label"]
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| MuJoCo contact setting | max abs d phi | d theta | d X | d Z | max slip [m/s] | "
-             "RMS slip [m/s] | meets bar | MuJoCo wall [s] |", "|---|---|---|---|---|---|---|---|---|"]
+    signals = judged_signals(rows[0]["model"]) if rows else []
+    head = " | ".join(f"d {s}" for s in signals).replace("d phi", "max abs d phi", 1)
+    lines = [f"| MuJoCo contact setting | {head} | max slip [m/s] | "
+             "RMS slip [m/s] | meets bar | MuJoCo wall [s] |", "|---|" + "---|" * (len(signals) + 4)]
     for r in rows:
-        errors = " | ".join(metrics.display(r["max_abs_error"][s], s) for s in ("phi", "theta", "X", "Z"))
+        errors = " | ".join(metrics.display(r["max_abs_error"][s], s) for s in signals)
         lines.append(f"| {r['label']} | {errors} | {r['max_slip_speed']:.2e} | {r['rms_slip_speed']:.2e} | "
                      f"{'yes' if r['passed'] else 'no'} | {r['mujoco_wall_s']:.2f} |")
     return "\n".join(lines)
 
 
 def document(rows: list[dict]) -> str:
-    """The study in Markdown, as docs/contact_study.md holds it."""
-    bar = ", ".join(f"{metrics.display(tol, s, 'g')} {s}" for s, tol in metrics.TOLERANCES.items())
-    return ("# MuJoCo contact convergence study (turning manoeuvre, equivalent model)\n\n"
+    """The study in Markdown, as docs/ holds it (file_name(model))."""
+    model = rows[0]["model"]
+    tolerances = metrics.MODEL_TOLERANCES[model]
+    bar = ", ".join(f"{metrics.display(tolerances[s], s, 'g')} {s}" for s in judged_signals(model))
+    return (f"# MuJoCo contact convergence study (turning manoeuvre, {MJCF_NAMES[model]} model)\n\n"
             f"Discrepancy MuJoCo - FMU over the {scenarios.TURNING.t_end:g} s, bar: {bar}.\n\n"
             f"{table(rows)}\n\nCoarsest setting that meets the bar: **{coarsest_passing(rows)}**.\n")

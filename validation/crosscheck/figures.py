@@ -47,11 +47,13 @@ def eight_panels(runs: dict, path, title: str = "") -> None:
 
 
 def discrepancy(m: dict, mj, path) -> None:
-    """MuJoCo - FMU of every signal with its tolerance band, and MuJoCo's slip;
-    m: metrics.measure's result, mj: MuJoCo's trajectory."""
+    """MuJoCo - FMU of every signal compared (the model's: m["errors"]) with its
+    tolerance band, and MuJoCo's slip; m: metrics.measure's result, mj: MuJoCo's
+    trajectory."""
     t = mj.time
+    signals = list(m["errors"])
     fig, axes = plt.subplots(4, 2, figsize=(11, 10), constrained_layout=True)
-    for ax, s in zip(axes.flat, metrics.SIGNALS):
+    for ax, s in zip(axes.flat, signals):
         unit, scale, _ = metrics.DISPLAY[metrics.UNITS[s]]
         ax.plot(t, m["errors"][s] * scale)
         tol = m["tolerances"].get(s)
@@ -61,13 +63,14 @@ def discrepancy(m: dict, mj, path) -> None:
         ax.set_title(f"MuJoCo - FMU: {s}")
         ax.set_ylabel(unit)
         ax.grid(True, alpha=0.3)
-    ax = axes.flat[6]
+    ax = axes.flat[len(signals)]
     ax.semilogy(t, np.maximum(mj["slip_speed_max"], 1e-12))
     ax.set_title("MuJoCo contact slip speed (max per sample)")
     ax.set_ylabel("m/s")
     ax.grid(True, alpha=0.3)
-    axes.flat[7].axis("off")
-    for ax in axes.flat[:7]:
+    for ax in axes.flat[len(signals) + 1:]:
+        ax.axis("off")
+    for ax in axes.flat[:len(signals) + 1]:
         ax.set_xlabel("t [s]")
     fig.savefig(path, dpi=110)
     plt.close(fig)

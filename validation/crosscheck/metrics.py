@@ -8,12 +8,15 @@ import numpy as np
 from ..codegen import interface
 from ..trajectory import Trajectory
 
+# The signals compared: every model's, and per model (the free-yoke model's yoke pitch too)
 SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
-UNITS = {s: interface.PAPER.by_name[s].unit for s in SIGNALS}
-# The bar for the equivalent model (the issue's, for the default robot's turning
-# manoeuvre; the other scenarios are held to the same bar). Signals without an
-# entry are reported, not judged.
+MODEL_SIGNALS = {"paper": SIGNALS, "free_yoke": ("phi", "theta", "alpha", "psi_dot", "beta", "X", "Z")}
+UNITS = {s: interface.FREE_YOKE.by_name[s].unit for s in MODEL_SIGNALS["free_yoke"]}
+# The bar (the issue's, for the default robot's turning manoeuvre; the other
+# scenarios are held to the same bar), the paper's model's and the free-yoke
+# model's, which adds the yoke pitch. Signals without an entry are reported, not judged.
 TOLERANCES = {"phi": math.radians(1.0), "theta": math.radians(0.3), "X": 0.02, "Z": 0.02}
+MODEL_TOLERANCES = {"paper": TOLERANCES, "free_yoke": {**TOLERANCES, "alpha": math.radians(0.5)}}
 # How the report and the figures show a discrepancy in each SI unit: (unit, factor, format)
 DISPLAY = {"rad": ("deg", 180.0 / math.pi, ".4f"), "rad/s": ("rad/s", 1.0, ".3e"), "m": ("cm", 100.0, ".3f")}
 
@@ -30,11 +33,12 @@ def angle_difference(a, b):
     return (a - b + np.pi) % (2 * np.pi) - np.pi
 
 
-def measure(fmu: Trajectory, mj: Trajectory, variant: str) -> dict:
-    """Errors, their maxima and RMS, MuJoCo's slip and both engines' energy
-    balance; with the equivalent model also the checks against TOLERANCES and
-    the verdict (the free-yoke model is a finding: passed is None)."""
-    errors = {s: angle_difference(mj[s], fmu[s]) if UNITS[s] == "rad" else mj[s] - fmu[s] for s in SIGNALS}
+def measure(fmu: Trajectory, mj: Trajectory, model: str = "paper") -> dict:
+    """Errors of the model's signals, their maxima and RMS, MuJoCo's slip, both
+    engines' energy balance, the checks against the model's tolerances and the
+    verdict. model: the FMU's (interface key)."""
+    errors = {s: angle_difference(mj[s], fmu[s]) if UNITS[s] == "rad" else mj[s] - fmu[s]
+              for s in MODEL_SIGNALS[model]}
     max_abs = {s: float(np.max(np.abs(e))) for s, e in errors.items()}
     rms = {s: float(np.sqrt(np.mean(e**2))) for s, e in errors.items()}
     # MuJoCo's energy balance: E(t) - E(0) - work of its actuators (trapezoid on
@@ -42,8 +46,8 @@ def measure(fmu: Trajectory, mj: Trajectory, variant: str) -> dict:
     power = mj["T_s_applied"] * mj["psi_dot"] + mj["T_p_applied"] * mj["beta_dot"]
     work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(mj.time))])
     balance = mj["energy"] - mj["energy"][0] - work
-    judged = variant == "equivalent"
-    checks = {s: max_abs[s] <= tol for s, tol in TOLERANCES.items()}
+    tolerances = MODEL_TOLERANCES[model]
+    checks = {s: max_abs[s] <= tol for s, tol in tolerances.items()}
     return {
         "errors": errors,
         "max_abs_error": max_abs,
@@ -53,7 +57,7 @@ def measure(fmu: Trajectory, mj: Trajectory, variant: str) -> dict:
         "mujoco_energy_drift": float(np.max(np.abs(balance))),
         "fmu_energy_drift": float(np.max(np.abs(fmu["energy"] - fmu["energy"][0]
                                                 - (fmu["actuator_work"] - fmu["actuator_work"][0])))),
-        "tolerances": dict(TOLERANCES) if judged else {},
-        "checks": checks if judged else {},
-        "passed": bool(all(checks.values())) if judged else None,
+        "tolerances": dict(tolerances),
+        "checks": checks,
+        "passed": bool(all(checks.values())),
     }

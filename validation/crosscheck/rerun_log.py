@@ -42,7 +42,7 @@ TIMELINE = "sim_time"
 STATES = ("phi", "theta", "psi", "beta", "X", "Z")      # what the 3D scene needs
 # display unit and factor from SI per signal: angles in degrees, the rest in SI
 # (metres, as the 3D scene)
-DISPLAY = {s: ("deg", 180.0 / math.pi) if UNITS[s] == "rad" else (UNITS[s], 1.0) for s in SIGNALS}
+DISPLAY = {s: ("deg", 180.0 / math.pi) if UNITS[s] == "rad" else (UNITS[s], 1.0) for s in UNITS}
 ENGINE_LABELS = {"fmu": "FMU", "mujoco": "MuJoCo"}
 ENGINE_COLORS = {"fmu": (31, 119, 180), "mujoco": (255, 127, 14)}
 _PALETTE = [(44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),

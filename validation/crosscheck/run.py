@@ -27,17 +27,19 @@ class ProgressBar:
         self.stream.flush()
 
 
-def run_engines(fmu_path, scenario: Scenario, params: dict, *, variant="equivalent",
+def run_engines(fmu_path, scenario: Scenario, params: dict, *,
                 contact: mujoco_engine.ContactSettings | None = None, progress=True,
                 mujoco_overrides: dict | None = None):
-    """(FMU trajectory, MuJoCo trajectory, wall times). mujoco_overrides:
-    parameters given to MuJoCo only, over `params`."""
+    """(FMU trajectory, MuJoCo trajectory, wall times): MuJoCo runs the MJCF of
+    the FMU's model. contact: default the cross-check's for that model.
+    mujoco_overrides: parameters given to MuJoCo only, over `params`."""
+    model = fmu_engine.model_of(fmu_path)
     t0 = time.perf_counter()
     fmu = fmu_engine.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
     fmu_wall = time.perf_counter() - t0
-    bar = ProgressBar(f"MuJoCo ({variant}) {scenario.name}") if progress else None
+    bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress else None
     t0 = time.perf_counter()
-    mj = mujoco_engine.simulate_scenario(scenario, {**params, **(mujoco_overrides or {})}, variant=variant,
+    mj = mujoco_engine.simulate_scenario(scenario, {**params, **(mujoco_overrides or {})}, model=model,
                                          contact=contact, sample_dt=SAMPLE_DT, progress=bar)
     mj_wall = time.perf_counter() - t0
     if not mj.on_grid_of(fmu):

@@ -95,16 +95,20 @@ from typing import Callable, Mapping
 import mujoco
 import numpy as np
 
-from .. import resources
-from ..equations import paper as eq
+from .. import equations, resources
+from ..codegen import interface
 from ..rotations import rot_x, rot_y, rot_z
-from ..scenarios import DEFAULT_PARAMETERS, STATE_NAMES, Scenario
+from ..scenarios import Scenario, parameter_defaults, state_names
 from ..trajectory import Trajectory
 
+#: The MJCF of each FMU's model (interface.MODELS' keys): the paper's model
+#: against the equivalent MuJoCo model, the free-yoke model against the physical one.
 MODEL_FILES = {
-    "equivalent": resources.mujoco_model("spherical_robot.xml"),
+    "paper": resources.mujoco_model("spherical_robot.xml"),
     "free_yoke": resources.mujoco_model("spherical_robot_free_yoke.xml"),
 }
+MJCF_NAMES = {"paper": "equivalent", "free_yoke": "free-yoke"}     # what the docs call them
+_DEFAULTS = parameter_defaults("free_yoke")   # the paper's parameters and k_alpha, d_alpha
 
 #: The pendulum's inertia about its own axis is zero in the paper (thin rod);
 #: MuJoCo's compiler refuses a zero principal inertia ("mass and inertia of
@@ -129,17 +133,21 @@ _CONES = {
 @dataclass
 class RobotParameters:
     """The FMU's parameters that MuJoCo's model takes, by the variable table's
-    names and with its defaults (see the README's interface table for units)."""
+    names and with its defaults (see the README's interface table for units).
+    k_alpha, d_alpha: the free-yoke model's yoke-pitch spring and damper (the
+    paper's model has no yoke pitch; its MuJoCo model ignores them)."""
 
-    m_H: float = DEFAULT_PARAMETERS["m_H"]
-    m_Y: float = DEFAULT_PARAMETERS["m_Y"]
-    m_P: float = DEFAULT_PARAMETERS["m_P"]
-    R_s: float = DEFAULT_PARAMETERS["R_s"]
-    R_p: float = DEFAULT_PARAMETERS["R_p"]
-    g: float = DEFAULT_PARAMETERS["g"]
-    k_psi_dot: float = DEFAULT_PARAMETERS["k_psi_dot"]
-    k_beta: float = DEFAULT_PARAMETERS["k_beta"]
-    d_beta: float = DEFAULT_PARAMETERS["d_beta"]
+    m_H: float = _DEFAULTS["m_H"]
+    m_Y: float = _DEFAULTS["m_Y"]
+    m_P: float = _DEFAULTS["m_P"]
+    R_s: float = _DEFAULTS["R_s"]
+    R_p: float = _DEFAULTS["R_p"]
+    g: float = _DEFAULTS["g"]
+    k_psi_dot: float = _DEFAULTS["k_psi_dot"]
+    k_beta: float = _DEFAULTS["k_beta"]
+    d_beta: float = _DEFAULTS["d_beta"]
+    k_alpha: float = _DEFAULTS["k_alpha"]
+    d_alpha: float = _DEFAULTS["d_alpha"]
 
     @classmethod
     def from_values(cls, values: Mapping) -> "RobotParameters":
@@ -203,26 +211,39 @@ class ContactSettings:
                    solver_iterations=100, solver_tolerance=1e-8, noslip_tolerance=1e-6)
 
 
+#: The contact setting the cross-check runs for each model: the coarsest of its
+#: contact study (crosscheck.contact_study) that meets the bar on the turning
+#: manoeuvre (tests/test_crosscheck.py re-derives the choice).
+CROSSCHECK_CONTACT = {
+    "paper": ContactSettings(),
+    "free_yoke": ContactSettings(timestep=5e-4),
+}
+
+
 # ---------------------------------------------------------------------------
 # model construction
 # ---------------------------------------------------------------------------
 
-def build_model(params: RobotParameters | None = None, variant: str = "equivalent",
+def model_key(model: str) -> str:
+    """The interface's key of a model named as the CLI does (paper | free-yoke) or by its key."""
+    return interface.model(model).key
+
+
+def build_model(params: RobotParameters | None = None, model: str = "paper",
                 contact: ContactSettings | None = None) -> mujoco.MjModel:
-    """Load the variant's XML with MjSpec and overwrite every parameter.
+    """Load the model's MJCF with MjSpec and overwrite every parameter.
 
     Masses, inertias, sphere radius, pendulum COM offset, gravity, servo gains
     and all contact / solver options come from ``params`` and ``contact``; the
     numbers in the XML files are placeholders only.
     """
-    if variant not in MODEL_FILES:
-        raise ValueError(f"unknown variant {variant!r}; use one of {sorted(MODEL_FILES)}")
+    model = model_key(model)
     p = RobotParameters() if params is None else params
-    c = ContactSettings() if contact is None else contact
+    c = CROSSCHECK_CONTACT[model] if contact is None else contact
     if c.integrator not in _INTEGRATORS or c.cone not in _CONES:
         raise ValueError(f"integrator must be one of {sorted(_INTEGRATORS)} (\"discrete\" needs "
                          f"MuJoCo >= 3.13, this is {mujoco.__version__}), cone one of {sorted(_CONES)}")
-    spec = mujoco.MjSpec.from_file(str(MODEL_FILES[variant]))
+    spec = mujoco.MjSpec.from_file(str(MODEL_FILES[model]))
 
     # options
     spec.option.gravity = [0.0, -p.g, 0.0]
@@ -254,7 +275,7 @@ def build_model(params: RobotParameters | None = None, variant: str = "equivalen
     # sphere and start height.  Equivalent: qpos(Y) = absolute centre height,
     # qpos0(Y) = R_s (body pos R_s, joint ref R_s).
     spec.geom("hull").size = [p.R_s, 0.0, 0.0]
-    if variant == "equivalent":
+    if model == "paper":
         spec.body("yoke").pos = [0.0, p.R_s, 0.0]
         spec.joint("Y").ref = p.R_s
     else:
@@ -284,19 +305,39 @@ def build_model(params: RobotParameters | None = None, variant: str = "equivalen
 # ---------------------------------------------------------------------------
 
 def yxz_angles(R: np.ndarray) -> tuple[float, float, float]:
-    """(phi, theta, pitch) with R = R_Y(phi) R_X(theta) R_Z(pitch)."""
+    """(phi, theta, alpha) with R = R_Y(phi) R_X(theta) R_Z(alpha)."""
     theta = math.asin(max(-1.0, min(1.0, -R[1, 2])))
     phi = math.atan2(R[0, 2], R[2, 2])
-    pitch = math.atan2(R[1, 0], R[1, 1])
-    return phi, theta, pitch
+    alpha = math.atan2(R[1, 0], R[1, 1])
+    return phi, theta, alpha
 
 
 def yxz_rates(phi: float, theta: float, omega_world: np.ndarray) -> np.ndarray:
-    """(phi_dot, theta_dot, pitch_dot) from a world angular velocity."""
-    A = np.column_stack(([0.0, 1.0, 0.0],
-                         [math.cos(phi), 0.0, -math.sin(phi)],
-                         [math.sin(phi) * math.cos(theta), -math.sin(theta), math.cos(phi) * math.cos(theta)]))
-    return np.linalg.solve(A, omega_world)
+    """(phi_dot, theta_dot, alpha_dot) from a world angular velocity."""
+    return np.linalg.solve(yxz_rate_axes(phi, theta), omega_world)
+
+
+def yxz_rate_axes(phi: float, theta: float) -> np.ndarray:
+    """A with omega_world = A (phi_dot, theta_dot, alpha_dot) for R_Y(phi) R_X(theta) R_Z(alpha):
+    its columns are the world vertical, R_Y(phi) e_x and the drive axis R_Y(phi) R_X(theta) e_z."""
+    return np.column_stack(([0.0, 1.0, 0.0],
+                            [math.cos(phi), 0.0, -math.sin(phi)],
+                            [math.sin(phi) * math.cos(theta), -math.sin(theta), math.cos(phi) * math.cos(theta)]))
+
+
+def yoke_pitch_axis(R02: float, R22: float) -> tuple[float, float, float]:
+    """The world torque axis n of the free-yoke model's generalised force on alpha.
+
+    The FMU adds Q = -k_alpha alpha - d_alpha alpha_dot to the alpha row alone:
+    a torque about the drive axis between the yoke and the level frame
+    R_Y(phi) R_X(theta), whose reaction on that frame cancels the part of the
+    torque that would act on phi.  A torque Q n on the yoke has the virtual power
+    Q n . omega_yoke, so it is that generalised force exactly when n . A = (0, 0, 1)
+    (A = yxz_rate_axes): n is perpendicular to the vertical and to R_Y(phi) e_x
+    and n . z_Y = 1, n = (sin phi, 0, cos phi) / cos theta, horizontal.  From
+    the yoke's R = R_Y R_X R_Z(alpha): R02 = sin phi cos theta, R22 = cos phi cos theta."""
+    c2 = R02 * R02 + R22 * R22                       # cos^2 theta
+    return R02 / c2, 0.0, R22 / c2
 
 
 def _mat2quat(R: np.ndarray) -> np.ndarray:
@@ -309,13 +350,15 @@ def _mat2quat(R: np.ndarray) -> np.ndarray:
 # state handling
 # ---------------------------------------------------------------------------
 
-# the FMU's states but the motors' work, which MuJoCo does not integrate
-_INITIAL_KEYS = tuple(name for name in STATE_NAMES if name != "actuator_work")
+def initial_keys(model: str = "paper") -> tuple[str, ...]:
+    """The FMU's states but the motors' work, which MuJoCo does not integrate."""
+    return tuple(name for name in state_names(model_key(model)) if name != "actuator_work")
 
 
 class _Indices:
-    def __init__(self, m: mujoco.MjModel, variant: str):
-        self.variant = variant
+    def __init__(self, m: mujoco.MjModel, model: str):
+        self.model = model_key(model)
+        self.level_yoke = self.model == "paper"
         j = lambda n: m.joint(n)
         self.hull = m.body("hull").id
         self.yoke = m.body("yoke").id
@@ -324,7 +367,7 @@ class _Indices:
         self.hull_geom = m.geom("hull").id
         self.q_psi, self.v_psi = int(j("psi").qposadr[0]), int(j("psi").dofadr[0])
         self.q_beta, self.v_beta = int(j("beta").qposadr[0]), int(j("beta").dofadr[0])
-        if variant == "equivalent":
+        if self.level_yoke:
             self.q = {n: int(j(n).qposadr[0]) for n in ("X", "Y", "Z", "phi", "theta", "psi", "beta")}
             self.v = {n: int(j(n).dofadr[0]) for n in ("X", "Y", "Z", "phi", "theta", "psi", "beta")}
         else:
@@ -337,31 +380,33 @@ class _Indices:
 
 
 def _set_state(m, d, ix: _Indices, params: RobotParameters, init: Mapping[str, float], Y: float):
-    """Write the paper's coordinates (+ centre height Y) into qpos/qvel."""
-    s = {k: float(init.get(k, 0.0)) for k in _INITIAL_KEYS}
+    """Write the FMU model's coordinates (+ centre height Y) into qpos/qvel;
+    X_dot, Z_dot from the model's rolling constraints."""
+    eq = equations.of(ix.model)
+    s = {k: float(init.get(k, 0.0)) for k in initial_keys(ix.model)}
+    q = tuple(s[n] for n in eq.ANGLES)
+    u = tuple(s[n] for n in eq.RATES)
+    Xd, Zd = (float(v) for v in eq.rolling(vars(params), q, u))
     phi, th, psi, beta = s["phi"], s["theta"], s["psi"], s["beta"]
     phid, thd, psid, betad = s["phi_dot"], s["theta_dot"], s["psi_dot"], s["beta_dot"]
-    R = params.R_s
-    Xd = R * (thd * math.sin(phi) - psid * math.cos(phi) * math.cos(th))
-    Zd = R * (thd * math.cos(phi) + psid * math.sin(phi) * math.cos(th))
     mujoco.mj_resetData(m, d)
-    if ix.variant == "equivalent":
-        q, v = ix.q, ix.v
+    if ix.level_yoke:
+        qa, va = ix.q, ix.v
         for n, val in (("X", s["X"]), ("Y", Y), ("Z", s["Z"]), ("phi", phi), ("theta", th),
                        ("psi", psi), ("beta", beta)):
-            d.qpos[q[n]] = val
+            d.qpos[qa[n]] = val
         for n, val in (("X", Xd), ("Y", 0.0), ("Z", Zd), ("phi", phid), ("theta", thd),
                        ("psi", psid), ("beta", betad)):
-            d.qvel[v[n]] = val
+            d.qvel[va[n]] = val
     else:
-        RY = rot_y(phi) @ rot_x(th)           # yoke, pitch 0
-        RH = RY @ rot_z(psi)                  # hull
+        RY = rot_y(phi) @ rot_x(th) @ rot_z(s["alpha"])        # yoke
+        RH = RY @ rot_z(psi)                                   # hull
         a0, b0 = ix.q_free, ix.v_free
         d.qpos[a0:a0 + 3] = [s["X"], Y, s["Z"]]
         d.qpos[a0 + 3:a0 + 7] = _mat2quat(RH)
         d.qpos[ix.q_psi] = psi
         d.qpos[ix.q_beta] = beta
-        omega_yoke = (np.array([0.0, phid, 0.0]) + thd * np.array([math.cos(phi), 0.0, -math.sin(phi)]))
+        omega_yoke = yxz_rate_axes(phi, th) @ [phid, thd, s["alpha_dot"]]
         omega_hull = omega_yoke + psid * RY[:, 2]
         d.qvel[b0:b0 + 3] = [Xd, 0.0, Zd]
         d.qvel[b0 + 3:b0 + 6] = RH.T @ omega_hull   # free joint: local angular velocity
@@ -371,26 +416,26 @@ def _set_state(m, d, ix: _Indices, params: RobotParameters, init: Mapping[str, f
 
 def _vertical_acc(m, d, ix: _Indices) -> float:
     mujoco.mj_forward(m, d)
-    if ix.variant == "equivalent":
+    if ix.level_yoke:
         return float(d.qacc[ix.v["Y"]])
     return float(d.qacc[ix.v_free + 1])
 
 
 def _set_height(m, d, ix: _Indices, Y: float):
-    if ix.variant == "equivalent":
+    if ix.level_yoke:
         d.qpos[ix.q["Y"]] = Y
     else:
         d.qpos[ix.q_free + 1] = Y
 
 
-def initialize(m: mujoco.MjModel, d: mujoco.MjData, params: RobotParameters, variant: str,
+def initialize(m: mujoco.MjModel, d: mujoco.MjData, params: RobotParameters, model: str = "paper",
                initial: Mapping[str, float] | None = None, settle_height: bool = True) -> None:
     """Set the initial state; the centre height is put at static contact equilibrium."""
-    ix = _Indices(m, variant)
+    ix = _Indices(m, model)
     init = dict(initial or {})
-    bad = set(init) - set(_INITIAL_KEYS)
+    bad = set(init) - set(initial_keys(ix.model))
     if bad:
-        raise ValueError(f"unknown initial-state keys {sorted(bad)}")
+        raise ValueError(f"unknown initial-state keys {sorted(bad)} for the {ix.model} model")
     _set_state(m, d, ix, params, init, params.R_s)
     if settle_height:
         lo, hi = params.R_s - 0.02 * params.R_s, params.R_s + 1e-9   # acc>0 at lo, <0 at hi
@@ -413,8 +458,9 @@ def initialize(m: mujoco.MjModel, d: mujoco.MjData, params: RobotParameters, var
 
 _OUTPUT_KEYS = ("phi", "theta", "psi", "beta", "X", "Z", "phi_dot", "theta_dot", "psi_dot",
                 "beta_dot", "X_dot", "Z_dot", "T_s_applied", "T_p_applied", "energy", "slip_speed",
-                "yoke_pitch", "yoke_pitch_dot", "hull_psi", "Y", "energy_full", "normal_force",
-                "tangential_force", "slip_speed_max", "normal_force_min", "contact_lost_steps")
+                "hull_psi", "Y", "energy_full", "normal_force", "tangential_force", "slip_speed_max",
+                "normal_force_min", "contact_lost_steps")
+_YOKE_PITCH_KEYS = ("alpha", "alpha_dot")      # the free-yoke model's
 
 
 def _zero_inputs(t: float) -> dict:
@@ -424,43 +470,46 @@ def _zero_inputs(t: float) -> dict:
 def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
              inputs: Callable[[float], Mapping[str, float]] | None = None, *,
              servo: bool = True, initial: Mapping[str, float] | None = None,
-             variant: str = "equivalent", contact: ContactSettings | None = None,
+             model: str = "paper", contact: ContactSettings | None = None,
              sample_dt: float = 0.01, progress: Callable[[float], None] | None = None,
              ) -> Trajectory:
     """Simulate the robot in MuJoCo and return signals sampled every ``sample_dt``.
 
-    params   -- RobotParameters (masses, radii, g, servo gains); default RobotParameters()
+    params   -- RobotParameters (masses, radii, g, servo gains, yoke-pitch spring
+                and damper); default RobotParameters()
     t_end    -- end time [s], an integer multiple of sample_dt
     inputs   -- callable t -> mapping with any of ``T_s``, ``T_p``, ``psi_dot_ref``,
                 ``beta_ref`` (the FMU inputs; missing keys are 0), evaluated at the
                 start of every step (t = n * timestep); None = all zero
     servo    -- True: the FMU's servo law (module docstring); False: T_s = T_s_in,
                 T_p = T_p_in (references ignored)
-    initial  -- any of phi, theta, psi, beta, X, Z, phi_dot, theta_dot, psi_dot,
-                beta_dot (paper's coordinates, default 0 = at rest, upright);
-                X_dot, Z_dot follow from the rolling constraints, the centre height
-                is the static contact equilibrium, the yoke pitch (free_yoke) is 0
-    variant  -- "equivalent" (paper's kinematics) or "free_yoke" (physical)
-    contact  -- ContactSettings; default ContactSettings() (the cross-check's)
+    initial  -- start values of the model's states (the FMU's names: phi, theta,
+                psi, beta, X, Z and their rates; the free-yoke model also alpha,
+                alpha_dot), default 0 = at rest, upright; X_dot, Z_dot follow from
+                the rolling constraints, the centre height is the static contact
+                equilibrium
+    model    -- the FMU's model: "paper" (the equivalent MJCF, the paper's
+                kinematics) or "free_yoke" / "free-yoke" (the physical MJCF)
+    contact  -- ContactSettings; default CROSSCHECK_CONTACT[model] (the cross-check's)
     sample_dt-- output interval, an integer multiple of contact.timestep
     progress -- optional callable(fraction in (0, 1]), called about 100 times
 
     Returned signals (length n+1, time = 0, sample_dt, ..., t_end):
       phi, theta, psi, beta, X, Z, phi_dot, theta_dot, psi_dot, beta_dot,
-      X_dot, Z_dot            -- paper's coordinates.  For free_yoke: phi, theta
-                                 and yoke_pitch from the YXZ decomposition of the
-                                 yoke orientation; psi, psi_dot = hull relative
-                                 to yoke (the motor/servo coordinate); beta
-                                 relative to the yoke; X, Z, X_dot, Z_dot of the
-                                 hull centre.
+      X_dot, Z_dot            -- the FMU model's coordinates.  For free_yoke:
+                                 phi, theta and alpha from the YXZ decomposition
+                                 of the yoke orientation; psi, psi_dot = hull
+                                 relative to yoke (the motor/servo coordinate);
+                                 beta relative to the yoke; X, Z, X_dot, Z_dot of
+                                 the hull centre.
+      alpha, alpha_dot         -- the yoke pitch (free_yoke only)
       T_s_applied, T_p_applied -- generalized forces of the actuators on psi, beta
       energy                   -- K + V with the paper's V = m_P g y_pend_rel
-                                 (datum at the sphere centre)
+                                 (datum at the sphere centre; no yoke-pitch spring)
       energy_full              -- K + V_paper + m_total g (Y - R_s): includes the
                                  potential of the centre height (soft contact)
       slip_speed               -- |v_centre + w_hull x (p_contact - centre)|
-      yoke_pitch, yoke_pitch_dot -- 0 for the equivalent model
-      hull_psi                 -- hull's own YXZ third angle (= psi + yoke_pitch)
+      hull_psi                 -- hull's own YXZ third angle (= psi + alpha)
       Y                        -- centre height
       normal_force, tangential_force -- contact force components on the hull [N]
       slip_speed_max, normal_force_min -- max slip / min normal force over every
@@ -469,14 +518,17 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
       contact_lost_steps       -- steps of that interval without contact force
     Its ``info``: ``wall_time_s`` and ``steps`` (MuJoCo steps).
     """
+    model = model_key(model)
     params = RobotParameters() if params is None else params
-    contact = ContactSettings() if contact is None else contact
+    contact = CROSSCHECK_CONTACT[model] if contact is None else contact
     if inputs is None:
         inputs = _zero_inputs
     p = params if servo else replace(params, k_psi_dot=0.0, k_beta=0.0, d_beta=0.0)
-    m = build_model(p, variant, contact)
+    m = build_model(p, model, contact)
     d = mujoco.MjData(m)
-    ix = _Indices(m, variant)
+    ix = _Indices(m, model)
+    level_yoke = ix.level_yoke
+    eq = equations.of(model)
 
     dt = m.opt.timestep
     nsub = int(round(sample_dt / dt))
@@ -486,45 +538,72 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     if abs(nsamp * sample_dt - t_end) > 1e-9 * max(1.0, t_end):
         raise ValueError(f"t_end={t_end} is not an integer multiple of sample_dt={sample_dt}")
 
-    initialize(m, d, params, variant, initial)
-    out = {k: np.zeros(nsamp + 1) for k in _OUTPUT_KEYS}
+    initialize(m, d, params, model, initial)
+    keys = _OUTPUT_KEYS if level_yoke else _OUTPUT_KEYS + _YOKE_PITCH_KEYS
+    out = {k: np.zeros(nsamp + 1) for k in keys}
 
     by_name = vars(params)  # the generated feed-forward reads m_P, g, R_p by name
     qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
     a_Ts, a_Tp, a_psi, a_beta = ix.a_Ts, ix.a_Tp, ix.a_psi, ix.a_beta
     q_beta = ix.q_beta
-    equivalent = variant == "equivalent"
-    if equivalent:
+    if level_yoke:
         q_theta = ix.q["theta"]
     else:
-        qf = ix.q_free
-        q_psi = ix.q_psi
-    sin, cos, asin = math.sin, math.cos, math.asin
+        qf, vf, q_psi, v_psi = ix.q_free, ix.v_free, ix.q_psi, ix.v_psi
+        k_alpha, d_alpha = params.k_alpha, params.d_alpha
+        spring = k_alpha != 0.0 or d_alpha != 0.0
+        yoke_torque = d.xfrc_applied[ix.yoke, 3:6]
+        R_hull = np.zeros(9)
+    sin, cos, asin, atan2 = math.sin, math.cos, math.asin, math.atan2
+    two_pi = 2.0 * math.pi
+    # the yoke pitch unwrapped from call to call (atan2 gives it in (-pi, pi]),
+    # so that the spring sees the FMU's continuous alpha
+    alpha_last = [float((initial or {}).get("alpha", 0.0))]
+
+    def yoke_angles():
+        """theta, alpha and the yoke's R02, R22 from qpos (MuJoCo's body frames
+        are those of the previous step until mj_step's own forward pass)."""
+        # yoke quaternion = hull quaternion * (rotation by -psi about z)
+        w0, x0, y0, z0 = qpos[qf + 3], qpos[qf + 4], qpos[qf + 5], qpos[qf + 6]
+        h = 0.5 * qpos[q_psi]
+        c, s = cos(h), -sin(h)
+        w = w0 * c - z0 * s
+        x = x0 * c + y0 * s
+        y = y0 * c - x0 * s
+        z = z0 * c + w0 * s
+        st = 2.0 * (w * x - y * z)          # sin(theta) = -R[1,2]
+        theta = asin(st if -1.0 < st < 1.0 else (1.0 if st > 0 else -1.0))
+        raw = atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
+        alpha = raw + two_pi * round((alpha_last[0] - raw) / two_pi)
+        alpha_last[0] = alpha
+        return theta, alpha, 2.0 * (x * z + w * y), 1.0 - 2.0 * (x * x + y * y)
 
     def set_controls(t: float):
         u = inputs(t)
         Ts = float(u.get("T_s", 0.0))
         Tp = float(u.get("T_p", 0.0))
+        if not level_yoke and (servo or spring):
+            theta, alpha, R02, R22 = yoke_angles()
         if servo:
             beta = qpos[q_beta]
-            if equivalent:
-                theta = qpos[q_theta]
+            # the exact gravity torque about the pendulum hinge (phi, psi do not enter)
+            if level_yoke:
+                Tp += eq.gravity_feedforward(by_name, (0.0, qpos[q_theta], 0.0, beta))
             else:
-                # yoke quaternion = hull quaternion * (rotation by -psi about z)
-                w0, x0, y0, z0 = qpos[qf + 3], qpos[qf + 4], qpos[qf + 5], qpos[qf + 6]
-                h = 0.5 * qpos[q_psi]
-                c, s = cos(h), -sin(h)
-                w = w0 * c - z0 * s
-                x = x0 * c + y0 * s
-                y = y0 * c - x0 * s
-                z = z0 * c + w0 * s
-                st = 2.0 * (w * x - y * z)          # sin(theta) = -R[1,2]
-                theta = asin(st if -1.0 < st < 1.0 else (1.0 if st > 0 else -1.0))
-            Tp += eq.gravity_feedforward(by_name, (0.0, theta, 0.0, beta))  # phi, psi do not enter
+                Tp += eq.gravity_feedforward(by_name, (0.0, theta, alpha, 0.0, beta))
             ctrl[a_psi] = float(u.get("psi_dot_ref", 0.0))
             ctrl[a_beta] = float(u.get("beta_ref", 0.0))
         ctrl[a_Ts] = Ts
         ctrl[a_Tp] = Tp
+        if not level_yoke and spring:
+            # alpha_dot = n . omega_yoke, omega_yoke = R_hull (omega_hull_local - psi_dot e_z)
+            nx, _, nz = yoke_pitch_axis(R02, R22)
+            mujoco.mju_quat2Mat(R_hull, qpos[qf + 3:qf + 7])
+            wx, wy, wz = qvel[vf + 3], qvel[vf + 4], qvel[vf + 5] - qvel[v_psi]
+            alpha_dot = (nx * (R_hull[0] * wx + R_hull[1] * wy + R_hull[2] * wz)
+                         + nz * (R_hull[6] * wx + R_hull[7] * wy + R_hull[8] * wz))
+            tau = -k_alpha * alpha - d_alpha * alpha_dot
+            yoke_torque[0], yoke_torque[1], yoke_torque[2] = tau * nx, 0.0, tau * nz
 
     omega = np.zeros(6)
     K_tmp = np.zeros(m.nv)
@@ -534,17 +613,17 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     def record(k: int, t: float):
         set_controls(t)
         mujoco.mj_forward(m, d)
-        Ryoke = d.xmat[ix.yoke].reshape(3, 3)
-        if equivalent:
-            q, v = ix.q, ix.v
-            phi, theta, pitch = qpos[q["phi"]], qpos[q["theta"]], 0.0
-            phid, thd, pitchd = qvel[v["phi"]], qvel[v["theta"]], 0.0
+        if level_yoke:
+            qa, va = ix.q, ix.v
+            phi, theta = qpos[qa["phi"]], qpos[qa["theta"]]
+            phid, thd = qvel[va["phi"]], qvel[va["theta"]]
         else:
-            phi, theta, pitch = yxz_angles(Ryoke)
+            phi, theta, alpha = yxz_angles(d.xmat[ix.yoke].reshape(3, 3))
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, ix.yoke, omega, 0)
-            phid, thd, pitchd = yxz_rates(phi, theta, omega[:3])
-        out["phi"][k], out["theta"][k], out["yoke_pitch"][k] = phi, theta, pitch
-        out["phi_dot"][k], out["theta_dot"][k], out["yoke_pitch_dot"][k] = phid, thd, pitchd
+            phid, thd, alphad = yxz_rates(phi, theta, omega[:3])
+            out["alpha"][k], out["alpha_dot"][k] = alpha, alphad
+        out["phi"][k], out["theta"][k] = phi, theta
+        out["phi_dot"][k], out["theta_dot"][k] = phid, thd
         out["psi"][k] = qpos[ix.q_psi]
         out["psi_dot"][k] = qvel[ix.v_psi]
         out["beta"][k] = qpos[ix.q_beta]
@@ -624,24 +703,27 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
         out["contact_lost_steps"][k] = lost
         if progress is not None and (k % report_every == 0 or k == nsamp):
             progress(k / nsamp)
-    two_pi = 2.0 * math.pi
 
     def unwrap_to(x: np.ndarray, x0: float) -> np.ndarray:   # continuous, x[0] near x0
         x = np.unwrap(x)
         return x + two_pi * round((x0 - x[0]) / two_pi)
 
-    if not equivalent:
+    alpha0 = 0.0
+    if not level_yoke:
         out["phi"] = unwrap_to(out["phi"], float((initial or {}).get("phi", 0.0)))
-        out["yoke_pitch"] = unwrap_to(out["yoke_pitch"], 0.0)
-    out["hull_psi"] = unwrap_to(out["hull_psi"], out["psi"][0] + out["yoke_pitch"][0])
+        out["alpha"] = unwrap_to(out["alpha"], float((initial or {}).get("alpha", 0.0)))
+        alpha0 = out["alpha"][0]
+    out["hull_psi"] = unwrap_to(out["hull_psi"], out["psi"][0] + alpha0)
     # k * sample_dt is the time of sample k up to rounding (it is k * nsub steps)
     return Trajectory(np.arange(nsamp + 1) * sample_dt, out,
                       {"wall_time_s": time.perf_counter() - t0, "steps": n})
 
 
-def simulate_scenario(scenario: Scenario, params: Mapping | None = None, **options) -> Trajectory:
-    """simulate() on a scenario with the FMU's parameter values (the scenario's
-    with `params` over them); options: those of simulate()."""
-    values = scenario.with_parameters(dict(params or {}))
+def simulate_scenario(scenario: Scenario, params: Mapping | None = None, model: str = "paper",
+                      **options) -> Trajectory:
+    """simulate() on a scenario with the model's FMU parameter values (the
+    scenario's with `params` over them); options: those of simulate()."""
+    model = model_key(model)
+    values = scenario.with_parameters(dict(params or {}), model=model)
     return simulate(RobotParameters.from_values(values), scenario.t_end, scenario.inputs_at,
-                    servo=bool(values["servo"]), initial=scenario.initial, **options)
+                    servo=bool(values["servo"]), initial=scenario.initial, model=model, **options)

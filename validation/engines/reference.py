@@ -5,8 +5,6 @@ the tests (an independent integrator and language) and the benchmarks.
 """
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -22,7 +20,7 @@ class Equations:
 
     def __init__(self, model: str = "paper"):
         self.model = interface.model(model)
-        self.eq = importlib.import_module(f"{equations.__name__}.{self.model.key}")
+        self.eq = equations.of(self.model.key)
         self.state_names = [v.name for v in self.model.slot_members("state")]
         ix = {name: i for i, name in enumerate(self.state_names)}
         n = len(self.eq.ANGLES)
