@@ -1,5 +1,6 @@
 <!--
-  Pendulum-actuated spherical robot: PHYSICAL ("free yoke") model.
+  Pendulum-actuated spherical robot: PHYSICAL ("free yoke") model, the MuJoCo
+  model of the SphericalRobotFreeYoke FMU (the cross-check's `--model free-yoke`).
 
   Same bodies, masses, inertias and actuators as spherical_robot.xml, but without
   the paper's level-yoke assumption:
@@ -9,8 +10,10 @@
                of the HULL relative to the YOKE, i.e. G_R_H = G_R_Yoke R_Z(psi) exactly
                as in the paper, and the generalized force on the joint is T_s.
                The yoke can now pitch about the drive axis (the paper forbids it);
-               its orientation is decomposed as G_R_Yoke = R_Y(phi) R_X(theta) R_Z(yoke_pitch).
-    pendulum : child of the yoke, hinge `beta` about the yoke x axis.
+               its orientation is decomposed as the FMU's G_R_Y = R_Y(phi) R_X(theta) R_Z(alpha).
+    pendulum : child of the yoke, hinge `beta` about the yoke x axis: G_R_P = G_R_Y R_X(beta).
+  The FMU's yoke-pitch spring and damper (k_alpha, d_alpha) have no joint here (alpha is
+  not a joint coordinate): validation/engines/mujoco.py applies them as a torque on the yoke.
   Y axis up.  All parameter values are placeholders overwritten by
   validation/engines/mujoco.py (build_model); see spherical_robot.xml for the inertias
   and the pendulum's 1e-9 * m_P R_p^2 inertia epsilon.

@@ -327,6 +327,15 @@ def test_free_yoke_pitch_oscillation_with_spring_and_damper():
         assert abs(decay - sigma) < 5e-3 * max(sigma, 1.0)
 
 
+def test_an_unstable_simulation_is_an_error():
+    """The yoke-pitch damper is explicit: far too large a d_alpha for the step makes
+    MuJoCo reset its state, which simulate reports instead of returning the reset run."""
+    sc = scenarios.Scenario("turning, 6 s", "", 6.0, scenarios.TURNING.parameters, {}, scenarios.TURNING.schedule)
+    with pytest.raises(RuntimeError, match="unstable"):
+        ms.simulate_scenario(sc, {"d_alpha": 60.0}, model="free_yoke")
+    assert np.isfinite(ms.simulate_scenario(sc, {"d_alpha": 30.0}, model="free_yoke")["alpha"]).all()
+
+
 def test_rocking_frequency():
     """beta held by the servo, theta0 = 2 deg: omega^2 = m_P g R_p / I_contact."""
     Ic = (2 / 3 * P.m_H * P.R_s**2 + 0.25 * P.m_Y * P.R_s**2 + P.m_P * P.R_p**2 / 3

@@ -1,8 +1,9 @@
 """MuJoCo, the cross-check's independent engine, on the models of mujoco_model/.
 
-Two MuJoCo models live in ``mujoco_model/``:
+Two MuJoCo models live in ``mujoco_model/``, one for each FMU's model (the
+``model`` argument, interface.MODELS' keys):
 
-``equivalent`` (``spherical_robot.xml``)
+``paper``: the equivalent model (``spherical_robot.xml``)
     The paper's own kinematics: a yoke body with slide joints X, Y (vertical,
     free: the floor carries the weight), Z along the world axes, a hinge ``phi``
     about the world vertical Y and a hinge ``theta`` about the yoke x axis.
@@ -15,17 +16,32 @@ Two MuJoCo models live in ``mujoco_model/``:
     contact (MuJoCo's soft frictional contact instead of the paper's ideal
     rolling constraints) differs from the paper's model.
 
-``free_yoke`` (``spherical_robot_free_yoke.xml``)
-    The physical system: the hull is a free body, the yoke hangs on the hinge
-    ``psi`` about the drive axis (axis (0,0,-1), so that the joint coordinate is
-    the rotation of the hull relative to the yoke, as the paper's psi), and the
-    pendulum on hinge ``beta``.  The yoke may pitch about the drive axis, which
-    the paper forbids.  Its orientation is decomposed as
-    ``G_R_Yoke = R_Y(phi) R_X(theta) R_Z(yoke_pitch)``.
+``free_yoke``: the free-yoke model (``spherical_robot_free_yoke.xml``)
+    The physical system, the SphericalRobotFreeYoke FMU's: the hull is a free
+    body, the yoke hangs on the hinge ``psi`` about the drive axis (axis
+    (0,0,-1), so that the joint coordinate is the rotation of the hull relative
+    to the yoke, the FMU's psi: G_R_H = G_R_Y R_Z(psi)), and the pendulum on
+    hinge ``beta`` (G_R_P = G_R_Y R_X(beta)).  The yoke may pitch about the
+    drive axis, which the paper forbids; the FMU's phi, theta, alpha are the
+    YXZ decomposition of its orientation, ``G_R_Y = R_Y(phi) R_X(theta)
+    R_Z(alpha)``, and their rates come from its angular velocity (the tests
+    check both against the FMU's rotation matrices to 1e-12).  The FMU's
+    yoke-pitch spring and damper, the generalised force
+    ``Q = -k_alpha alpha - d_alpha alpha_dot`` on alpha alone, is a torque
+    ``Q n`` on the yoke with n = (sin phi, 0, cos phi) / cos theta
+    (yoke_pitch_axis: the axis whose torque does work on alpha and on no other
+    coordinate), applied through xfrc_applied before every step.  Explicit, so
+    a large damper needs a small step: on the turning manoeuvre at 0.5 ms,
+    d_alpha = 30 N.m.s/rad runs and 60 diverges (simulate raises on MuJoCo's
+    instability warning), k_alpha up to 2e5 N.m/rad runs.
 
 Servo implementation (``servo=True``) -- reproduces the FMU's law
     T_s = T_s_in + k_psi_dot (psi_dot_ref - psi_dot)
-    T_p = T_p_in + m_P g R_p sin(theta + beta) + k_beta (beta_ref - beta) - d_beta beta_dot
+    T_p = T_p_in + tau_g + k_beta (beta_ref - beta) - d_beta beta_dot
+with tau_g the model's exact gravity torque about the pendulum hinge (the
+generated gravity_feedforward: m_P g R_p sin(theta + beta) in the paper's
+model, m_P g R_p (sin theta cos beta + cos alpha cos theta sin beta) in the
+free-yoke model).
 With the default gains the closed loops have time constants of ~0.3-1 ms
 (d_beta / I_beta ~ 3700 1/s, k_psi_dot / I_psi ~ 1000-5000 1/s), so an explicit
 velocity feedback is unstable for timesteps above ~0.5 ms.  Therefore:
@@ -37,10 +53,9 @@ velocity feedback is unstable for timesteps above ~0.5 ms.  Therefore:
   implicitly, so the damping stays stable at any timestep.
 * the feed-forward terms are explicit ``<motor>`` actuators whose ctrl is set
   before every single step from the current state: ``T_s_motor`` = T_s_in and
-  ``T_p_motor`` = T_p_in + m_P g R_p sin(theta + beta).  The gravity
+  ``T_p_motor`` = T_p_in + tau_g.  The gravity
   feed-forward is evaluated with the same state as MuJoCo's own gravity in that
-  step (in the equivalent model it cancels the pendulum's gravity torque on
-  beta exactly).
+  step (it cancels the pendulum's gravity torque on beta exactly).
 With ``servo=False`` the servo actuators get zero gains and the motors carry
 T_s_in, T_p_in only.  The reported ``T_s_applied`` / ``T_p_applied`` are MuJoCo's
 actuator generalized forces on psi / beta evaluated at the sample's state,
@@ -71,8 +86,12 @@ default ``ContactSettings()``: ``discrete``, solref timeconst 1e-6 (refsafe left
 on: the discrete integrator then substitutes the stiffest row the step can
 resolve), elliptic cone, friction 100 (ideal rolling needs |F_t|/F_n up to ~38
 in the turning manoeuvre's servo transients), timestep 1 ms: the coarsest
-setting of the contact study (crosscheck.contact_study, which measures the
-numbers) that meets the cross-check's bar, and so the one the cross-check runs.
+setting of the paper's model's contact study (crosscheck.contact_study, which
+measures the numbers) that meets the cross-check's bar, and so the one its
+cross-check runs.  The free-yoke model's discrepancy at that contact is first
+order in the step (the integrator's error: its free body hardly slips), 1.3 deg
+of heading at 1 ms, so its cross-check runs the same contact at 0.5 ms, the
+coarsest step of its own study that meets the bar (CROSSCHECK_CONTACT).
 
 Sampling: every ``sample_dt`` (which must be an integer multiple of the
 timestep, otherwise ``ValueError``) the state is recorded after
@@ -80,8 +99,8 @@ timestep, otherwise ``ValueError``) the state is recorded after
 steps, so input discontinuities (e.g. a step at t = 5 s) happen at exactly the
 same step for every run.
 
-Initial state: the paper's coordinates (default all zero: at rest, upright);
-X_dot and Z_dot are set from the paper's rolling constraints and the centre
+Initial state: the FMU model's coordinates (default all zero: at rest, upright);
+X_dot and Z_dot are set from the model's rolling constraints and the centre
 height is set to the static contact equilibrium (vertical acceleration zero,
 found by bisection), so that the soft contact does not start with a bounce.
 """
@@ -677,6 +696,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
             return hypot(ev[1], ev[2]), ef[0]
         return hypot(ev[0] - ev[1], ev[2] - ev[3]) * inv2mu, ef[0] + ef[1] + ef[2] + ef[3]
 
+    bad_qacc = mujoco.mjtWarning.mjWARN_BADQACC
     t0 = time.perf_counter()
     step = mujoco.mj_step
     record(0, 0.0)
@@ -697,6 +717,9 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                 smax = sl
             if fn < fmin:
                 fmin = fn
+        if d.warning[bad_qacc].number:
+            raise RuntimeError(f"MuJoCo's simulation became unstable before t = {n * dt:g} s (its "
+                               "accelerations were not finite and it reset the state)")
         record(k, n * dt)
         out["slip_speed_max"][k] = max(smax, out["slip_speed"][k])
         out["normal_force_min"][k] = min(fmin, out["normal_force"][k])
