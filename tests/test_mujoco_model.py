@@ -51,6 +51,17 @@ def test_joint_names_and_only_hull_collides():
         np.testing.assert_allclose(m.opt.gravity, [0.0, -P.g, 0.0])
 
 
+def _assert_bodies_at(d, RY, psi, beta, centre):
+    """MuJoCo's bodies where the model's matrices put them, to 1e-12: yoke G_R_Y = RY, hull
+    G_R_Y R_Z(psi), pendulum G_R_Y R_X(beta) with its centre of mass at centre + G_R_P (0, -R_p, 0)."""
+    np.testing.assert_allclose(d.body("yoke").xmat.reshape(3, 3), RY, atol=1e-12)
+    np.testing.assert_allclose(d.body("hull").xmat.reshape(3, 3), RY @ rot_z(psi), atol=1e-12)
+    np.testing.assert_allclose(d.body("pendulum").xmat.reshape(3, 3), RY @ rot_x(beta), atol=1e-12)
+    np.testing.assert_allclose(d.body("hull").xpos, centre, atol=1e-12)
+    np.testing.assert_allclose(d.body("pendulum").xipos,
+                               np.array(centre) + RY @ rot_x(beta) @ [0.0, -P.R_p, 0.0], atol=1e-12)
+
+
 def test_equivalent_kinematics_are_the_papers():
     """MuJoCo composes phi then theta as G_R_Y = R_Y(phi) R_X(theta) (not R_X R_Y),
     hull = G_R_Y R_Z(psi), pendulum = G_R_Y R_X(beta), COM at centre + G_R_P (0,-R_p,0),
@@ -65,12 +76,7 @@ def test_equivalent_kinematics_are_the_papers():
             d.qpos[m.joint(n).qposadr[0]] = v
         mujoco.mj_forward(m, d)
         RY = rot_y(phi) @ rot_x(th)
-        np.testing.assert_allclose(d.body("yoke").xmat.reshape(3, 3), RY, atol=1e-12)
-        np.testing.assert_allclose(d.body("hull").xmat.reshape(3, 3), RY @ rot_z(psi), atol=1e-12)
-        np.testing.assert_allclose(d.body("pendulum").xmat.reshape(3, 3), RY @ rot_x(be), atol=1e-12)
-        np.testing.assert_allclose(d.body("hull").xpos, [X, Y, Z], atol=1e-12)
-        np.testing.assert_allclose(d.body("pendulum").xipos,
-                                   np.array([X, Y, Z]) + RY @ rot_x(be) @ [0.0, -P.R_p, 0.0], atol=1e-12)
+        _assert_bodies_at(d, RY, psi, be, (X, Y, Z))
     # the other order would be wrong: make sure the test can tell
     assert np.abs(rot_y(0.7) @ rot_x(-0.4) - rot_x(-0.4) @ rot_y(0.7)).max() > 0.1
 
@@ -206,12 +212,7 @@ def test_free_yoke_kinematics_are_the_fmus():
         d.qpos[m.joint("psi").qposadr[0]] = psi
         d.qpos[m.joint("beta").qposadr[0]] = be
         mujoco.mj_forward(m, d)
-        np.testing.assert_allclose(d.body("yoke").xmat.reshape(3, 3), RY, atol=1e-12)
-        np.testing.assert_allclose(d.body("hull").xmat.reshape(3, 3), RY @ rot_z(psi), atol=1e-12)
-        np.testing.assert_allclose(d.body("pendulum").xmat.reshape(3, 3), RY @ rot_x(be), atol=1e-12)
-        np.testing.assert_allclose(d.body("hull").xpos, [X, Y, Z], atol=1e-12)
-        np.testing.assert_allclose(d.body("pendulum").xipos,
-                                   np.array([X, Y, Z]) + RY @ rot_x(be) @ [0.0, -P.R_p, 0.0], atol=1e-12)
+        _assert_bodies_at(d, RY, psi, be, (X, Y, Z))
         np.testing.assert_allclose(ms.yxz_angles(d.body("yoke").xmat.reshape(3, 3)), (phi, th, alpha), atol=1e-12)
         # velocities: the engine's start state from the FMU's rates, against vee(R_dot R^T)
         rates = dict(zip(("phi_dot", "theta_dot", "alpha_dot", "psi_dot", "beta_dot"), rng.uniform(-2, 2, 5)))
