@@ -45,6 +45,10 @@ def crosscheck_case(model: str = "paper") -> str:
     raise LookupError(f"the cross-check's contact setting of the {model} model is not in its study")
 
 
+# the paper's model's (bench.py names the setting its MuJoCo runs at)
+CROSSCHECK_CASE = crosscheck_case("paper")
+
+
 def file_name(model: str = "paper") -> str:
     """Where `contact-study` writes the model's study (and docs/ holds it)."""
     return "contact_study.md" if model == "paper" else f"contact_study_{model}.md"
