@@ -328,9 +328,10 @@ def test_free_yoke_pitch_oscillation_with_spring_and_damper():
         assert abs(decay - sigma) < 5e-3 * max(sigma, 1.0)
 
 
-def test_an_unstable_simulation_is_an_error():
+def test_an_unstable_simulation_is_an_error(tmp_path, monkeypatch):
     """The yoke-pitch damper is explicit: far too large a d_alpha for the step makes
     MuJoCo reset its state, which simulate reports instead of returning the reset run."""
+    monkeypatch.chdir(tmp_path)      # MuJoCo logs the warning to MUJOCO_LOG.TXT in the working folder
     sc = scenarios.Scenario("turning, 6 s", "", 6.0, scenarios.TURNING.parameters, {}, scenarios.TURNING.schedule)
     with pytest.raises(RuntimeError, match="unstable"):
         ms.simulate_scenario(sc, {"d_alpha": 60.0}, model="free_yoke")
