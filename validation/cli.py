@@ -118,11 +118,11 @@ def cmd_simulate(args) -> int:
 def cmd_crosscheck(args) -> int:
     from . import crosscheck
     out = Path(args.out)
-    scenario, params = _scenario_and_parameters(args.scenario, args.set)
-    fmu = _fmu_or_build(args, out)
-    mujoco_only = _parse_sets(args.mujoco_set)
-    result = crosscheck.crosscheck(fmu, scenario, out, params, variant=args.mujoco_model,
-                                   mujoco_overrides=mujoco_only)
+    model = _model(args)
+    scenario, params = _scenario_and_parameters(args.scenario, args.set, model)
+    fmu = _fmu_or_build(args, out, model=model)
+    mujoco_only = _parse_sets(args.mujoco_set, model)
+    result = crosscheck.crosscheck(fmu, scenario, out, params, mujoco_overrides=mujoco_only)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, figures and {out / 'crosscheck.rrd'}")
     if result["passed"] is False:
@@ -135,11 +135,13 @@ def cmd_contact_study(args) -> int:
     from .crosscheck import contact_study
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fmu = _fmu_or_build(args, out)
+    model = _model(args)
+    fmu = _fmu_or_build(args, out, model=model)
     rows = contact_study.run(fmu, progress=True)
     text = contact_study.document(rows)
-    (out / "contact_study.md").write_text(text)
-    (out / "contact_study.json").write_text(json.dumps(rows, indent=2, default=float))
+    path = out / contact_study.file_name(model)
+    path.write_text(text)
+    path.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=float))
     print(text)
     return 0
 
@@ -224,8 +226,11 @@ def main(argv=None) -> int:
     p = sub.add_parser("crosscheck", help="run a scenario through the FMU and MuJoCo; report the discrepancies")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
     p.add_argument("--out", default="out/crosscheck")
-    p.add_argument("--fmu", help="the FMU to check (default: build one)")
-    p.add_argument("--mujoco-model", choices=("equivalent", "free_yoke"), default="equivalent")
+    p.add_argument("--model", choices=model_options(),
+                   help="the FMU's model and its MuJoCo model: paper (spherical_robot.xml, the "
+                        "equivalent model) or free-yoke (spherical_robot_free_yoke.xml); default: "
+                        "paper, or the model of --fmu")
+    p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="parameter or start value, applied to both engines")
     p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
@@ -234,7 +239,8 @@ def main(argv=None) -> int:
 
     p = sub.add_parser("contact-study", help="MuJoCo contact settings vs discrepancy to the FMU (turning)")
     p.add_argument("--out", default="out/contact-study")
-    p.add_argument("--fmu", help="the FMU to check (default: build one)")
+    p.add_argument("--model", choices=model_options(), help="whose study (as crosscheck)")
+    p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
     p.set_defaults(func=cmd_contact_study)
 
     p = sub.add_parser("view", help="open a cross-check recording in the Rerun viewer")
@@ -251,8 +257,7 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="a short smoke run (6 s manoeuvre, one repeat)")
     p.add_argument("--repeats", type=int, help="repeats per engine (median reported; default 5, slow engines 3)")
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
-    from .codegen.interface import MODELS
-    p.add_argument("--model", choices=[k.replace("_", "-") for k in MODELS],
+    p.add_argument("--model", choices=model_options(),
                    help="only this model (default: every model, each in every table)")
     p.set_defaults(func=cmd_bench)
 
