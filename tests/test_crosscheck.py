@@ -86,7 +86,7 @@ def test_a_wrong_parameter_on_one_side_fails_the_check(model_fmus, tmp_path, mod
 
 
 def test_the_fmu_must_hold_the_model(model_fmus, tmp_path):
-    with pytest.raises(SystemExit, match="holds the paper model"):
+    with pytest.raises(SystemExit, match="holds the model paper"):
         cli.main(["crosscheck", "--model", "free-yoke", "--fmu", str(model_fmus["paper"]), "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="k_alpha: unknown"):
         cli.main(["crosscheck", "--fmu", str(model_fmus["paper"]), "--out", str(tmp_path), "--set", "k_alpha=1"])
