@@ -8,7 +8,7 @@
 /* The models' mass matrices are at most this big (the free-yoke model's is 5x5). */
 #define SR_SPD_MAX 8
 
-static int cholesky(int n, const double *A, double *L)
+static inline int cholesky(int n, const double *A, double *L)
 {
     double scale = 0.0;
     for (int i = 0; i < n; i++) scale = fmax(scale, fabs(A[i * n + i]));
@@ -28,7 +28,7 @@ static int cholesky(int n, const double *A, double *L)
     return 0;
 }
 
-static void cholesky_solve(int n, const double *L, double *b, int stride)
+static inline void cholesky_solve(int n, const double *L, double *b, int stride)
 {
     double y[SR_SPD_MAX];
     for (int i = 0; i < n; i++) {
@@ -43,21 +43,42 @@ static void cholesky_solve(int n, const double *L, double *b, int stride)
     }
 }
 
-int sr_spd_solve(int n, const double *A, const double *b, double *x)
+static inline int spd_solve(int n, const double *A, const double *b, double *x)
 {
     double L[SR_SPD_MAX * SR_SPD_MAX];
-    if (n < 1 || n > SR_SPD_MAX || cholesky(n, A, L) != 0) return -1;
+    if (cholesky(n, A, L) != 0) return -1;
     for (int i = 0; i < n; i++) x[i] = b[i];
     cholesky_solve(n, L, x, 1);
     return 0;
 }
 
-int sr_spd_solve_many(int n, const double *A, double *B, int nrhs)
+static inline int spd_solve_many(int n, const double *A, double *B, int nrhs)
 {
     double L[SR_SPD_MAX * SR_SPD_MAX];
-    if (n < 1 || n > SR_SPD_MAX || cholesky(n, A, L) != 0) return -1;
+    if (cholesky(n, A, L) != 0) return -1;
     for (int c = 0; c < nrhs; c++) cholesky_solve(n, L, B + c, nrhs);
     return 0;
+}
+
+/* The models' sizes get their own copies with n a constant, which the compiler unrolls:
+   with n known only at run time the solves took a quarter of the right-hand side and
+   Jacobian (callgrind). Same operations in the same order either way. */
+int sr_spd_solve(int n, const double *A, const double *b, double *x)
+{
+    switch (n) {
+    case 4: return spd_solve(4, A, b, x);
+    case 5: return spd_solve(5, A, b, x);
+    default: return n >= 1 && n <= SR_SPD_MAX ? spd_solve(n, A, b, x) : -1;
+    }
+}
+
+int sr_spd_solve_many(int n, const double *A, double *B, int nrhs)
+{
+    switch (n) {
+    case 4: return spd_solve_many(4, A, B, nrhs);
+    case 5: return spd_solve_many(5, A, B, nrhs);
+    default: return n >= 1 && n <= SR_SPD_MAX ? spd_solve_many(n, A, B, nrhs) : -1;
+    }
 }
 
 int sr_lu_factor(double *A, int n, int *pivot)
