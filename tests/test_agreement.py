@@ -1,4 +1,4 @@
-"""FMI 2 and FMI 3 give the same trajectories, bit for bit; Co-Simulation (embedded RODAS),
+"""FMI 2 and FMI 3 give the same trajectories, bit for bit; Co-Simulation (embedded RODASP),
 Model Exchange (FMPy's CVODE) and the scipy reference (Radau) agree at tight tolerances for
 random parameters, start states and piecewise-constant torques. Each check runs on every
 model: the paper's and the free-yoke one (whose yoke pitch alpha, its rate and its spring

@@ -146,3 +146,62 @@ def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(studies, mod
     coarsest = contact_study.coarsest_passing(list(study.values()))
     assert coarsest == contact_study.crosscheck_case(model)
     assert study[coarsest]["contact"] == dataclasses.asdict(mujoco_engine.CROSSCHECK_CONTACT[model])
+
+
+def test_the_recording_agrees_with_the_summary_and_metrics(turning):
+    """The slip maximum in the recording (per-interval maximum over every MuJoCo step),
+    the summary and metrics.json are one number; the figures are images in the
+    recording and its summary links to no file; the MuJoCo robot is drawn beside the FMU's."""
+    import re
+    import numpy as np
+    from rrd_reading import Recording
+    from spherical_robot.crosscheck import SEPARATION_RADII
+    model, out, _ = turning
+    written = json.loads((out / "metrics.json").read_text())
+    rec = Recording(out / "crosscheck.rrd")
+    _, interval_max = rec.column("/mujoco/slip_speed/interval_max", "Scalars:scalars")
+    assert float(np.max(interval_max)) == written["max_slip_speed"]
+    _, samples = rec.column("/mujoco/slip_speed/sample", "Scalars:scalars")
+    assert np.all(interval_max >= samples)
+    text = rec.static["/summary"]["TextDocument:text"][0]
+    assert f"max {written['max_slip_speed']:.3e} m/s" in text
+    assert f"max {written['max_slip_speed']:.3e} m/s" in (out / "report.md").read_text()
+    assert not re.search(r"!\[[^\]]*\]\((?![a-z]+:)", text)           # no relative image link
+    assert "![eight_panels](eight_panels.png)" in (out / "report.md").read_text()
+    for name in ("eight_panels", "discrepancy"):
+        assert rec.static[f"/figures/{name}"]["EncodedImage:media_type"] == ["image/png"]
+    R_s = written["parameters"]["R_s"]
+    np.testing.assert_allclose(rec.static["/world/mujoco"]["Transform3D:translation"],
+                               [[0, 0, SEPARATION_RADII * R_s]])
+    np.testing.assert_allclose(rec.static["/world/fmu"]["Transform3D:translation"], [[0, 0, 0]])
+    for s, tol in written["tolerances"].items():
+        _, upper = rec.column(f"/discrepancy/{s}/tolerance_upper", "Scalars:scalars")
+        assert upper[0] == pytest.approx(tol * (180 / math.pi if s in ("phi", "theta", "alpha") else 1))
+
+
+def test_the_report_reads_well(turning):
+    model, out, _ = turning
+    report = (out / "report.md").read_text()
+    assert "RODASP" in report and "RODAS " not in report
+    assert "{'timestep'" not in report and "integrator discrete, step " in report
+    step = mujoco_engine.CROSSCHECK_CONTACT[model].timestep * 1e3
+    assert f"step {step:g} ms" in report
+
+
+def test_the_study_row_of_the_crosscheck_setting_is_the_crosscheck(turning, model_fmus):
+    """The contact study's row of the cross-check's setting runs exactly what the
+    cross-check runs: the same numbers, to the last bit."""
+    model, _, result = turning
+    label = contact_study.crosscheck_case(model)
+    (row,) = contact_study.run(model_fmus[model], settings={label: mujoco_engine.CROSSCHECK_CONTACT[model]})
+    assert row["max_abs_error"] == result["max_abs_error"]
+    assert row["max_slip_speed"] == result["max_slip_speed"]
+
+
+@pytest.mark.parametrize("model", ["paper", "free_yoke"])
+def test_the_study_rows_are_in_order_of_step(model):
+    """The stiffness ladder at 0.2 ms, then the stiffest contact from the largest step to the smallest."""
+    rows = list(contact_study.cases(model).items())
+    stiffest = [c.timestep for label, c in rows if label.startswith("discrete, solref 1e-6")]
+    assert stiffest == sorted(stiffest, reverse=True) and 2e-4 in stiffest
+    assert [label for label, _ in rows[:4]] == ["MuJoCo default contact, dt 2 ms", *STIFFNESS[:3]]

@@ -58,11 +58,36 @@ def data():
     return synthetic()
 
 
+TOLERANCES = {"phi": math.radians(1.0), "X": 0.02}
+
+
+def slip_max_of(slip):
+    return 3.0 * slip          # the maximum over the steps of each interval, above the sample
+
+
+def _png(path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = plt.figure(figsize=(1, 1))
+    fig.savefig(path, dpi=20)
+    plt.close(fig)
+    return path
+
+
 @pytest.fixture(scope="module")
-def recording(data, tmp_path_factory):
+def figures(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("png")
+    return {"eight_panels": _png(folder / "eight_panels.png"), "discrepancy": _png(folder / "discrepancy.png")}
+
+
+@pytest.fixture(scope="module")
+def recording(data, tmp_path_factory, figures):
     runs, errors, slip = data
     path = tmp_path_factory.mktemp("rrd") / "sub" / "crosscheck.rrd"
-    returned = rerun_log.log_crosscheck(path, runs, errors, slip, SUMMARY, PARAMS, title="crosscheck synthetic")
+    returned = rerun_log.log_crosscheck(path, runs, errors, slip, SUMMARY, PARAMS, title="crosscheck synthetic",
+                                        slip_speed_max=slip_max_of(slip), tolerances=TOLERANCES,
+                                        figures=figures)
     assert Path(returned) == path and path.is_file() and path.stat().st_size > 0
     return Recording(path)
 
@@ -118,10 +143,28 @@ def test_discrepancy_and_slip_series(recording, data):
         np.testing.assert_allclose(values, errors[s] * SCALE[s], atol=1e-12)
         assert f"[{UNIT[s]}]" in recording.static[f"/discrepancy/{s}"]["SeriesLines:names"][0]
         assert s in recording.static[f"/discrepancy/{s}"]["SeriesLines:names"][0]
-    times, values = recording.column("/mujoco/slip_speed", "Scalars:scalars")
+    times, values = recording.column("/mujoco/slip_speed/sample", "Scalars:scalars")
     np.testing.assert_array_equal(times, ns(t))
     np.testing.assert_allclose(values, slip, rtol=1e-15)
-    assert "m/s" in recording.static["/mujoco/slip_speed"]["SeriesLines:names"][0]
+    assert "m/s" in recording.static["/mujoco/slip_speed/sample"]["SeriesLines:names"][0]
+    assert "10 ms samples" in recording.static["/mujoco/slip_speed/sample"]["SeriesLines:names"][0]
+
+
+def test_slip_per_interval_maximum(recording, data):
+    """The maximum over every MuJoCo step of each interval is what the summary's
+    maximum is: logged beside the samples, named so, and kept at its peaks
+    when the viewer aggregates a zoomed-out plot."""
+    runs, _, slip = data
+    times, values = recording.column("/mujoco/slip_speed/interval_max", "Scalars:scalars")
+    np.testing.assert_array_equal(times, ns(runs["fmu"]["time"]))
+    np.testing.assert_allclose(values, slip_max_of(slip), rtol=1e-15)
+    static = recording.static["/mujoco/slip_speed/interval_max"]
+    assert "max over every MuJoCo step of each 10 ms interval" in static["SeriesLines:names"][0]
+    assert static["SeriesLines:aggregation_policy"] == [rr.components.AggregationPolicy.Max.value]
+    views, _, _ = _blueprint(recording)
+    (name,) = [v["ViewBlueprint:display_name"][0] for v in views.values()
+               if v["ViewBlueprint:space_origin"] == ["mujoco/slip_speed"]]
+    assert "max over every MuJoCo step of each 10 ms interval" in name
 
 
 def test_series_are_sent_as_columns(recording):
@@ -155,6 +198,25 @@ def test_3d_entities_of_both_engines(recording):
     colors = [recording.static[f"/world/{e}/hull"]["Ellipsoids3D:colors"] for e in ENGINES]
     assert colors[0] != colors[1]
 
+
+def test_each_robot_carries_its_name(recording, data):
+    """A label over each robot, shown, in its colour, following the hull centre."""
+    runs, _, _ = data
+    for e in ENGINES:
+        static = recording.static[f"/world/{e}/name"]
+        assert static["Points3D:labels"] == [rerun_log.ENGINE_LABELS[e]]
+        assert static["Points3D:show_labels"] == [True]
+        assert static["Points3D:colors"] == recording.static[f"/world/{e}/hull"]["Ellipsoids3D:colors"]
+        _, translation = recording.column(f"/world/{e}/name", "Transform3D:translation")
+        np.testing.assert_allclose(translation[:, 0], runs[e]["X"], atol=1e-6)
+
+
+def test_signal_lines_of_the_engines_differ_in_width(recording):
+    """The FMU's line is wide and under MuJoCo's narrow one: where they agree both show."""
+    for s in rerun_log.SIGNALS:
+        fmu, mj = (recording.static[f"/signals/{s}/{e}"] for e in ENGINES)
+        assert fmu["SeriesLines:widths"][0] > 2 * mj["SeriesLines:widths"][0]
+        assert fmu["SeriesLines:colors"] != mj["SeriesLines:colors"]
 
 def test_trajectory_is_the_contact_path(recording, data):
     runs, _, _ = data
@@ -222,8 +284,13 @@ def test_long_runs_subsample_the_3d_scene_only(tmp_path):
     assert 500 <= len(times) <= rerun_log.MAX_3D_FRAMES
     assert times[0] == 0 and times[-1] == ns(runs["fmu"]["time"][-1])
     assert np.all(np.diff(times) > 0)
-    # side by side: the second engine is shifted along world z
+    # side by side: the second engine is shifted along world z, and its name and the 3D view say so
     np.testing.assert_allclose(rec.static["/world/mujoco"]["Transform3D:translation"], [[0, 0, 1.0]])
+    assert rec.static["/world/mujoco/name"]["Points3D:labels"] == ["MuJoCo (+1 m in Z)"]
+    views, _, _ = _blueprint(rec)
+    (title,) = [v["ViewBlueprint:display_name"][0] for v in views.values()
+                if v["ViewBlueprint:space_origin"] == ["world"]]
+    assert title == "3D: FMU (blue) vs MuJoCo (orange, drawn +1 m along Z)"
 
 
 def test_frame_indices():
@@ -241,6 +308,55 @@ def test_summary_is_markdown(recording):
     assert doc["TextDocument:media_type"] == ["text/markdown"]
 
 
+def test_figures_are_images_and_the_summary_links_none(tmp_path, data, figures, recording):
+    """The figures are PNG images in the recording, each in a tab beside the summary;
+    a relative image link (a file beside the report) is left out of the logged summary."""
+    for name, png in figures.items():
+        static = recording.static[f"/figures/{name}"]
+        blob = static["EncodedImage:blob"]
+        assert bytes(blob[0] if isinstance(blob[0], list) else blob) == png.read_bytes()
+        assert static["EncodedImage:media_type"] == ["image/png"]
+    views, containers, _ = _blueprint(recording)
+    tabs = [c for c in containers.values()
+            if c["ContainerBlueprint:container_kind"] == [rrb.components.ContainerKind.Tabs.value]]
+    (tab,) = tabs
+    assert [views[v]["ViewBlueprint:space_origin"][0] for v in tab["ContainerBlueprint:contents"]] == [
+        "summary", "figures/eight_panels", "figures/discrepancy"]
+    runs, errors, slip = data
+    linked = SUMMARY + "\n## Figures\n\n![eight_panels](eight_panels.png)\n![x](sub/x.png)\n" \
+                       "![web](https://example.org/a.png)\n"
+    text = Recording(rerun_log.log_crosscheck(tmp_path / "l.rrd", runs, errors, slip, linked, PARAMS)
+                     ).static["/summary"]["TextDocument:text"][0]
+    assert "](eight_panels.png)" not in text and "](sub/x.png)" not in text
+    assert "![web](https://example.org/a.png)" in text and "eight_panels" in text
+
+
+def test_discrepancy_views_one_per_unit_with_the_tolerances(recording, data):
+    """One discrepancy view per unit (deg, rad/s, m), each with room above the data
+    for its legend; the tolerances drawn as +- lines in the signal's view."""
+    runs, errors, _ = data
+    views, _, other = _blueprint(recording)
+    by_name = {v["ViewBlueprint:display_name"][0]: k for k, v in views.items()}
+    expected = {"deg": ["phi", "theta", "beta"], "rad/s": ["psi_dot"], "m": ["X", "Z"]}
+    for unit, group in expected.items():
+        view = by_name[f"discrepancy MuJoCo - FMU [{unit}]"]
+        assert other[f"{view}/ViewContents"]["ViewContents:query"] == [f"+ /discrepancy/{s}/**" for s in group]
+        lo, hi = other[f"{view}/ScalarAxis"]["ScalarAxis:range"][0]
+        top = max([np.max(np.abs(errors[s])) * SCALE[s] for s in group]
+                  + [TOLERANCES[s] * SCALE[s] for s in group if s in TOLERANCES])
+        assert lo <= -top and hi >= 2 * top          # the top of the view is left to the legend
+        assert other[f"{view}/PlotLegend"]["PlotLegend:corner"] == [rrb.components.Corner2D.LeftTop.value]
+    t = runs["fmu"]["time"]
+    for s, tol in TOLERANCES.items():
+        for side, sign in (("upper", 1), ("lower", -1)):
+            times, values = recording.column(f"/discrepancy/{s}/tolerance_{side}", "Scalars:scalars")
+            np.testing.assert_array_equal(times, ns([t[0], t[-1]]))
+            np.testing.assert_allclose(values, sign * tol * SCALE[s])
+            assert recording.static[f"/discrepancy/{s}/tolerance_{side}"]["SeriesLines:colors"] == \
+                recording.static[f"/discrepancy/{s}"]["SeriesLines:colors"]
+    assert "/discrepancy/theta/tolerance_upper" not in recording.entities()
+
+
 def _blueprint(recording):
     views, containers, other = {}, {}, {}
     for chunk in recording.reader.stream(store=recording.blueprints[0]):
@@ -254,20 +370,23 @@ def _blueprint(recording):
 
 def test_blueprint_layout(recording):
     views, containers, other = _blueprint(recording)
-    by_origin = {v["ViewBlueprint:space_origin"][0]: v["ViewBlueprint:class_identifier"][0]
-                 for v in views.values()}
-    expected = {"world": "3D", "summary": "TextDocument", "discrepancy": "TimeSeries",
-                "mujoco/slip_speed": "TimeSeries"}
-    expected.update({f"signals/{s}": "TimeSeries" for s in rerun_log.SIGNALS})
-    assert by_origin == expected
+    by_origin = sorted((v["ViewBlueprint:space_origin"][0], v["ViewBlueprint:class_identifier"][0])
+                       for v in views.values())
+    expected = [("world", "3D"), ("summary", "TextDocument"), ("mujoco/slip_speed", "TimeSeries"),
+                ("figures/eight_panels", "2D"), ("figures/discrepancy", "2D")]
+    expected += [("discrepancy", "TimeSeries")] * 3           # deg, rad/s, m
+    expected += [(f"signals/{s}", "TimeSeries") for s in rerun_log.SIGNALS]
+    assert by_origin == sorted(expected)
     kind = rrb.components.ContainerKind
     origin_of = {k: v["ViewBlueprint:space_origin"][0] for k, v in views.items()}
     layout = {c["ContainerBlueprint:container_kind"][0]: c["ContainerBlueprint:contents"]
               for c in containers.values()}
-    # 3D view (over the summary) beside a grid of all the plots
-    assert [origin_of[v] for v in layout[kind.Vertical.value]] == ["world", "summary"]
+    # 3D view (over the summary and the figures, in tabs) beside a grid of all the plots
+    (world, tabs) = layout[kind.Vertical.value]
+    assert origin_of[world] == "world" and tabs.startswith("container/")
+    assert [origin_of[v] for v in layout[kind.Tabs.value]][0] == "summary"
     assert sorted(origin_of[v] for v in layout[kind.Grid.value]) == sorted(
-        o for o, c in expected.items() if c == "TimeSeries")
+        o for o, c in expected if c == "TimeSeries")
     assert len(layout[kind.Horizontal.value]) == 2
     assert other["time_panel"]["TimePanelBlueprint:timeline"] == [rerun_log.TIMELINE]
     assert "viewport" in other
@@ -369,10 +488,11 @@ def test_yoke_pitch_poses_and_series(tmp_path):
     # the yoke does pitch in the drawing: alpha reaches 0.3 rad
     assert np.max(np.abs(pitched["alpha"])) > 0.29
     views, _, _ = _blueprint(rec)
-    origins = {v["ViewBlueprint:space_origin"][0]: v["ViewBlueprint:display_name"][0]
-               if "ViewBlueprint:display_name" in v else None for v in views.values()}
+    origins = {v["ViewBlueprint:space_origin"][0] for v in views.values()}
+    names = {v["ViewBlueprint:display_name"][0] for v in views.values()}
     assert "mujoco/slip_speed" not in origins and "signals/alpha" in origins
-    assert origins["discrepancy"] == "discrepancy free_yoke - paper"
+    assert {"discrepancy free_yoke - paper [deg]", "discrepancy free_yoke - paper [rad/s]",
+            "discrepancy free_yoke - paper [m]"} <= names
 
 
 # ------------------------------------------------------------------ viewer

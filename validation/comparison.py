@@ -82,7 +82,8 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
     # plain differences: phi is a continuous state, a wrapped difference would hide whole turns
     differences = {s: run[s] - base[s] for key, run in runs.items() if key != BASE for s in metrics.SIGNALS}
     rerun_log.log_crosscheck(out / "comparison.rrd", by_label, differences, None, summary, p[BASE],
-                             title=f"compare-models {scenario.name}", signals=SIGNALS, difference=DIFFERENCE)
+                             title=f"compare-models {scenario.name}", signals=SIGNALS, difference=DIFFERENCE,
+                             figures={f.stem: f for f in pictures})
     return result
 
 
@@ -158,7 +159,7 @@ def markdown(scenario, labels, params, verdicts, robots, walls, pictures) -> str
     rule = "|---|" + "---|" * len(keys)
     lines = [f"# The paper's model and the free yoke: {scenario.name}", "", scenario.description, "",
              "## Settings", "",
-             f"- both FMUs (FMI 3.0): Co-Simulation, embedded RODAS at rtol = {FMU_RTOL:g}, communication "
+             f"- both FMUs (FMI 3.0): Co-Simulation, embedded RODASP at rtol = {FMU_RTOL:g}, communication "
              f"step {SAMPLE_DT} s, the same inputs (wall " + ", ".join(f"{labels[k]} {walls[k]:.2f} s" for k in keys) + ")",
              "- parameters (both models): " + ", ".join(f"{k} = {v}" for k, v in params[BASE].items())]
     for key in keys:

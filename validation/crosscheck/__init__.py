@@ -15,6 +15,9 @@ from ..scenarios import Scenario
 from . import figures, metrics, report, rerun_log
 from .run import FMU_RTOL, run_engines
 
+# how far the recording draws the MuJoCo robot from the FMU's, in hull radii (along world Z)
+SEPARATION_RADII = 3.0
+
 
 def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
                contact: ContactSettings | None = None,
@@ -48,6 +51,13 @@ def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None
                   mujoco_overrides=dict(mujoco_overrides or {}),
                   contact=dataclasses.asdict(contact), **walls)
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=float))
+    # in the viewer: the figures are images in the recording, the MuJoCo robot is
+    # drawn beside the FMU's (they would cover each other), the slip both at the
+    # samples and as the maximum over every MuJoCo step of each interval (the summary's)
+    in_viewer = report.markdown(scenario, model, p, contact, m, walls, pictures, mujoco_overrides, mj,
+                                viewer=True)
     rerun_log.log_crosscheck(out / "crosscheck.rrd", {"fmu": fmu, "mujoco": mj}, m["errors"],
-                             mj["slip_speed"], summary, p, title=f"crosscheck {scenario.name}")
+                             mj["slip_speed"], in_viewer, p, title=f"crosscheck {scenario.name}",
+                             separation=SEPARATION_RADII * float(p["R_s"]), slip_speed_max=mj["slip_speed_max"],
+                             tolerances=m["tolerances"], figures={f.stem: f for f in pictures})
     return result

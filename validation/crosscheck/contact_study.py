@@ -22,7 +22,8 @@ STEP_LADDER = {"paper": (1e-3, 5e-4, 1e-4, 5e-5),
 
 def cases(model: str = "paper") -> dict[str, ContactSettings]:
     """Two ladders: contact stiffness at a 0.2 ms step (soft -> stiff solref),
-    then the step size at the stiffest contact (the model's STEP_LADDER)."""
+    then the step size at the stiffest contact (the model's STEP_LADDER and
+    0.2 ms, the stiffness ladder's last row), in order of decreasing step."""
     C = ContactSettings
     grip = dict(cone="elliptic", impratio=100.0, friction=(100.0, 0.0, 0.0))
     ladder = {
@@ -31,9 +32,10 @@ def cases(model: str = "paper") -> dict[str, ContactSettings]:
         "elliptic, mu 100, solref 0.02, dt 0.2 ms": C(integrator="implicitfast", timestep=2e-4,
                                                         solref=(0.02, 1.0), **grip),
         "discrete, solref 2e-3, dt 0.2 ms": C(timestep=2e-4, solref=(2e-3, 1.0)),
-        "discrete, solref 1e-6, dt 0.2 ms": C(timestep=2e-4),
     }
-    ladder.update({f"discrete, solref 1e-6, dt {dt * 1e3:g} ms": C(timestep=dt) for dt in STEP_LADDER[model]})
+    # the stiffest contact, largest step first; its 0.2 ms row ends the stiffness ladder too
+    steps = sorted(set(STEP_LADDER[model]) | {2e-4}, reverse=True)
+    ladder.update({f"discrete, solref 1e-6, dt {dt * 1e3:g} ms": C(timestep=dt) for dt in steps})
     return ladder
 
 

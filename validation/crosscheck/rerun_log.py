@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -50,6 +51,12 @@ DISPLAY = {v.name: ("deg", 180.0 / math.pi) if v.unit == "rad" else (v.unit, 1.0
            for m in interface.MODELS.values() for v in m.variables}
 ENGINE_LABELS = {"fmu": "FMU", "mujoco": "MuJoCo"}
 ENGINE_COLORS = {"fmu": (31, 119, 180), "mujoco": (255, 127, 14)}
+COLOR_NAMES = {(31, 119, 180): "blue", (255, 127, 14): "orange", (44, 160, 44): "green",
+               (214, 39, 40): "red", (148, 103, 189): "purple"}
+# The first run's lines are wide and drawn first, the others narrow on top, so that
+# where the runs agree both stay visible (the first as a halo around the others)
+WIDE_LINE, NARROW_LINE = 4.0, 1.5
+SLIP_MAX_COLOR = (214, 39, 40)
 _PALETTE = [(44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
             (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 MAX_3D_FRAMES = 1000
@@ -191,25 +198,86 @@ def _ground_grid(xs, zs, margin: float) -> tuple[list[np.ndarray], float]:
     return lines, step
 
 
+_RELATIVE_IMAGE = re.compile(r"!\[([^\]]*)\]\((?![a-z][a-z0-9+.-]*:)[^)]*\)", re.IGNORECASE)
+
+
+def viewer_markdown(markdown: str) -> str:
+    """The summary as the viewer shows it: an image linked by a relative path
+    (a file beside the report) becomes its alt text in italics, since the viewer
+    would show a broken image; the figures are logged as images instead."""
+    return _RELATIVE_IMAGE.sub(lambda m: f"*{m.group(1) or 'figure'} (in the figures tab)*", markdown)
+
+
 def _signal_view_name(signal: str) -> str:
     return f"{signal} [{DISPLAY[signal][0]}]"
 
 
+def discrepancy_groups(signals) -> dict[str, list[str]]:
+    """The discrepancy signals by display unit, in order of first appearance: one view each."""
+    groups: dict[str, list[str]] = {}
+    for s in signals:
+        groups.setdefault(DISPLAY.get(s, ("SI", 1.0))[0], []).append(s)
+    return groups
+
+
+def discrepancy_view_name(difference: str, unit: str) -> str:
+    return f"discrepancy {difference} [{unit}]"
+
+
+def slip_view_name(sample_dt: float | None, interval_max: bool) -> str:
+    dt = f"{sample_dt * 1e3:g} ms" if sample_dt else "sample"
+    if interval_max:
+        return f"MuJoCo slip speed [m/s]: max over every MuJoCo step of each {dt} interval (red), at the samples"
+    return f"MuJoCo slip speed [m/s] at the {dt} samples"
+
+
+def _color_name(c) -> str:
+    return COLOR_NAMES.get(tuple(c), "rgb" + str(tuple(c)))
+
+
+def view_3d_name(engines, colors=None, offsets=None) -> str:
+    """The 3D view's title, a legend: each engine's colour and where it is drawn."""
+    parts = []
+    for e in engines:
+        text = _engine_label(e)
+        if colors:
+            text += f" ({_color_name(colors[e])}"
+            shift = None if offsets is None else offsets[e]
+            if shift is not None and np.any(shift):
+                text += ", drawn " + ", ".join(f"{v:+.2g} m along {axis}" for axis, v in zip("XYZ", shift) if v)
+            text += ")"
+        parts.append(text)
+    return "3D: " + " vs ".join(parts)
+
+
 def make_blueprint(signals=SIGNALS, engines=("fmu", "mujoco"), difference=CROSSCHECK_DIFFERENCE,
-                   slip: bool = True) -> rrb.Blueprint:
-    """3D view over the summary on the left; a grid of plots on the right:
-    one per signal (all engines), one with every discrepancy, one with the slip speed
-    (slip: MuJoCo's slip is in the recording)."""
+                   slip: bool = True, *, discrepancy_signals=None, discrepancy_ranges=None,
+                   figures=(), slip_title: str | None = None, title_3d: str | None = None) -> rrb.Blueprint:
+    """3D view over the summary (and the figures, in tabs) on the left; a grid of
+    plots on the right: one per signal (all engines), one per unit of the
+    discrepancies (discrepancy_signals: those logged, default signals), one with
+    the slip speed (slip: MuJoCo's slip is in the recording).
+    discrepancy_ranges: {unit: (lo, hi)}, the y range of that view (room for the legend);
+    figures: the names of the images logged under figures/."""
     plots = [rrb.TimeSeriesView(origin=f"signals/{s}", name=_signal_view_name(s)) for s in signals]
-    plots.append(rrb.TimeSeriesView(origin="discrepancy", name=f"discrepancy {difference}"))
+    for unit, group in discrepancy_groups(signals if discrepancy_signals is None else discrepancy_signals).items():
+        rng = (discrepancy_ranges or {}).get(unit)
+        plots.append(rrb.TimeSeriesView(
+            origin="discrepancy", name=discrepancy_view_name(difference, unit),
+            contents=[f"+ /discrepancy/{s}/**" for s in group],
+            axis_y=rrb.ScalarAxis(range=rng) if rng else None,
+            plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)))
     if slip:
-        plots.append(rrb.TimeSeriesView(origin="mujoco/slip_speed", name="MuJoCo slip speed [m/s]"))
+        plots.append(rrb.TimeSeriesView(origin="mujoco/slip_speed", name=slip_title or slip_view_name(None, False)))
+    report = rrb.TextDocumentView(origin="summary", name="summary")
+    if figures:
+        report = rrb.Tabs(report, *[rrb.Spatial2DView(origin=f"figures/{f}", name=f"figure: {f}") for f in figures])
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="3D: " + " vs ".join(_engine_label(e) for e in engines),
+                rrb.Spatial3DView(origin="world", name=title_3d or view_3d_name(engines),
                                   line_grid=rrb.LineGrid3D(visible=False)),
-                rrb.TextDocumentView(origin="summary", name="summary"),
+                report,
                 row_shares=[3, 2],
             ),
             rrb.Grid(*plots, grid_columns=2),
@@ -226,7 +294,8 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
                    slip_speed: np.ndarray, summary_markdown: str, params: dict,
                    title: str = "crosscheck", *, separation: float = 0.0,
                    max_frames: int = MAX_3D_FRAMES, signals=SIGNALS,
-                   difference: str = CROSSCHECK_DIFFERENCE) -> Path:
+                   difference: str = CROSSCHECK_DIFFERENCE, slip_speed_max: np.ndarray | None = None,
+                   tolerances: dict | None = None, figures: dict | None = None) -> Path:
     """Write the cross-check as a Rerun recording at path and return the path.
 
     runs: {"fmu": run, "mujoco": run}, trajectories (or mappings with "time")
@@ -236,24 +305,50 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
     MuJoCo run). params: at least R_s and R_p [m]. signals: the series to plot
     (every run must have them but the yoke pitch, drawn where a run has it);
     difference: what errors are, e.g. "MuJoCo - FMU". A run with the yoke pitch
-    alpha draws its yoke pitched. The two robots are overlaid in distinct colours;
-    separation > 0 [m] shifts each further engine by that much along world z
-    (side by side). The 3D scene is subsampled to at most max_frames frames;
-    the time series keep every sample.
+    alpha draws its yoke pitched. The robots are drawn in distinct colours, each
+    with its name over it; separation > 0 [m] shifts each further engine by that
+    much along world z (side by side; the 3D view's title says so), 0 overlays
+    them. The 3D scene is subsampled to at most max_frames frames; the time
+    series keep every sample. The first run's lines are wide, the others'
+    narrow on top of them.
+    slip_speed_max: MuJoCo's slip speed, the maximum over every MuJoCo step of
+    the interval ending at each sample (what the summary's maximum is), or None.
+    tolerances: {signal: tolerance (SI)}, drawn as +- lines in the discrepancy views
+    (one view per unit). figures: {name: PNG path}, logged as images under
+    figures/<name>. Relative image links are left out of the logged summary (the
+    viewer cannot resolve them).
     """
     path = Path(path)
     runs = _check_inputs(runs, errors, slip_speed, params, signals)
     t = next(iter(runs.values())).time
+    if slip_speed_max is not None and np.shape(slip_speed_max) != t.shape:
+        raise ValueError(f"log_crosscheck: slip_speed_max has shape {np.shape(slip_speed_max)}, expected {t.shape}")
+    tolerances = dict(tolerances or {})
+    figures = {str(k): Path(v) for k, v in (figures or {}).items()}
+    sample_dt = float(t[1] - t[0]) if len(t) > 1 else None
     R_s, R_p = float(params["R_s"]), float(params["R_p"])
     engines = list(runs)
     colors = _engine_colors(engines)
+    offsets = {e: np.array([0.0, 0.0, i * separation]) for i, e in enumerate(engines)}
+    ordered = [s for s in signals if s in errors] + [s for s in errors if s not in signals]
+    ranges = {}
+    for unit, group in discrepancy_groups(ordered).items():
+        k = DISPLAY.get(group[0], ("SI", 1.0))[1]
+        big = max([float(np.max(np.abs(errors[s]))) * k for s in group]
+                  + [tolerances[s] * k for s in group if s in tolerances] + [1e-12])
+        # the data and the tolerance lines in the lower 55 %, the legend (top left) above them
+        ranges[unit] = (-1.1 * big, 1.1 * big * 1.45 / 0.55)
     path.parent.mkdir(parents=True, exist_ok=True)
 
     rec = rr.RecordingStream("spherical_robot_crosscheck", recording_id=uuid.uuid4())
     try:
         # the blueprint goes into the same file, as a store of kind "blueprint"
-        rec.save(path, default_blueprint=make_blueprint(signals, engines, difference,
-                                                        slip=slip_speed is not None))
+        blueprint = make_blueprint(signals, engines, difference, slip=slip_speed is not None,
+                                   discrepancy_signals=ordered, discrepancy_ranges=ranges,
+                                   figures=list(figures),
+                                   slip_title=slip_view_name(sample_dt, slip_speed_max is not None),
+                                   title_3d=view_3d_name(engines, colors, offsets))
+        rec.save(path, default_blueprint=blueprint)
         rec.send_recording_name(title)
         times = rr.TimeColumn(TIMELINE, duration=seconds_to_ns(t))
 
@@ -262,31 +357,53 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
             unit, k = DISPLAY[s]
             for e in [e for e in engines if s in runs[e]]:
                 entity = f"signals/{s}/{e}"
-                rec.log(entity, rr.SeriesLines(names=f"{_engine_label(e)} {s} [{unit}]",
-                                               colors=colors[e], widths=1.5), static=True)
+                wide = e == engines[0] and len(engines) > 1
+                rec.log(entity, rr.SeriesLines(names=f"{_engine_label(e)} {s} [{unit}]"
+                                               + (" (wide)" if wide else ""),
+                                               colors=colors[e], widths=WIDE_LINE if wide else NARROW_LINE),
+                        static=True)
                 rec.send_columns(entity, indexes=[times],
                                  columns=rr.Scalars.columns(scalars=np.asarray(runs[e][s], float) * k),
                                  strict=True)
-        ordered = [s for s in signals if s in errors] + [s for s in errors if s not in signals]
+        ends = rr.TimeColumn(TIMELINE, duration=seconds_to_ns([t[0], t[-1]]))
         for i, s in enumerate(ordered):
             unit, k = DISPLAY.get(s, ("SI", 1.0))
             entity = f"discrepancy/{s}"
-            rec.log(entity, rr.SeriesLines(names=f"{s} {difference} [{unit}]",
-                                           colors=_PALETTE[i % len(_PALETTE)], widths=1.5), static=True)
+            color = _PALETTE[i % len(_PALETTE)]
+            rec.log(entity, rr.SeriesLines(names=f"{s} {difference} [{unit}]", colors=color,
+                                           widths=NARROW_LINE, aggregation_policy="MinMax"), static=True)
             rec.send_columns(entity, indexes=[times],
                              columns=rr.Scalars.columns(scalars=np.asarray(errors[s], float) * k),
                              strict=True)
-        if slip_speed is not None:
-            rec.log("mujoco/slip_speed", rr.SeriesLines(names="MuJoCo contact slip speed [m/s]",
-                                                        colors=ENGINE_COLORS["mujoco"], widths=1.5),
+            if s in tolerances:        # +- the tolerance, thin lines in the signal's colour
+                for side, sign in (("upper", 1.0), ("lower", -1.0)):
+                    rec.log(f"{entity}/tolerance_{side}",
+                            rr.SeriesLines(names=f"{s} tolerance {'+' if sign > 0 else '-'}"
+                                           f"{tolerances[s] * k:g} {unit}", colors=color, widths=0.75),
+                            static=True)
+                    rec.send_columns(f"{entity}/tolerance_{side}", indexes=[ends],
+                                     columns=rr.Scalars.columns(scalars=[sign * tolerances[s] * k] * 2),
+                                     strict=True)
+        if slip_speed_max is not None:
+            rec.log("mujoco/slip_speed/interval_max",
+                    rr.SeriesLines(names=f"max over every MuJoCo step of each "
+                                   f"{(sample_dt or 0) * 1e3:g} ms interval [m/s]",
+                                   colors=SLIP_MAX_COLOR, widths=WIDE_LINE / 2, aggregation_policy="Max"),
                     static=True)
-            rec.send_columns("mujoco/slip_speed", indexes=[times],
+            rec.send_columns("mujoco/slip_speed/interval_max", indexes=[times],
+                             columns=rr.Scalars.columns(scalars=np.asarray(slip_speed_max, float)),
+                             strict=True)
+        if slip_speed is not None:
+            rec.log("mujoco/slip_speed/sample",
+                    rr.SeriesLines(names=f"at the {(sample_dt or 0) * 1e3:g} ms samples [m/s]",
+                                   colors=ENGINE_COLORS["mujoco"], widths=NARROW_LINE, aggregation_policy="Max"),
+                    static=True)
+            rec.send_columns("mujoco/slip_speed/sample", indexes=[times],
                              columns=rr.Scalars.columns(scalars=np.asarray(slip_speed, float)),
                              strict=True)
 
         # --- 3D scene
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
-        offsets = {e: np.array([0.0, 0.0, i * separation]) for i, e in enumerate(engines)}
         all_x = np.concatenate([np.asarray(runs[e]["X"]) + offsets[e][0] for e in engines])
         all_z = np.concatenate([np.asarray(runs[e]["Z"]) + offsets[e][2] for e in engines])
         grid, _ = _ground_grid(all_x, all_z, margin=2 * max(R_s, R_p))
@@ -333,9 +450,18 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
                 rec.send_columns(f"{base}/{part}", indexes=[frame_times],
                                  columns=rr.Transform3D.columns(translation=translation, quaternion=q[part]),
                                  strict=True)
+            # the engine's name over its robot, upright whatever the robot does
+            name = _engine_label(e) + (f" (+{offsets[e][2]:.2g} m in Z)" if offsets[e][2] else "")
+            rec.log(f"{base}/name", rr.Points3D([[0.0, 1.6 * R_s, 0.0]], colors=c, radii=0.5 * thin,
+                                                labels=name, show_labels=True), static=True)
+            rec.send_columns(f"{base}/name", indexes=[frame_times],
+                             columns=rr.Transform3D.columns(translation=translation), strict=True)
 
         # --- the report
-        rec.log("summary", rr.TextDocument(summary_markdown, media_type=rr.MediaType.MARKDOWN), static=True)
+        rec.log("summary", rr.TextDocument(viewer_markdown(summary_markdown), media_type=rr.MediaType.MARKDOWN),
+                static=True)
+        for name, png in figures.items():
+            rec.log(f"figures/{name}", rr.EncodedImage(path=png), static=True)
         rec.flush()
     finally:
         # closes the file sink: writes the footer (chunk manifest) and closes the file
