@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from spherical_robot.crosscheck import rerun_log
 from spherical_robot import claims, cli, comparison, scenarios
 from spherical_robot.codegen import interface
 from spherical_robot.engines import fmu as fmu_engine
@@ -105,7 +106,11 @@ def test_the_recording_shows_both_robots_and_the_yoke_pitch(compared):
             assert f"/signals/{s}/{label}" in entities
     assert "/signals/alpha/SphericalRobotFreeYoke" in entities and "/signals/alpha/SphericalRobot" not in entities
     assert not any(e.startswith("/mujoco") for e in entities)
-    assert rec.static["/summary"]["TextDocument:text"] == [(compared / "report.md").read_text()]
+    # the report less its relative image links (the figures are images in the recording)
+    report = (compared / "report.md").read_text()
+    assert rec.static["/summary"]["TextDocument:text"] == [rerun_log.viewer_markdown(report)]
+    assert "](eight_panels.png)" in report and "](eight_panels.png)" not in rerun_log.viewer_markdown(report)
+    assert rec.static["/figures/eight_panels"]["EncodedImage:media_type"] == ["image/png"]
     # the free yoke's yoke is drawn pitched by its alpha
     _, alpha = rec.column("/signals/alpha/SphericalRobotFreeYoke", "Scalars:scalars")
     _, phi = rec.column("/signals/phi/SphericalRobotFreeYoke", "Scalars:scalars")
