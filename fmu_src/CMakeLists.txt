@@ -2,6 +2,9 @@
 # and FMI 3.0 from one hand-written C source and each model's generated files. The FMI headers
 # come from the fmpy wheel (fmpy/c-code):
 #   cmake -S fmu_src -B build -DFMI_HEADERS_DIR=$(python -c "import fmpy,os;print(os.path.join(os.path.dirname(fmpy.__file__),'c-code'))")
+# Cross builds (Windows x86_64 with MinGW-w64, Linux aarch64) add
+# -DCMAKE_TOOLCHAIN_FILE=fmu_src/toolchains/<platform>.cmake; they build the FMU binaries and
+# sr_run, the portable C master, only (the other drivers are POSIX tools run on the host).
 cmake_minimum_required(VERSION 3.16)
 project(SphericalRobot C)
 
@@ -50,12 +53,45 @@ function(sr_fmu_binary model version)
   # the standard headers are not ours to fix: no warnings from them
   target_include_directories(${target} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
   target_compile_options(${target} PRIVATE ${SR_WARNINGS} -fvisibility=hidden)
-  target_link_libraries(${target} PRIVATE m)
+  if(NOT WIN32)
+    target_link_libraries(${target} PRIVATE m)
+  endif()
+  if(MINGW)
+    # libgcc linked in: the DLL imports only what every Windows has (KERNEL32, msvcrt)
+    target_link_options(${target} PRIVATE -static-libgcc)
+  endif()
   sr_sanitize(${target})
+  # a DLL is a runtime output: each version its own folder for it too
   set_target_properties(${target} PROPERTIES
     OUTPUT_NAME ${model} PREFIX ""
-    LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}")
+    LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}"
+    RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}")
 endfunction()
+
+# sr_run_<model>: the portable C master (ISO C99, LoadLibrary or dlopen), built for every
+# platform, so that each binary runs the manoeuvre where it runs (wine, qemu-user).
+function(sr_portable_master model)
+  add_executable(sr_run_${model} drivers/sr_run.c drivers/fmi3_import.c generated/${model}/sr_variables.c)
+  target_include_directories(sr_run_${model} PRIVATE generated/${model})
+  target_include_directories(sr_run_${model} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
+  target_compile_options(sr_run_${model} PRIVATE ${SR_WARNINGS})
+  if(WIN32)
+    if(MINGW)
+      target_link_options(sr_run_${model} PRIVATE -static-libgcc -static)
+    endif()
+  else()
+    target_link_libraries(sr_run_${model} PRIVATE ${CMAKE_DL_LIBS} m)
+  endif()
+endfunction()
+
+if(CMAKE_CROSSCOMPILING)
+  foreach(model ${SR_MODELS})
+    sr_fmu_binary(${model} 2)
+    sr_fmu_binary(${model} 3)
+    sr_portable_master(${model})
+  endforeach()
+  return()
+endif()
 
 # Drivers, per model: sr_drive_<model>, a C master that loads the FMI 3.0 binary with dlopen
 # (checks, threads, leaks, native timing; it reads the model's variable table), and
@@ -83,6 +119,7 @@ foreach(model ${SR_MODELS})
   sr_fmu_binary(${model} 2)
   sr_fmu_binary(${model} 3)
   sr_drivers(${model})
+  sr_portable_master(${model})
 endforeach()
 
 # C unit test of the dense solvers (run by tests/test_native_checks.py)

@@ -1,16 +1,28 @@
+/* Portable: LoadLibrary/GetProcAddress on Windows, dlopen/dlsym elsewhere. */
+#if defined(_WIN32)
+#if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
+#define __USE_MINGW_ANSI_STDIO 1
+#endif
+#include <windows.h>
+#else
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
+#endif
 #include <stdio.h>
 #include <string.h>
 #include "fmi3_import.h"
 
-/* ISO C has no conversion from void* to a function pointer; copying the
-   bytes is the portable way to take dlsym's result. */
+/* ISO C has no conversion from void* (or FARPROC) to a function pointer
+   type of ours; copying the bytes is the portable way to take the result. */
 static int resolve(void *library, const char *name, void *function_pointer, size_t size,
                    char *error, size_t error_size)
 {
+#if defined(_WIN32)
+    FARPROC symbol = GetProcAddress((HMODULE)library, name);
+#else
     void *symbol = dlsym(library, name);
-    if (!symbol) {
+#endif
+    if (!symbol || size != sizeof(symbol)) {
         snprintf(error, error_size, "the binary does not export %s", name);
         return -1;
     }
@@ -27,11 +39,20 @@ static int resolve(void *library, const char *name, void *function_pointer, size
 int sr_fmi3_load(const char *binary_path, SR_Fmi3Api *api, char *error, size_t error_size)
 {
     memset(api, 0, sizeof(*api));
+#if defined(_WIN32)
+    api->library = (void *)LoadLibraryA(binary_path);
+    if (!api->library) {
+        snprintf(error, error_size, "cannot load %s: Windows error %lu", binary_path,
+                 (unsigned long)GetLastError());
+        return -1;
+    }
+#else
     api->library = dlopen(binary_path, RTLD_NOW | RTLD_LOCAL);
     if (!api->library) {
         snprintf(error, error_size, "cannot load %s: %s", binary_path, dlerror());
         return -1;
     }
+#endif
     RESOLVE(instantiate_co_simulation, "fmi3InstantiateCoSimulation");
     RESOLVE(free_instance, "fmi3FreeInstance");
     RESOLVE(set_debug_logging, "fmi3SetDebugLogging");
@@ -47,6 +68,10 @@ int sr_fmi3_load(const char *binary_path, SR_Fmi3Api *api, char *error, size_t e
 
 void sr_fmi3_unload(SR_Fmi3Api *api)
 {
+#if defined(_WIN32)
+    if (api->library) FreeLibrary((HMODULE)api->library);
+#else
     if (api->library) dlclose(api->library);
+#endif
     memset(api, 0, sizeof(*api));
 }

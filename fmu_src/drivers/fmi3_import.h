@@ -1,4 +1,4 @@
-/* Load an FMI 3.0 binary with dlopen and resolve the functions a
+/* Load an FMI 3.0 binary (dlopen, LoadLibrary on Windows) and resolve the functions a
    Co-Simulation master needs, the way an importing tool does: the drivers
    test and time the shared library itself, not the model sources. */
 #ifndef SR_FMI3_IMPORT_H

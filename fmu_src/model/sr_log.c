@@ -1,3 +1,8 @@
+/* MinGW: its own C99 printf family (%zu, %g as glibc prints them), not msvcrt's; the
+   define must precede the first standard header. */
+#if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
+#define __USE_MINGW_ANSI_STDIO 1
+#endif
 #include <stdarg.h>
 #include <stdio.h>
 #include <string.h>

@@ -37,7 +37,11 @@ typedef struct {
     int category_on[SR_LOG_CATEGORY_COUNT];
 } SR_Log;
 
-#if defined(__GNUC__)
+#if defined(__MINGW32__)
+/* MinGW's printf checking is msvcrt's, which knows no %zu; the messages go through the
+   C99 printf that __USE_MINGW_ANSI_STDIO selects, which gnu_printf describes */
+#define SR_PRINTF(fmt, args) __attribute__((format(gnu_printf, fmt, args)))
+#elif defined(__GNUC__)
 #define SR_PRINTF(fmt, args) __attribute__((format(printf, fmt, args)))
 #else
 #define SR_PRINTF(fmt, args)
