@@ -1,6 +1,8 @@
 """Build the FMI 2.0 and FMI 3.0 FMUs of every model: CMake for the binaries, then the archives.
 
-Each archive holds modelDescription.xml, the Linux binary, the C sources (a
+Each archive holds modelDescription.xml, the binaries of the platforms asked for
+(PLATFORMS: the x86_64 Linux host always; Windows x86_64 and Linux aarch64
+cross-compiled with the toolchain files in fmu_src/toolchains/), the C sources (a
 source FMU: `fmpy compile` rebuilds it) and, for FMI 3.0, buildDescription.xml.
 The models are the variable table's (codegen/interface.py): SphericalRobot, the
 paper's, and SphericalRobotFreeYoke, whose yoke may pitch.
@@ -9,8 +11,10 @@ from __future__ import annotations
 
 import os
 import platform
+import shutil
 import subprocess
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
@@ -19,7 +23,82 @@ from . import resources
 from .codegen import interface  # the variable table: one source of truth
 
 FMU_SRC = resources.fmu_src()
-BINARY_DIR = {2: "linux64", 3: "x86_64-linux"}
+
+
+@dataclass(frozen=True)
+class Platform:
+    """One platform the FMUs can carry a binary for."""
+    name: str                   # the FMI 3.0 platform tuple, also the --platforms name
+    folders: dict               # {FMI version: binaries/<folder>}; a version left out gets none
+    suffix: str                 # of the shared library
+    toolchain: str | None       # fmu_src/toolchains/<file>; None: the host compiler
+    compiler: str | None        # the cross compiler the toolchain file looks for
+    packages: tuple = ()        # the Debian packages that provide it
+    sysroot_file: str | None = None   # a file of the target's C library (its -dev package)
+    wrapper: tuple = ()         # how this machine runs the target's programs (tests)
+
+
+HOST = "x86_64-linux"
+# The one table of platforms. FMI 2 has no aarch64 platform name that importers look for:
+# aarch64 goes in the FMI 3 FMU only.
+PLATFORMS = {p.name: p for p in (
+    Platform(HOST, {2: "linux64", 3: "x86_64-linux"}, ".so", None, None),
+    Platform("x86_64-windows", {2: "win64", 3: "x86_64-windows"}, ".dll", "mingw-w64-x86_64.cmake",
+             "x86_64-w64-mingw32-gcc", ("gcc-mingw-w64-x86-64",), wrapper=("wine",)),
+    Platform("aarch64-linux", {3: "aarch64-linux"}, ".so", "aarch64-linux-gnu.cmake",
+             "aarch64-linux-gnu-gcc", ("gcc-aarch64-linux-gnu", "libc6-dev-arm64-cross"),
+             sysroot_file="/usr/aarch64-linux-gnu/include/stdio.h",
+             wrapper=("qemu-aarch64", "-L", "/usr/aarch64-linux-gnu")),
+)}
+BINARY_DIR = PLATFORMS[HOST].folders   # the host's folders (FMI 2 linux64, FMI 3 x86_64-linux)
+
+
+class MissingToolchain(RuntimeError):
+    """A cross compiler (or its C library) is not installed; the message names the Debian packages."""
+
+
+def parse_platforms(text: str) -> tuple[str, ...]:
+    """--platforms: host, all, or a comma-separated list of PLATFORMS names; the host is
+    always built (the drivers and the tests run its binaries)."""
+    names = list(PLATFORMS) if text == "all" else [n.strip() for n in text.split(",") if n.strip()]
+    names = [HOST if n == "host" else n for n in names]
+    unknown = [n for n in names if n not in PLATFORMS]
+    if unknown:
+        raise ValueError(f"unknown platform {', '.join(unknown)}: expected host, all or a "
+                         f"comma-separated list of {', '.join(PLATFORMS)}")
+    return tuple(p for p in PLATFORMS if p == HOST or p in names)
+
+
+def missing_toolchain(name: str) -> str | None:
+    """Why the platform cannot be built here (naming the Debian packages to install), or None."""
+    p = PLATFORMS[name]
+    if p.compiler is None:
+        return None
+    install = f"apt-get install {' '.join(p.packages)}"
+    if shutil.which(p.compiler) is None:
+        return f"building for {name} needs the cross compiler {p.compiler}: {install}"
+    if p.sysroot_file and not Path(p.sysroot_file).exists():
+        return f"building for {name} needs the target's C library ({p.sysroot_file}): {install}"
+    return None
+
+
+def build_cross(name: str, build_dir: Path, *, quiet: bool = True) -> dict[str, dict[int, Path]]:
+    """Cross-compile every model's binaries (and sr_run) for a platform of PLATFORMS with its
+    toolchain file; returns {model key: {version: library path}} for the versions it ships in."""
+    p = PLATFORMS[name]
+    why = missing_toolchain(name)
+    if why:
+        raise MissingToolchain(why)
+    build_dir.mkdir(parents=True, exist_ok=True)
+    out = subprocess.DEVNULL if quiet else None
+    subprocess.run(["cmake", "-S", str(FMU_SRC), "-B", str(build_dir),
+                    f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", "-DCMAKE_BUILD_TYPE=Release",
+                    f"-DCMAKE_TOOLCHAIN_FILE={FMU_SRC / 'toolchains' / p.toolchain}"],
+                   check=True, stdout=out)
+    subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
+                   check=True, stdout=out)
+    return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}{p.suffix}" for v in p.folders}
+            for m in interface.MODELS.values()}
 
 
 def fmi_headers_dir() -> Path:
@@ -52,13 +131,16 @@ def _source_files(model: interface.Model, version: int) -> list[Path]:
     return [FMU_SRC / r for r in rel] + [FMU_SRC / model.generated_dir / g for g in generated]
 
 
-def package(model: interface.Model, version: int, binary: Path, fmu_path: Path) -> Path:
-    """Write one FMU archive."""
+def package(model: interface.Model, version: int, binary: Path | dict, fmu_path: Path) -> Path:
+    """Write one FMU archive; binary: the host's library, or {platform name: library}."""
+    binaries = binary if isinstance(binary, dict) else {HOST: binary}
     fmu_path.parent.mkdir(parents=True, exist_ok=True)
     generated = FMU_SRC / model.generated_dir
     with zipfile.ZipFile(fmu_path, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(generated / f"fmi{version}" / "modelDescription.xml", "modelDescription.xml")
-        z.write(binary, f"binaries/{BINARY_DIR[version]}/{model.identifier}.so")
+        for name, path in binaries.items():
+            p = PLATFORMS[name]
+            z.write(path, f"binaries/{p.folders[version]}/{model.identifier}{p.suffix}")
         for src in _source_files(model, version):
             z.write(src, f"sources/{src.name}")
         if version == 3:
@@ -89,12 +171,24 @@ def sanitizer_env(base: dict | None = None) -> dict:
 
 
 def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = False,
-          quiet: bool = True) -> dict[str, dict[int, Path]]:
-    """Build every model's FMUs into out_dir/fmi2/<model>.fmu and out_dir/fmi3/<model>.fmu;
-    returns {model key: {version: fmu path}}."""
+          quiet: bool = True, platforms: tuple[str, ...] | str = (HOST,)) -> dict[str, dict[int, Path]]:
+    """Build every model's FMUs into out_dir/fmi2/<model>.fmu and out_dir/fmi3/<model>.fmu,
+    with the binaries of `platforms` (names of PLATFORMS, or "host", "all", a comma-separated
+    list; the host's always); cross builds go to out_dir/cmake-build-<platform>. A missing
+    cross compiler raises MissingToolchain before anything is built.
+    Returns {model key: {version: fmu path}}."""
     out_dir = Path(out_dir)
+    names = parse_platforms(platforms) if isinstance(platforms, str) else parse_platforms(",".join(platforms))
+    if sanitize and names != (HOST,):
+        raise ValueError("the sanitizer build is for the host only")
+    missing = [why for why in map(missing_toolchain, names) if why]
+    if missing:
+        raise MissingToolchain("; ".join(missing))
     build_dir = Path(build_dir) if build_dir else out_dir / "cmake-build"
-    binaries = build_binaries(build_dir, sanitize=sanitize, quiet=quiet)
-    return {m.key: {v: package(m, v, binaries[m.key][v], out_dir / f"fmi{v}" / f"{m.identifier}.fmu")
+    binaries = {HOST: build_binaries(build_dir, sanitize=sanitize, quiet=quiet)}
+    for name in names[1:]:
+        binaries[name] = build_cross(name, out_dir / f"cmake-build-{name}", quiet=quiet)
+    return {m.key: {v: package(m, v, {n: b[m.key][v] for n, b in binaries.items() if v in b[m.key]},
+                               out_dir / f"fmi{v}" / f"{m.identifier}.fmu")
                     for v in (2, 3)}
             for m in interface.MODELS.values()}

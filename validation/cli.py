@@ -79,7 +79,10 @@ def _model(args) -> str:
 
 def cmd_build(args) -> int:
     from . import build
-    fmus = build.build(Path(args.out), quiet=not args.verbose)
+    try:
+        fmus = build.build(Path(args.out), quiet=not args.verbose, platforms=args.platforms)
+    except (build.MissingToolchain, ValueError) as e:
+        raise SystemExit(f"spherical-robot build: {e}")
     for paths in fmus.values():
         for v, p in paths.items():
             print(f"FMI {v}.0: {p}")
@@ -208,6 +211,10 @@ def main(argv=None) -> int:
     p = sub.add_parser("build", help="build the FMI 2.0 and FMI 3.0 FMUs")
     p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for SphericalRobot and SphericalRobotFreeYoke")
     p.add_argument("--verbose", action="store_true", help="show the compiler output")
+    p.add_argument("--platforms", default="host",
+                   help="host (default: x86_64-linux), all, or a comma-separated list of "
+                        "x86_64-linux, x86_64-windows, aarch64-linux (cross-compiled with MinGW-w64 "
+                        "and aarch64 GCC; aarch64 in the FMI 3.0 FMUs only)")
     p.set_defaults(func=cmd_build)
 
     from .scenarios import SCENARIOS
