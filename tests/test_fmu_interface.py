@@ -116,3 +116,146 @@ def test_source_fmu_compiles_with_fmpy_and_matches_the_binary(model_fmus, model,
     b = fmu_engine.simulate_cs(model_fmus[version], short, step=0.05)
     for name in scenarios.state_names(model.key):
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+# ------------------------------------------------ what a tool expects inside the archive ---
+import importlib.metadata
+import io
+from html.parser import HTMLParser
+
+import matplotlib.image
+
+import spherical_robot
+from spherical_robot import icon
+from spherical_robot.codegen import interface
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+class _Page(HTMLParser):
+    """The tags, the attributes that point somewhere, the interface table's first cells."""
+
+    def __init__(self):
+        super().__init__()
+        self.tags, self.pointers, self.interface_names, self.text = set(), [], [], []
+        self._table, self._cell, self._first = None, None, False
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.add(tag)
+        a = dict(attrs)
+        self.pointers += [(tag, k, v) for k, v in attrs if k in ("href", "src", "srcset", "action",
+                                                                 "data", "poster", "background")]
+        if tag == "table":
+            self._table = a.get("id")
+        elif tag == "tr":
+            self._first = True
+        elif tag in ("td", "th"):
+            self._cell = [] if self._first and tag == "td" else None
+            self._first = False
+
+    def handle_endtag(self, tag):
+        if tag in ("td",) and self._cell is not None and self._table == "interface-table":
+            self.interface_names.append("".join(self._cell).strip())
+            self._cell = None
+        elif tag == "table":
+            self._table = None
+
+    def handle_data(self, data):
+        self.text.append(data)
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def _page(text):
+    page = _Page()
+    page.feed(text)
+    page.close()
+    return page
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_archive_carries_documentation_from_the_table(model_fmus, model, version):
+    with zipfile.ZipFile(model_fmus[version]) as z:
+        pages = {name: z.read(name).decode() for name in interface.DOCUMENTATION_IN_ARCHIVE[version]}
+    assert "documentation/index.html" in pages
+    for name, text in pages.items():
+        page = _page(text)
+        # one row per model variable, in the table's order
+        assert page.interface_names == [v.name for v in model.variables], name
+        # self-contained: nothing loaded or linked from elsewhere, only in-page anchors
+        assert not page.tags & {"script", "link", "img", "iframe", "object", "embed", "base"}, page.tags
+        assert all(k == "href" and v.startswith("#") for _, k, v in page.pointers), page.pointers
+        assert "url(" not in text and "@import" not in text and "://" not in text
+        body = " ".join(page.text)
+        for needle in ("Pendulum Actuated Spherical Robot: Dynamic Modeling & Analysis for Wobble "
+                       "& Precession", "k_psi_dot (psi_dot_ref - psi_dot)", "simulate_fmu",
+                       f"{model.identifier}.fmu", "Sign conventions", "Limitations",
+                       interface.GENERATION_TOOL, interface.LICENSE_SPDX):
+            assert needle in body, needle
+        for v in model.slot_members("parameter"):   # each default, as the table has it
+            assert interface._start_text(v) in body
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_archive_carries_the_licence(model_fmus, version):
+    with zipfile.ZipFile(model_fmus[version]) as z:
+        text = z.read(interface.LICENSE_IN_ARCHIVE[version]).decode()
+    assert text == (REPO / "LICENSE").read_text()
+    assert text.startswith("BSD 2-Clause License")
+
+
+def _icon(fmu, version):
+    with zipfile.ZipFile(fmu) as z:
+        data = z.read(interface.ICON_IN_ARCHIVE[version])
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return matplotlib.image.imread(io.BytesIO(data), format="png")   # rows x columns x RGBA
+
+
+def _colour(hex_colour):
+    return np.array([int(hex_colour[i:i + 2], 16) / 255 for i in (1, 3, 5)])
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_archive_carries_an_icon_drawn_from_the_geometry(model_fmus, model, version):
+    img = _icon(model_fmus[version], version)
+    assert img.shape == (icon.SIZE_PX, icon.SIZE_PX, 4)
+
+    def near(xy, colour, tol=0.08):
+        px = img[icon.to_pixel(*xy)]
+        return px[3] > 0.99 and np.abs(px[:3] - _colour(icon.COLOURS[colour])).max() < tol
+
+    assert img[2, 2, 3] == 0 and img[2, -3, 3] == 0          # transparent outside the hull
+    assert near((0, 0), "axle")                               # the drive axle at the centre
+    # the hull (radius R_s) inside, clear of yoke and pendulum, and nothing beyond it sideways
+    assert near((0, 0.6 * icon.HULL_FRACTION), "hull") and near((-0.45, -0.6), "hull")
+    assert img[icon.to_pixel(0.97, 0.3)][3] == 0
+    # the pendulum's bob where R_p / R_s and the yoke pitch put it
+    bob = icon.bob_centre(model)
+    assert near(bob, "pendulum")
+    p = model.by_name
+    level_bob = (0.0, -icon.HULL_FRACTION * p["R_p"].start / p["R_s"].start)
+    if "alpha" in p:     # pitched: the bob swung sideways, where a level yoke's bob was is hull
+        assert bob[0] > 0.1 and near(level_bob, "hull")
+        assert near((-0.5 * icon.HULL_FRACTION * np.cos(icon.pitch(model)),
+                     -0.5 * icon.HULL_FRACTION * np.sin(icon.pitch(model))), "yoke")
+    else:                # level: the yoke bar lies along the horizontal
+        assert bob == pytest.approx(level_bob)
+        assert near((-0.5 * icon.HULL_FRACTION, 0.0), "yoke") and near((0.5 * icon.HULL_FRACTION, 0.0), "yoke")
+
+
+def test_the_two_icons_differ():
+    a, b = (icon.draw(m) for m in (interface.PAPER, interface.FREE_YOKE))
+    assert a != b
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_model_description_says_who_made_it_in_which_version(model_fmus, version):
+    md = read_model_description(model_fmus[version])
+    version_ = spherical_robot.__version__
+    assert version_ == importlib.metadata.version("spherical-robot")   # pyproject reads it from there
+    assert md.generationTool == f"spherical-robot {version_}"
+    assert md.version == version_
+    assert md.license == "BSD-2-Clause"
+    licence = (REPO / "LICENSE").read_text()
+    assert md.copyright.startswith("Copyright (c) ") and md.copyright in licence
+    assert md.author and md.author in md.copyright

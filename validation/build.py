@@ -1,7 +1,9 @@
 """Build the FMI 2.0 and FMI 3.0 FMUs of every model: CMake for the binaries, then the archives.
 
 Each archive holds modelDescription.xml, the Linux binary, the C sources (a
-source FMU: `fmpy compile` rebuilds it) and, for FMI 3.0, buildDescription.xml.
+source FMU: `fmpy compile` rebuilds it) and, for FMI 3.0, buildDescription.xml;
+and what a tool expects besides: the generated documentation, the licence text
+and an icon drawn from the model's geometry (icon.py).
 The models are the variable table's (codegen/interface.py): SphericalRobot, the
 paper's, and SphericalRobotFreeYoke, whose yoke may pitch.
 """
@@ -15,7 +17,7 @@ from pathlib import Path
 
 import fmpy
 
-from . import resources
+from . import icon, resources
 from .codegen import interface  # the variable table: one source of truth
 
 FMU_SRC = resources.fmu_src()
@@ -63,6 +65,10 @@ def package(model: interface.Model, version: int, binary: Path, fmu_path: Path) 
             z.write(src, f"sources/{src.name}")
         if version == 3:
             z.write(generated / "fmi3" / "buildDescription.xml", "sources/buildDescription.xml")
+        for name in interface.DOCUMENTATION_IN_ARCHIVE[version]:
+            z.write(generated / "documentation" / "index.html", name)
+        z.write(FMU_SRC / interface.LICENSE_COPY, interface.LICENSE_IN_ARCHIVE[version])
+        z.writestr(interface.ICON_IN_ARCHIVE[version], icon.draw(model))
     return fmu_path
 
 

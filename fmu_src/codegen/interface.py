@@ -5,7 +5,9 @@ unit, start, bounds. From each model's table come its FMI 2.0 and FMI 3.0
 modelDescription.xml files, the FMI 3.0 buildDescription.xml, and the C table
 (fmu_src/generated/<model>/sr_variables.[ch]) through which the instance gets,
 sets and checks values and names its log categories, so names, value
-references, units, categories and C code cannot drift apart.
+references, units, categories and C code cannot drift apart; and the
+documentation every archive carries (documentation/index.html), whose prose
+comes from the table's descriptions and the short per-model texts below.
 
 Two models share the rows they have in common (same names, value references,
 units and meanings): SphericalRobot, the paper's model, and
@@ -17,11 +19,14 @@ Run as a module to (re)write the generated files:
 from __future__ import annotations
 
 import hashlib
+import html
 import math
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+
+from spherical_robot import __version__ as VERSION   # the one place the version is written
 
 # Regenerating writes into the source tree this file sits in (a checkout, not an installed wheel).
 REPO = Path(__file__).resolve().parents[2]
@@ -37,6 +42,21 @@ COMMON_HEADERS = ["model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.
                   "model/sr_instance.h", "model/sr_core.h", "model/sr_log.h"]
 GENERATED_SOURCES = ["sr_equations.c", "sr_variables.c"]
 GENERATED_HEADERS = ["sr_equations.h", "sr_variables.h"]
+
+# What the modelDescription says about who made the FMU: the project and its version, and the
+# repository's LICENSE (copied into every archive; its copyright line names the authors).
+PROJECT = "spherical-robot"
+GENERATION_TOOL = f"{PROJECT} {VERSION}"
+LICENSE_SPDX = "BSD-2-Clause"
+LICENSE_COPY = "generated/LICENSE.txt"      # relative to fmu_src/: the copy the archives ship
+# Where the extras sit inside an archive, per FMI version (FMI 2: documentation/_main.html is
+# the entry point the standard names, index.html the one FMI 3 names; both carry the same page).
+DOCUMENTATION_IN_ARCHIVE = {2: ["documentation/index.html", "documentation/_main.html"],
+                            3: ["documentation/index.html"]}
+LICENSE_IN_ARCHIVE = {2: "documentation/LICENSE.txt", 3: "documentation/licenses/LICENSE.txt"}
+ICON_IN_ARCHIVE = {2: "model.png", 3: "terminalsAndIcons/icon.png"}
+PAPER_REFERENCE = ("Singhal, Modi, Gupta, Vachhani, Ghag, \"Pendulum Actuated Spherical Robot: "
+                   "Dynamic Modeling & Analysis for Wobble & Precession\"")
 
 
 @dataclass(frozen=True)
@@ -189,6 +209,11 @@ class Model:
     identifier: str           # modelIdentifier, modelName and file name
     description: str
     variables: tuple
+    # the documentation's per-model prose (everything else it says comes from the table)
+    about: tuple = ()         # what the model is, one paragraph each
+    feedforward: str = ""     # the servo's gravity feed-forward on T_p
+    limitations: tuple = ()   # beyond those every model shares (LIMITATIONS)
+    outputs_to_plot: tuple = ("phi", "theta", "X", "Z", "energy")
 
     def slot_members(self, slot):
         return [v for v in self.variables if v.slot == slot]
@@ -209,13 +234,51 @@ class Model:
         return f"generated/{self.identifier}"
 
 
-PAPER = Model("paper", "SphericalRobot",
-              "Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and pendulum, "
-              "YXZ Euler angles, rolling without slip", _variables(PARAMETERS, PAPER_STATES))
-FREE_YOKE = Model("free_yoke", "SphericalRobotFreeYoke",
-                  "Pendulum-actuated spherical robot (Singhal et al.) with a yoke that may pitch about "
-                  "the drive axis: rolling hull, pitching yoke and pendulum, rolling without slip",
-                  _variables(PARAMETERS + YOKE_PITCH_PARAMETERS, FREE_YOKE_STATES))
+PAPER = Model(
+    "paper", "SphericalRobot",
+    "Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and pendulum, "
+    "YXZ Euler angles, rolling without slip", _variables(PARAMETERS, PAPER_STATES),
+    about=(
+        "The model of the paper: a spherical hull of radius R_s rolls without slipping on level "
+        "ground; inside it a yoke hangs on the drive axle (the yoke z axis) and a pendulum hangs "
+        "from the yoke, its centre of mass R_p from the hull centre. Two motors drive it: T_s "
+        "turns the hull relative to the yoke about the drive axis (forward spin psi), T_p turns "
+        "the pendulum relative to the yoke about the yoke x axis (beta), which tilts the robot "
+        "(wobble theta) and turns it (precession phi).",
+        "Coordinates q = (X, Z, phi, theta, psi, beta), YXZ Euler angles; two rolling "
+        "constraints leave four independent velocities; Lagrange-d'Alembert equations derived "
+        "with SymPy from the paper's definitions. As in the paper the yoke's x axis stays level "
+        "and the inertias are the paper's approximations. The mass matrix stays regular at "
+        "theta = +-90 deg, where the Euler angles have gimbal lock.",
+    ),
+    feedforward="m_P g R_p sin(theta + beta)",
+    limitations=(
+        "The yoke's x axis is held level (the paper's assumption); the physical robot's yoke may "
+        "pitch about the drive axle: that is the model SphericalRobotFreeYoke.",
+    ))
+FREE_YOKE = Model(
+    "free_yoke", "SphericalRobotFreeYoke",
+    "Pendulum-actuated spherical robot (Singhal et al.) with a yoke that may pitch about "
+    "the drive axis: rolling hull, pitching yoke and pendulum, rolling without slip",
+    _variables(PARAMETERS + YOKE_PITCH_PARAMETERS, FREE_YOKE_STATES),
+    about=(
+        "The physical robot: the paper's model (a spherical hull of radius R_s rolling without "
+        "slipping, a yoke on the drive axle, a pendulum whose centre of mass is R_p from the "
+        "hull centre, motors T_s and T_p), except that the yoke hangs on the drive axle and may "
+        "pitch about it (alpha), with an optional spring k_alpha and damper d_alpha (both 0 by "
+        "default). With alpha held at 0 it is the paper's model.",
+        "Coordinates q = (X, Z, phi, theta, alpha, psi, beta), G_R_Y = R_Y(phi) R_X(theta) "
+        "R_Z(alpha); psi is still the hull relative to the yoke (the drive motor's angle). The "
+        "same SymPy derivation as the paper's model gives its equations.",
+    ),
+    feedforward="m_P g R_p (sin theta cos beta + cos alpha cos theta sin beta), the exact hinge torque",
+    limitations=(
+        "theta = +-90 deg is a true singularity of the coordinates (phi and alpha turn about one "
+        "axis): the FMU refuses theta within 5.7e-5 deg of 90 deg with a message naming the "
+        "configuration; a Co-Simulation step that approaches it slowly spends its work limit "
+        "before the Discard.",
+    ),
+    outputs_to_plot=("phi", "theta", "alpha", "X", "Z", "energy"))
 MODELS = {m.key: m for m in (PAPER, FREE_YOKE)}
 
 
@@ -242,6 +305,26 @@ def _c_ident(name):
 
 
 HEADER_NOTE = "Generated by fmu_src/codegen/interface.py from its variable table. Do not edit."
+
+
+def _licence_text():
+    return (REPO / "LICENSE").read_text()
+
+
+def copyright_line():
+    """The LICENSE's copyright line, e.g. 'Copyright (c) 2026, the spherical-robot FMU developers'."""
+    return next(line.strip() for line in _licence_text().splitlines() if line.startswith("Copyright"))
+
+
+def author():
+    """Who the copyright line names (after the year)."""
+    return copyright_line().split(",", 1)[1].strip()
+
+
+def _about_attrs():
+    """fmiModelDescription's attributes on who made the FMU (FMI 2 and 3 alike)."""
+    return dict(author=author(), version=VERSION, copyright=copyright_line(), license=LICENSE_SPDX,
+                generationTool=GENERATION_TOOL)
 
 
 def _fmt(x):
@@ -404,7 +487,7 @@ def emit_fmi2(m: Model):
     src = ["      <SourceFiles>"] + [f"        <File name=\"{s}\"/>" for s in _sources(2)] + \
           ["      </SourceFiles>"]
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
-             f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=m.identifier, guid=m.token(), description=m.description, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured', numberOfEventIndicators=0)}>",
+             f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=m.identifier, guid=m.token(), description=m.description, **_about_attrs(), variableNamingConvention='structured', numberOfEventIndicators=0)}>",
              f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>",
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder=0)}>",
              *src, "  </CoSimulation>"]
@@ -451,7 +534,7 @@ def emit_fmi3(m: Model):
                canSerializeFMUState="true", providesDirectionalDerivatives="true",
                providesAdjointDerivatives="true")
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
-             f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=m.identifier, instantiationToken=m.token(), description=m.description, generationTool='fmu_src/codegen/interface.py', variableNamingConvention='structured')}>",
+             f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=m.identifier, instantiationToken=m.token(), description=m.description, **_about_attrs(), variableNamingConvention='structured')}>",
              f"  <ModelExchange{_attrs(**cap)}/>",
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', hasEventMode='false', canReturnEarlyAfterIntermediateUpdate='false', providesIntermediateUpdate='false', maxOutputDerivativeOrder=0)}/>"]
     lines += _unit_definitions(3)
@@ -536,6 +619,151 @@ def readme_with_table(text):
     return text[:a] + emit_markdown_table() + text[b:]
 
 
+# ------------------------------------------------------- documentation side ---
+# What every model's page says beyond its table and its own texts (Model.about, .feedforward,
+# .limitations). Plain text: the emitter escapes it.
+SIGN_CONVENTIONS = (
+    "Y is up. The potential datum is the sphere centre, so energy starts at -m_P g R_p at rest.",
+    "phi turns the yoke about the global vertical Y, theta about the yoke x axis, psi the hull "
+    "about the yoke z axis (the drive axis), beta the pendulum relative to the yoke about the "
+    "yoke x axis; positive angles follow the right-hand rule.",
+    "With phi = 0, psi_dot > 0 rolls the robot towards negative X (X_dot = -R_s psi_dot).",
+    "In the paper's turning manoeuvre (beta = +15 deg) the equations make phi decrease, although "
+    "the paper's text says phi keeps increasing; the FMU follows the equations.",
+    "T_s and T_p act between the yoke and the hull, and between the yoke and the pendulum: "
+    "positive torque drives psi and beta positive.",
+)
+LIMITATIONS = (
+    "Rolling without slipping on level ground: no slip, no bouncing, no contact model.",
+    "The FMI tolerance argument is ignored: the embedded Co-Simulation solver (RODASP) uses the "
+    "parameter rtol. Co-Simulation holds inputs over a step (canInterpolateInputs = false); "
+    "the model has no events.",
+    "A rejected call returns Error but does not move the instance into the standard's error "
+    "state: it changes nothing, so the master may go on or restore an FMU state.",
+    "Finite but meaningless start values (for example theta = 1e300 rad) are accepted; steps "
+    "from there are bounded by a work limit (Discard) but may take seconds each.",
+    "fmi3GetVariableDependencies returns Error: the modelDescription declares no dependencies "
+    "(every unknown may depend on every known), which is correct but not sparse.",
+    "The paper gives no numbers: the default parameters and gains describe a plausible indoor "
+    "robot, not a measured one.",
+    "The archive's binaries/ folder holds the platforms it was built for; on others, build it "
+    "from sources/ (it is also a source FMU), for example with fmpy compile.",
+)
+
+_CSS = """body { font-family: sans-serif; max-width: 60em; margin: 1em auto; padding: 0 1em; line-height: 1.4; }
+table { border-collapse: collapse; font-size: 90%; }
+th, td { border: 1px solid #999; padding: 0.2em 0.5em; text-align: left; vertical-align: top; }
+th { background: #e8eef4; }
+code, pre { font-family: monospace; }
+pre { background: #f4f4f4; padding: 0.5em; overflow-x: auto; }"""
+
+
+def _e(text):
+    return html.escape(str(text), quote=True)
+
+
+def _unit_text(v):
+    return "" if v.unit == "1" else v.unit
+
+
+def _range_text(v):
+    if v.min is None and v.max is None:
+        return ""
+    lo, hi = ("<" if v.open_bounds else "<="), ("<" if v.open_bounds else "<=")
+    parts = []
+    if v.min is not None:
+        parts.append(f"{v.min!r} {lo}")
+    parts.append(v.name)
+    if v.max is not None:
+        parts.append(f"{hi} {v.max!r}")
+    return " ".join(parts)
+
+
+def _html_table(table_id, head, rows):
+    out = [f'<table id="{table_id}">', "<tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
+    for row in rows:
+        out.append("<tr>" + "".join(f"<td>{cell}</td>" for cell in row) + "</tr>")
+    out.append("</table>")
+    return out
+
+
+def _fmpy_snippet(m):
+    outputs = ", ".join(f'"{n}"' for n in m.outputs_to_plot)
+    return f"""import numpy as np
+from fmpy import simulate_fmu
+
+# the paper's manoeuvre: psi_dot_ref 1 rad/s; beta_ref 15 deg at 5 s, 0 at 20 s (repeated time = step)
+b = np.radians(15)
+inputs = np.array([(0, 1.0, 0), (5, 1.0, 0), (5, 1.0, b), (20, 1.0, b), (20, 1.0, 0), (30, 1.0, 0)],
+                  dtype=[("time", float), ("psi_dot_ref", float), ("beta_ref", float)])
+result = simulate_fmu("{m.identifier}.fmu", stop_time=30, output_interval=0.01,
+                      start_values={{"servo": True}}, input=inputs,
+                      output=[{outputs}])"""
+
+
+def emit_documentation(m: Model):
+    """documentation/index.html of the model's FMUs: self-contained (no scripts, images, links
+    or styles from outside), every text escaped."""
+    p = m.by_name
+    params = m.slot_members("parameter")
+    gains = ", ".join(f"{n} = {p[n].start!r} {p[n].unit}" for n in ("k_psi_dot", "k_beta", "d_beta"))
+    lines = ["<!DOCTYPE html>", f"<!-- {HEADER_NOTE} -->", '<html lang="en">', "<head>",
+             '<meta charset="utf-8">', f"<title>{_e(m.identifier)}</title>",
+             f"<style>\n{_CSS}\n</style>", "</head>", "<body>",
+             f"<h1>{_e(m.identifier)}</h1>",
+             f"<p>{_e(m.description)}.</p>",
+             f"<p>FMU made by {_e(GENERATION_TOOL)} (FMI 2.0 and 3.0, Co-Simulation and Model "
+             f"Exchange). {_e(copyright_line())}; licence {_e(LICENSE_SPDX)}.</p>",
+             '<h2 id="model">The model</h2>']
+    lines += [f"<p>{_e(t)}</p>" for t in m.about]
+    lines += [f"<p>It implements {_e(PAPER_REFERENCE)}.</p>",
+              '<h2 id="interface">Interface</h2>',
+              "<p>Every model variable, as the modelDescription declares it. States are outputs "
+              "with initial = exact: set them before initialization to choose the start state "
+              "(default: at rest, upright). Angles are in rad (displayed in deg).</p>"]
+    head = ["name", "vr", "causality", "variability", "unit", "display unit", "start", "range",
+            "description"]
+    rows = [[f"<code>{_e(v.name)}</code>", str(v.vr), _e(v.causality), _e(v.variability),
+             _e(_unit_text(v)), _e(DISPLAY.get(v.unit, "")),
+             "" if v.start is None else _e(_start_text(v)), _e(_range_text(v)), _e(v.description)]
+            for v in m.variables]
+    lines += _html_table("interface-table", head, rows)
+    lines += ['<h2 id="parameters">Parameters and their defaults</h2>',
+              "<p>Masses, radii, g and servo are fixed (set them before initialization); the "
+              "others are tunable between steps.</p>"]
+    rows = [[f"<code>{_e(v.name)}</code>", _e(_start_text(v)), _e(_unit_text(v)), _e(v.variability),
+             _e(_range_text(v)), _e(v.description)] for v in params]
+    lines += _html_table("parameter-table", ["name", "default", "unit", "variability", "range",
+                                             "description"], rows)
+    servo = [f"T_s_applied = T_s + k_psi_dot (psi_dot_ref - psi_dot)",
+             f"T_p_applied = T_p + tau_g + k_beta (beta_ref - beta) - d_beta beta_dot",
+             f"tau_g = {m.feedforward}"]
+    lines += ['<h2 id="servo">Servo law</h2>',
+              f"<p>With servo = true (default {_e(_start_text(p['servo']))}) the paper's inner "
+              "loops act inside the continuous dynamics, so a master may step coarsely: a speed "
+              "loop on the hull motor and a PD loop with gravity feed-forward tau_g on the "
+              "pendulum motor, added to the inputs T_s and T_p:</p>",
+              "<pre>" + _e("\n".join(servo)) + "</pre>",
+              f"<p>Default gains: {_e(gains)}. With servo = false the applied torques are the "
+              "inputs T_s and T_p; psi_dot_ref and beta_ref are then unused. The outputs "
+              "T_s_applied and T_p_applied report what acts.</p>",
+              '<h2 id="signs">Sign conventions</h2>', "<ul>"]
+    lines += [f"<li>{_e(t)}</li>" for t in SIGN_CONVENTIONS]
+    lines += ["</ul>", '<h2 id="running">How to run it</h2>',
+              "<p>With FMPy (Co-Simulation with the embedded solver; "
+              "fmi_type=\"ModelExchange\" integrates it with FMPy's CVODE instead). Inputs that "
+              "change over time go in input= as a structured array with a time column; constant "
+              "ones may go in start_values.</p>",
+              "<pre>" + _e(_fmpy_snippet(m)) + "</pre>",
+              '<h2 id="limitations">Limitations</h2>', "<ul>"]
+    lines += [f"<li>{_e(t)}</li>" for t in m.limitations + LIMITATIONS]
+    lines += ["</ul>", '<h2 id="licence">Licence</h2>',
+              f"<p>{_e(LICENSE_SPDX)}: the full text is in the archive at "
+              f"{_e(LICENSE_IN_ARCHIVE[3])} (FMI 3.0) or {_e(LICENSE_IN_ARCHIVE[2])} (FMI 2.0).</p>",
+              "</body>", "</html>", ""]
+    return "\n".join(lines)
+
+
 def emit_cmake_sources():
     """The lists CMakeLists.txt builds from: the same lists the archives ship."""
     lines = [f"# {HEADER_NOTE}",
@@ -551,6 +779,7 @@ def generate():
     if not (REPO / "README.md").is_file() or not SRC.is_dir():
         raise RuntimeError(f"regenerating needs a source checkout; {REPO} is not one")
     files = {SRC / "generated" / "sr_sources.cmake": emit_cmake_sources(),
+             SRC / LICENSE_COPY: _licence_text(),
              REPO / "README.md": readme_with_table((REPO / "README.md").read_text())}
     for m in MODELS.values():
         out = SRC / m.generated_dir
@@ -558,7 +787,8 @@ def generate():
         files.update({out / "sr_variables.h": h, out / "sr_variables.c": c,
                       out / "fmi2" / "modelDescription.xml": emit_fmi2(m),
                       out / "fmi3" / "modelDescription.xml": emit_fmi3(m),
-                      out / "fmi3" / "buildDescription.xml": emit_build_description(m)})
+                      out / "fmi3" / "buildDescription.xml": emit_build_description(m),
+                      out / "documentation" / "index.html": emit_documentation(m)})
     return files
 
 
