@@ -71,7 +71,8 @@ endfunction()
 # sr_run_<model>: the portable C master (ISO C99, LoadLibrary or dlopen), built for every
 # platform, so that each binary runs the manoeuvre where it runs (wine, qemu-user).
 function(sr_portable_master model)
-  add_executable(sr_run_${model} drivers/sr_run.c drivers/fmi3_import.c generated/${model}/sr_variables.c)
+  add_executable(sr_run_${model} drivers/sr_run.c drivers/fmi3_import.c drivers/sr_settings.c
+                 generated/${model}/sr_variables.c)
   target_include_directories(sr_run_${model} PRIVATE generated/${model})
   target_include_directories(sr_run_${model} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
   target_compile_options(sr_run_${model} PRIVATE ${SR_WARNINGS})
@@ -99,7 +100,7 @@ endif()
 find_package(Threads REQUIRED)
 function(sr_drivers model)
   sr_generated_sources(${model} generated)
-  add_executable(sr_drive_${model} drivers/sr_drive.c drivers/fmi3_import.c
+  add_executable(sr_drive_${model} drivers/sr_drive.c drivers/fmi3_import.c drivers/sr_settings.c
                  generated/${model}/sr_variables.c)
   target_include_directories(sr_drive_${model} PRIVATE generated/${model})
   target_include_directories(sr_drive_${model} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")

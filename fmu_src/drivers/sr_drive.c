@@ -21,16 +21,14 @@
 #include <time.h>
 #include <unistd.h>
 #include "fmi3_import.h"
+#include "sr_settings.h"
 #include "sr_variables.h"
 
 #define MAX_SETTINGS 64
 #define MAX_SWITCHES 64
 #define MAX_RECORD 32
 
-typedef struct {
-    const SR_Variable *variable;
-    double value;
-} Setting;
+typedef SR_Setting Setting;
 
 typedef struct {
     double time;
@@ -85,14 +83,6 @@ static long private_rss_kb(void)
     const int n = fscanf(f, "%ld %ld %ld", &total, &resident, &shared);
     fclose(f);
     return n == 3 ? (resident - shared) * (sysconf(_SC_PAGESIZE) / 1024) : -1;
-}
-
-static const SR_Variable *variable_named(const char *name)
-{
-    for (size_t i = 0; i < SR_VARIABLE_COUNT; i++) {
-        if (strcmp(SR_VARIABLES[i].name, name) == 0) return &SR_VARIABLES[i];
-    }
-    return NULL;
 }
 
 static void on_log(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
@@ -152,7 +142,7 @@ static int sim_start(Sim *s, const SR_Fmi3Api *api, const Options *o, const char
             return sim_abandon(s, o->settings[i].variable->name, st);
     }
     if (m_P_scale != 1.0) {
-        const SR_Variable *m_P = variable_named("m_P");
+        const SR_Variable *m_P = sr_variable_named("m_P");
         double base = m_P->start;
         for (int i = 0; i < o->n_settings; i++) {
             if (o->settings[i].variable == m_P) base = o->settings[i].value;
@@ -289,7 +279,7 @@ static int command_run(const SR_Fmi3Api *api, const Options *o)
     RunResult first, res;
     int status = 0;
     for (int r = 0; r < o->repeat && status == 0; r++) {
-        if (run_once(api, o, variable_named("energy"), rows, &res)) status = 2;
+        if (run_once(api, o, sr_variable_named("energy"), rows, &res)) status = 2;
         if (r == 0) first = res;
         wall[r] = res.wall_s;
     }
@@ -432,35 +422,12 @@ static int usage(const char *why)
     return 2;
 }
 
-static int parse_double(const char *text, double *value)
-{
-    char *end;
-    *value = strtod(text, &end);
-    return end != text && *end == '\0' && isfinite(*value);
-}
-
 static int parse_setting(const char *text, Setting *s)
 {
-    char name[64];
-    const char *eq = strchr(text, '=');
-    if (!eq || (size_t)(eq - text) >= sizeof(name)) {
-        fprintf(stderr, "sr_drive: \"%s\": expected NAME=VALUE\n", text);
-        return -1;
-    }
-    memcpy(name, text, (size_t)(eq - text));
-    name[eq - text] = '\0';
-    s->variable = variable_named(name);
-    if (!s->variable) { fprintf(stderr, "sr_drive: unknown variable \"%s\"\n", name); return -1; }
-    const char *v = eq + 1;
-    if (s->variable->type == SR_BOOLEAN && (strcmp(v, "true") == 0 || strcmp(v, "false") == 0)) {
-        s->value = strcmp(v, "true") == 0;
-        return 0;
-    }
-    if (!parse_double(v, &s->value)) {
-        fprintf(stderr, "sr_drive: %s = \"%s\": expected a finite number\n", name, v);
-        return -1;
-    }
-    return 0;
+    char why[160];
+    if (sr_parse_setting(text, s, why, sizeof(why)) == 0) return 0;
+    fprintf(stderr, "sr_drive: %s\n", why);
+    return -1;
 }
 
 static int parse(int argc, char **argv, Options *o)
@@ -480,7 +447,7 @@ static int parse(int argc, char **argv, Options *o)
         i++;
         double x;
         if (strcmp(a, "--step") == 0 || strcmp(a, "--stop") == 0) {
-            if (!parse_double(v, &x) || !(x > 0.0)) return usage("--step and --stop take a number > 0");
+            if (!sr_parse_number(v, &x) || !(x > 0.0)) return usage("--step and --stop take a number > 0");
             if (strcmp(a, "--step") == 0) o->step = x;
             else o->stop = x;
         } else if (strcmp(a, "--repeat") == 0) {
@@ -504,7 +471,7 @@ static int parse(int argc, char **argv, Options *o)
             when[colon - v] = '\0';
             if (o->n_switches == MAX_SWITCHES) return usage("too many --at");
             Switch *sw = &o->switches[o->n_switches];
-            if (!parse_double(when, &sw->time) || sw->time < 0.0) return usage("--at T: T must be a number >= 0");
+            if (!sr_parse_number(when, &sw->time) || sw->time < 0.0) return usage("--at T: T must be a number >= 0");
             if (o->n_switches && sw->time < o->switches[o->n_switches - 1].time)
                 return usage("--at switches must be given in time order");
             if (parse_setting(colon + 1, &sw->setting)) return 2;
@@ -514,7 +481,7 @@ static int parse(int argc, char **argv, Options *o)
             snprintf(names, sizeof(names), "%s", v);
             for (char *tok = strtok(names, ","); tok; tok = strtok(NULL, ",")) {
                 if (o->n_record == MAX_RECORD) return usage("too many --record names");
-                const SR_Variable *var = variable_named(tok);
+                const SR_Variable *var = sr_variable_named(tok);
                 if (!var || var->type != SR_FLOAT64) {
                     fprintf(stderr, "sr_drive: --record: \"%s\" is not a Float64 variable\n", tok);
                     return 2;

@@ -17,46 +17,23 @@
 #include <stdlib.h>
 #include <string.h>
 #include "fmi3_import.h"
+#include "sr_settings.h"
 #include "sr_variables.h"
 
 #define MAX_SETTINGS 64
 #define MAX_OUTPUTS 64
 
 typedef struct {
-    const SR_Variable *variable;
+    SR_Setting set;
     double time;     /* for a switch */
-    double value;
 } Setting;
-
-static const SR_Variable *variable_named(const char *name)
-{
-    for (size_t i = 0; i < SR_VARIABLE_COUNT; i++) {
-        if (strcmp(SR_VARIABLES[i].name, name) == 0) return &SR_VARIABLES[i];
-    }
-    return NULL;
-}
-
-static int parse_double(const char *text, double *value)
-{
-    char *end;
-    *value = strtod(text, &end);
-    return end != text && *end == '\0' && isfinite(*value);
-}
 
 static int parse_setting(const char *text, Setting *s)
 {
-    char name[64];
-    const char *eq = strchr(text, '=');
-    if (!eq || (size_t)(eq - text) >= sizeof(name)) return -1;
-    memcpy(name, text, (size_t)(eq - text));
-    name[eq - text] = '\0';
-    s->variable = variable_named(name);
-    if (!s->variable) return -1;
-    if (s->variable->type == SR_BOOLEAN && (strcmp(eq + 1, "true") == 0 || strcmp(eq + 1, "false") == 0)) {
-        s->value = strcmp(eq + 1, "true") == 0;
-        return 0;
-    }
-    return parse_double(eq + 1, &s->value) ? 0 : -1;
+    char why[160];
+    if (sr_parse_setting(text, &s->set, why, sizeof(why)) == 0) return 0;
+    fprintf(stderr, "sr_run: %s\n", why);
+    return -1;
 }
 
 static void on_log(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
@@ -68,12 +45,12 @@ static void on_log(fmi3InstanceEnvironment env, fmi3Status status, fmi3String ca
 
 static fmi3Status set_value(const SR_Fmi3Api *api, fmi3Instance inst, const Setting *s)
 {
-    const SR_Variable *v = s->variable;
+    const SR_Variable *v = s->set.variable;
     if (v->type == SR_BOOLEAN) {
-        const fmi3Boolean b = s->value != 0.0;
+        const fmi3Boolean b = s->set.value != 0.0;
         return api->set_boolean(inst, &v->vr, 1, &b, 1);
     }
-    return api->set_float64(inst, &v->vr, 1, &s->value, 1);
+    return api->set_float64(inst, &v->vr, 1, &s->set.value, 1);
 }
 
 static int usage(const char *why)
@@ -94,7 +71,7 @@ int main(int argc, char **argv)
         if (!v) return usage("an option without its value");
         if (strcmp(a, "--step") == 0 || strcmp(a, "--stop") == 0) {
             double x;
-            if (!parse_double(v, &x) || !(x > 0.0)) return usage("--step and --stop take a number > 0");
+            if (!sr_parse_number(v, &x) || !(x > 0.0)) return usage("--step and --stop take a number > 0");
             *(a[4] == 'e' ? &step : &stop) = x;
         } else if (strcmp(a, "--set") == 0) {
             if (n_settings == MAX_SETTINGS || parse_setting(v, &settings[n_settings++])) return usage(v);
@@ -105,7 +82,7 @@ int main(int argc, char **argv)
             memcpy(when, v, (size_t)(colon - v));
             when[colon - v] = '\0';
             Setting *sw = &switches[n_switches++];
-            if (parse_setting(colon + 1, sw) || !parse_double(when, &sw->time)) return usage(v);
+            if (parse_setting(colon + 1, sw) || !sr_parse_number(when, &sw->time)) return usage(v);
             if (n_switches > 1 && sw->time < switches[n_switches - 2].time) return usage("--at out of order");
         } else {
             return usage(a);
