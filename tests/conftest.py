@@ -126,9 +126,3 @@ def fmu3(fmus):
 def cmake_build(all_fmus):
     """The CMake folder of the session's build: every model's libraries and C drivers."""
     return all_fmus["paper"][3].parent.parent / "cmake-build"
-
-
-@pytest.fixture(scope="session")
-def free_yoke_fmu3(free_yoke_fmus):
-    """The free-yoke model's FMI 3.0 FMU (the sanitizer build's under --sanitize)."""
-    return free_yoke_fmus[3]

@@ -3,7 +3,6 @@ Model Exchange (FMPy's CVODE) and the scipy reference (Radau) agree at tight tol
 random parameters, start states and piecewise-constant torques. Each check runs on every
 model: the paper's and the free-yoke one (whose yoke pitch alpha, its rate and its spring
 and damper are drawn too)."""
-import importlib
 import math
 
 import numpy as np
@@ -18,7 +17,7 @@ models = pytest.mark.parametrize("model", MODELS)
 
 
 def angles(model: str) -> tuple:
-    return importlib.import_module(f"{equations.__name__}.{model}").ANGLES
+    return equations.of(model).ANGLES
 
 
 def random_scenario(seed: int, model: str = "paper") -> tuple[scenarios.Scenario, dict]:

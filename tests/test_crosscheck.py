@@ -9,20 +9,24 @@ import math
 import pytest
 
 from spherical_robot import cli, crosscheck, scenarios
+from spherical_robot.codegen import interface
 from spherical_robot.crosscheck import contact_study, metrics
 from spherical_robot.crosscheck.run import run_engines
 from spherical_robot.engines import mujoco as mujoco_engine
 
+MODELS = list(interface.MODELS)      # every model's key, each against its own MJCF
+
 
 @pytest.fixture(scope="session")
-def model_fmus(fmu3, free_yoke_fmu3):
-    return {"paper": fmu3, "free_yoke": free_yoke_fmu3}
+def fmu3_of(all_fmus):
+    """Each model's FMI 3.0 FMU, by the model's key."""
+    return {key: fmus[3] for key, fmus in all_fmus.items()}
 
 
-@pytest.fixture(scope="module", params=["paper", "free_yoke"])
-def turning(request, model_fmus, tmp_path_factory):
+@pytest.fixture(scope="module", params=MODELS)
+def turning(request, fmu3_of, tmp_path_factory):
     out = tmp_path_factory.mktemp(f"turning_{request.param}")
-    return request.param, out, crosscheck.crosscheck(model_fmus[request.param], scenarios.TURNING, out,
+    return request.param, out, crosscheck.crosscheck(fmu3_of[request.param], scenarios.TURNING, out,
                                                      progress=False)
 
 
@@ -54,19 +58,19 @@ def test_outputs_are_written(turning):
     assert ("| alpha |" in report) == (model == "free_yoke")
 
 
-@pytest.mark.parametrize("model", ["paper", "free_yoke"])
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("name", ["straight", "free", "rocking"])
-def test_each_scenario_runs(model_fmus, tmp_path, model, name):
-    result = crosscheck.crosscheck(model_fmus[model], scenarios.SCENARIOS[name], tmp_path, progress=False)
+def test_each_scenario_runs(fmu3_of, tmp_path, model, name):
+    result = crosscheck.crosscheck(fmu3_of[model], scenarios.SCENARIOS[name], tmp_path, progress=False)
     assert result["passed"] is True, result["max_abs_error"]
     assert (tmp_path / "report.md").exists()
 
 
-def test_the_yoke_pitch_spring_and_damper_act_in_mujoco_too(model_fmus):
+def test_the_yoke_pitch_spring_and_damper_act_in_mujoco_too(fmu3_of):
     """k_alpha and d_alpha on both sides: the check passes; on the MuJoCo side only it fails."""
     spring = {"k_alpha": 2.0, "d_alpha": 0.05}
     for params, overrides, passes in ((spring, {}, True), ({}, spring, False)):
-        fmu, mj, _ = run_engines(model_fmus["free_yoke"], scenarios.TURNING, params, progress=False,
+        fmu, mj, _ = run_engines(fmu3_of["free_yoke"], scenarios.TURNING, params, progress=False,
                                  mujoco_overrides=overrides)
         m = metrics.measure(fmu, mj, "free_yoke")
         assert m["passed"] is passes, (params, overrides, m["max_abs_error"])
@@ -74,10 +78,10 @@ def test_the_yoke_pitch_spring_and_damper_act_in_mujoco_too(model_fmus):
             assert m["max_abs_error"]["alpha"] > 10 * math.radians(0.5)
 
 
-@pytest.mark.parametrize("model", ["paper", "free-yoke"])
-def test_a_wrong_parameter_on_one_side_fails_the_check(model_fmus, tmp_path, model):
+@pytest.mark.parametrize("model", [key.replace("_", "-") for key in MODELS])
+def test_a_wrong_parameter_on_one_side_fails_the_check(fmu3_of, tmp_path, model):
     code = cli.main(["crosscheck", "--model", model, "--scenario", "turning",
-                     "--fmu", str(model_fmus[model.replace("-", "_")]), "--out", str(tmp_path),
+                     "--fmu", str(fmu3_of[model.replace("-", "_")]), "--out", str(tmp_path),
                      "--mujoco-set", "m_P=1.1"])
     assert code == 1
     written = json.loads((tmp_path / "metrics.json").read_text())
@@ -85,16 +89,16 @@ def test_a_wrong_parameter_on_one_side_fails_the_check(model_fmus, tmp_path, mod
     assert written["mujoco_overrides"] == {"m_P": 1.1}
 
 
-def test_the_fmu_must_hold_the_model(model_fmus, tmp_path):
+def test_the_fmu_must_hold_the_model(fmu3_of, tmp_path):
     with pytest.raises(SystemExit, match="holds the model paper"):
-        cli.main(["crosscheck", "--model", "free-yoke", "--fmu", str(model_fmus["paper"]), "--out", str(tmp_path)])
+        cli.main(["crosscheck", "--model", "free-yoke", "--fmu", str(fmu3_of["paper"]), "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="k_alpha: unknown"):
-        cli.main(["crosscheck", "--fmu", str(model_fmus["paper"]), "--out", str(tmp_path), "--set", "k_alpha=1"])
+        cli.main(["crosscheck", "--fmu", str(fmu3_of["paper"]), "--out", str(tmp_path), "--set", "k_alpha=1"])
 
 
 @pytest.fixture(scope="module")
-def studies(model_fmus):
-    return {model: {r["label"]: r for r in contact_study.run(fmu)} for model, fmu in model_fmus.items()}
+def studies(fmu3_of):
+    return {model: {r["label"]: r for r in contact_study.run(fmu)} for model, fmu in fmu3_of.items()}
 
 
 def _err(study, labels, signal):
@@ -140,7 +144,7 @@ def test_free_yoke_contact_study_converges_at_first_order(studies):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model", ["paper", "free_yoke"])
+@pytest.mark.parametrize("model", MODELS)
 def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(studies, model):
     study = studies[model]
     coarsest = contact_study.coarsest_passing(list(study.values()))
@@ -188,17 +192,17 @@ def test_the_report_reads_well(turning):
     assert f"step {step:g} ms" in report
 
 
-def test_the_study_row_of_the_crosscheck_setting_is_the_crosscheck(turning, model_fmus):
+def test_the_study_row_of_the_crosscheck_setting_is_the_crosscheck(turning, fmu3_of):
     """The contact study's row of the cross-check's setting runs exactly what the
     cross-check runs: the same numbers, to the last bit."""
     model, _, result = turning
     label = contact_study.crosscheck_case(model)
-    (row,) = contact_study.run(model_fmus[model], settings={label: mujoco_engine.CROSSCHECK_CONTACT[model]})
+    (row,) = contact_study.run(fmu3_of[model], settings={label: mujoco_engine.CROSSCHECK_CONTACT[model]})
     assert row["max_abs_error"] == result["max_abs_error"]
     assert row["max_slip_speed"] == result["max_slip_speed"]
 
 
-@pytest.mark.parametrize("model", ["paper", "free_yoke"])
+@pytest.mark.parametrize("model", MODELS)
 def test_the_study_rows_are_in_order_of_step(model):
     """The stiffness ladder at 0.2 ms, then the stiffest contact from the largest step to the smallest."""
     rows = list(contact_study.cases(model).items())

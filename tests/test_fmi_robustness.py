@@ -15,7 +15,6 @@ differently, at theta = 90 deg, the expectation follows the model's equations
 from __future__ import annotations
 
 import ctypes
-import importlib
 import itertools
 import math
 import re
@@ -27,7 +26,7 @@ import numpy as np
 import pytest
 from conftest import model_params
 
-from spherical_robot import fmi
+from spherical_robot import equations, fmi
 from spherical_robot.codegen import interface
 
 OK, WARNING, DISCARD, ERROR = fmi.OK, fmi.WARNING, fmi.DISCARD, fmi.ERROR
@@ -611,7 +610,7 @@ COORDINATE_MESSAGE = ("singularity of the model's coordinates", r"\btheta\b", r"
 
 def has_coordinate_singularity(model: interface.Model) -> bool:
     """Whether the model's generated equations guard a singularity of its coordinates."""
-    return hasattr(importlib.import_module(f"spherical_robot.equations.{model.key}"), "coordinate_margin")
+    return hasattr(equations.of(model.key), "coordinate_margin")
 
 
 def singular_at_90_deg(model: interface.Model) -> tuple[dict, tuple]:

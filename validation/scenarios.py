@@ -23,7 +23,6 @@ def state_names(model: str = "paper") -> list[str]:
 
 
 # the paper's model; the inputs are the same in every model
-PARAMETER_NAMES = [v.name for v in interface.PAPER.slot_members("parameter")]
 STATE_NAMES = state_names("paper")
 INPUT_NAMES = [v.name for v in interface.PAPER.slot_members("input")]
 DEFAULT_PARAMETERS = parameter_defaults("paper")

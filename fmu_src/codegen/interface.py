@@ -18,6 +18,7 @@ Run as a module to (re)write the generated files:
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import html
 import math
@@ -220,7 +221,7 @@ class Model:
     def slot_members(self, slot):
         return [v for v in self.variables if v.slot == slot]
 
-    @property
+    @functools.cached_property
     def by_name(self):
         return {v.name: v for v in self.variables}
 

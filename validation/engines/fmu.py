@@ -16,9 +16,6 @@ def output_names(model: str = "paper") -> list[str]:
     return [v.name for v in interface.model(model).variables if v.causality == "output"]
 
 
-OUTPUT_NAMES = output_names("paper")
-
-
 def model_of(fmu_path) -> str:
     """The key of the model an FMU archive holds (from its modelDescription)."""
     return interface.model_of_fmu(fmpy.read_model_description(str(fmu_path)).modelName).key
