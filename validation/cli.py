@@ -197,6 +197,109 @@ def cmd_compare_models(args) -> int:
     return 0
 
 
+def _parameters_only(args, model: str) -> dict:
+    from .scenarios import state_names
+    values = _parse_sets(args.set, model)
+    starts = [k for k in values if k in state_names(model)]
+    if starts:
+        raise SystemExit(f"--set {starts[0]}: a start value; the operating point sets the states itself")
+    return values
+
+
+def _operating_point(args, fmu, model: str):
+    """The trim of the trim options (--psi-dot-ref, --beta-ref in degrees, --theta)."""
+    import math
+    from . import trim
+    if args.psi_dot_ref is None or args.beta_ref is None:
+        raise SystemExit("a steady turn needs --psi-dot-ref (rad/s) and --beta-ref (deg)")
+    theta = None if args.theta is None else math.radians(args.theta)
+    try:
+        return trim.trim(fmu, args.psi_dot_ref, math.radians(args.beta_ref), theta=theta,
+                         params=_parameters_only(args, model))
+    except ValueError as e:      # NoSteadyTurn included
+        raise SystemExit(f"spherical-robot {args.command}: {e}") from None
+
+
+def _with_fmu(args, work):
+    """work(fmu, model) on --fmu, or on the model's FMI 3.0 FMU built in a temporary folder."""
+    import tempfile
+    model = _model(args)
+    if args.fmu:
+        return work(Path(args.fmu), model)
+    with tempfile.TemporaryDirectory(prefix="spherical-robot-") as tmp:
+        return work(_fmu_or_build(args, Path(tmp), 3, model), model)
+
+
+def cmd_trim(args) -> int:
+    import math
+
+    def work(fmu, model):
+        t = _operating_point(args, fmu, model)
+        if args.compare:
+            from .trim import manoeuvre
+            m = manoeuvre(fmu, t)
+            t.extra["manoeuvre"] = m
+            a, b = m["window"]
+            print(f"the manoeuvre (pendulum to beta_ref at {m['t_on']:g} s), circle {a:g}-{b:g} s, over "
+                  f"{m['periods'][2]} whole wobble periods: mean theta = {math.degrees(m['period_mean_theta']):.4f} "
+                  f"deg, phi rate = {math.degrees(m['period_phi_rate']):.4f} deg/s (over the whole window: "
+                  f"{math.degrees(m['mean_theta']):.4f} deg, {math.degrees(m['phi_rate']):.4f} deg/s); wobble "
+                  f"amplitude {math.degrees(m['wobble_amplitude']):.3f} deg")
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        t.write(out)
+        alpha = f", alpha = {math.degrees(t.alpha):.4f} deg" if t.alpha is not None else ""
+        radius = "straight" if math.isinf(t.turning_radius) else f"{t.turning_radius:.4f} m"
+        print(f"steady turn of {model_option(model)} at psi_dot_ref = {t.psi_dot_ref:g} rad/s, beta_ref = "
+              f"{math.degrees(t.beta_ref):g} deg: theta = {math.degrees(t.theta):.4f} deg{alpha}, phi_dot = "
+              f"{t.phi_dot:.6f} rad/s ({math.degrees(t.phi_dot):.4f} deg/s), speed = {t.speed:.5f} m/s, "
+              f"turning radius {radius}; residual {t.residual:.1e} rad/s2")
+        print(f"wrote {out}")
+        return 0
+    return _with_fmu(args, work)
+
+
+def cmd_linearize(args) -> int:
+    from . import linearize
+
+    def work(fmu, model):
+        at = _operating_point(args, fmu, model) if args.at == "trim" else "rest"
+        try:
+            lin = linearize.linearize(fmu, at, params=_parameters_only(args, model) if at == "rest" else None)
+        except ValueError as e:
+            raise SystemExit(f"spherical-robot linearize: {e}") from None
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        lin.write(out)
+        print(f"{model_option(model)} at {args.at}: {len(lin.x_names)} states ({', '.join(lin.x_names)}), "
+              f"inputs {', '.join(lin.u_names)}")
+        for e in lin.eigenvalues:
+            print(f"  eigenvalue {e.real:14.6f} {e.imag:+12.6f}j")
+        w = lin.wobble()
+        print(f"wobble mode {w.real:.6f} {w.imag:+.6f}j: period {linearize.wobble_period(lin):.5f} s")
+        print(f"wrote {out}")
+        return 0
+    return _with_fmu(args, work)
+
+
+def _trim_arguments(p, required: bool):
+    p.add_argument("--model", choices=model_options(), help="the model (default: paper, or the model of --fmu)")
+    p.add_argument("--fmu", help="an FMU of that model (default: build the FMI 3.0 one in a temporary folder)")
+    p.add_argument("--psi-dot-ref", type=float, required=required, metavar="W",
+                   help="speed-loop reference [rad/s]")
+    p.add_argument("--beta-ref", type=float, required=required, metavar="B",
+                   help="pendulum reference [deg], |B| < 90")
+    p.add_argument("--theta", type=float, metavar="DEG",
+                   help="the lean [deg] that picks the steady turn among the family at these references "
+                        "(default: the turn the paper's manoeuvre wobbles about)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter (servo stays on)")
+    p.add_argument("--out", required=True, metavar="FILE.json")
+    if required:
+        p.add_argument("--compare", action="store_true",
+                       help="also run the paper's manoeuvre at these references (Co-Simulation) and print "
+                            "its mean lean and turn rate on the circle next to the trim's")
+
+
 def cmd_fuzz(args) -> int:
     from .fuzz import cli
     return cli.command(args)
@@ -275,6 +378,17 @@ def main(argv=None) -> int:
     p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
                                      "(default: build them under OUT/fmus)")
     p.set_defaults(func=cmd_compare_models)
+
+    p = sub.add_parser("trim", help="the steady turn at psi_dot_ref and beta_ref, solved from the FMU (Model "
+                                    "Exchange): theta, phi_dot, turning radius, speed as JSON")
+    _trim_arguments(p, required=True)
+    p.set_defaults(func=cmd_trim)
+
+    p = sub.add_parser("linearize", help="A, B, C, D at rest or at a steady turn, from the FMU's directional "
+                                         "derivatives (FMI 3.0 Model Exchange), as JSON")
+    p.add_argument("--at", choices=("rest", "trim"), default="rest")
+    _trim_arguments(p, required=False)
+    p.set_defaults(func=cmd_linearize)
 
     from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "

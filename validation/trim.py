@@ -138,7 +138,7 @@ class Trim:
             d["alpha"] = self.alpha
         d.update({"psi_dot": self.psi_dot, "beta": self.beta, "residual": self.residual,
                   "selection": self.selection, "state": self.state, "inputs": self.inputs,
-                  "parameters": self.parameters})
+                  "parameters": self.parameters, **self.extra})
         return d
 
     def write(self, path) -> None:
@@ -197,29 +197,46 @@ class _Family:
             self._straight = (v.pop("theta"), {**v, "phi_dot": 0.0})
         return self._straight
 
-    def upright_lean(self) -> float:
-        """The lean of the member that a wobble through the upright straight state wobbles
-        about: from theta = 0, phi_dot = 0, carry phi_dot along theta as a motion with the
-        other coordinates held does (d phi_dot / d theta = d der(phi_dot) / d theta_dot, the
-        FMU's directional derivative: der(phi_dot) is linear in theta_dot) until theta_ddot
-        = 0. Exact for the paper's model with ideal loops; see docs/trim_linearize.md."""
-        inputs = self.inputs
-        held = {"beta": inputs["beta_ref"], "psi_dot": inputs["psi_dot_ref"]}
+    def manoeuvre_lean(self) -> float:
+        """The lean of the member that the paper's manoeuvre wobbles about: rolling upright
+        and straight at psi_dot_ref, the pendulum steps to beta_ref, then the robot wobbles.
+
+        The step is fast (the pendulum loop's time constants are near 1 ms): the motor's
+        torque moves the robot along M^-1 e_beta, the FMU's directional derivative of the
+        rates' derivatives with respect to T_p, so d angle / d beta is its ratio, carried
+        from beta = 0 to beta_ref (the yoke tilts back as the pendulum swings out). From
+        there, at theta_dot = 0 and phi_dot = 0, a wobble carries phi_dot along theta as
+        d phi_dot / d theta = d der(phi_dot) / d theta_dot (der(phi_dot) is linear in
+        theta_dot, the rest held) until theta_ddot = 0: that lean. Exact for the paper's
+        model in the limit of ideal loops and an instant step; an approximation for the free
+        yoke, whose pitching breaks that invariant (docs/trim_linearize.md has the numbers)."""
+        inputs, me = self.inputs, self.me
+        moved = [n for n in self.free if n != "beta"]           # the angles the step tilts: theta (, alpha)
+        rates = [f"der({n}_dot)" for n in ["theta"] + moved + ["beta"]]
+        base = {"psi_dot": inputs["psi_dot_ref"]}
+
+        def step(beta, angles):
+            x = me.full_state({**base, "beta": beta, **dict(zip(["theta"] + moved, angles))})
+            column = me.jacobian(x, inputs, rates, ["T_p"])[:, 0]
+            return column[:-1] / column[-1]
+        after = solve_ivp(step, (0.0, inputs["beta_ref"]), np.zeros(1 + len(moved)), rtol=1e-10, atol=1e-12)
+        held = {**base, "beta": inputs["beta_ref"], **dict(zip(moved, after.y[1:, -1]))}
+        theta0 = float(after.y[0, -1])
 
         def x(theta, phi_dot):
-            return self.me.full_state({**held, "theta": theta, "phi_dot": phi_dot})
+            return me.full_state({**held, "theta": theta, "phi_dot": phi_dot})
 
         def slope(theta, w):
-            return self.me.jacobian(x(theta, w[0]), inputs, ["der(phi_dot)"], ["theta_dot"])[0]
+            return me.jacobian(x(theta, w[0]), inputs, ["der(phi_dot)"], ["theta_dot"])[0]
 
         def balance(theta, w):
-            return self.me.get(x(theta, w[0]), inputs, ["der(theta_dot)"])[0]
+            return me.get(x(theta, w[0]), inputs, ["der(theta_dot)"])[0]
         balance.terminal = True
-        start = balance(0.0, [0.0])
+        start = balance(theta0, [0.0])
         if start == 0.0:
-            return 0.0
+            return theta0
         end = math.copysign(MAX_LEAN, start)      # the robot tilts the way theta_ddot points
-        sol = solve_ivp(slope, (0.0, end), [0.0], events=balance, rtol=1e-10, atol=1e-12)
+        sol = solve_ivp(slope, (theta0, end), [0.0], events=balance, rtol=1e-10, atol=1e-12)
         if not sol.t_events[0].size:
             raise NoSteadyTurn(f"no steady turn at psi_dot_ref = {inputs['psi_dot_ref']:g} rad/s, beta_ref = "
                                f"{math.degrees(inputs['beta_ref']):g} deg: the lean finds no balance "
@@ -232,7 +249,7 @@ def trim(fmu_path, psi_dot_ref: float, beta_ref: float, *, theta: float | None =
     """The steady turn of the FMU's model at psi_dot_ref [rad/s] and beta_ref [rad].
 
     theta [rad]: the lean of the member of the family of steady turns (default: the one the
-    manoeuvre from upright straight rolling wobbles about). params: parameter overrides
+    paper's manoeuvre wobbles about, _Family.manoeuvre_lean). params: parameter overrides
     (servo is always on). Raises ValueError for a bad argument, NoSteadyTurn where none
     exists."""
     psi_dot_ref = _finite("psi_dot_ref", psi_dot_ref, "rad/s")
@@ -246,9 +263,10 @@ def trim(fmu_path, psi_dot_ref: float, beta_ref: float, *, theta: float | None =
             raise ValueError(f"theta = {math.degrees(theta):g} deg: expected |theta| < {math.degrees(MAX_LEAN):g} deg")
     with ModelExchange(fmu_path, params) as me:
         family = _Family(me, psi_dot_ref, beta_ref)
-        chosen = family.upright_lean() if theta is None else theta
+        chosen = family.manoeuvre_lean() if theta is None else theta
         selection = ("theta given" if theta is not None else
-                     "the steady turn a wobble through upright straight rolling circles about")
+                     "the steady turn the manoeuvre wobbles about (pendulum stepped to beta_ref "
+                     "from upright straight rolling)")
         values, res = family.member(chosen)
         refs = (f"psi_dot_ref = {psi_dot_ref:g} rad/s, beta_ref = {math.degrees(beta_ref):g} deg, "
                 f"theta = {math.degrees(chosen):g} deg")
@@ -268,3 +286,34 @@ def trim(fmu_path, psi_dot_ref: float, beta_ref: float, *, theta: float | None =
                 psi_dot=values["psi_dot"], beta=values["beta"], speed=speed, turning_radius=radius,
                 state=state, inputs=inputs, parameters=parameters, residual=float(res),
                 alpha=values.get("alpha"), selection=selection)
+
+
+def manoeuvre(fmu_path, t: Trim, *, rtol: float = 1e-8) -> dict:
+    """The paper's manoeuvre at the trim's references and parameters (straight at
+    psi_dot_ref, the pendulum to beta_ref at 5 s and back at 20 s), through the FMU in
+    Co-Simulation: the mean lean and the phi rate over the circle (claims' window) next to
+    the trim's, and the wobble amplitude there."""
+    import dataclasses
+    from . import claims, scenarios
+    paper = claims.Phases.of(scenarios.TURNING)
+    on, off = paper.t_on, paper.t_off
+    scenario = dataclasses.replace(scenarios.TURNING, parameters=t.parameters, schedule=(
+        (0.0, {"psi_dot_ref": t.psi_dot_ref, "beta_ref": 0.0}), (on, {"beta_ref": t.beta_ref}),
+        (off, {"beta_ref": 0.0})))
+    run = fmu_engine.simulate_cs(fmu_path, scenario, rtol=rtol)
+    phases = claims.Phases.of(scenario)
+    wobble = claims.wobble_on_the_circle(run, phases).numbers
+    rate = claims.precession_on_the_circle(run, phases).numbers["rate"].value
+    a, b = phases.circle
+    # over whole wobble periods (upward crossings of theta's mean): a window that cuts a
+    # period biases both means by a part of the wobble, which is as large as the turn rate
+    w = claims.window(run, a, b)
+    time, theta, phi = run["time"][w], run["theta"][w], run["phi"][w]
+    up = np.flatnonzero((theta[:-1] < theta.mean()) & (theta[1:] >= theta.mean()))
+    i, j = up[0], up[-1]
+    return {"t_on": on, "window": [a, b], "mean_theta": math.radians(wobble["mean"].value), "phi_rate": math.radians(rate),
+            "periods": [float(time[i]), float(time[j]), len(up) - 1],
+            "period_mean_theta": float(theta[i:j].mean()),
+            "period_phi_rate": float((phi[j] - phi[i]) / (time[j] - time[i])),
+            "wobble_amplitude": math.radians(claims.amplitude(run, a, b)),
+            "trim_theta": t.theta, "trim_phi_dot": t.phi_dot}
