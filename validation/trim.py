@@ -271,7 +271,9 @@ def trim(fmu_path, psi_dot_ref: float, beta_ref: float, *, theta: float | None =
         refs = (f"psi_dot_ref = {psi_dot_ref:g} rad/s, beta_ref = {math.degrees(beta_ref):g} deg, "
                 f"theta = {math.degrees(chosen):g} deg")
         if not res < 1e-8:
-            raise NoSteadyTurn(f"no steady turn at {refs}: the root search ends with a residual of {res:.3g} rad/s2")
+            why = ("the root search does not converge" if math.isinf(res) else
+                   f"the root search ends with a residual of {res:.3g} rad/s2")
+            raise NoSteadyTurn(f"no steady turn at {refs}: nothing balances the lean there ({why})")
         x = family.state(chosen, values)
         state = dict(zip(me.state_names, map(float, x)))
         inputs = {n: 0.0 for n in INPUT_NAMES}
