@@ -219,3 +219,19 @@ def test_cli_writes_trim_and_linear_model(free_yoke_fmus, tmp_path, capsys):
     lin = json.loads((tmp_path / "lin.json").read_text())
     assert lin["trim"]["theta"] == t["theta"] and "alpha" in lin["x_names"]
     assert "wobble mode" in capsys.readouterr().out
+
+
+def test_the_manoeuvre_wobbles_about_the_trim(fmu3, model, turn):
+    """docs/trim_linearize.md: over whole wobble periods of the circle the paper's robot leans
+    and turns as its trim does (0.007 deg, 0.6 % measured); the free yoke, whose undamped
+    pitch never settles, turns a third faster than its trim (-12.7 against -9.8 deg/s)."""
+    m = trim.manoeuvre(fmu3, turn)
+    assert m["periods"][2] >= 10
+    rate = m["period_phi_rate"] / turn.phi_dot
+    if model.key == "paper":
+        assert abs(m["period_mean_theta"] - turn.theta) < math.radians(0.02)
+        assert rate == pytest.approx(1.0, abs=0.01)
+    else:
+        assert rate > 1.2
+    # the claims' whole window cuts a period: its mean lean is off by a part of the wobble
+    assert abs(m["mean_theta"] - m["period_mean_theta"]) > math.radians(0.03)
