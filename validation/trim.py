@@ -19,6 +19,7 @@ docs/trim_linearize.md.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -169,33 +170,35 @@ class _Family:
                                     self.equations, self.unknowns)
         sol = root(residual, [guess[n] for n in self.unknowns], jac=jacobian, method="hybr", tol=1e-13)
         values = dict(zip(self.unknowns, sol.x))
+        # judged by the residual of every rate (phi_dot's too), not by root's own verdict,
+        # which also reports a tolerance it could not reach at round-off
         every = self.me.get(self.state(theta, values), self.inputs, [f"der({n})" for n in self.me.rate_names])
-        return values, float(np.max(np.abs(every))) if sol.success else math.inf
+        res = float(np.max(np.abs(every)))
+        return values, res if math.isfinite(res) else math.inf
 
     def member(self, theta: float) -> tuple[dict, float]:
         """Continued in small steps of lean from the straight line (phi_dot = 0), which keeps
         it on the slow branch (each lean has a second, fast-precessing root)."""
-        straight = self.straight()
-        values, res = dict(straight[1]), 0.0
-        n = max(1, int(math.ceil(abs(theta - straight[0]) / math.radians(1.0))))
-        for th in np.linspace(straight[0], theta, n + 1)[1:]:
+        lean, values = self.straight
+        res = math.inf
+        n = max(1, int(math.ceil(abs(theta - lean) / math.radians(1.0))))
+        for th in np.linspace(lean, theta, n + 1)[1:]:
             values, res = self.solve(th, values)
-            if not math.isfinite(res):
+            if not res < 1e-8:
                 break
         return values, res
 
+    @functools.cached_property
     def straight(self) -> tuple[float, dict]:
         """The straight line of the family: phi_dot = 0, lean theta solved for."""
-        if not hasattr(self, "_straight"):
-            unknowns = ["theta"] + self.free + ["psi_dot"]
-            def residual(z):
-                v = dict(zip(unknowns, z))
-                return self.me.get(self.me.full_state(v), self.inputs, self.equations)
-            guess = {"theta": -self.inputs["beta_ref"], **self.guess, "alpha": 0.0}
-            sol = root(residual, [guess[n] for n in unknowns], method="hybr", tol=1e-13)
-            v = dict(zip(unknowns, sol.x))
-            self._straight = (v.pop("theta"), {**v, "phi_dot": 0.0})
-        return self._straight
+        unknowns = ["theta"] + self.free + ["psi_dot"]
+
+        def residual(z):
+            return self.me.get(self.me.full_state(dict(zip(unknowns, z))), self.inputs, self.equations)
+        guess = {"theta": -self.inputs["beta_ref"], "alpha": 0.0, **self.guess}
+        sol = root(residual, [guess[n] for n in unknowns], method="hybr", tol=1e-13)
+        v = dict(zip(unknowns, sol.x))
+        return v.pop("theta"), {**v, "phi_dot": 0.0}
 
     def manoeuvre_lean(self) -> float:
         """The lean of the member that the paper's manoeuvre wobbles about: rolling upright
