@@ -35,6 +35,15 @@ def pytest_configure(config):
     os.execve(sys.executable, args, build.sanitizer_env())
 
 
+def missing_tool(why: str):
+    """A test whose Debian package (cross compiler, wine, qemu-user, libtbb12) is missing
+    skips, except where .ci/run installed the packages for the run (it sets
+    SR_REQUIRE_TOOLS=1): there the missing tool fails the test."""
+    if os.environ.get("SR_REQUIRE_TOOLS") == "1":
+        pytest.fail(f"SR_REQUIRE_TOOLS=1 but {why}")
+    pytest.skip(why)
+
+
 @pytest.fixture(scope="session")
 def sanitized(request) -> bool:
     """True when the session runs against the sanitizer build (`pytest --sanitize`)."""

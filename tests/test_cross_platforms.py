@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MODELS
+from conftest import MODELS, missing_tool
 from fmpy.validation import validate_fmu
 
 from spherical_robot import build, scenarios
@@ -34,18 +34,10 @@ def _declared_functions(version):
     return set(re.findall(rf"FMI{version}_Export\s+fmi{version}\w+TYPE\s+(fmi{version}\w+)\s*;", header))
 
 
-def _missing(why):
-    """A missing cross tool skips, except where the tools were installed for the run
-    (.ci/run sets SR_REQUIRE_CROSS=1): there the missing tool fails the test."""
-    if os.environ.get("SR_REQUIRE_CROSS") == "1":
-        pytest.fail(f"SR_REQUIRE_CROSS=1 but {why}")
-    pytest.skip(why)
-
-
 def _require(platform):
     why = build.missing_toolchain(platform)
     if why:
-        _missing(why)
+        missing_tool(why)
 
 
 @pytest.fixture(scope="session")
@@ -53,7 +45,7 @@ def cross_build(tmp_path_factory):
     """Every model's FMUs with every platform whose cross compiler is installed, built once."""
     available = [p for p in build.PLATFORMS if not build.missing_toolchain(p)]
     if available == [build.HOST]:
-        _missing("; ".join(build.missing_toolchain(p) for p in CROSS))
+        missing_tool("; ".join(build.missing_toolchain(p) for p in CROSS))
     out = tmp_path_factory.mktemp("cross")
     return {"out": out, "fmus": build.build(out, platforms=tuple(available))}
 
@@ -145,13 +137,13 @@ def _run_master(platform, cross_build, model, binary, wine_env):
     elif platform == WINDOWS:
         wine = _wine()
         if wine is None:
-            _missing(f"running the win64 DLL needs wine: apt-get install {RUNNER_PACKAGE[WINDOWS]}")
+            missing_tool(f"running the win64 DLL needs wine: apt-get install {RUNNER_PACKAGE[WINDOWS]}")
         exe = cross_build["out"] / f"cmake-build-{WINDOWS}" / f"sr_run_{model.identifier}.exe"
         cmd, env = [wine, str(exe), "Z:" + str(binary).replace("/", "\\")], wine_env
     else:
         wrapper = build.PLATFORMS[AARCH64].wrapper
         if shutil.which(wrapper[0]) is None:
-            _missing(f"running the aarch64 library needs {wrapper[0]}: apt-get install {RUNNER_PACKAGE[AARCH64]}")
+            missing_tool(f"running the aarch64 library needs {wrapper[0]}: apt-get install {RUNNER_PACKAGE[AARCH64]}")
         exe = cross_build["out"] / f"cmake-build-{AARCH64}" / f"sr_run_{model.identifier}"
         cmd, env = [*wrapper, str(exe), str(binary)], None
     proc = subprocess.run(cmd + args, capture_output=True, text=True, env=env, timeout=300)
