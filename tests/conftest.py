@@ -5,6 +5,7 @@ import pytest
 
 from spherical_robot import build
 from spherical_robot.codegen import interface
+from spherical_robot.engines import ecos
 
 # `pytest --sanitize` runs the session against the AddressSanitizer + UBSan build of both
 # FMUs. The runtimes must be loaded before the interpreter starts, so the option re-executes
@@ -42,6 +43,16 @@ def missing_tool(why: str):
     if os.environ.get("SR_REQUIRE_TOOLS") == "1":
         pytest.fail(f"SR_REQUIRE_TOOLS=1 but {why}")
     pytest.skip(why)
+
+
+@pytest.fixture(scope="session")
+def ecospy():
+    """The ecospy module (the ecos engine), or a skip (a failure under .ci/run) saying what
+    to install."""
+    try:
+        return ecos.ecospy()
+    except ecos.EcosUnavailable as e:
+        missing_tool(str(e))
 
 
 @pytest.fixture(scope="session")

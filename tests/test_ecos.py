@@ -10,7 +10,6 @@ import re
 
 import numpy as np
 import pytest
-from conftest import missing_tool
 
 from spherical_robot import scenarios
 from spherical_robot.engines import ecos, fmu
@@ -21,13 +20,6 @@ STEP = 0.01
 # the FMU logs Error and Fatal even with logging off, which is how ecos instantiates it
 FMU_COMPLAINT = re.compile(r"\] (?:fmi2)?(?:Warning|Discard|Error|Fatal) fmi[23]\w+:.*")
 
-
-@pytest.fixture(scope="module")
-def ecospy():
-    try:
-        return ecos.ecospy()
-    except ecos.EcosUnavailable as e:
-        missing_tool(str(e))
 
 
 @pytest.fixture
@@ -73,9 +65,8 @@ def test_a_name_the_fmu_lacks_is_an_error(ecospy, fmus):
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_what_the_fmu_refuses_reaches_the_log_the_test_reads(fmu_complaints, fmus, version):
+def test_what_the_fmu_refuses_reaches_the_log_the_test_reads(fmu_complaints, ecospy, fmus, version):
     """The check above can fail: a fixed parameter set in Step Mode is an Error the FMU logs."""
-    ecospy = ecos.ecospy()
     structure = ecospy.EcosSimulationStructure()
     structure.add_model(ecos.INSTANCE, str(fmus[version]))
     sim = ecospy.EcosSimulation(structure=structure, step_size=STEP)

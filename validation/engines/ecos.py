@@ -18,6 +18,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
+from .. import ssp
 from ..scenarios import Scenario
 from ..trajectory import Trajectory
 from .fmu import model_of, output_names
@@ -66,15 +67,16 @@ def parameter_set(values: Mapping[str, Mapping]) -> dict:
             for inst, named in values.items() for name, v in named.items()}
 
 
-def run(sim, n: int, step: float, record: Mapping[str, list[str]], *,
-        before_step: Callable[[int], None] | None = None, clock: Mapping[str, str] | None = None) -> Trajectory:
+def run(sim, n: int, step: float, record: Mapping[str, list[str]], *, start_time: float = 0.0,
+        before_step: Callable[[int], None] | None = None, clock: Mapping[str, str] | None = None,
+        qualified: bool = True) -> Trajectory:
     """Step an initialized EcosSimulation n times, calling before_step(k) before step k
-    (from k h to (k + 1) h), and record the outputs {instance: [name, ...]} at 0, h, ...;
-    a signal is named `instance.name` where several instances are recorded, else `name`.
+    (from k h to (k + 1) h), and record the outputs {instance: [name, ...]} at each
+    communication point; a signal is named `instance.name` (qualified) or `name`.
     clock: {instance: name of a variable that holds the instance's time}, checked after
     each step (ecos does not report a refused step)."""
     ids = [(inst, name) for inst, names in record.items() for name in names]
-    label = (lambda inst, name: name) if len(record) == 1 else (lambda inst, name: f"{inst}.{name}")
+    label = (lambda inst, name: f"{inst}.{name}") if qualified else (lambda inst, name: name)
     get = sim.get_real
     keys = [identifier(inst, name) for inst, name in ids]
     clocks = [(inst, identifier(inst, name)) for inst, name in (clock or {}).items()]
@@ -84,14 +86,14 @@ def run(sim, n: int, step: float, record: Mapping[str, list[str]], *,
         if before_step is not None:
             before_step(k)
         sim.step()
-        expected = (k + 1) * step
+        expected = start_time + (k + 1) * step
         for inst, key in clocks:
             t = get(key)
             if not abs(t - expected) <= 1e-9 * max(1.0, expected):
                 raise EcosRunError(f"ecos: {inst} did not complete the step to t = {expected:.6g} s "
                                    f"(its time is {t!r} s): the FMU refused it; run it in FMPy to see why")
         rows[k + 1] = [get(key) for key in keys]
-    return Trajectory.from_rows(np.arange(n + 1) * step, [label(*i) for i in ids], rows)
+    return Trajectory.from_rows(start_time + np.arange(n + 1) * step, [label(*i) for i in ids], rows)
 
 
 def simulate(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,
@@ -121,10 +123,42 @@ def simulate(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0
     try:
         if not sim.init(parameter_set="start"):
             raise EcosRunError(f"ecos could not initialize {fmu_path}: {ecos.EcosLib.get_last_error()}")
-        trajectory = run(sim, n, step, {INSTANCE: outputs}, before_step=set_inputs, clock={INSTANCE: "time"})
+        trajectory = run(sim, n, step, {INSTANCE: outputs}, before_step=set_inputs, clock={INSTANCE: "time"},
+                         qualified=False)
         sim.terminate()
     finally:
         sim.free()
         structure.free()
     return trajectory
 
+
+
+def simulate_ssp(ssp_path, *, step: float, stop_time: float | None = None,
+                 record: Mapping[str, list[str]] | None = None) -> Trajectory:
+    """An SSP package as ecos loads it (its own SSP reader), at the fixed step `step`, from
+    the DefaultExperiment's start to stop_time (default its stopTime), its parameter set
+    applied in Initialization Mode. record: {component: [output, ...]}, default every output
+    of every FMU; signals are named `component.name`, as master.run names them."""
+    ecos = ecospy()
+    with ssp.read(ssp_path) as system:
+        stop = system.stop_time if stop_time is None else stop_time
+        if stop is None:
+            raise ValueError(f"{ssp_path} has no DefaultExperiment stopTime: give stop_time")
+        if len(system.parameter_sets) > 1:
+            raise ValueError(f"{ssp_path} binds parameter sets {list(system.parameter_sets)}; ecos applies one")
+        if record is None:
+            record = {c: output_names(model_of(path)) for c, path in system.fmus.items()}
+        for c, names in record.items():
+            check_names(system.fmus[c], [*names, "time"])
+        components, start = list(system.fmus), system.start_time
+        parameter_set = system.parameter_sets[0] if system.parameter_sets else None
+    n = int(round((stop - start) / step))
+    sim = ecos.EcosSimulation(step_size=step, ssp_path=str(Path(ssp_path).resolve()))
+    try:
+        if not sim.init(start, parameter_set):
+            raise EcosRunError(f"ecos could not initialize {ssp_path}: {ecos.EcosLib.get_last_error()}")
+        trajectory = run(sim, n, step, record, start_time=start, clock={c: "time" for c in components})
+        sim.terminate()
+    finally:
+        sim.free()
+    return trajectory

@@ -1,0 +1,130 @@
+"""SSP packages: the writer against the SSP 1.0 schema (tests/data/ssp1, the standard's own
+XSDs), the reader, and the project's master against ecos on the same package and step.
+
+The system here is two robots, the second's servo references driven by the first's outputs
+(a leader and a follower): it needs nothing beyond the robot FMU and it exercises
+connections both engines pass on every step. The connections are the test's own (they
+join differently named variables); the heading-control system derives its own from the
+variable tables (test_system.py)."""
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from lxml import etree
+
+from spherical_robot import master, scenarios, ssp
+from spherical_robot.codegen import interface
+from spherical_robot.engines import ecos, fmu as fmu_engine
+
+SCHEMAS = Path(__file__).parent / "data" / "ssp1"
+STEP = 0.01
+TOLERANCE = 1e-9        # absolute, in each output's SI unit
+
+
+def ssd_schema() -> etree.XMLSchema:
+    """The SSD schema with the parameter-value schema beside it, so that inline
+    ssv:ParameterSet elements (xs:any, processContents lax) are validated too."""
+    wrapper = f"""<xs:schema xmlns:xs="http://www.w3.org/2001/XMLSchema">
+      <xs:import namespace="{ssp.NS['ssd']}" schemaLocation="{(SCHEMAS / 'SystemStructureDescription.xsd').as_uri()}"/>
+      <xs:import namespace="{ssp.NS['ssv']}" schemaLocation="{(SCHEMAS / 'SystemStructureParameterValues.xsd').as_uri()}"/>
+    </xs:schema>"""
+    return etree.XMLSchema(etree.fromstring(wrapper.encode()))
+
+
+def ssd_of(path) -> etree._Element:
+    with zipfile.ZipFile(path) as z:
+        return etree.fromstring(z.read(ssp.SSD))
+
+
+def assert_valid(doc):
+    schema = ssd_schema()
+    assert schema.validate(doc), "\n".join(str(e) for e in schema.error_log)
+
+
+LEADER_INPUTS = {"servo": True, "psi_dot_ref": 1.0, "beta_ref": math.radians(15.0)}
+FOLLOW = [ssp.Connection("leader", "beta", "follower", "beta_ref"),
+          ssp.Connection("leader", "psi_dot", "follower", "psi_dot_ref")]
+RECORD = {"leader": ["phi", "theta", "beta", "psi_dot"],
+          "follower": ["phi", "theta", "beta", "psi_dot", "beta_ref", "psi_dot_ref"]}
+
+
+@pytest.fixture(scope="module")
+def follow_ssp(fmus, tmp_path_factory):
+    paper = interface.model("paper")
+    components = [ssp.Component("leader", fmus[2], paper), ssp.Component("follower", fmus[2], paper)]
+    return ssp.write(tmp_path_factory.mktemp("ssp") / "Follow.ssp", "Follow", components, FOLLOW,
+                     {"leader": LEADER_INPUTS, "follower": {"servo": True}}, stop_time=8.0)
+
+
+def test_the_ssd_is_valid_ssp_1_0(follow_ssp):
+    doc = ssd_of(follow_ssp)
+    assert_valid(doc)
+    with zipfile.ZipFile(follow_ssp) as z:
+        assert sorted(z.namelist()) == [ssp.SSD, "resources/SphericalRobot.fmu"]
+
+
+def test_the_schema_check_can_fail(follow_ssp):
+    """A connector without its kind, and an inline parameter without its value, are refused:
+    the SSD schema and, through the lax wildcard, the parameter-value schema are both applied."""
+    schema = ssd_schema()
+    doc = ssd_of(follow_ssp)
+    del doc.find(".//ssd:Connector", ssp.NS).attrib["kind"]
+    assert not schema.validate(doc) and "kind" in str(schema.error_log)
+    doc = ssd_of(follow_ssp)
+    del doc.find(".//ssv:Real", ssp.NS).attrib["value"]
+    assert not schema.validate(doc) and "value" in str(schema.error_log)
+
+
+def test_the_package_reads_back_as_written(follow_ssp):
+    with ssp.read(follow_ssp) as system:
+        assert system.name == "Follow" and list(system.fmus) == ["leader", "follower"]
+        assert system.connections == FOLLOW
+        assert system.parameters == {"leader": LEADER_INPUTS, "follower": {"servo": True}}   # exact doubles
+        assert system.parameter_sets == ("parameters",)
+        assert (system.start_time, system.stop_time) == (0.0, 8.0)
+        folder = system.fmus["leader"].parent
+        assert folder.is_dir()
+    assert not folder.exists(), "the extracted package outlived its System"
+
+
+def test_bad_connections_and_parameters_are_refused(fmus, tmp_path):
+    paper = interface.model("paper")
+    a, b = ssp.Component("a", fmus[2], paper), ssp.Component("b", fmus[2], paper)
+    with pytest.raises(ValueError, match=r"'beta_ref' is not an output of a"):
+        ssp.write(tmp_path / "x.ssp", "X", [a, b], [ssp.Connection("a", "beta_ref", "b", "beta")], {}, stop_time=1)
+    with pytest.raises(ValueError, match=r"no component 'c'"):
+        ssp.write(tmp_path / "x.ssp", "X", [a, b], [ssp.Connection("a", "beta", "c", "beta_ref")], {}, stop_time=1)
+    with pytest.raises(ValueError, match=r"a has no parameters, inputs or states \['m_X'\]"):
+        ssp.write(tmp_path / "x.ssp", "X", [a, b], [], {"a": {"m_X": 1.0}}, stop_time=1)
+
+
+def test_the_master_on_one_robot_is_the_fmu_engine(fmus, tmp_path):
+    """One component with constant inputs: the master steps it as engines.fmu does."""
+    path = ssp.write(tmp_path / "One.ssp", "One", [ssp.Component("robot", fmus[2], interface.model("paper"))], [],
+                     {"robot": LEADER_INPUTS}, stop_time=3.0)
+    with ssp.read(path) as system:
+        run = master.run(system, step=STEP)
+    constant = scenarios.Scenario("constant", "", 3.0, {"servo": True}, {},
+                                  ((0.0, {k: v for k, v in LEADER_INPUTS.items() if k != "servo"}),))
+    alone = fmu_engine.simulate_cs(fmus[2], constant, step=STEP)
+    assert run.on_grid_of(alone, tolerance=0.0)
+    for name in alone.signals:
+        assert np.max(np.abs(run[f"robot.{name}"] - alone[name])) <= TOLERANCE, name
+
+
+
+def test_ecos_runs_the_package_like_the_master(ecospy, follow_ssp):
+    with ssp.read(follow_ssp) as system:
+        ours = master.run(system, step=STEP, record=RECORD)
+    theirs = ecos.simulate_ssp(follow_ssp, step=STEP, record=RECORD)
+    assert ours.on_grid_of(theirs, tolerance=0.0) and len(ours.time) == 801
+    assert list(ours.signals) == list(theirs.signals)
+    # not void: the connections carry the leader's pendulum angle (read at each point,
+    # held by the follower over the next step)
+    assert np.array_equal(ours["follower.beta_ref"], ours["leader.beta"])
+    assert ours["follower.beta"][-1] > math.radians(14) and ours["follower.phi"][-1] < -1.0
+    worst = {n: float(np.max(np.abs(ours[n] - theirs[n]))) for n in ours.signals}
+    print("master vs ecos, largest |difference|:", max(worst.values()), max(worst, key=worst.get))
+    assert max(worst.values()) <= TOLERANCE, worst
