@@ -1,5 +1,6 @@
-# Builds the FMU binaries of every model (SphericalRobot, SphericalRobotFreeYoke) for FMI 2.0
-# and FMI 3.0 from one hand-written C source and each model's generated files. The FMI headers
+# Builds the FMU binaries of every model (the robots SphericalRobot, SphericalRobotFreeYoke and
+# the controller SphericalRobotController) for FMI 2.0 and FMI 3.0 from one hand-written core,
+# each model's own hand-written files and its generated ones. The FMI headers
 # come from the fmpy wheel (fmpy/c-code):
 #   cmake -S fmu_src -B build -DFMI_HEADERS_DIR=$(python -c "import fmpy,os;print(os.path.join(os.path.dirname(fmpy.__file__),'c-code'))")
 # Cross builds (Windows x86_64 with MinGW-w64, Linux aarch64) add
@@ -21,9 +22,9 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-# SR_MODELS, SR_COMMON_SOURCES, SR_GENERATED_SOURCES, SR_LAYER_SOURCES_2/3: generated from
-# the lists the FMU archives ship (fmu_src/codegen/interface.py), so a build cannot use other
-# files. Every model compiles the same hand-written sources against its own generated ones.
+# SR_FMUS, SR_ROBOTS, SR_CORE_SOURCES, SR_LAYER_SOURCES_2/3, SR_SOURCES_<model>: generated
+# from the lists the FMU archives ship (fmu_src/codegen/interface.py), so a build cannot use
+# other files. Every model compiles the same core against its own sources.
 include(generated/sr_sources.cmake)
 
 set(SR_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes -Werror)
@@ -36,19 +37,10 @@ function(sr_sanitize target)
   endif()
 endfunction()
 
-function(sr_generated_sources model out)
-  set(files "")
-  foreach(f ${SR_GENERATED_SOURCES})
-    list(APPEND files generated/${model}/${f})
-  endforeach()
-  set(${out} ${files} PARENT_SCOPE)
-endfunction()
-
 # FMI binaries: fmi<version>/<model>.so
 function(sr_fmu_binary model version)
   set(target ${model}_fmi${version})
-  sr_generated_sources(${model} generated)
-  add_library(${target} SHARED ${SR_COMMON_SOURCES} ${generated} ${SR_LAYER_SOURCES_${version}})
+  add_library(${target} SHARED ${SR_CORE_SOURCES} ${SR_SOURCES_${model}} ${SR_LAYER_SOURCES_${version}})
   target_include_directories(${target} PRIVATE model generated/${model})
   # the standard headers are not ours to fix: no warnings from them
   target_include_directories(${target} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
@@ -85,10 +77,13 @@ function(sr_portable_master model)
   endif()
 endfunction()
 
+foreach(model ${SR_FMUS})
+  sr_fmu_binary(${model} 2)
+  sr_fmu_binary(${model} 3)
+endforeach()
+
 if(CMAKE_CROSSCOMPILING)
-  foreach(model ${SR_MODELS})
-    sr_fmu_binary(${model} 2)
-    sr_fmu_binary(${model} 3)
+  foreach(model ${SR_ROBOTS})
     sr_portable_master(${model})
   endforeach()
   return()
@@ -99,7 +94,6 @@ endif()
 # sr_rhs_cost_<model>, the cost of one right-hand-side evaluation.
 find_package(Threads REQUIRED)
 function(sr_drivers model)
-  sr_generated_sources(${model} generated)
   add_executable(sr_drive_${model} drivers/sr_drive.c drivers/fmi3_import.c drivers/sr_settings.c
                  generated/${model}/sr_variables.c)
   target_include_directories(sr_drive_${model} PRIVATE generated/${model})
@@ -109,16 +103,14 @@ function(sr_drivers model)
   sr_sanitize(sr_drive_${model})
 
   add_executable(sr_rhs_cost_${model} drivers/sr_rhs_cost.c model/sr_model.c model/sr_linalg.c
-                 ${generated})
+                 generated/${model}/sr_equations.c generated/${model}/sr_variables.c)
   target_include_directories(sr_rhs_cost_${model} PRIVATE model generated/${model})
   target_compile_options(sr_rhs_cost_${model} PRIVATE ${SR_WARNINGS})
   target_link_libraries(sr_rhs_cost_${model} PRIVATE m)
   sr_sanitize(sr_rhs_cost_${model})
 endfunction()
 
-foreach(model ${SR_MODELS})
-  sr_fmu_binary(${model} 2)
-  sr_fmu_binary(${model} 3)
+foreach(model ${SR_ROBOTS})
   sr_drivers(${model})
   sr_portable_master(${model})
 endforeach()

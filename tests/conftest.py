@@ -72,8 +72,10 @@ def free_yoke_fmus(all_fmus):
     return all_fmus["free_yoke"]
 
 
-# A test that asks for `model` (or `model_fmus`) runs once per model; a test whose
-# parameters depend on the model parametrizes "model" itself with model_params().
+# A test that asks for `model` (or `model_fmus`) runs once per robot model (interface.MODELS:
+# the FMUs whose role is "robot"); one that asks for `fmu_model` (or `every_fmus`) once per FMU,
+# the controller included. A test whose parameters depend on the model parametrizes "model"
+# itself with model_params().
 MODELS = tuple(interface.MODELS.values())
 
 
@@ -110,6 +112,19 @@ def model(request) -> interface.Model:
 def model_fmus(all_fmus, model):
     """The FMUs of the test's model, {version: path}."""
     return all_fmus[model.key]
+
+
+@pytest.fixture(params=[pytest.param(m, id=m.key) for m in interface.FMUS.values()])
+def fmu_model(request) -> interface.Model:
+    """Each FMU the project builds (the robots and the controller), one test per FMU: for what
+    every FMU must do whatever its role."""
+    return request.param
+
+
+@pytest.fixture
+def every_fmus(all_fmus, fmu_model):
+    """The FMUs of the test's fmu_model, {version: path}."""
+    return all_fmus[fmu_model.key]
 
 
 @pytest.fixture(scope="session")

@@ -18,8 +18,8 @@ from spherical_robot.engines import fmu as fmu_engine
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_fmpy_validate_finds_no_problems(model_fmus, version):
-    assert validate_fmu(str(model_fmus[version])) == []
+def test_fmpy_validate_finds_no_problems(every_fmus, version):
+    assert validate_fmu(str(every_fmus[version])) == []
 
 
 def _declared_functions(version):
@@ -28,8 +28,8 @@ def _declared_functions(version):
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_every_function_of_the_version_is_exported(model_fmus, tmp_path, version):
-    with zipfile.ZipFile(model_fmus[version]) as z:
+def test_every_function_of_the_version_is_exported(every_fmus, tmp_path, version):
+    with zipfile.ZipFile(every_fmus[version]) as z:
         name = [n for n in z.namelist() if n.endswith(".so")][0]
         z.extract(name, tmp_path)
     out = subprocess.run(["nm", "-D", "--defined-only", str(tmp_path / name)], capture_output=True,
@@ -173,9 +173,16 @@ def _page(text):
     return page
 
 
+# what each role's page says besides the table (a robot's servo law, the controller's wiring)
+ROLE_NEEDLES = {"robot": ("k_psi_dot (psi_dot_ref - psi_dot)", "simulate_fmu", "Sign conventions"),
+                "controller": ("robot.phi -> SphericalRobotController.phi", "beta_ref -> robot.beta_ref",
+                               "No Model Exchange")}
+
+
 @pytest.mark.parametrize("version", [2, 3])
-def test_archive_carries_documentation_from_the_table(model_fmus, model, version):
-    with zipfile.ZipFile(model_fmus[version]) as z:
+def test_archive_carries_documentation_from_the_table(every_fmus, fmu_model, version):
+    model = fmu_model
+    with zipfile.ZipFile(every_fmus[version]) as z:
         pages = {name: z.read(name).decode() for name in interface.DOCUMENTATION_IN_ARCHIVE[version]}
     assert "documentation/index.html" in pages
     for name, text in pages.items():
@@ -188,17 +195,16 @@ def test_archive_carries_documentation_from_the_table(model_fmus, model, version
         assert "url(" not in text and "@import" not in text and "://" not in text
         body = " ".join(page.text)
         for needle in ("Pendulum Actuated Spherical Robot: Dynamic Modeling & Analysis for Wobble "
-                       "& Precession", "k_psi_dot (psi_dot_ref - psi_dot)", "simulate_fmu",
-                       f"{model.identifier}.fmu", "Sign conventions", "Limitations",
-                       interface.GENERATION_TOOL, interface.LICENSE_SPDX):
+                       "& Precession", model.identifier, "Limitations",
+                       interface.GENERATION_TOOL, interface.LICENSE_SPDX, *ROLE_NEEDLES[model.role]):
             assert needle in body, needle
         for v in model.slot_members("parameter"):   # each default, as the table has it
             assert interface._start_text(v) in body
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_archive_carries_the_licence(model_fmus, version):
-    with zipfile.ZipFile(model_fmus[version]) as z:
+def test_archive_carries_the_licence(every_fmus, version):
+    with zipfile.ZipFile(every_fmus[version]) as z:
         text = z.read(interface.LICENSE_IN_ARCHIVE[version]).decode()
     assert text == (REPO / "LICENSE").read_text()
     assert text.startswith("BSD 2-Clause License")
@@ -249,8 +255,8 @@ def test_the_two_icons_differ():
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_model_description_says_who_made_it_in_which_version(model_fmus, version):
-    md = read_model_description(model_fmus[version])
+def test_model_description_says_who_made_it_in_which_version(every_fmus, version):
+    md = read_model_description(every_fmus[version])
     version_ = spherical_robot.__version__
     assert version_ == importlib.metadata.version("spherical-robot")   # pyproject reads it from there
     assert md.generationTool == f"spherical-robot {version_}"

@@ -6,8 +6,9 @@ cross-compiled with the toolchain files in fmu_src/toolchains/), the C sources (
 source FMU: `fmpy compile` rebuilds it) and, for FMI 3.0, buildDescription.xml;
 and what a tool expects besides: the generated documentation, the licence text
 and an icon drawn from the model's geometry (icon.py).
-The models are the variable table's (codegen/interface.py): SphericalRobot, the
-paper's, and SphericalRobotFreeYoke, whose yoke may pitch.
+The models are the variable table's (codegen/interface.py, FMUS): the robots
+SphericalRobot, the paper's, and SphericalRobotFreeYoke, whose yoke may pitch, and
+SphericalRobotController, the heading controller (Co-Simulation only).
 """
 from __future__ import annotations
 
@@ -100,7 +101,7 @@ def build_cross(name: str, build_dir: Path, *, quiet: bool = True) -> dict[str, 
     subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
                    check=True, stdout=out)
     return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}{p.suffix}" for v in p.folders}
-            for m in interface.MODELS.values()}
+            for m in interface.FMUS.values()}
 
 
 def fmi_headers_dir() -> Path:
@@ -124,13 +125,11 @@ def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str =
     subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
                    check=True, stdout=out)
     return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}.so" for v in (2, 3)}
-            for m in interface.MODELS.values()}
+            for m in interface.FMUS.values()}
 
 
 def _source_files(model: interface.Model, version: int) -> list[Path]:
-    rel = interface.COMMON_SOURCES + interface.LAYER_SOURCES[version] + interface.COMMON_HEADERS
-    generated = interface.GENERATED_SOURCES + interface.GENERATED_HEADERS
-    return [FMU_SRC / r for r in rel] + [FMU_SRC / model.generated_dir / g for g in generated]
+    return [FMU_SRC / r for r in model.c_sources(version) + model.c_headers()]
 
 
 def package(model: interface.Model, version: int, binary: Path | dict, fmu_path: Path) -> Path:
@@ -150,7 +149,8 @@ def package(model: interface.Model, version: int, binary: Path | dict, fmu_path:
         for name in interface.DOCUMENTATION_IN_ARCHIVE[version]:
             z.write(generated / "documentation" / "index.html", name)
         z.write(FMU_SRC / interface.LICENSE_COPY, interface.LICENSE_IN_ARCHIVE[version])
-        z.writestr(interface.ICON_IN_ARCHIVE[version], icon.draw(model))
+        if model.role == "robot":     # the icon is drawn from the robot's geometry
+            z.writestr(interface.ICON_IN_ARCHIVE[version], icon.draw(model))
     return fmu_path
 
 
@@ -197,4 +197,4 @@ def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = Fals
     return {m.key: {v: package(m, v, {n: b[m.key][v] for n, b in binaries.items() if v in b[m.key]},
                                out_dir / f"fmi{v}" / f"{m.identifier}.fmu")
                     for v in (2, 3)}
-            for m in interface.MODELS.values()}
+            for m in interface.FMUS.values()}

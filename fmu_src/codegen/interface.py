@@ -33,16 +33,17 @@ from spherical_robot import __version__ as VERSION   # the one place the version
 REPO = Path(__file__).resolve().parents[2]
 SRC = REPO / "fmu_src"
 
-# Source files of a binary, relative to fmu_src/: the hand-written ones every model shares,
-# the FMI layer of the version, and the model's generated ones (in generated/<model>/);
-# CMake builds from these lists (generated/sr_sources.cmake), the source FMU ships them flat.
-COMMON_SOURCES = ["model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c",
-                  "model/sr_instance.c", "model/sr_values.c", "model/sr_state.c", "model/sr_log.c"]
+# Source files of a binary, relative to fmu_src/: the core every FMU shares (instance, values,
+# FMU states, log), the FMI layer of the version, the model's own hand-written files (Model.sources,
+# Model.headers: ROBOT_* or CONTROLLER_*) and its generated ones (in generated/<model>/); CMake
+# builds from these lists (generated/sr_sources.cmake), the source FMU ships them flat.
+CORE_SOURCES = ["model/sr_instance.c", "model/sr_values.c", "model/sr_state.c", "model/sr_log.c"]
+CORE_HEADERS = ["model/sr_instance.h", "model/sr_core.h", "model/sr_log.h", "model/sr_status.h"]
 LAYER_SOURCES = {2: ["fmi2/fmi2_layer.c"], 3: ["fmi3/fmi3_layer.c"]}
-COMMON_HEADERS = ["model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h",
-                  "model/sr_instance.h", "model/sr_core.h", "model/sr_log.h"]
-GENERATED_SOURCES = ["sr_equations.c", "sr_variables.c"]
-GENERATED_HEADERS = ["sr_equations.h", "sr_variables.h"]
+ROBOT_SOURCES = ("model/sr_robot.c", "model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c")
+ROBOT_HEADERS = ("model/sr_robot.h", "model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h")
+CONTROLLER_SOURCES = ("model/sr_controller.c",)
+CONTROLLER_HEADERS = ("model/sr_controller.h",)
 
 # What the modelDescription says about who made the FMU: the project and its version, and the
 # repository's LICENSE (copied into every archive; its copyright line names the authors).
@@ -90,7 +91,7 @@ DISPLAY = {u.name: u.display[0] for u in UNITS if u.display}
 
 
 CAUSALITIES = ("parameter", "input", "output", "local", "independent")
-VARIABILITIES = ("fixed", "tunable", "continuous")
+VARIABILITIES = ("fixed", "tunable", "continuous", "discrete")
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ class Var:
     name: str
     vr: int
     causality: str            # parameter | input | output | local | independent
-    variability: str          # fixed | tunable | continuous
+    variability: str          # fixed | tunable | continuous | discrete
     slot: str                 # where C keeps it: time | parameter | input | state | derivative | output
     unit: str = "1"
     start: float | None = None
@@ -217,6 +218,17 @@ class Model:
     feedforward: str = ""     # the servo's gravity feed-forward on T_p
     limitations: tuple = ()   # beyond those every model shares (LIMITATIONS)
     outputs_to_plot: tuple = ("phi", "theta", "X", "Z", "energy")
+    # what the FMU is: "robot" (continuous states, Model Exchange and Co-Simulation, an MJCF
+    # twin, the CLI's --model) or "controller" (discrete, Co-Simulation only); code that
+    # applies to one kind selects by it (MODELS are the robots, FMUS every FMU)
+    role: str = "robot"
+    interfaces: tuple = ("ModelExchange", "CoSimulation")
+    directional_derivatives: bool = True
+    sources: tuple = ROBOT_SOURCES        # its hand-written C, relative to fmu_src/
+    headers: tuple = ROBOT_HEADERS        # the first is the one the core includes
+    generated_sources: tuple = ("sr_equations.c", "sr_variables.c")
+    generated_headers: tuple = ("sr_equations.h", "sr_variables.h")
+    stop_time: float = 30.0               # the DefaultExperiment's
 
     def slot_members(self, slot):
         return [v for v in self.variables if v.slot == slot]
@@ -235,6 +247,19 @@ class Model:
     def generated_dir(self):
         """Where its generated C and XML files are, relative to fmu_src/."""
         return f"generated/{self.identifier}"
+
+    @property
+    def model_exchange(self) -> bool:
+        return "ModelExchange" in self.interfaces
+
+    def c_sources(self, version: int) -> list[str]:
+        """Every C source of its FMI `version` binary, relative to fmu_src/."""
+        return (CORE_SOURCES + LAYER_SOURCES[version] + list(self.sources)
+                + [f"{self.generated_dir}/{g}" for g in self.generated_sources])
+
+    def c_headers(self) -> list[str]:
+        return (CORE_HEADERS + list(self.headers)
+                + [f"{self.generated_dir}/{g}" for g in self.generated_headers])
 
 
 PAPER = Model(
@@ -282,16 +307,94 @@ FREE_YOKE = Model(
         "before the Discard.",
     ),
     outputs_to_plot=("phi", "theta", "alpha", "X", "Z", "energy"))
-MODELS = {m.key: m for m in (PAPER, FREE_YOKE)}
+
+
+# ------------------------------------------------------------- controller ---
+# The heading controller's signals are the robot's: its inputs are the robot's measured outputs
+# and its outputs the robot's servo references, with the robot table's names, units and value
+# references, so that a connection joins equal names.
+MEASURED = ("phi", "theta", "theta_dot", "psi_dot")
+COMMANDS = ("psi_dot_ref", "beta_ref")
+
+
+def _measured(name):
+    v = PAPER.by_name[name]
+    return Var(name, v.vr, "input", "continuous", "input", v.unit, 0.0,
+               f"measured {v.description} (the robot's output {name})")
+
+
+def _command(name, what):
+    v = PAPER.by_name[name]
+    return Var(name, v.vr, "output", "discrete", "output", v.unit, None,
+               f"{what} (to the robot's input {name})", initial="calculated")
+
+
+_HALF_PI = math.pi / 2
+CONTROLLER_VARIABLES = (
+    Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time"),
+    _p("speed", 1, "rad/s", 1.0, "forward spin rate commanded (psi_dot_ref); the heading loop is "
+       "scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls",
+       variability="tunable", min=0.0, open_bounds=True),
+    _p("k_phi", 2, "1", -0.6, "heading gain: beta_ref += k_phi s (phi_ref - phi), the heading "
+       "error wrapped to [-pi, pi), s the speed scale", variability="tunable"),
+    _p("k_theta", 3, "1", 0.0, "tilt gain: beta_ref += k_theta theta", variability="tunable"),
+    _p("k_theta_dot", 4, "s", 0.0, "wobble damping gain: beta_ref += k_theta_dot theta_dot",
+       variability="tunable"),
+    _p("beta_min", 5, "rad", -math.radians(15.0), "lower limit of beta_ref",
+       variability="tunable", min=-_HALF_PI, max=0.0, open_bounds=True),
+    _p("beta_max", 6, "rad", math.radians(15.0), "upper limit of beta_ref",
+       variability="tunable", min=0.0, max=_HALF_PI, open_bounds=True),
+    _p("sample_step", 7, "s", 0.01, "sample step: the controller samples its inputs at the first "
+       "communication point at or after each multiple of it (at most once per point)",
+       min=0.0, open_bounds=True),
+    *(_measured(n) for n in MEASURED),
+    Var("phi_ref", 64, "input", "continuous", "input", "rad", 0.0, "heading reference"),
+    _command("psi_dot_ref", "speed-loop reference: speed"),
+    _command("beta_ref", "pendulum reference: heading loop plus wobble damping, limited to "
+             "[beta_min, beta_max]"),
+)
+
+CONTROLLER = Model(
+    "controller", "SphericalRobotController",
+    "Heading controller with wobble damping for the pendulum-actuated spherical robot: "
+    "sampled state feedback from the robot's measured phi, theta, theta_dot, psi_dot to its "
+    "servo references", CONTROLLER_VARIABLES,
+    about=(
+        "A discrete controller for the robot FMUs (SphericalRobot, SphericalRobotFreeYoke with "
+        "servo = true): it commands the speed loop to psi_dot_ref = speed and turns the robot to "
+        "the heading phi_ref through the pendulum reference beta_ref, damping the wobble theta "
+        "through the same beta_ref. Connect the robot's outputs phi, theta, theta_dot, psi_dot to "
+        "the inputs of the same names and psi_dot_ref, beta_ref to the robot's inputs.",
+        "Law: beta_ref = clip(k_phi s wrap(phi_ref - phi) + k_theta theta + k_theta_dot "
+        "theta_dot, beta_min, beta_max) with s = clip(psi_dot / speed, 0, 1); the gains are "
+        "designed from the robot's linear model at straight rolling (docs/controller.md).",
+        "Sampling: at a sample instant the outputs follow the inputs set at that communication "
+        "point (direct feedthrough), and hold until the next sample; DoStep moves the sample "
+        "clock. A master that sets the controller's inputs, reads its outputs and then sets the "
+        "robot's inputs before both step applies the law without delay.",
+    ),
+    limitations=(
+        "No Model Exchange: the controller is discrete and has no continuous states.",
+        "A communication step longer than sample_step samples once per communication step; one "
+        "that is not a multiple of it samples at the first communication point after each "
+        "sample instant.",
+        "Forward rolling only (speed > 0); a heading error of exactly 180 deg turns one way.",
+    ),
+    outputs_to_plot=COMMANDS, role="controller", interfaces=("CoSimulation",),
+    directional_derivatives=False, sources=CONTROLLER_SOURCES, headers=CONTROLLER_HEADERS,
+    generated_sources=("sr_variables.c",), generated_headers=("sr_variables.h",))
+
+FMUS = {m.key: m for m in (PAPER, FREE_YOKE, CONTROLLER)}   # every FMU the project builds
+MODELS = {k: m for k, m in FMUS.items() if m.role == "robot"}   # the robots: --model
 
 
 def model_of_fmu(model_name: str) -> Model:
     """The model whose identifier is an FMU's modelName (its modelDescription says)."""
-    for m in MODELS.values():
+    for m in FMUS.values():
         if m.identifier == model_name:
             return m
     raise ValueError(f"{model_name!r} is not one of this project's models "
-                     f"({', '.join(m.identifier for m in MODELS.values())})")
+                     f"({', '.join(m.identifier for m in FMUS.values())})")
 
 
 def model(key: str) -> Model:
@@ -341,7 +444,11 @@ def emit_c(m: Model):
     h = [f"/* {HEADER_NOTE} */", "#ifndef SR_VARIABLES_H", "#define SR_VARIABLES_H", "",
          "#include <stddef.h>", "",
          f'#define SR_MODEL_IDENTIFIER "{m.identifier}"',
-         f'#define SR_INSTANTIATION_TOKEN "{m.token()}"', ""]
+         f'#define SR_INSTANTIATION_TOKEN "{m.token()}"',
+         "/* the model behind the core (its SR_ModelMemory and hooks) and what it provides */",
+         f'#define SR_MODEL_HEADER "{Path(m.headers[0]).name}"',
+         f"#define SR_PROVIDES_MODEL_EXCHANGE {int(m.model_exchange)}",
+         f"#define SR_PROVIDES_DIRECTIONAL_DERIVATIVES {int(m.directional_derivatives)}", ""]
     for slot, prefix in (("parameter", "SR_P"), ("input", "SR_IN"), ("state", "SR_X"),
                          ("output", "SR_Y")):
         members = m.slot_members(slot)
@@ -350,6 +457,9 @@ def emit_c(m: Model):
             h.append(f"    {prefix}_{_c_ident(v.name)} = {i},")
         h.append(f"    {prefix}_COUNT = {len(members)}")
         h += ["};", ""]
+    h += ["#define SR_NX SR_X_COUNT", "#define SR_NU SR_IN_COUNT", "#define SR_NY SR_Y_COUNT",
+          "/* the length of an array of n values: C has no arrays of length 0 */",
+          "#define SR_ARRAY_LENGTH(n) ((n) > 0 ? (n) : 1)", ""]
     h.append("enum {")
     for v in m.variables:
         h.append(f"    SR_VR_{_c_ident(v.name)} = {v.vr},")
@@ -467,9 +577,12 @@ def _start_text(v):
     return repr(float(v.start))
 
 
-def _sources(version):
-    return [Path(p).name for p in COMMON_SOURCES] + GENERATED_SOURCES + \
-        [Path(p).name for p in LAYER_SOURCES[version]]
+def _sources(m, version):
+    return [Path(p).name for p in m.c_sources(version)]
+
+
+def _default_experiment(m):
+    return f'  <DefaultExperiment startTime="0.0" stopTime="{m.stop_time!r}" tolerance="1e-06"/>'
 
 
 def _variable_attrs(v, version):
@@ -485,18 +598,19 @@ def emit_fmi2(m: Model):
     order = m.variables  # ModelVariables order defines the 1-based indices
     idx = {v.name: i + 1 for i, v in enumerate(order)}
     cap = dict(modelIdentifier=m.identifier, canGetAndSetFMUstate="true",
-               canSerializeFMUstate="true", providesDirectionalDerivative="true",
+               canSerializeFMUstate="true",
+               providesDirectionalDerivative=str(m.directional_derivatives).lower(),
                canNotUseMemoryManagementFunctions="true")
-    src = ["      <SourceFiles>"] + [f"        <File name=\"{s}\"/>" for s in _sources(2)] + \
+    src = ["      <SourceFiles>"] + [f"        <File name=\"{s}\"/>" for s in _sources(m, 2)] + \
           ["      </SourceFiles>"]
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
              f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=m.identifier, guid=m.token(), description=m.description, **_about_attrs(), variableNamingConvention='structured', numberOfEventIndicators=0)}>",
-             f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>",
+             *([f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder=0)}>",
              *src, "  </CoSimulation>"]
     lines += _unit_definitions(2)
     lines += _log_categories()
-    lines.append('  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>')
+    lines.append(_default_experiment(m))
     lines.append("  <ModelVariables>")
     for v in order:
         a, unit = _variable_attrs(v, 2)
@@ -524,6 +638,8 @@ def emit_fmi2(m: Model):
     initial = [v for v in order if (v.causality == "output" and v.initial == "calculated")
                or v.derivative_of]
     for tag, vs in (("Outputs", outputs), ("Derivatives", ders), ("InitialUnknowns", initial)):
+        if not vs:      # the schema wants at least one Unknown in each list it is given
+            continue
         lines.append(f"    <{tag}>")
         for v in sorted(vs, key=lambda v: idx[v.name]):
             lines.append(f"      <Unknown index=\"{idx[v.name]}\"/>")
@@ -533,16 +649,17 @@ def emit_fmi2(m: Model):
 
 
 def emit_fmi3(m: Model):
+    derivatives = str(m.directional_derivatives).lower()
     cap = dict(modelIdentifier=m.identifier, canGetAndSetFMUState="true",
-               canSerializeFMUState="true", providesDirectionalDerivatives="true",
-               providesAdjointDerivatives="true")
+               canSerializeFMUState="true", providesDirectionalDerivatives=derivatives,
+               providesAdjointDerivatives=derivatives)
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
              f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=m.identifier, instantiationToken=m.token(), description=m.description, **_about_attrs(), variableNamingConvention='structured')}>",
-             f"  <ModelExchange{_attrs(**cap)}/>",
+             *([f"  <ModelExchange{_attrs(**cap)}/>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', hasEventMode='false', canReturnEarlyAfterIntermediateUpdate='false', providesIntermediateUpdate='false', maxOutputDerivativeOrder=0)}/>"]
     lines += _unit_definitions(3)
     lines += _log_categories()
-    lines.append('  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>')
+    lines.append(_default_experiment(m))
     lines.append("  <ModelVariables>")
     for v in m.variables:
         a, unit = _variable_attrs(v, 3)
@@ -581,7 +698,7 @@ def emit_build_description(m: Model):
              '<fmiBuildDescription fmiVersion="3.0">',
              f"  <BuildConfiguration modelIdentifier=\"{m.identifier}\">",
              '    <SourceFileSet language="C99">']
-    lines += [f"      <SourceFile name=\"{s}\"/>" for s in _sources(3)]
+    lines += [f"      <SourceFile name=\"{s}\"/>" for s in _sources(m, 3)]
     lines += ["    </SourceFileSet>", "  </BuildConfiguration>", "</fmiBuildDescription>", ""]
     return "\n".join(lines)
 
@@ -636,21 +753,23 @@ SIGN_CONVENTIONS = (
     "T_s and T_p act between the yoke and the hull, and between the yoke and the pendulum: "
     "positive torque drives psi and beta positive.",
 )
-LIMITATIONS = (
+LIMITATIONS = (      # of every FMU
+    "fmi3GetVariableDependencies returns Error: the modelDescription declares no dependencies "
+    "(every unknown may depend on every known), which is correct but not sparse.",
+    "A rejected call returns Error but does not move the instance into the standard's error "
+    "state: it changes nothing, so the master may go on or restore an FMU state.",
+    "The archive's binaries/ folder holds the platforms it was built for; on others, build it "
+    "from sources/ (it is also a source FMU), for example with fmpy compile.",
+)
+ROBOT_LIMITATIONS = (
     "Rolling without slipping on level ground: no slip, no bouncing, no contact model.",
     "The FMI tolerance argument is ignored: the embedded Co-Simulation solver (RODASP) uses the "
     "parameter rtol. Co-Simulation holds inputs over a step (canInterpolateInputs = false); "
     "the model has no events.",
-    "A rejected call returns Error but does not move the instance into the standard's error "
-    "state: it changes nothing, so the master may go on or restore an FMU state.",
     "Finite but meaningless start values (for example theta = 1e300 rad) are accepted; steps "
     "from there are bounded by a work limit (Discard) but may take seconds each.",
-    "fmi3GetVariableDependencies returns Error: the modelDescription declares no dependencies "
-    "(every unknown may depend on every known), which is correct but not sparse.",
     "The paper gives no numbers: the default parameters and gains describe a plausible indoor "
     "robot, not a measured one.",
-    "The archive's binaries/ folder holds the platforms it was built for; on others, build it "
-    "from sources/ (it is also a source FMU), for example with fmpy compile.",
 )
 
 _CSS = """body { font-family: sans-serif; max-width: 60em; margin: 1em auto; padding: 0 1em; line-height: 1.4; }
@@ -704,26 +823,77 @@ result = simulate_fmu("{m.identifier}.fmu", stop_time=30, output_interval=0.01,
                       output=[{outputs}])"""
 
 
+def _interfaces_text(m):
+    names = {"ModelExchange": "Model Exchange", "CoSimulation": "Co-Simulation"}
+    return " and ".join(names[i] for i in reversed(m.interfaces))
+
+
+def _robot_sections(m):
+    """What a robot's page says between its tables and its limitations."""
+    p = m.by_name
+    gains = ", ".join(f"{n} = {p[n].start!r} {p[n].unit}" for n in ("k_psi_dot", "k_beta", "d_beta"))
+    servo = [f"T_s_applied = T_s + k_psi_dot (psi_dot_ref - psi_dot)",
+             f"T_p_applied = T_p + tau_g + k_beta (beta_ref - beta) - d_beta beta_dot",
+             f"tau_g = {m.feedforward}"]
+    lines = ['<h2 id="servo">Servo law</h2>',
+             f"<p>With servo = true (default {_e(_start_text(p['servo']))}) the paper's inner "
+             "loops act inside the continuous dynamics, so a master may step coarsely: a speed "
+             "loop on the hull motor and a PD loop with gravity feed-forward tau_g on the "
+             "pendulum motor, added to the inputs T_s and T_p:</p>",
+             "<pre>" + _e("\n".join(servo)) + "</pre>",
+             f"<p>Default gains: {_e(gains)}. With servo = false the applied torques are the "
+             "inputs T_s and T_p; psi_dot_ref and beta_ref are then unused. The outputs "
+             "T_s_applied and T_p_applied report what acts.</p>",
+             '<h2 id="signs">Sign conventions</h2>', "<ul>"]
+    lines += [f"<li>{_e(t)}</li>" for t in SIGN_CONVENTIONS]
+    lines += ["</ul>", '<h2 id="running">How to run it</h2>',
+              "<p>With FMPy (Co-Simulation with the embedded solver; "
+              "fmi_type=\"ModelExchange\" integrates it with FMPy's CVODE instead). Inputs that "
+              "change over time go in input= as a structured array with a time column; constant "
+              "ones may go in start_values.</p>",
+              "<pre>" + _e(_fmpy_snippet(m)) + "</pre>"]
+    return lines
+
+
+def _controller_sections(m):
+    """The controller's page: how to wire it (its law and sampling are in Model.about)."""
+    wiring = [f"robot.{n} -> {m.identifier}.{n}" for n in MEASURED] + \
+             [f"{m.identifier}.{n} -> robot.{n}" for n in COMMANDS]
+    return ['<h2 id="wiring">Connections</h2>',
+            "<p>To a robot FMU with servo = true, equal names joined; per communication step "
+            "from t: set the controller's inputs from the robot's outputs at t, get the "
+            "controller's outputs, set them as the robot's inputs, then step both:</p>",
+            "<pre>" + _e("\n".join(wiring)) + "</pre>"]
+
+
+SECTIONS = {"robot": _robot_sections, "controller": _controller_sections}
+LIMITATIONS_OF_ROLE = {"robot": ROBOT_LIMITATIONS, "controller": ()}
+
+
 def emit_documentation(m: Model):
     """documentation/index.html of the model's FMUs: self-contained (no scripts, images, links
     or styles from outside), every text escaped."""
-    p = m.by_name
     params = m.slot_members("parameter")
-    gains = ", ".join(f"{n} = {p[n].start!r} {p[n].unit}" for n in ("k_psi_dot", "k_beta", "d_beta"))
     lines = ["<!DOCTYPE html>", f"<!-- {HEADER_NOTE} -->", '<html lang="en">', "<head>",
              '<meta charset="utf-8">', f"<title>{_e(m.identifier)}</title>",
              f"<style>\n{_CSS}\n</style>", "</head>", "<body>",
              f"<h1>{_e(m.identifier)}</h1>",
              f"<p>{_e(m.description)}.</p>",
-             f"<p>FMU made by {_e(GENERATION_TOOL)} (FMI 2.0 and 3.0, Co-Simulation and Model "
-             f"Exchange). {_e(copyright_line())}; licence {_e(LICENSE_SPDX)}.</p>",
+             f"<p>FMU made by {_e(GENERATION_TOOL)} (FMI 2.0 and 3.0, {_e(_interfaces_text(m))}). "
+             f"{_e(copyright_line())}; licence {_e(LICENSE_SPDX)}.</p>",
              '<h2 id="model">The model</h2>']
     lines += [f"<p>{_e(t)}</p>" for t in m.about]
-    lines += [f"<p>It implements {_e(PAPER_REFERENCE)}.</p>",
-              '<h2 id="interface">Interface</h2>',
-              "<p>Every model variable, as the modelDescription declares it. States are outputs "
-              "with initial = exact: set them before initialization to choose the start state "
-              "(default: at rest, upright). Angles are in rad (displayed in deg).</p>"]
+    lines += [f"<p>It {'implements' if m.role == 'robot' else 'is made for the robot of'} "
+              f"{_e(PAPER_REFERENCE)}.</p>",
+              '<h2 id="interface">Interface</h2>']
+    if m.slot_members("state"):
+        lines.append("<p>Every model variable, as the modelDescription declares it. States are "
+                     "outputs with initial = exact: set them before initialization to choose the "
+                     "start state (default: at rest, upright). Angles are in rad (displayed in "
+                     "deg).</p>")
+    else:
+        lines.append("<p>Every model variable, as the modelDescription declares it. Angles are "
+                     "in rad (displayed in deg).</p>")
     head = ["name", "vr", "causality", "variability", "unit", "display unit", "start", "range",
             "description"]
     rows = [[f"<code>{_e(v.name)}</code>", str(v.vr), _e(v.causality), _e(v.variability),
@@ -731,35 +901,17 @@ def emit_documentation(m: Model):
              "" if v.start is None else _e(_start_text(v)), _e(_range_text(v)), _e(v.description)]
             for v in m.variables]
     lines += _html_table("interface-table", head, rows)
+    fixed = ", ".join(v.name for v in params if v.variability == "fixed")
     lines += ['<h2 id="parameters">Parameters and their defaults</h2>',
-              "<p>Masses, radii, g and servo are fixed (set them before initialization); the "
-              "others are tunable between steps.</p>"]
+              f"<p>{_e(fixed)} are fixed (set them before initialization); the others are "
+              "tunable between steps.</p>"]
     rows = [[f"<code>{_e(v.name)}</code>", _e(_start_text(v)), _e(_unit_text(v)), _e(v.variability),
              _e(_range_text(v)), _e(v.description)] for v in params]
     lines += _html_table("parameter-table", ["name", "default", "unit", "variability", "range",
                                              "description"], rows)
-    servo = [f"T_s_applied = T_s + k_psi_dot (psi_dot_ref - psi_dot)",
-             f"T_p_applied = T_p + tau_g + k_beta (beta_ref - beta) - d_beta beta_dot",
-             f"tau_g = {m.feedforward}"]
-    lines += ['<h2 id="servo">Servo law</h2>',
-              f"<p>With servo = true (default {_e(_start_text(p['servo']))}) the paper's inner "
-              "loops act inside the continuous dynamics, so a master may step coarsely: a speed "
-              "loop on the hull motor and a PD loop with gravity feed-forward tau_g on the "
-              "pendulum motor, added to the inputs T_s and T_p:</p>",
-              "<pre>" + _e("\n".join(servo)) + "</pre>",
-              f"<p>Default gains: {_e(gains)}. With servo = false the applied torques are the "
-              "inputs T_s and T_p; psi_dot_ref and beta_ref are then unused. The outputs "
-              "T_s_applied and T_p_applied report what acts.</p>",
-              '<h2 id="signs">Sign conventions</h2>', "<ul>"]
-    lines += [f"<li>{_e(t)}</li>" for t in SIGN_CONVENTIONS]
-    lines += ["</ul>", '<h2 id="running">How to run it</h2>',
-              "<p>With FMPy (Co-Simulation with the embedded solver; "
-              "fmi_type=\"ModelExchange\" integrates it with FMPy's CVODE instead). Inputs that "
-              "change over time go in input= as a structured array with a time column; constant "
-              "ones may go in start_values.</p>",
-              "<pre>" + _e(_fmpy_snippet(m)) + "</pre>",
-              '<h2 id="limitations">Limitations</h2>', "<ul>"]
-    lines += [f"<li>{_e(t)}</li>" for t in m.limitations + LIMITATIONS]
+    lines += SECTIONS[m.role](m)
+    lines += ['<h2 id="limitations">Limitations</h2>', "<ul>"]
+    lines += [f"<li>{_e(t)}</li>" for t in m.limitations + LIMITATIONS_OF_ROLE[m.role] + LIMITATIONS]
     lines += ["</ul>", '<h2 id="licence">Licence</h2>',
               f"<p>{_e(LICENSE_SPDX)}: the full text is in the archive at "
               f"{_e(LICENSE_IN_ARCHIVE[3])} (FMI 3.0) or {_e(LICENSE_IN_ARCHIVE[2])} (FMI 2.0).</p>",
@@ -770,11 +922,14 @@ def emit_documentation(m: Model):
 def emit_cmake_sources():
     """The lists CMakeLists.txt builds from: the same lists the archives ship."""
     lines = [f"# {HEADER_NOTE}",
-             "set(SR_MODELS " + " ".join(m.identifier for m in MODELS.values()) + ")",
-             "set(SR_COMMON_SOURCES " + " ".join(COMMON_SOURCES) + ")",
-             "set(SR_GENERATED_SOURCES " + " ".join(GENERATED_SOURCES) + ")"]
+             "set(SR_FMUS " + " ".join(m.identifier for m in FMUS.values()) + ")",
+             "set(SR_ROBOTS " + " ".join(m.identifier for m in MODELS.values()) + ")",
+             "set(SR_CORE_SOURCES " + " ".join(CORE_SOURCES) + ")"]
     for version, sources in LAYER_SOURCES.items():
         lines.append(f"set(SR_LAYER_SOURCES_{version} " + " ".join(sources) + ")")
+    for m in FMUS.values():
+        lines.append(f"set(SR_SOURCES_{m.identifier} " + " ".join(
+            list(m.sources) + [f"{m.generated_dir}/{g}" for g in m.generated_sources]) + ")")
     return "\n".join(lines) + "\n"
 
 
@@ -784,7 +939,7 @@ def generate():
     files = {SRC / "generated" / "sr_sources.cmake": emit_cmake_sources(),
              SRC / LICENSE_COPY: _licence_text(),
              REPO / "README.md": readme_with_table((REPO / "README.md").read_text())}
-    for m in MODELS.values():
+    for m in FMUS.values():
         out = SRC / m.generated_dir
         h, c = emit_c(m)
         files.update({out / "sr_variables.h": h, out / "sr_variables.c": c,

@@ -1,15 +1,12 @@
-/* One FMU instance, independent of the FMI version: creation, the call
-   sequence (phases, interface types, transitions), time, initialization,
-   Model Exchange, the Co-Simulation step, and what the FMU does not
-   support. Values live in sr_values.c, FMU states in sr_state.c. */
+/* One FMU instance, independent of the FMI version and of the model behind
+   it: creation, the call sequence (phases, interface types, transitions),
+   time, initialization, Model Exchange, the Co-Simulation step, and what the
+   FMU does not support. Values live in sr_values.c, FMU states in
+   sr_state.c; what the model does, behind the hooks of sr_core.h. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "sr_core.h"
-
-/* Work bound of one DoStep: a call that needs more steps than this is
-   reported as not meeting rtol instead of hanging the master. */
-#define SR_MAX_SOLVER_STEPS 200000L
 
 const char *sr_phase_name(unsigned phase)
 {
@@ -45,7 +42,11 @@ static const char *unsupported_reason(SR_Unsupported what)
         return "the modelDescription declares no dependencies: every unknown may depend on every known";
     case SR_NO_CO_SIMULATION_EVENT_MODE: return "Co-Simulation event mode (hasEventMode = false)";
     case SR_NO_INTERMEDIATE_UPDATE: return "intermediate variables (providesIntermediateUpdate = false)";
-    case SR_NO_SCHEDULED_EXECUTION: return "the FMU provides Model Exchange and Co-Simulation only";
+    case SR_NO_SCHEDULED_EXECUTION:
+        return SR_PROVIDES_MODEL_EXCHANGE ? "the FMU provides Model Exchange and Co-Simulation only"
+                                          : "the FMU provides Co-Simulation only";
+    case SR_NO_MODEL_EXCHANGE: return "Model Exchange: the FMU provides Co-Simulation only (it has no continuous states)";
+    case SR_NO_DIRECTIONAL_DERIVATIVES: return "partial derivatives (providesDirectionalDerivative(s) = false)";
     }
     return "unknown capability";
 }
@@ -82,6 +83,7 @@ static void set_defaults(SR_Data *d)
 static int asks_unsupported(const SR_Instantiation *rq, SR_Unsupported *what)
 {
     if (rq->interface_type == SR_SCHEDULED_EXECUTION) *what = SR_NO_SCHEDULED_EXECUTION;
+    else if (rq->interface_type == SR_MODEL_EXCHANGE && !SR_PROVIDES_MODEL_EXCHANGE) *what = SR_NO_MODEL_EXCHANGE;
     else if (rq->event_mode_used) *what = SR_NO_CO_SIMULATION_EVENT_MODE;
     else if (rq->n_required_intermediate_variables > 0) *what = SR_NO_INTERMEDIATE_UPDATE;
     else return 0;
@@ -173,20 +175,9 @@ SR_Status sr_reset(SR_Instance *inst)
 SR_ModelStatus sr_update(SR_Data *d)
 {
     if (!d->dirty) return SR_OK;
-    double dx[SR_NX];
-    SR_Eval ev;
-    const SR_ModelStatus st = sr_derivatives(d->parameter, d->input, d->x, dx, &ev);
-    if (st != SR_OK) return st;
-    double y[SR_NY];
-    sr_outputs(d->parameter, d->x, &ev, y);
-    /* finite states can still overflow the energy (psi_dot = 1e300) */
-    for (int i = 0; i < SR_NY; i++) {
-        if (!isfinite(y[i])) return SR_NONFINITE;
-    }
-    memcpy(d->dx, dx, sizeof(dx));
-    memcpy(d->y, y, sizeof(y));
-    d->dirty = 0;
-    return SR_OK;
+    const SR_ModelStatus st = sr_model_update(d);
+    if (st == SR_OK) d->dirty = 0;
+    return st;
 }
 
 SR_Status sr_evaluate(SR_Instance *inst)
@@ -194,7 +185,7 @@ SR_Status sr_evaluate(SR_Instance *inst)
     const SR_ModelStatus st = sr_update(&inst->d);
     if (st == SR_OK) return SR_STATUS_OK;
     char why[512];
-    sr_explain_failure(st, inst->d.parameter, inst->d.x, why, sizeof(why));
+    sr_model_explain(st, inst->d.parameter, inst->d.x, why, sizeof(why));
     return sr_discard(&inst->log, "cannot evaluate the model: %s; returning the last good values", why);
 }
 
@@ -235,29 +226,34 @@ SR_Status sr_exit_initialization_mode(SR_Instance *inst)
 {
     const SR_Status checked = sr_check_all_values(inst);
     if (checked != SR_STATUS_OK) return checked;
-    inst->d.dirty = 1;
-    const SR_ModelStatus st = sr_update(&inst->d);
+    /* on a copy, so that a start that cannot be evaluated changes nothing */
+    SR_Data start;
+    memcpy(&start, &inst->d, sizeof(start));
+    sr_model_start(&start);
+    start.dirty = 1;
+    const SR_ModelStatus st = sr_update(&start);
     if (st != SR_OK) {
         char why[512];
-        sr_explain_failure(st, inst->d.parameter, inst->d.x, why, sizeof(why));
+        sr_model_explain(st, start.parameter, start.x, why, sizeof(why));
         return sr_error(&inst->log, "the start state cannot be evaluated: %s; the instance stays in "
                         "Initialization Mode", why);
     }
-    inst->d.phase = inst->interface_type == SR_CO_SIMULATION ? SR_PHASE_STEP : SR_PHASE_EVENT;
-    memset(&inst->d.solver, 0, sizeof(inst->d.solver));
-    sr_debug(&inst->log, SR_LOG_logEvents, "initialized: energy %.9g J", inst->d.y[SR_Y_energy]);
+    start.phase = inst->interface_type == SR_CO_SIMULATION ? SR_PHASE_STEP : SR_PHASE_EVENT;
+    memcpy(&inst->d, &start, sizeof(start));
+    char summary[256];
+    sr_model_summary(&inst->d, summary, sizeof(summary));
+    sr_debug(&inst->log, SR_LOG_logEvents, "initialized: %s", summary);
     return SR_STATUS_OK;
 }
 
 SR_Status sr_terminate(SR_Instance *inst)
 {
-    const SR_SolverMemory *m = &inst->d.solver;
     inst->d.phase = SR_PHASE_TERMINATED;
     sr_debug(&inst->log, SR_LOG_logEvents, "terminated at t = %g s", inst->d.time);
     if (inst->interface_type == SR_CO_SIMULATION) {
-        sr_debug(&inst->log, SR_LOG_logSolver,
-                 "solver statistics: %.0f steps, %.0f rejected, %.0f rhs evaluations, %.0f Jacobians",
-                 m->n_steps, m->n_rejected, m->n_rhs, m->n_jac);
+        char statistics[256];
+        sr_model_statistics(&inst->d, statistics, sizeof(statistics));
+        sr_debug(&inst->log, SR_LOG_logSolver, "%s", statistics);
     }
     return SR_STATUS_OK;
 }
@@ -381,20 +377,7 @@ SR_Status sr_get_number_of_event_indicators(SR_Instance *inst, size_t *n)
 
 /* -------------------------------------------------------- co-simulation --- */
 
-static SR_ModelStatus rhs_cb(void *ctx, const double x[SR_NX], double dx[SR_NX])
-{
-    const SR_Data *d = ctx;
-    SR_Eval ev;
-    return sr_derivatives(d->parameter, d->input, x, dx, &ev);
-}
-
-static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX])
-{
-    const SR_Data *d = ctx;
-    return sr_jacobian(d->parameter, d->input, x, J, NULL);
-}
-
-/* The step itself: the solver works on a copy, which replaces the
+/* The step itself: the model works on a copy, which replaces the
    instance's data only when the whole step succeeded. */
 static SR_Status step(SR_Instance *inst, double current_time, double h)
 {
@@ -410,40 +393,9 @@ static SR_Status step(SR_Instance *inst, double current_time, double h)
     }
     SR_Data next;
     memcpy(&next, d, sizeof(next));
-    SR_SolverSettings settings;
-    settings.rtol = d->parameter[SR_P_rtol];
-    for (int i = 0; i < SR_NX; i++) settings.atol[i] = settings.rtol;
-    settings.max_steps = SR_MAX_SOLVER_STEPS;
-    settings.h_min = 1e-14 * fmax(1.0, fabs(current_time));
-    /* inputs jump between communication points: the solver restarts there
-       with a small step rather than one sized for the smooth part before */
-    if (memcmp(next.step_input, next.input, sizeof(next.input)) != 0) {
-        next.solver.h = 0.0;
-        memcpy(next.step_input, next.input, sizeof(next.input));
-    }
-    SR_ModelStatus mst;
-    const double steps_before = next.solver.n_steps;
-    const SR_SolverStatus st = sr_rosenbrock_integrate(rhs_cb, jac_cb, &next, next.x, h, &settings,
-                                                       &next.solver, &mst);
-    if (st == SR_SOLVER_OK) {
-        next.time = current_time + h;
-        next.dirty = 1;
-        mst = sr_update(&next);
-    }
-    if (st != SR_SOLVER_OK || mst != SR_OK) {
-        const char *why =
-            st == SR_SOLVER_MAX_STEPS ? "the embedded solver exceeded its work limit" :
-            st == SR_SOLVER_STEP_TOO_SMALL ? "the embedded solver could not meet rtol" :
-            "the model could not be evaluated";
-        char model[512] = "";
-        /* the solver does not say at which stage state it failed; the end state is known */
-        if (mst != SR_OK) sr_explain_failure(mst, next.parameter, st == SR_SOLVER_OK ? next.x : NULL, model, sizeof(model));
-        return sr_discard(&inst->log, "the step from t = %.17g s by %g s was discarded: %s%s%s (rtol = %g); "
-                          "outputs hold the values at t = %.17g s", current_time, h, why,
-                          mst != SR_OK ? ": " : "", model, settings.rtol, d->time);
-    }
-    sr_debug(&inst->log, SR_LOG_logSolver, "reached t = %.17g s in %.0f steps (%.0f rejected in total)",
-             next.time, next.solver.n_steps - steps_before, next.solver.n_rejected);
+    next.time = current_time;
+    const SR_Status st = sr_model_step(&inst->log, &next, h);
+    if (st != SR_STATUS_OK) return st;
     memcpy(d, &next, sizeof(next));
     return SR_STATUS_OK;
 }

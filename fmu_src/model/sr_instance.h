@@ -199,7 +199,9 @@ typedef enum {
     SR_NO_VARIABLE_DEPENDENCIES,    /* none declared: every unknown may depend on every known */
     SR_NO_CO_SIMULATION_EVENT_MODE, /* hasEventMode = false */
     SR_NO_INTERMEDIATE_UPDATE,      /* providesIntermediateUpdate = false */
-    SR_NO_SCHEDULED_EXECUTION       /* Model Exchange and Co-Simulation only */
+    SR_NO_SCHEDULED_EXECUTION,      /* Model Exchange and Co-Simulation only */
+    SR_NO_MODEL_EXCHANGE,           /* a model without continuous states: Co-Simulation only */
+    SR_NO_DIRECTIONAL_DERIVATIVES   /* providesDirectionalDerivative(s) = false */
 } SR_Unsupported;
 
 SR_Status sr_not_supported(SR_Instance *inst, SR_Unsupported what);

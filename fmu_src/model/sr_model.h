@@ -9,14 +9,7 @@
 #include <stddef.h>
 #include "sr_variables.h"
 #include "sr_equations.h"
-
-#define SR_NX SR_X_COUNT
-#define SR_NU SR_IN_COUNT
-#define SR_NY SR_Y_COUNT
-
-/* SR_COORDINATES: the state is at (within SR_COORDINATE_MARGIN of) a singularity of the
-   model's coordinates, where its equations lose meaning before M becomes singular. */
-typedef enum { SR_OK = 0, SR_SINGULAR = 1, SR_NONFINITE = 2, SR_COORDINATES = 3 } SR_ModelStatus;
+#include "sr_status.h"
 
 /* Everything the dynamics evaluate besides dx, kept so that outputs need no
    second evaluation. */

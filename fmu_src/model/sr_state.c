@@ -140,7 +140,7 @@ SR_Status sr_deserialize_fmu_state(SR_Instance *inst, const unsigned char *buffe
     StateHeader hd;
     memcpy(&hd, buffer, sizeof(hd));
     if (hd.magic != SR_STATE_MAGIC || hd.version != SR_STATE_VERSION || hd.payload_size != sizeof(SR_Data)) {
-        return sr_error(&inst->log, "not a SphericalRobot state of format version %u (magic 0x%08x, version %u)",
+        return sr_error(&inst->log, "not a " SR_MODEL_IDENTIFIER " state of format version %u (magic 0x%08x, version %u)",
                         SR_STATE_VERSION, (unsigned)hd.magic, (unsigned)hd.version);
     }
     if (fnv1a(buffer + sizeof(hd), sizeof(SR_Data)) != hd.checksum) {

@@ -120,7 +120,7 @@ SR_Status sr_check_all_values(SR_Instance *inst)
         if (!in_range(v, value)) return reject_value(inst, v, value, "the instance stays in Initialization Mode");
     }
     char why[256];
-    if (sr_check_physical(d->parameter, why, sizeof(why)) != 0) {
+    if (sr_model_check(d->parameter, why, sizeof(why)) != 0) {
         return sr_error(&inst->log, "%s; the instance stays in Initialization Mode", why);
     }
     return SR_STATUS_OK;
@@ -234,6 +234,7 @@ SR_Status sr_set_boolean(SR_Instance *inst, const unsigned vr[], size_t n_vr, co
 
 /* ------------------------------------------------- partial derivatives --- */
 
+#if SR_PROVIDES_DIRECTIONAL_DERIVATIVES
 static SR_Status partial_derivative(SR_Instance *inst, const unsigned unknown[], size_t n_unknown,
                                     const unsigned known[], size_t n_known, const double seed[],
                                     size_t n_seed, double sensitivity[], size_t n_sensitivity, int adjoint)
@@ -252,13 +253,12 @@ static SR_Status partial_derivative(SR_Instance *inst, const unsigned unknown[],
     }
     const SR_Data *d = &inst->d;
     double J[SR_NX * SR_NX], Ju[SR_NX * SR_NU], Yx[SR_NY * SR_NX], Yu[SR_NY * SR_NU];
-    const SR_ModelStatus st = sr_jacobian(d->parameter, d->input, d->x, J, Ju);
+    const SR_ModelStatus st = sr_model_jacobians(d, J, Ju, Yx, Yu);
     if (st != SR_OK) {
         char why[512];
-        sr_explain_failure(st, d->parameter, d->x, why, sizeof(why));
+        sr_model_explain(st, d->parameter, d->x, why, sizeof(why));
         return sr_discard(&inst->log, "cannot evaluate the partial derivatives: %s", why);
     }
-    sr_output_jacobian(d->parameter, d->input, d->x, Yx, Yu);
     /* validate everything first */
     for (size_t i = 0; i < n_unknown; i++) {
         const SR_Variable *v = lookup(inst, unknown[i], SR_FLOAT64);
@@ -300,6 +300,17 @@ static SR_Status partial_derivative(SR_Instance *inst, const unsigned unknown[],
     }
     return SR_STATUS_OK;
 }
+#else
+/* The modelDescription does not claim them: every call is refused. */
+static SR_Status partial_derivative(SR_Instance *inst, const unsigned unknown[], size_t n_unknown,
+                                    const unsigned known[], size_t n_known, const double seed[],
+                                    size_t n_seed, double sensitivity[], size_t n_sensitivity, int adjoint)
+{
+    (void)unknown; (void)n_unknown; (void)known; (void)n_known; (void)seed; (void)n_seed;
+    (void)sensitivity; (void)n_sensitivity; (void)adjoint;
+    return sr_not_supported(inst, SR_NO_DIRECTIONAL_DERIVATIVES);
+}
+#endif
 
 SR_Status sr_get_directional_derivative(SR_Instance *inst, const unsigned unknown[], size_t n_unknown,
                                         const unsigned known[], size_t n_known, const double seed[],

@@ -59,7 +59,7 @@ const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT] = {
 };
 
 const char *const SR_CAUSALITY_NAMES[5] = {"parameter", "input", "output", "local", "independent"};
-const char *const SR_VARIABILITY_NAMES[3] = {"fixed", "tunable", "continuous"};
+const char *const SR_VARIABILITY_NAMES[4] = {"fixed", "tunable", "continuous", "discrete"};
 
 const SR_Variable *sr_variable(unsigned vr)
 {

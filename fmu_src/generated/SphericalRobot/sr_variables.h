@@ -6,6 +6,10 @@
 
 #define SR_MODEL_IDENTIFIER "SphericalRobot"
 #define SR_INSTANTIATION_TOKEN "{220632e7-80a6-aaa9-4e14-aa8e3cf42091}"
+/* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
+#define SR_MODEL_HEADER "sr_robot.h"
+#define SR_PROVIDES_MODEL_EXCHANGE 1
+#define SR_PROVIDES_DIRECTIONAL_DERIVATIVES 1
 
 enum {
     SR_P_m_H = 0,
@@ -53,6 +57,12 @@ enum {
     SR_Y_T_p_applied = 4,
     SR_Y_COUNT = 5
 };
+
+#define SR_NX SR_X_COUNT
+#define SR_NU SR_IN_COUNT
+#define SR_NY SR_Y_COUNT
+/* the length of an array of n values: C has no arrays of length 0 */
+#define SR_ARRAY_LENGTH(n) ((n) > 0 ? (n) : 1)
 
 enum {
     SR_VR_time = 0,
@@ -113,7 +123,7 @@ typedef enum {
 
 typedef enum { SR_FLOAT64, SR_BOOLEAN } SR_VarType;
 typedef enum { SR_CAUSALITY_PARAMETER, SR_CAUSALITY_INPUT, SR_CAUSALITY_OUTPUT, SR_CAUSALITY_LOCAL, SR_CAUSALITY_INDEPENDENT } SR_Causality;
-typedef enum { SR_FIXED, SR_TUNABLE, SR_CONTINUOUS } SR_Variability;
+typedef enum { SR_FIXED, SR_TUNABLE, SR_CONTINUOUS, SR_DISCRETE } SR_Variability;
 typedef enum { SR_SLOT_TIME, SR_SLOT_PARAMETER, SR_SLOT_INPUT, SR_SLOT_STATE,
                SR_SLOT_DERIVATIVE, SR_SLOT_OUTPUT } SR_Slot;
 
@@ -137,7 +147,7 @@ extern const size_t SR_VARIABLE_COUNT;
 /* Names as modelDescription.xml writes them, indexed by the enums above. */
 extern const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT];
 extern const char *const SR_CAUSALITY_NAMES[5];
-extern const char *const SR_VARIABILITY_NAMES[3];
+extern const char *const SR_VARIABILITY_NAMES[4];
 
 /* The variable with value reference vr, or NULL. */
 const SR_Variable *sr_variable(unsigned vr);

@@ -3,30 +3,32 @@
 <fmiModelDescription fmiVersion="2.0" modelName="SphericalRobot" guid="{220632e7-80a6-aaa9-4e14-aa8e3cf42091}" description="Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and pendulum, YXZ Euler angles, rolling without slip" author="the spherical-robot FMU developers" version="0.2.0" copyright="Copyright (c) 2026, the spherical-robot FMU developers" license="BSD-2-Clause" generationTool="spherical-robot 0.2.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <ModelExchange modelIdentifier="SphericalRobot" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true" canNotUseMemoryManagementFunctions="true">
       <SourceFiles>
-        <File name="sr_model.c"/>
-        <File name="sr_linalg.c"/>
-        <File name="sr_rosenbrock.c"/>
         <File name="sr_instance.c"/>
         <File name="sr_values.c"/>
         <File name="sr_state.c"/>
         <File name="sr_log.c"/>
+        <File name="fmi2_layer.c"/>
+        <File name="sr_robot.c"/>
+        <File name="sr_model.c"/>
+        <File name="sr_linalg.c"/>
+        <File name="sr_rosenbrock.c"/>
         <File name="sr_equations.c"/>
         <File name="sr_variables.c"/>
-        <File name="fmi2_layer.c"/>
       </SourceFiles>
   </ModelExchange>
   <CoSimulation modelIdentifier="SphericalRobot" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true" canNotUseMemoryManagementFunctions="true" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
       <SourceFiles>
-        <File name="sr_model.c"/>
-        <File name="sr_linalg.c"/>
-        <File name="sr_rosenbrock.c"/>
         <File name="sr_instance.c"/>
         <File name="sr_values.c"/>
         <File name="sr_state.c"/>
         <File name="sr_log.c"/>
+        <File name="fmi2_layer.c"/>
+        <File name="sr_robot.c"/>
+        <File name="sr_model.c"/>
+        <File name="sr_linalg.c"/>
+        <File name="sr_rosenbrock.c"/>
         <File name="sr_equations.c"/>
         <File name="sr_variables.c"/>
-        <File name="fmi2_layer.c"/>
       </SourceFiles>
   </CoSimulation>
   <UnitDefinitions>

@@ -3,16 +3,17 @@
 <fmiBuildDescription fmiVersion="3.0">
   <BuildConfiguration modelIdentifier="SphericalRobotFreeYoke">
     <SourceFileSet language="C99">
-      <SourceFile name="sr_model.c"/>
-      <SourceFile name="sr_linalg.c"/>
-      <SourceFile name="sr_rosenbrock.c"/>
       <SourceFile name="sr_instance.c"/>
       <SourceFile name="sr_values.c"/>
       <SourceFile name="sr_state.c"/>
       <SourceFile name="sr_log.c"/>
+      <SourceFile name="fmi3_layer.c"/>
+      <SourceFile name="sr_robot.c"/>
+      <SourceFile name="sr_model.c"/>
+      <SourceFile name="sr_linalg.c"/>
+      <SourceFile name="sr_rosenbrock.c"/>
       <SourceFile name="sr_equations.c"/>
       <SourceFile name="sr_variables.c"/>
-      <SourceFile name="fmi3_layer.c"/>
     </SourceFileSet>
   </BuildConfiguration>
 </fmiBuildDescription>

@@ -1,0 +1,20 @@
+/* The heading controller behind the core (sr_core.h's hooks, in sr_controller.c): a
+   sampled static law from the robot's measured phi, theta, theta_dot, psi_dot and the
+   heading reference phi_ref to the robot's servo references psi_dot_ref and beta_ref. */
+#ifndef SR_CONTROLLER_H
+#define SR_CONTROLLER_H
+
+#include "sr_variables.h"
+#include "sr_status.h"
+
+/* The sample clock: samples are due at start + k sample_step, k = next, next + 1, ... */
+typedef struct {
+    double start;           /* the time of the first sample (the start time) */
+    double next;            /* index k of the next sample instant */
+    double n_samples;       /* samples taken (double: stable layout) */
+} SR_ModelMemory;
+
+/* y = the law at (p, in): SR_NONFINITE (y unchanged) where it is not a number. */
+SR_ModelStatus sr_controller_law(const double p[SR_P_COUNT], const double in[SR_NU], double y[SR_NY]);
+
+#endif

@@ -1,0 +1,122 @@
+/* A robot behind the core: sr_core.h's hooks over the continuous dynamics
+   (sr_model.c) and the embedded RODASP (sr_rosenbrock.c). */
+/* MinGW: its own C99 printf family (%zu, %g as glibc prints them), not msvcrt's; the
+   define must precede the first standard header. */
+#if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
+#define __USE_MINGW_ANSI_STDIO 1
+#endif
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "sr_core.h"
+
+/* Work bound of one DoStep: a call that needs more steps than this is
+   reported as not meeting rtol instead of hanging the master. */
+#define SR_MAX_SOLVER_STEPS 200000L
+
+SR_ModelStatus sr_model_update(SR_Data *d)
+{
+    double dx[SR_NX];
+    SR_Eval ev;
+    const SR_ModelStatus st = sr_derivatives(d->parameter, d->input, d->x, dx, &ev);
+    if (st != SR_OK) return st;
+    double y[SR_NY];
+    sr_outputs(d->parameter, d->x, &ev, y);
+    /* finite states can still overflow the energy (psi_dot = 1e300) */
+    for (int i = 0; i < SR_NY; i++) {
+        if (!isfinite(y[i])) return SR_NONFINITE;
+    }
+    memcpy(d->dx, dx, sizeof(dx));
+    memcpy(d->y, y, sizeof(y));
+    return SR_OK;
+}
+
+void sr_model_start(SR_Data *d)
+{
+    memset(&d->memory.solver, 0, sizeof(d->memory.solver));
+}
+
+static SR_ModelStatus rhs_cb(void *ctx, const double x[SR_NX], double dx[SR_NX])
+{
+    const SR_Data *d = ctx;
+    SR_Eval ev;
+    return sr_derivatives(d->parameter, d->input, x, dx, &ev);
+}
+
+static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX])
+{
+    const SR_Data *d = ctx;
+    return sr_jacobian(d->parameter, d->input, x, J, NULL);
+}
+
+SR_Status sr_model_step(const SR_Log *log, SR_Data *next, double h)
+{
+    const double current_time = next->time;
+    SR_SolverSettings settings;
+    settings.rtol = next->parameter[SR_P_rtol];
+    for (int i = 0; i < SR_NX; i++) settings.atol[i] = settings.rtol;
+    settings.max_steps = SR_MAX_SOLVER_STEPS;
+    settings.h_min = 1e-14 * fmax(1.0, fabs(current_time));
+    /* inputs jump between communication points: the solver restarts there
+       with a small step rather than one sized for the smooth part before */
+    SR_ModelMemory *m = &next->memory;
+    if (memcmp(m->step_input, next->input, sizeof(next->input)) != 0) {
+        m->solver.h = 0.0;
+        memcpy(m->step_input, next->input, sizeof(next->input));
+    }
+    SR_ModelStatus mst;
+    const double steps_before = m->solver.n_steps;
+    const SR_SolverStatus st = sr_rosenbrock_integrate(rhs_cb, jac_cb, next, next->x, h, &settings,
+                                                       &m->solver, &mst);
+    if (st == SR_SOLVER_OK) {
+        next->time = current_time + h;
+        next->dirty = 1;
+        mst = sr_update(next);
+    }
+    if (st != SR_SOLVER_OK || mst != SR_OK) {
+        const char *why =
+            st == SR_SOLVER_MAX_STEPS ? "the embedded solver exceeded its work limit" :
+            st == SR_SOLVER_STEP_TOO_SMALL ? "the embedded solver could not meet rtol" :
+            "the model could not be evaluated";
+        char model[512] = "";
+        /* the solver does not say at which stage state it failed; the end state is known */
+        if (mst != SR_OK) sr_explain_failure(mst, next->parameter, st == SR_SOLVER_OK ? next->x : NULL, model, sizeof(model));
+        return sr_discard(log, "the step from t = %.17g s by %g s was discarded: %s%s%s (rtol = %g); "
+                          "outputs hold the values at t = %.17g s", current_time, h, why,
+                          mst != SR_OK ? ": " : "", model, settings.rtol, current_time);
+    }
+    sr_debug(log, SR_LOG_logSolver, "reached t = %.17g s in %.0f steps (%.0f rejected in total)",
+             next->time, m->solver.n_steps - steps_before, m->solver.n_rejected);
+    return SR_STATUS_OK;
+}
+
+int sr_model_check(const double p[SR_P_COUNT], char *why, size_t size)
+{
+    return sr_check_physical(p, why, size);
+}
+
+void sr_model_explain(SR_ModelStatus st, const double p[SR_P_COUNT], const double *x, char *text, size_t size)
+{
+    sr_explain_failure(st, p, x, text, size);
+}
+
+void sr_model_summary(const SR_Data *d, char *text, size_t size)
+{
+    snprintf(text, size, "energy %.9g J", d->y[SR_Y_energy]);
+}
+
+void sr_model_statistics(const SR_Data *d, char *text, size_t size)
+{
+    const SR_SolverMemory *m = &d->memory.solver;
+    snprintf(text, size, "solver statistics: %.0f steps, %.0f rejected, %.0f rhs evaluations, %.0f Jacobians",
+             m->n_steps, m->n_rejected, m->n_rhs, m->n_jac);
+}
+
+SR_ModelStatus sr_model_jacobians(const SR_Data *d, double J[SR_NX * SR_NX], double Ju[SR_NX * SR_NU],
+                                  double Yx[SR_NY * SR_NX], double Yu[SR_NY * SR_NU])
+{
+    const SR_ModelStatus st = sr_jacobian(d->parameter, d->input, d->x, J, Ju);
+    if (st != SR_OK) return st;
+    sr_output_jacobian(d->parameter, d->input, d->x, Yx, Yu);
+    return SR_OK;
+}
