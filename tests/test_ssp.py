@@ -4,8 +4,8 @@ XSDs), the reader, and the project's master against ecos on the same package and
 The system here is two robots, the second's servo references driven by the first's outputs
 (a leader and a follower): it needs nothing beyond the robot FMU and it exercises
 connections both engines pass on every step. The connections are the test's own (they
-join differently named variables); the heading-control system derives its own from the
-variable tables (test_system.py)."""
+join differently named variables); the heading-control package (at the end) derives its
+own from the variable tables."""
 import math
 import zipfile
 from pathlib import Path
@@ -14,9 +14,12 @@ import numpy as np
 import pytest
 from lxml import etree
 
-from spherical_robot import master, scenarios, ssp
+from rrd_reading import Recording
+
+from spherical_robot import cli, master, scenarios, ssp, system
 from spherical_robot.codegen import interface
 from spherical_robot.engines import ecos, fmu as fmu_engine
+from spherical_robot.trajectory import Trajectory
 
 SCHEMAS = Path(__file__).parent / "data" / "ssp1"
 STEP = 0.01
@@ -128,3 +131,75 @@ def test_ecos_runs_the_package_like_the_master(ecospy, follow_ssp):
     worst = {n: float(np.max(np.abs(ours[n] - theirs[n]))) for n in ours.signals}
     print("master vs ecos, largest |difference|:", max(worst.values()), max(worst, key=worst.get))
     assert max(worst.values()) <= TOLERANCE, worst
+
+
+# --- the heading-control package that `spherical-robot build` writes
+
+@pytest.fixture(scope="module")
+def heading_ssp(all_fmus, tmp_path_factory):
+    return system.write_ssp(all_fmus, tmp_path_factory.mktemp("build"))
+
+
+def test_the_heading_control_package_is_valid_and_wired_from_the_tables(heading_ssp):
+    assert heading_ssp.relative_to(heading_ssp.parents[1]) == Path("ssp", "HeadingControl.ssp")
+    assert_valid(ssd_of(heading_ssp))
+    with zipfile.ZipFile(heading_ssp) as z:
+        assert sorted(z.namelist()) == [ssp.SSD, "resources/SphericalRobot.fmu",
+                                        "resources/SphericalRobotController.fmu"]
+    robot, controller = system.ROBOT, system.CONTROLLER
+    with ssp.read(heading_ssp) as package:
+        assert set(package.connections) == (
+            {ssp.Connection(robot, m, controller, m) for m in interface.MEASURED}
+            | {ssp.Connection(controller, c, robot, c) for c in interface.COMMANDS})
+        # every input of the controller but its reference is fed, every output is used
+        fed = {c.end_connector for c in package.connections if c.end_element == controller}
+        inputs = {v.name for v in interface.CONTROLLER.variables if v.causality == "input"}
+        assert fed == inputs - {"phi_ref"}
+        used = {c.start_connector for c in package.connections if c.start_element == controller}
+        assert used == {v.name for v in interface.CONTROLLER.variables if v.causality == "output"}
+        assert package.parameters[robot]["servo"] is True
+        assert package.parameters[controller]["phi_ref"] == math.radians(system.PHI_REF_DEG)
+        assert package.parameters[controller]["sample_step"] == system.SAMPLE_STEP
+        assert (package.start_time, package.stop_time) == (0.0, interface.CONTROLLER.stop_time)
+
+
+def test_ecos_runs_the_heading_control_package_like_the_master(ecospy, heading_ssp):
+    """The issue's check: the same package, the same step (the controller's sample step),
+    the whole DefaultExperiment; the master couples in ecos's (Jacobi) order, so that a
+    master that let the robot see the controller's command of the same point (Gauss-Seidel)
+    would fail here."""
+    ours = system.simulate(heading_ssp)
+    with ssp.read(heading_ssp) as package:
+        record = system.record(package)
+    theirs = ecos.simulate_ssp(heading_ssp, step=system.SAMPLE_STEP, record=record)
+    assert ours.on_grid_of(theirs, tolerance=0.0)
+    assert ours.time[-1] == interface.CONTROLLER.stop_time and list(ours.signals) == list(theirs.signals)
+    # not void: the controller commanded the pendulum and the robot turned
+    assert np.ptp(ours["controller.beta_ref"]) > math.radians(5) and np.ptp(ours["robot.phi"]) > math.radians(10)
+    worst = {n: float(np.max(np.abs(ours[n] - theirs[n]))) for n in ours.signals}
+    print(f"HeadingControl, master vs ecos over {ours.time[-1]:g} s: largest |difference| "
+          f"{max(worst.values()):.3g} ({max(worst, key=worst.get)})")
+    assert max(worst.values()) <= TOLERANCE, {n: w for n, w in worst.items() if w > TOLERANCE}
+
+
+def test_the_system_command_writes_its_files(heading_ssp, tmp_path):
+    out = tmp_path / "run"
+    assert cli.main(["system", "--ssp", str(heading_ssp), "--phi-ref", "45", "--stop", "2",
+                     "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} == {"report.md", "system.csv", "system.png", "system.rrd"}
+    run = Trajectory.read_csv(out / "system.csv")
+    assert run.time[-1] == pytest.approx(2.0) and len(run.time) == 201
+    assert np.allclose(run["controller.phi_ref"], math.radians(45.0), rtol=1e-11, atol=0)     # %.12g
+    report = (out / "report.md").read_text()
+    assert "| heading reference phi_ref | 45.000 deg |" in report and "Jacobi" in report
+    recording = Recording(out / "system.rrd")
+    _, phi = recording.column("/signals/0/robot.phi", "Scalars:scalars")
+    assert np.allclose(phi, np.degrees(run["robot.phi"]), rtol=1e-10, atol=1e-10)
+    _, translation = recording.column("/world/robot/hull", "Transform3D:translation")
+    R_s = system.parameters()[system.ROBOT]["R_s"]      # the centre is R_s over the ground
+    assert np.allclose(translation[-1], [run["robot.X"][-1], R_s, run["robot.Z"][-1]])
+
+
+def test_the_system_command_refuses_a_package_without_the_two_components(follow_ssp, tmp_path):
+    with pytest.raises(SystemExit, match=r"has no component 'robot'"):
+        cli.main(["system", "--ssp", str(follow_ssp), "--out", str(tmp_path)])

@@ -12,10 +12,11 @@ from .codegen import interface
 
 
 
-def parameter_defaults(model: str = "paper") -> dict:
-    """Every parameter of a model with its start value from the variable table."""
-    return {v.name: (bool(v.start) if v.type == "Boolean" else v.start)
-            for v in interface.model(model).slot_members("parameter")}
+def parameter_defaults(model: str | interface.Model = "paper") -> dict:
+    """Every parameter of a model (a robot's key, or any FMU's table) with its start value
+    from the variable table."""
+    table = model if isinstance(model, interface.Model) else interface.model(model)
+    return {v.name: (bool(v.start) if v.type == "Boolean" else v.start) for v in table.slot_members("parameter")}
 
 
 def state_names(model: str = "paper") -> list[str]:

@@ -83,6 +83,11 @@ class Trajectory(Mapping):
 
     @classmethod
     def read_csv(cls, path, info: Mapping | None = None) -> "Trajectory":
-        """A CSV with a header row whose first column is `time`."""
-        data = np.genfromtxt(Path(path), delimiter=",", names=True)
-        return cls(data[TIME], {name: data[name] for name in data.dtype.names if name != TIME}, info)
+        """A CSV with a header row whose first column is `time`. The names are read as
+        written (numpy's names=True would drop the dot of `robot.phi`)."""
+        with open(path, newline="") as f:
+            names = next(csv.reader(f))
+        if names[:1] != [TIME]:
+            raise ValueError(f"{path}: the first column is {names[:1]}, expected {TIME!r}")
+        data = np.loadtxt(Path(path), delimiter=",", skiprows=1, ndmin=2)
+        return cls(data[:, 0], {name: data[:, i] for i, name in enumerate(names) if i > 0}, info)

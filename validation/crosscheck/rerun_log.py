@@ -290,6 +290,69 @@ def make_blueprint(signals=SIGNALS, engines=("fmu", "mujoco"), difference=CROSSC
 
 # ---------------------------------------------------------------- logging
 
+def log_robots(rec, runs: dict[str, Trajectory], colors: dict, offsets: dict, t, R_s: float, R_p: float,
+               max_frames: int = MAX_3D_FRAMES, labels: dict | None = None) -> None:
+    """The 3D scene under world/: a ground grid and each run's robot (hull with a spin
+    marker, yoke, pendulum, the contact point's path, its name over it) in its colour,
+    shifted by its offset, subsampled to at most max_frames frames. labels: {run: name},
+    default the engine's label."""
+    engines = list(runs)
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
+    all_x = np.concatenate([np.asarray(runs[e]["X"]) + offsets[e][0] for e in engines])
+    all_z = np.concatenate([np.asarray(runs[e]["Z"]) + offsets[e][2] for e in engines])
+    grid, _ = _ground_grid(all_x, all_z, margin=2 * max(R_s, R_p))
+    rec.log("world/ground", rr.LineStrips3D(grid, colors=(120, 120, 120),
+                                            radii=rr.components.Radius.ui_points(0.75)), static=True)
+    idx = frame_indices(len(t), max_frames)
+    frame_times = rr.TimeColumn(TIMELINE, duration=seconds_to_ns(t[idx]))
+    thin = 0.04 * R_s
+    for e in engines:
+        run = {k: np.asarray(runs[e][k], dtype=float) for k in STATES}
+        alpha = np.asarray(runs[e][YOKE_PITCH], dtype=float)[idx] if YOKE_PITCH in runs[e] else 0.0
+        c = colors[e]
+        label = (labels or {}).get(e) or _engine_label(e)
+        base = f"world/{e}"
+        rec.log(base, rr.Transform3D(translation=offsets[e]), static=True)
+        # the contact point's path on the ground (every sample, static)
+        contact = np.stack([run["X"], np.zeros_like(run["X"]), run["Z"]], -1)
+        centre = np.stack([run["X"], np.full_like(run["X"], R_s), run["Z"]], -1)
+        rec.log(f"{base}/trajectory", rr.LineStrips3D([contact], colors=c,
+                                                      radii=rr.components.Radius.ui_points(1.5),
+                                                      labels=f"{label} contact path"),
+                static=True)
+        q = body_quaternions(run["phi"][idx], run["theta"][idx], run["psi"][idx], run["beta"][idx], alpha)
+        translation = centre[idx]
+        # hull: a wireframe sphere and a meridian + spoke that turn with psi
+        rec.log(f"{base}/hull", rr.Ellipsoids3D(half_sizes=[[R_s, R_s, R_s]], colors=c,
+                                                fill_mode=rr.components.FillMode.MajorWireframe,
+                                                line_radii=0.25 * thin,
+                                                labels=label, show_labels=False),
+                static=True)
+        rec.log(f"{base}/hull/spin_marker",
+                rr.LineStrips3D([_circle(R_s, "xz"), np.array([[0.0, 0, 0], [R_s, 0, 0]])],
+                                colors=c, radii=0.6 * thin),
+                rr.Points3D([[R_s, 0.0, 0.0]], colors=c, radii=1.5 * thin), static=True)
+        # yoke: the axle along its z and a cross bar along its x
+        rec.log(f"{base}/yoke", rr.Boxes3D(half_sizes=[[thin, thin, 0.95 * R_s], [0.6 * R_s, thin, thin]],
+                                           colors=c, fill_mode=rr.components.FillMode.Solid),
+                static=True)
+        # pendulum: rod from the centre down its -y to the mass, a ball at the mass
+        rec.log(f"{base}/pendulum", rr.LineStrips3D([np.array([[0.0, 0, 0], [0, -R_p, 0]])],
+                                                    colors=c, radii=thin), static=True)
+        rec.log(f"{base}/pendulum/mass", rr.Points3D([[0.0, -R_p, 0.0]], colors=c,
+                                                     radii=max(0.15 * R_s, 3 * thin)), static=True)
+        for part in ("hull", "yoke", "pendulum"):
+            rec.send_columns(f"{base}/{part}", indexes=[frame_times],
+                             columns=rr.Transform3D.columns(translation=translation, quaternion=q[part]),
+                             strict=True)
+        # the engine's name over its robot, upright whatever the robot does
+        name = label + (f" (+{offsets[e][2]:.2g} m in Z)" if offsets[e][2] else "")
+        rec.log(f"{base}/name", rr.Points3D([[0.0, 1.6 * R_s, 0.0]], colors=c, radii=0.5 * thin,
+                                            labels=name, show_labels=True), static=True)
+        rec.send_columns(f"{base}/name", indexes=[frame_times],
+                         columns=rr.Transform3D.columns(translation=translation), strict=True)
+
+
 def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarray],
                    slip_speed: np.ndarray, summary_markdown: str, params: dict,
                    title: str = "crosscheck", *, separation: float = 0.0,
@@ -403,59 +466,7 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
                              strict=True)
 
         # --- 3D scene
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
-        all_x = np.concatenate([np.asarray(runs[e]["X"]) + offsets[e][0] for e in engines])
-        all_z = np.concatenate([np.asarray(runs[e]["Z"]) + offsets[e][2] for e in engines])
-        grid, _ = _ground_grid(all_x, all_z, margin=2 * max(R_s, R_p))
-        rec.log("world/ground", rr.LineStrips3D(grid, colors=(120, 120, 120),
-                                                radii=rr.components.Radius.ui_points(0.75)), static=True)
-        idx = frame_indices(len(t), max_frames)
-        frame_times = rr.TimeColumn(TIMELINE, duration=seconds_to_ns(t[idx]))
-        thin = 0.04 * R_s
-        for e in engines:
-            run = {k: np.asarray(runs[e][k], dtype=float) for k in STATES}
-            alpha = np.asarray(runs[e][YOKE_PITCH], dtype=float)[idx] if YOKE_PITCH in runs[e] else 0.0
-            c = colors[e]
-            base = f"world/{e}"
-            rec.log(base, rr.Transform3D(translation=offsets[e]), static=True)
-            # the contact point's path on the ground (every sample, static)
-            contact = np.stack([run["X"], np.zeros_like(run["X"]), run["Z"]], -1)
-            centre = np.stack([run["X"], np.full_like(run["X"], R_s), run["Z"]], -1)
-            rec.log(f"{base}/trajectory", rr.LineStrips3D([contact], colors=c,
-                                                          radii=rr.components.Radius.ui_points(1.5),
-                                                          labels=f"{_engine_label(e)} contact path"),
-                    static=True)
-            q = body_quaternions(run["phi"][idx], run["theta"][idx], run["psi"][idx], run["beta"][idx], alpha)
-            translation = centre[idx]
-            # hull: a wireframe sphere and a meridian + spoke that turn with psi
-            rec.log(f"{base}/hull", rr.Ellipsoids3D(half_sizes=[[R_s, R_s, R_s]], colors=c,
-                                                    fill_mode=rr.components.FillMode.MajorWireframe,
-                                                    line_radii=0.25 * thin,
-                                                    labels=_engine_label(e), show_labels=False),
-                    static=True)
-            rec.log(f"{base}/hull/spin_marker",
-                    rr.LineStrips3D([_circle(R_s, "xz"), np.array([[0.0, 0, 0], [R_s, 0, 0]])],
-                                    colors=c, radii=0.6 * thin),
-                    rr.Points3D([[R_s, 0.0, 0.0]], colors=c, radii=1.5 * thin), static=True)
-            # yoke: the axle along its z and a cross bar along its x
-            rec.log(f"{base}/yoke", rr.Boxes3D(half_sizes=[[thin, thin, 0.95 * R_s], [0.6 * R_s, thin, thin]],
-                                               colors=c, fill_mode=rr.components.FillMode.Solid),
-                    static=True)
-            # pendulum: rod from the centre down its -y to the mass, a ball at the mass
-            rec.log(f"{base}/pendulum", rr.LineStrips3D([np.array([[0.0, 0, 0], [0, -R_p, 0]])],
-                                                        colors=c, radii=thin), static=True)
-            rec.log(f"{base}/pendulum/mass", rr.Points3D([[0.0, -R_p, 0.0]], colors=c,
-                                                         radii=max(0.15 * R_s, 3 * thin)), static=True)
-            for part in ("hull", "yoke", "pendulum"):
-                rec.send_columns(f"{base}/{part}", indexes=[frame_times],
-                                 columns=rr.Transform3D.columns(translation=translation, quaternion=q[part]),
-                                 strict=True)
-            # the engine's name over its robot, upright whatever the robot does
-            name = _engine_label(e) + (f" (+{offsets[e][2]:.2g} m in Z)" if offsets[e][2] else "")
-            rec.log(f"{base}/name", rr.Points3D([[0.0, 1.6 * R_s, 0.0]], colors=c, radii=0.5 * thin,
-                                                labels=name, show_labels=True), static=True)
-            rec.send_columns(f"{base}/name", indexes=[frame_times],
-                             columns=rr.Transform3D.columns(translation=translation), strict=True)
+        log_robots(rec, runs, colors, offsets, t, R_s, R_p, max_frames)
 
         # --- the report
         rec.log("summary", rr.TextDocument(viewer_markdown(summary_markdown), media_type=rr.MediaType.MARKDOWN),
