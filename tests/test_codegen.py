@@ -32,7 +32,7 @@ def test_regenerating_gives_the_committed_files(generator, generated):
 @GENERATORS
 def test_generated_files_name_their_generator(generator, generated):
     for path, text in generated(generator).items():
-        if path.name == "README.md":
+        if path.suffix == ".md":        # README.md, docs/controller.md: a generated table inside
             assert interface.README_BEGIN in text
             continue
         if path == interface.SRC / interface.LICENSE_COPY:   # the licence, word for word

@@ -47,7 +47,7 @@ def test_fuzz_the_sanitizer_build(sanitizer_build, capsys):
         for line, _ in summaries.values():
             print(f"\n{line}")
     reports = [text for text in SANITIZER_TEXT if text in output]
-    short = [m.identifier for m in interface.MODELS.values() if summaries.get(m.identifier, ("", 0))[1] < FUZZ_CALLS]
+    short = [m.identifier for m in interface.FMUS.values() if summaries.get(m.identifier, ("", 0))[1] < FUZZ_CALLS]
     assert r.returncode == 0 and not reports and not short, (
         f"{[line for line, _ in summaries.values()]}\nexit status {r.returncode}, sanitizer text {reports}, "
         f"models without {FUZZ_CALLS} calls {short}; replay: python -m spherical_robot.fuzz --sanitize "
@@ -139,11 +139,12 @@ def test_runs_are_reproducible_and_reach_every_interface(model_fmus):
     assert a["calls"] >= 5000
 
 
-def test_the_fuzzer_s_value_references_are_the_model_s(model_fmus, model):
+def test_the_fuzzer_s_value_references_are_the_model_s(every_fmus, fmu_model):
     """Valid and invalid value references come from the fuzzed model's table: the
     FMU takes every valid one and refuses every invalid one (the ends of the gaps of
     its own table among them)."""
-    fmu = fmi.FMU(model_fmus[3])
+    model = fmu_model
+    fmu = fmi.FMU(every_fmus[3])
     table = Table.of(fmu)
     assert table.model == model and table.nx == fmu.md.numberOfContinuousStates
     assert not set(table.invalid_vrs) & set(table.var_by_vr)
@@ -158,7 +159,7 @@ def test_the_fuzzer_s_value_references_are_the_model_s(model_fmus, model):
         inst.free()
         fmu.close()
     # each model's table is its own: a value reference valid in one is invalid in another
-    others = [Table(m) for m in interface.MODELS.values() if m != model]
+    others = [Table(m) for m in interface.FMUS.values() if m != model]
     assert all(set(t.var_by_vr) != set(table.var_by_vr) for t in others)
 
 

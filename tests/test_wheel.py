@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from spherical_robot.codegen import interface
+
 REPO = Path(__file__).resolve().parent.parent
 # the user's top-level folders and where the package puts them
 PACKAGE_FOLDERS = {"fmu_src": "spherical_robot/fmu_src", "mujoco_model": "spherical_robot/mujoco_model",
@@ -85,8 +87,9 @@ def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(d
     assert Path(src).is_relative_to(env_dir), f"the C sources come from {src}, not the installed package"
 
     _run([cli, "build", "--out", "fmus"], cwd=work)
-    for v in (2, 3):
-        assert (work / "fmus" / f"fmi{v}" / "SphericalRobot.fmu").is_file()
+    for m in interface.FMUS.values():       # every FMU of the table, the controller too
+        for v in (2, 3):
+            assert (work / "fmus" / f"fmi{v}" / f"{m.identifier}.fmu").is_file(), m.identifier
     _run([cli, "simulate", "--scenario", "straight", "--fmu", "fmus/fmi3/SphericalRobot.fmu",
           "--out", "sim"], cwd=work)
     rows = (work / "sim" / "straight.csv").read_text().splitlines()

@@ -20,6 +20,12 @@ def model_options() -> list[str]:
     return [model_option(key) for key in interface.MODELS]
 
 
+def fmu_options() -> list[str]:
+    """Every FMU's --model value, the controller's too (for what applies to any FMU)."""
+    from .codegen import interface
+    return [model_option(key) for key in interface.FMUS]
+
+
 def _parse_sets(items, model: str = "paper"):
     """--set NAME=VALUE items: parameters and start values of the model."""
     from .scenarios import parameter_defaults, state_names
@@ -197,6 +203,43 @@ def cmd_compare_models(args) -> int:
     return 0
 
 
+def _fmus_of(args, out: Path) -> dict:
+    """{model key: FMI 3.0 FMU} from --fmu-dir, or built under OUT/fmus."""
+    from . import build
+    from .codegen import interface
+    if args.fmu_dir:
+        found = {k: Path(args.fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for k, m in interface.FMUS.items()}
+        missing = [str(p) for p in found.values() if not p.is_file()]
+        if missing:
+            raise SystemExit(f"--fmu-dir {args.fmu_dir}: no {', '.join(missing)}")
+        return found
+    return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
+
+
+def cmd_controller_design(args) -> int:
+    from . import heading_design
+    fmus = _fmus_of(args, Path(args.out))
+    print(heading_design.design(fmus["paper"]).report())
+    return 0
+
+
+def cmd_heading_change(args) -> int:
+    from . import closed_loop
+    from .codegen import interface
+    out = Path(args.out)
+    fmus = _fmus_of(args, out)
+    keys = [interface.model(args.model).key] if args.model else list(interface.MODELS)
+    met = True
+    for key in keys:
+        result = closed_loop.heading_change(fmus[key], fmus["controller"], step=args.step)
+        print(result.report())
+        out.mkdir(parents=True, exist_ok=True)
+        result.closed.write_csv(out / f"heading_change_{key}.csv")
+        met = met and result.meets_target()
+    print(f"wrote {', '.join(str(out / f'heading_change_{k}.csv') for k in keys)}")
+    return 0 if met else 1
+
+
 def cmd_fuzz(args) -> int:
     from .fuzz import cli
     return cli.command(args)
@@ -209,7 +252,8 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build the FMI 2.0 and FMI 3.0 FMUs")
-    p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for SphericalRobot and SphericalRobotFreeYoke")
+    p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for SphericalRobot, "
+                                                "SphericalRobotFreeYoke and SphericalRobotController")
     p.add_argument("--verbose", action="store_true", help="show the compiler output")
     p.add_argument("--platforms", default="host",
                    help="host (default: x86_64-linux), all, or a comma-separated list of "
@@ -275,6 +319,20 @@ def main(argv=None) -> int:
     p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
                                      "(default: build them under OUT/fmus)")
     p.set_defaults(func=cmd_compare_models)
+
+    p = sub.add_parser("controller-design", help="the heading controller's gains from the paper's robot FMU's "
+                                                 "linear model: model, poles, gains, margins")
+    p.add_argument("--out", default="out/controller", help="builds the FMUs under OUT/fmus unless --fmu-dir")
+    p.add_argument("--fmu-dir", help="a folder holding every FMU (fmi3/<model>.fmu), as build writes it")
+    p.set_defaults(func=cmd_controller_design)
+
+    p = sub.add_parser("heading-change", help="a robot and the controller FMU in a closed loop (FMPy): a 90 deg "
+                                              "heading change, settling time and wobble against the open loop")
+    p.add_argument("--model", choices=model_options(), help="the robot (default: both, one after the other)")
+    p.add_argument("--out", default="out/heading-change", help="writes OUT/heading_change_<model>.csv")
+    p.add_argument("--fmu-dir", help="a folder holding every FMU (fmi3/<model>.fmu), as build writes it")
+    p.add_argument("--step", type=float, default=0.01, help="communication step [s]")
+    p.set_defaults(func=cmd_heading_change)
 
     from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "

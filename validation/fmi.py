@@ -195,7 +195,9 @@ class FMU:
     def fmpy(self, kind: str, instance_name: str | None = None):
         """A new FMPy object of the interface ("cs" or "me"). It loads the
         library once more, and FMPy's freeInstance unloads it once."""
-        interface = self.md.coSimulation if kind == "cs" else self.md.modelExchange
+        # a Co-Simulation-only FMU still exports the Model Exchange functions (they refuse):
+        # they are reached through its one binary
+        interface = (self.md.coSimulation if kind == "cs" else self.md.modelExchange) or self.md.coSimulation
         return _FMPY_CLASSES[self.version, kind](guid=self.md.guid, unzipDirectory=self.unzip_dir,
                                                  modelIdentifier=interface.modelIdentifier,
                                                  instanceName=instance_name)

@@ -1,9 +1,11 @@
 /* The heading controller behind the core: the law (a pure function) and
    sr_core.h's hooks, which sample it.
 
-   beta_ref = clip(k_phi s e + k_theta theta + k_theta_dot theta_dot, beta_min, beta_max)
-   e = phi_ref - phi wrapped to [-pi, pi], s = clip(psi_dot / speed, 0, 1),
-   psi_dot_ref = speed.
+   beta_ref = clip(h + k_theta theta + k_theta_dot theta_dot, beta_min, beta_max)
+   h = clip(k_phi s e, beta_min, beta_max), e = phi_ref - phi wrapped to [-pi, pi],
+   s = clip(psi_dot / speed, 0, 1), psi_dot_ref = speed.
+   The heading term saturates on its own first: a large heading error then still leaves the
+   tilt and wobble terms room, instead of a turn at the limit that nothing damps.
 
    Sampling: the law is due at the sample instants start + k sample_step. While
    due, the outputs follow the inputs (an update after every Set), so that a
@@ -36,10 +38,12 @@ SR_ModelStatus sr_controller_law(const double p[SR_P_COUNT], const double in[SR_
     /* remainder: the nearest multiple of 2 pi taken off, |e| <= pi */
     const double e = remainder(in[SR_IN_phi_ref] - in[SR_IN_phi], SR_TWO_PI);
     const double s = clip(in[SR_IN_psi_dot] / p[SR_P_speed], 0.0, 1.0);
-    const double raw = p[SR_P_k_phi] * s * e + p[SR_P_k_theta] * in[SR_IN_theta] +
-                       p[SR_P_k_theta_dot] * in[SR_IN_theta_dot];
-    /* an overflow to +-inf saturates like any large command; inf - inf is no command */
-    if (isnan(raw) || isnan(e)) return SR_NONFINITE;
+    const double heading = p[SR_P_k_phi] * s * e;
+    /* an overflow to +-inf saturates like any large command; 0 inf or inf - inf is none */
+    if (isnan(heading)) return SR_NONFINITE;
+    const double raw = clip(heading, p[SR_P_beta_min], p[SR_P_beta_max]) +
+                       p[SR_P_k_theta] * in[SR_IN_theta] + p[SR_P_k_theta_dot] * in[SR_IN_theta_dot];
+    if (isnan(raw)) return SR_NONFINITE;
     y[SR_Y_beta_ref] = clip(raw, p[SR_P_beta_min], p[SR_P_beta_max]);
     y[SR_Y_psi_dot_ref] = p[SR_P_speed];
     return SR_OK;
@@ -98,8 +102,8 @@ void sr_model_explain(SR_ModelStatus st, const double p[SR_P_COUNT], const doubl
 {
     (void)x;
     if (st == SR_NONFINITE) {
-        snprintf(text, size, "the law is not a number: the terms k_phi s e, k_theta theta and k_theta_dot "
-                 "theta_dot overflow with opposite signs (k_phi = %g, k_theta = %g, k_theta_dot = %g s)",
+        snprintf(text, size, "the law is not a number: its terms k_phi s e, k_theta theta and k_theta_dot "
+                 "theta_dot overflow (k_phi = %g, k_theta = %g, k_theta_dot = %g s)",
                  p[SR_P_k_phi], p[SR_P_k_theta], p[SR_P_k_theta_dot]);
     } else {
         snprintf(text, size, "no error");

@@ -92,7 +92,8 @@ class Actions:
         token = fmu.md.guid
         if rng.random() < 0.04:
             token = rng.choice(("", "{00000000-0000-0000-0000-000000000000}", token[:-1], token + "x"))
-        valid = token == fmu.md.guid
+        # a model without Model Exchange (the table says) refuses an ME instance
+        valid = token == fmu.md.guid and (kind == "cs" or self.table.model.model_exchange)
         token = token.encode()
         logging_on = rng.random() < 0.15
         visible = rng.random() < 0.5

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from .. import build
-from ..cli import model_options
+from ..cli import fmu_options
 from ..codegen import interface
 from .checks import FuzzFailure
 from .report import format_failure, format_summary
@@ -19,8 +19,9 @@ from .sanitizers import fuzz_env, under_sanitizer
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calls", type=int, default=DEFAULT_CALLS, help="number of FMI calls")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--model", choices=model_options(),
-                   help="the model whose FMUs to fuzz (default: every model, one run each, same seed and calls)")
+    p.add_argument("--model", choices=fmu_options(),
+                   help="the model whose FMUs to fuzz (default: every model, the controller too, one run "
+                        "each, same seed and calls)")
     p.add_argument("--sanitize", action="store_true",
                    help="fuzz the AddressSanitizer/UBSan build (re-runs itself with the runtimes preloaded)")
     p.add_argument("--fmu-dir", help="use DIR/fmi2 and DIR/fmi3, every model's FMUs (built there if one is "
@@ -56,9 +57,9 @@ def command(args) -> int:
         rc = subprocess.call(cmd, env=env)
         return rc if rc >= 0 else 128 - rc
     fmus = default_fmus(args.sanitize, args.fmu_dir)
-    keys = [interface.model(model).key] if model else list(interface.MODELS)
+    keys = [interface.fmu(model).key] if model else list(interface.FMUS)
     # every model, one run each: a finding in one does not keep the others from being fuzzed
-    return max(_fuzz_one(args, versions, interface.MODELS[key], fmus[key]) for key in keys)
+    return max(_fuzz_one(args, versions, interface.FMUS[key], fmus[key]) for key in keys)
 
 
 def _fuzz_one(args, versions, model: interface.Model, fmus: dict) -> int:

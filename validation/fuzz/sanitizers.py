@@ -59,7 +59,7 @@ def fmu_leaks(identifiers=None) -> list[str]:
         text = tmp.read().decode("utf-8", "replace")
     if not found:
         return []
-    binaries = [f"{name}.so" for name in identifiers or (m.identifier for m in interface.MODELS.values())]
+    binaries = [f"{name}.so" for name in identifiers or (m.identifier for m in interface.FMUS.values())]
     blocks = re.split(r"\n(?=(?:Direct|Indirect) leak of)", text)
     return ["\n".join(b.strip().splitlines()[:6]) for b in blocks
             if "leak of" in b and any(binary in b for binary in binaries)]

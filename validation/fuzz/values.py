@@ -112,21 +112,22 @@ class Values:
         r, table = self.rng.random(), self.table
         if r < 0.08:
             return self.rng.choice(table.invalid_vrs)
-        if r < 0.11:
+        # a model may have no Booleans or no variable of the slots (the controller: no states)
+        if r < 0.11 and table.boolean_vrs:
             return self.rng.choice(table.boolean_vrs)
-        if slots and r < 0.9:
+        if slots and r < 0.9 and table.float_vrs_in(slots):
             return self.rng.choice(table.float_vrs_in(slots))
         return self.rng.choice(table.float_vrs)
 
     def boolean_vrs(self, n: int) -> list[int]:
         rng, table = self.rng, self.table
-        return [rng.choice(table.boolean_vrs) if rng.random() < 0.8 else
+        return [rng.choice(table.boolean_vrs) if table.boolean_vrs and rng.random() < 0.8 else
                 rng.choice(table.invalid_vrs + table.float_vrs) for _ in range(n)]
 
     def partial_vrs(self, slots, n: int) -> list[int]:
         """Knowns or unknowns of a partial derivative: mostly of slots."""
         rng, table = self.rng, self.table
-        return [rng.choice(table.float_vrs_in(slots)) if rng.random() < 0.85 else
+        return [rng.choice(table.float_vrs_in(slots)) if table.float_vrs_in(slots) and rng.random() < 0.85 else
                 rng.choice(table.invalid_vrs + table.float_vrs + table.boolean_vrs) for _ in range(n)]
 
     def count(self) -> int:

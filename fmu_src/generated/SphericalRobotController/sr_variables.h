@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobotController"
-#define SR_INSTANTIATION_TOKEN "{58fc75b1-f1c2-6eab-d73f-57057e01afae}"
+#define SR_INSTANTIATION_TOKEN "{30d64ab0-5e5b-10c9-607f-5c13663d3f95}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_controller.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 0
