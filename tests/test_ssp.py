@@ -163,11 +163,15 @@ def test_the_heading_control_package_is_valid_and_wired_from_the_tables(heading_
         assert (package.start_time, package.stop_time) == (0.0, interface.CONTROLLER.stop_time)
 
 
-def test_ecos_runs_the_heading_control_package_like_the_master(ecospy, heading_ssp):
+@pytest.mark.parametrize("version", [2, 3])
+def test_ecos_runs_the_heading_control_package_like_the_master(ecospy, all_fmus, heading_ssp, version,
+                                                               tmp_path):
     """The issue's check: the same package, the same step (the controller's sample step),
     the whole DefaultExperiment; the master couples in ecos's (Jacobi) order, so that a
     master that let the robot see the controller's command of the same point (Gauss-Seidel)
-    would fail here."""
+    would fail here. FMI 3.0: the same package of the FMI 3.0 FMUs."""
+    if version != system.FMI_VERSION:
+        heading_ssp = system.write_ssp(all_fmus, tmp_path, version)
     ours = system.simulate(heading_ssp)
     with ssp.read(heading_ssp) as package:
         record = system.record(package)
@@ -177,7 +181,7 @@ def test_ecos_runs_the_heading_control_package_like_the_master(ecospy, heading_s
     # not void: the controller commanded the pendulum and the robot turned
     assert np.ptp(ours["controller.beta_ref"]) > math.radians(5) and np.ptp(ours["robot.phi"]) > math.radians(10)
     worst = {n: float(np.max(np.abs(ours[n] - theirs[n]))) for n in ours.signals}
-    print(f"HeadingControl, master vs ecos over {ours.time[-1]:g} s: largest |difference| "
+    print(f"HeadingControl FMI {version}, master vs ecos over {ours.time[-1]:g} s: largest |difference| "
           f"{max(worst.values()):.3g} ({max(worst, key=worst.get)})")
     assert max(worst.values()) <= TOLERANCE, {n: w for n, w in worst.items() if w > TOLERANCE}
 

@@ -32,10 +32,10 @@ SAMPLE_STEP = parameter_defaults(interface.CONTROLLER)["sample_step"]
 WOBBLE_WINDOW = 5.0         # s: the wobble amplitude is half theta's peak-to-peak over the last one
 
 
-def components(fmus: dict) -> list[ssp.Component]:
+def components(fmus: dict, version: int = FMI_VERSION) -> list[ssp.Component]:
     """The system's components from a build's {model key: {version: path}}."""
-    return [ssp.Component(ROBOT, fmus[interface.PAPER.key][FMI_VERSION], interface.PAPER),
-            ssp.Component(CONTROLLER, fmus[interface.CONTROLLER.key][FMI_VERSION], interface.CONTROLLER)]
+    return [ssp.Component(ROBOT, fmus[interface.PAPER.key][version], interface.PAPER),
+            ssp.Component(CONTROLLER, fmus[interface.CONTROLLER.key][version], interface.CONTROLLER)]
 
 
 def parameters(phi_ref_deg: float = PHI_REF_DEG) -> dict:
@@ -43,10 +43,12 @@ def parameters(phi_ref_deg: float = PHI_REF_DEG) -> dict:
             CONTROLLER: {**parameter_defaults(interface.CONTROLLER), "phi_ref": math.radians(phi_ref_deg)}}
 
 
-def write_ssp(fmus: dict, out_dir) -> Path:
-    """out_dir/ssp/HeadingControl.ssp from a build's FMUs."""
-    parts = components(fmus)
-    return ssp.write(Path(out_dir) / "ssp" / f"{NAME}.ssp", NAME, parts, ssp.connections_between(*parts),
+def write_ssp(fmus: dict, out_dir, version: int = FMI_VERSION) -> Path:
+    """out_dir/ssp/HeadingControl.ssp from a build's FMUs (of FMI `version`; the build's
+    package is FMI 2.0's, an FMI 3.0 one is HeadingControl_fmi3.ssp)."""
+    parts = components(fmus, version)
+    name = NAME if version == FMI_VERSION else f"{NAME}_fmi{version}"
+    return ssp.write(Path(out_dir) / "ssp" / f"{name}.ssp", NAME, parts, ssp.connections_between(*parts),
                      parameters(), stop_time=interface.CONTROLLER.stop_time,
                      description="the paper's spherical robot under the heading controller with wobble damping")
 
