@@ -5,6 +5,7 @@ import pytest
 
 from spherical_robot import build
 from spherical_robot.codegen import interface
+from spherical_robot.engines import ecos
 
 # `pytest --sanitize` runs the session against the AddressSanitizer + UBSan build of both
 # FMUs. The runtimes must be loaded before the interpreter starts, so the option re-executes
@@ -33,6 +34,25 @@ def pytest_configure(config):
     args = [sys.executable, "-m", "pytest", *config.invocation_params.args]
     os.chdir(config.invocation_params.dir)
     os.execve(sys.executable, args, build.sanitizer_env())
+
+
+def missing_tool(why: str):
+    """A test whose Debian package (cross compiler, wine, qemu-user, libtbb12) is missing
+    skips, except where .ci/run installed the packages for the run (it sets
+    SR_REQUIRE_TOOLS=1): there the missing tool fails the test."""
+    if os.environ.get("SR_REQUIRE_TOOLS") == "1":
+        pytest.fail(f"SR_REQUIRE_TOOLS=1 but {why}")
+    pytest.skip(why)
+
+
+@pytest.fixture(scope="session")
+def ecospy():
+    """The ecospy module (the ecos engine), or a skip (a failure under .ci/run) saying what
+    to install."""
+    try:
+        return ecos.ecospy()
+    except ecos.EcosUnavailable as e:
+        missing_tool(str(e))
 
 
 @pytest.fixture(scope="session")
@@ -72,8 +92,10 @@ def free_yoke_fmus(all_fmus):
     return all_fmus["free_yoke"]
 
 
-# A test that asks for `model` (or `model_fmus`) runs once per model; a test whose
-# parameters depend on the model parametrizes "model" itself with model_params().
+# A test that asks for `model` (or `model_fmus`) runs once per robot model (interface.MODELS:
+# the FMUs whose role is "robot"); one that asks for `fmu_model` (or `every_fmus`) once per FMU,
+# the controller included. A test whose parameters depend on the model parametrizes "model"
+# itself with model_params().
 MODELS = tuple(interface.MODELS.values())
 
 
@@ -110,6 +132,19 @@ def model(request) -> interface.Model:
 def model_fmus(all_fmus, model):
     """The FMUs of the test's model, {version: path}."""
     return all_fmus[model.key]
+
+
+@pytest.fixture(params=[pytest.param(m, id=m.key) for m in interface.FMUS.values()])
+def fmu_model(request) -> interface.Model:
+    """Each FMU the project builds (the robots and the controller), one test per FMU: for what
+    every FMU must do whatever its role."""
+    return request.param
+
+
+@pytest.fixture
+def every_fmus(all_fmus, fmu_model):
+    """The FMUs of the test's fmu_model, {version: path}."""
+    return all_fmus[fmu_model.key]
 
 
 @pytest.fixture(scope="session")

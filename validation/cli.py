@@ -20,6 +20,12 @@ def model_options() -> list[str]:
     return [model_option(key) for key in interface.MODELS]
 
 
+def fmu_options() -> list[str]:
+    """Every FMU's --model value, the controller's too (for what applies to any FMU)."""
+    from .codegen import interface
+    return [model_option(key) for key in interface.FMUS]
+
+
 def _parse_sets(items, model: str = "paper"):
     """--set NAME=VALUE items: parameters and start values of the model."""
     from .scenarios import parameter_defaults, state_names
@@ -86,6 +92,21 @@ def cmd_build(args) -> int:
     for paths in fmus.values():
         for v, p in paths.items():
             print(f"FMI {v}.0: {p}")
+    from . import system
+    print(f"SSP: {system.write_ssp(fmus, Path(args.out))}")
+    return 0
+
+
+def cmd_system(args) -> int:
+    from . import master, ssp, system
+    try:
+        m = system.run(args.ssp, args.out, phi_ref_deg=args.phi_ref, step=args.step, stop_time=args.stop)
+    except (ValueError, master.MasterError, FileNotFoundError) as e:
+        raise SystemExit(f"spherical-robot system: {e}")
+    print(f"{system.NAME}: heading {m['phi_end_deg']:.3f} deg for phi_ref {m['phi_ref_deg']:.3f} deg "
+          f"(error {m['heading_error_end_deg']:.4f} deg); wobble amplitude over "
+          "{:g}-{:g} s ".format(*m["window_s"]) + f"{m['wobble_amplitude_last_window_deg']:.4f} deg")
+    print(f"wrote {Path(args.out) / 'report.md'}, system.csv, system.png, system.rrd")
     return 0
 
 
@@ -196,6 +217,42 @@ def cmd_compare_models(args) -> int:
     print(f"wrote {out / 'report.md'}, {out / 'comparison.json'}, figures and {out / 'comparison.rrd'}")
     return 0
 
+
+def _fmus_of(args, out: Path) -> dict:
+    """{model key: FMI 3.0 FMU} from --fmu-dir, or built under OUT/fmus."""
+    from . import build
+    from .codegen import interface
+    if args.fmu_dir:
+        found = {k: Path(args.fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for k, m in interface.FMUS.items()}
+        missing = [str(p) for p in found.values() if not p.is_file()]
+        if missing:
+            raise SystemExit(f"--fmu-dir {args.fmu_dir}: no {', '.join(missing)}")
+        return found
+    return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
+
+
+def cmd_controller_design(args) -> int:
+    from . import heading_design
+    fmus = _fmus_of(args, Path(args.out))
+    print(heading_design.design(fmus["paper"]).report())
+    return 0
+
+
+def cmd_heading_change(args) -> int:
+    from . import closed_loop
+    from .codegen import interface
+    out = Path(args.out)
+    fmus = _fmus_of(args, out)
+    keys = [interface.model(args.model).key] if args.model else list(interface.MODELS)
+    met = True
+    for key in keys:
+        result = closed_loop.heading_change(fmus[key], fmus["controller"], step=args.step)
+        print(result.report())
+        out.mkdir(parents=True, exist_ok=True)
+        result.closed.write_csv(out / f"heading_change_{key}.csv")
+        met = met and result.meets_target()
+    print(f"wrote {', '.join(str(out / f'heading_change_{k}.csv') for k in keys)}")
+    return 0 if met else 1
 
 def _parameters_only(args, model: str) -> dict:
     from .scenarios import state_names
@@ -312,13 +369,27 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build the FMI 2.0 and FMI 3.0 FMUs")
-    p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for SphericalRobot and SphericalRobotFreeYoke")
+    p.add_argument("--out", default="out", help="writes OUT/fmi2/MODEL.fmu and OUT/fmi3/MODEL.fmu for "
+                   "SphericalRobot, SphericalRobotFreeYoke and SphericalRobotController, and "
+                   "OUT/ssp/HeadingControl.ssp (the robot and the controller, FMI 2.0)")
     p.add_argument("--verbose", action="store_true", help="show the compiler output")
     p.add_argument("--platforms", default="host",
                    help="host (default: x86_64-linux), all, or a comma-separated list of "
                         "x86_64-linux, x86_64-windows, aarch64-linux (cross-compiled with MinGW-w64 "
                         "and aarch64 GCC; aarch64 in the FMI 3.0 FMUs only)")
     p.set_defaults(func=cmd_build)
+
+    from .system import NAME as SYSTEM, PHI_REF_DEG, SAMPLE_STEP
+    p = sub.add_parser("system", help=f"run an SSP package ({SYSTEM}.ssp from build) with the project's master: "
+                                      "CSV, figure, report.md, Rerun recording")
+    p.add_argument("--ssp", required=True, help=f"the package, e.g. OUT/ssp/{SYSTEM}.ssp")
+    p.add_argument("--phi-ref", type=float, default=None,
+                   help=f"heading reference [deg] (default: the package's, {PHI_REF_DEG:g} deg from build)")
+    p.add_argument("--step", type=float, default=SAMPLE_STEP,
+                   help=f"communication step [s] (default {SAMPLE_STEP:g}, the controller's sample step)")
+    p.add_argument("--stop", type=float, default=None, help="stop time [s] (default: the package's DefaultExperiment)")
+    p.add_argument("--out", required=True, help="writes OUT/report.md, system.csv, system.png, system.rrd")
+    p.set_defaults(func=cmd_system)
 
     from .scenarios import SCENARIOS
     p = sub.add_parser("simulate", help="run a scenario through the FMU with FMPy: CSV and the paper's eight panels")
@@ -378,6 +449,20 @@ def main(argv=None) -> int:
     p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
                                      "(default: build them under OUT/fmus)")
     p.set_defaults(func=cmd_compare_models)
+
+    p = sub.add_parser("controller-design", help="the heading controller's gains from the paper's robot FMU's "
+                                                 "linear model: model, poles, gains, margins")
+    p.add_argument("--out", default="out/controller", help="builds the FMUs under OUT/fmus unless --fmu-dir")
+    p.add_argument("--fmu-dir", help="a folder holding every FMU (fmi3/<model>.fmu), as build writes it")
+    p.set_defaults(func=cmd_controller_design)
+
+    p = sub.add_parser("heading-change", help="a robot and the controller FMU in a closed loop (FMPy): a 90 deg "
+                                              "heading change, settling time and wobble against the open loop")
+    p.add_argument("--model", choices=model_options(), help="the robot (default: both, one after the other)")
+    p.add_argument("--out", default="out/heading-change", help="writes OUT/heading_change_<model>.csv")
+    p.add_argument("--fmu-dir", help="a folder holding every FMU (fmi3/<model>.fmu), as build writes it")
+    p.add_argument("--step", type=float, default=0.01, help="communication step [s]")
+    p.set_defaults(func=cmd_heading_change)
 
     p = sub.add_parser("trim", help="the steady turn at psi_dot_ref and beta_ref, solved from the FMU (Model "
                                     "Exchange): theta, phi_dot, turning radius, speed as JSON")
