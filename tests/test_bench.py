@@ -69,7 +69,7 @@ def test_growth_and_work_precision_tables(quick, model):
 
 def test_targets_and_table(quick):
     targets = {t["target"]: t for t in quick["targets"]}
-    assert len(targets) == 8 and all(isinstance(t["met"], bool) for t in targets.values())
+    assert len(targets) == 10 and all(isinstance(t["met"], bool) for t in targets.values())
     # the issue's target for the free yoke, with its heading error printed beside it
     free = targets["free_yoke: fmu_native realtime factor >= 1000"]
     native = quick["models"]["free_yoke"]["engines"]["fmu_native"]
@@ -89,4 +89,20 @@ def test_one_model_only(tmp_path):
     assert cli.main(["bench", "--quick", "--model", "free-yoke", "--repeats", "1", "--json", str(path)]) == 0
     r = json.loads(path.read_text())
     assert list(r["models"]) == ["free_yoke"]
-    assert [t["target"] for t in r["targets"]] == ["free_yoke: fmu_native realtime factor >= 1000"]
+    assert [t["target"] for t in r["targets"]] == [
+        "free_yoke: fmu_native realtime factor >= 1000",
+        f"campaign parallel efficiency on {r['campaign']['workers']} workers >= 0.8",
+        "campaign overhead / runs' time < 0.05"]
+    assert r["campaign"]["models"] == ["free_yoke"]
+
+
+def test_the_campaign_is_benchmarked(quick):
+    c = quick["campaign"]
+    assert c["runs"] == bench.QUICK.campaign_robots * len(interface.MODELS) and c["failed"] == 0
+    assert c["identical_rows"] is True
+    assert c["efficiency"] == pytest.approx(c["serial_wall_s"] / (c["workers"] * c["cluster_wall_s"]))
+    assert c["overhead"] == pytest.approx((c["workers"] * c["cluster_wall_s"] - c["cluster_simulating_s"])
+                                          / c["cluster_simulating_s"])
+    assert 1 <= c["fmu_loads"] <= c["workers"] * len(interface.MODELS)
+    text = bench.format_table(quick)
+    assert "parallel efficiency = " in text and "runs/s" in text

@@ -12,6 +12,9 @@ Engines (the names are the JSON keys, under models/<model key>/engines):
   fmu_me_fmpy      FMI 3.0 Model Exchange through FMPy's CVODE
   mujoco           the equivalent MJCF at the cross-check's contact settings (the paper's model only)
   scipy_radau      solve_ivp(Radau) on the Python form of the generated equations
+
+and the campaign (campaign_bench): the cross-check of drawn robots serial and on a local
+Dask cluster, its parallel efficiency and overhead.
 """
 from __future__ import annotations
 
@@ -27,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, scenarios
+from . import build, campaign_bench, scenarios
 from .codegen import interface
 from .crosscheck import contact_study, metrics
 from .engines import fmu, mujoco, native, reference
@@ -54,10 +57,14 @@ class Config:
     rhs_calls: int = 2_000_000
     check_reference: bool = True
     models: tuple = tuple(interface.MODELS)     # model keys, each in every table
+    campaign_robots: int = 6     # the campaign part: robots, each in every model, one scenario
+    campaign_scenario: str = "turning"
+    campaign_workers: int | None = None          # None: one per core
 
 
 QUICK = Config(t_end=6.0, repeats=1, slow_repeats=1, durations=(3.0, 6.0), instances=(1, 2),
-               precision_rtols=(1e-4, 1e-6), rhs_calls=100_000, check_reference=False)
+               precision_rtols=(1e-4, 1e-6), rhs_calls=100_000, check_reference=False,
+               campaign_robots=2, campaign_scenario="straight")
 
 
 def _median_wall(fn, repeats: int):
@@ -265,6 +272,8 @@ def targets(r: dict) -> list[dict]:
             (f"{key}: one rhs evaluation / generated expressions alone", m["rhs_cost"]["rhs_over_expressions"],
              "<=", 2.0, None),
         ]
+    if "campaign" in r:
+        rows += campaign_bench.targets(r["campaign"])
     test = {">=": lambda a, b: a >= b, ">": lambda a, b: a > b, "<": lambda a, b: a < b,
             "<=": lambda a, b: a <= b}
     return [{"target": f"{name} {sense} {bar:g}", "measured": value, "met": bool(test[sense](value, bar)),
@@ -322,6 +331,8 @@ def format_table(r: dict) -> str:
         lines.append(f"  {key}: " + "; ".join(
             f"{d['instances']} -> {d['wall_s_one_thread']:.3f} s ({1e3 * d['wall_s_per_instance']:.1f} ms each)"
             for d in mr["instance_scaling"]))
+    if "campaign" in r:
+        lines += [""] + campaign_bench.lines(r["campaign"])
     lines.append("")
     lines.append("targets:")
     for t in r["targets"]:
@@ -340,13 +351,17 @@ def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=pr
         models = {key: Bench(work / "fmus" / "cmake-build", fmus[key][3], config, progress, model=key,
                              tmp=tmp).run()
                   for key in config.models}
+        campaign = campaign_bench.measure({key: fmus[key][3] for key in config.models}, config.models,
+                                          robots=config.campaign_robots, scenario=config.campaign_scenario,
+                                          workers=config.campaign_workers, progress=progress)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
         if out_dir is None:
             shutil.rmtree(work, ignore_errors=True)
     # the models share the rtol row of the variable table: one default for all
     result = {"scenario": scenarios.TURNING.name, "t_end_s": config.t_end,
-              "rtol": next(iter(models.values()))["rtol"], "machine": machine(), "models": models}
+              "rtol": next(iter(models.values()))["rtol"], "machine": machine(), "models": models,
+              "campaign": campaign}
     result["targets"] = targets(result)
     return result
 

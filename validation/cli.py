@@ -173,6 +173,10 @@ def cmd_bench(args) -> int:
     if args.model is not None:
         from .codegen import interface
         config = dataclasses.replace(config, models=(interface.model(args.model).key,))
+    if args.campaign_robots is not None:
+        if args.campaign_robots < 1:
+            raise SystemExit(f"--campaign-robots {args.campaign_robots}: expected a count >= 1")
+        config = dataclasses.replace(config, campaign_robots=args.campaign_robots)
     result = bench.bench(config, progress=lambda text: print(text, file=sys.stderr))
     print(bench.format_table(result))
     if args.json:
@@ -194,6 +198,97 @@ def cmd_compare_models(args) -> int:
     comparison.compare(fmus, SCENARIOS[args.scenario], out)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'report.md'}, {out / 'comparison.json'}, figures and {out / 'comparison.rrd'}")
+    return 0
+
+
+def _models(args) -> list[str]:
+    """--model paper|free-yoke|all: the interface keys."""
+    from .codegen import interface
+    return list(interface.MODELS) if args.model == "all" else [interface.model(args.model).key]
+
+
+def _fmus_for(args, out: Path) -> dict:
+    """{model: FMI 3.0 FMU}: those in --fmu-dir, else built once under OUT/fmus."""
+    from . import build, comparison
+    if args.fmu_dir:
+        try:
+            return comparison.fmus_in(args.fmu_dir)
+        except FileNotFoundError as e:
+            raise SystemExit(f"spherical-robot {args.command}: {e}")
+    return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
+
+
+def _check_workers(args) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"--workers {args.workers}: expected a count >= 1")
+
+
+def _cluster(args):
+    from . import cluster
+    if args.serial:
+        import contextlib
+        return contextlib.nullcontext(None)
+    return cluster.client(args.scheduler, args.workers)
+
+
+def cmd_campaign(args) -> int:
+    import time
+    from . import campaign, campaign_report, cluster
+    cluster.require()
+    out = Path(args.out)
+    models = _models(args)
+    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    _check_workers(args)
+    try:
+        campaign.runs(args.n, args.seed, models, scenarios)
+    except ValueError as e:
+        raise SystemExit(f"spherical-robot campaign: {e}")
+    fmus = _fmus_for(args, out)
+    t0 = time.perf_counter()
+    with _cluster(args) as client:
+        where = "this process (serial)" if client is None else (
+            args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes")
+        rows = campaign.run(args.n, args.seed, models, scenarios, fmus, client=client)
+    meta = {"n": args.n, "seed": args.seed, "models": models, "scenarios": scenarios, "where": where,
+            "wall_s": time.perf_counter() - t0}
+    result = campaign_report.write(rows, out, meta)
+    for s in result["summary"]:
+        print(f"{model_option(s['model'])} {s['scenario']}: {s['passed']}/{s['runs']} passed "
+              f"({100 * s['pass_rate']:.1f} %), {s['over_the_bar']} over the bar, {s['errors']} failed to run")
+    if result["worst"]:
+        w = result["worst"][0]
+        print(f"worst: run {w['run']} ({model_option(w['model'])}, {w['scenario']}): {w['worst_signal']} at "
+              f"{w['worst_ratio']:.2f} x its tolerance\n  {campaign.command(w)}")
+    print(f"{len(rows)} runs in {meta['wall_s']:.1f} s; wrote {out / 'results.parquet'}, {out / 'report.md'}, "
+          f"{out / 'report.html'} and {out / 'campaign.rrd'}")
+    return 0
+
+
+def cmd_map(args) -> int:
+    import time
+    from . import cluster, wobble_map
+    cluster.require()
+    out = Path(args.out)
+    models = _models(args)
+    try:
+        betas = wobble_map.parse_range(args.beta, "--beta")
+        speeds = wobble_map.parse_range(args.psi_dot, "--psi-dot")
+    except ValueError as e:
+        raise SystemExit(f"spherical-robot map: {e}")
+    _check_workers(args)
+    sets = {m: _parse_sets(args.set, m) for m in models}
+    fmus = _fmus_for(args, out)
+    t0 = time.perf_counter()
+    with _cluster(args) as client:
+        where = "this process (serial)" if client is None else (
+            args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes")
+        rows = wobble_map.run(models, betas, speeds, sets, fmus, client=client)
+    meta = {"beta": args.beta, "psi_dot": args.psi_dot, "where": where, "wall_s": time.perf_counter() - t0,
+            "sets": " ".join(f"--set {s}" for s in args.set or [])}
+    wobble_map.write(rows, out, models, betas, speeds, meta)
+    failed = sum(r["error"] is not None for r in rows)
+    print(f"{len(rows)} grid points ({failed} failed) in {meta['wall_s']:.1f} s; wrote {out / 'map.parquet'}, "
+          f"{out / 'map.md'}, {out / 'map.html'}, heatmaps and {out / 'map.rrd'}")
     return 0
 
 
@@ -266,6 +361,8 @@ def main(argv=None) -> int:
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
     p.add_argument("--model", choices=model_options(),
                    help="only this model (default: every model, each in every table)")
+    p.add_argument("--campaign-robots", type=int,
+                   help="robots of the campaign part, each in every model (default 6; --quick 2)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("compare-models", help="the paper's model and the free yoke on one scenario: which of "
@@ -275,6 +372,39 @@ def main(argv=None) -> int:
     p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
                                      "(default: build them under OUT/fmus)")
     p.set_defaults(func=cmd_compare_models)
+
+    def cluster_options(p):
+        p.add_argument("--model", choices=model_options() + ["all"], default="paper",
+                       help="the model, or all (each robot or grid point runs in every model)")
+        p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and "
+                                         "fmi3/SphericalRobotFreeYoke.fmu (default: build them under OUT/fmus)")
+        where = p.add_mutually_exclusive_group()
+        where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                           help="run on this Dask cluster as it is (dask-jobqueue, dask-kubernetes: its address)")
+        where.add_argument("--workers", type=int, metavar="K",
+                           help="a local cluster of K worker processes on 127.0.0.1 (default: one per core)")
+        where.add_argument("--serial", action="store_true", help="one run after the other in this process")
+
+    p = sub.add_parser("campaign", help="the cross-check for N robots drawn from the documented ranges, on Dask: "
+                                        "results.parquet, report.md/.html, campaign.rrd")
+    p.add_argument("--n", type=int, required=True, help="robots to draw")
+    p.add_argument("--seed", type=int, default=0, help="robot i is drawn from (seed, i)")
+    p.add_argument("--scenarios", default="turning",
+                   help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} (default turning)")
+    p.add_argument("--out", default="out/campaign")
+    cluster_options(p)
+    p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser("map", help="wobble and precession over a grid of beta_ref and psi_dot_ref (the turning "
+                                   "manoeuvre, FMU only), on Dask: map.parquet, heatmaps, map.md/.html, map.rrd")
+    p.add_argument("--beta", required=True, metavar="DEG_RANGE",
+                   help="beta_ref on the circle [deg]: START:STOP:COUNT (integer COUNT, ends included), "
+                        "START:STOP:STEP (STEP with a decimal point, e.g. 0:20:2.5), a list 5,10,15 or a value")
+    p.add_argument("--psi-dot", required=True, metavar="RANGE", help="psi_dot_ref [rad/s], as --beta")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter or start value, every point")
+    p.add_argument("--out", default="out/map")
+    cluster_options(p)
+    p.set_defaults(func=cmd_map)
 
     from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "

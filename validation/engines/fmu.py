@@ -17,14 +17,16 @@ def output_names(model: str = "paper") -> list[str]:
 
 
 def model_of(fmu_path) -> str:
-    """The key of the model an FMU archive holds (from its modelDescription)."""
-    return interface.model_of_fmu(fmpy.read_model_description(str(fmu_path)).modelName).key
+    """The key of the model an FMU archive (or a loaded fmi.FMU) holds, from its modelDescription."""
+    md = fmu_path.md if isinstance(fmu_path, fmi.FMU) else fmpy.read_model_description(str(fmu_path))
+    return interface.model_of_fmu(md.modelName).key
 
 
 def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,
                 rtol=None, outputs=None, unzip_dir=None) -> Trajectory:
     """Co-Simulation at a fixed communication step; switch times must lie on the grid.
-    outputs: default every output of the FMU's model."""
+    fmu_path: an archive, or an fmi.FMU already extracted (kept open: what a campaign's
+    worker reuses). outputs: default every output of the FMU's model."""
     model = model_of(fmu_path)
     outputs = output_names(model) if outputs is None else outputs
     p = scenario.with_parameters(params or {}, model=model)
@@ -32,7 +34,8 @@ def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, ste
         p["rtol"] = rtol
     n = int(round(scenario.t_end / step))
     scenario.check_grid(step)
-    inst = fmi.Instance(fmi.FMU(fmu_path, unzip_dir) if unzip_dir else fmu_path)
+    inst = fmi.Instance(fmi.FMU(fmu_path, unzip_dir) if unzip_dir and not isinstance(fmu_path, fmi.FMU)
+                        else fmu_path)
     try:
         inst.set(p)
         inst.set(scenario.initial)

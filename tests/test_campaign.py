@@ -1,0 +1,190 @@
+"""Campaigns and maps: the robots drawn, the gains' scaling, the grid syntax, one campaign
+serial and on a local Dask cluster (the same rows; each worker loads each FMU once), the
+command a report gives reruns its row, and what the commands write."""
+import json
+import math
+import os
+import shlex
+
+import numpy as np
+import psutil
+import pyarrow.parquet as pq
+import pytest
+
+from spherical_robot import campaign, claims, cli, cluster, population, scenarios, wobble_map
+from spherical_robot.engines import fmu as fmu_engine
+from spherical_robot.codegen import interface
+from spherical_robot.scenarios import parameter_defaults
+
+MODELS = list(interface.MODELS)
+SCENARIOS = ["straight"]          # 5 s: the machinery, not the physics, is under test here
+N = 3
+
+
+@pytest.fixture(scope="session")
+def fmu3_of(all_fmus):
+    return {key: fmus[3] for key, fmus in all_fmus.items()}
+
+
+@pytest.fixture(scope="module")
+def serial_rows(fmu3_of):
+    return campaign.run(N, 7, MODELS, SCENARIOS, fmu3_of, progress=False)
+
+
+def test_a_robot_depends_on_seed_and_index_only():
+    forwards = [population.draw(3, i) for i in range(5)]
+    backwards = [population.draw(3, i) for i in reversed(range(5))][::-1]
+    assert forwards == backwards
+    assert population.draw(3, 2) != population.draw(4, 2)
+    assert len({tuple(r.values()) for r in forwards}) == 5
+
+
+def test_robots_stay_in_their_ranges():
+    for i in range(200):
+        p = population.draw(0, i)
+        for name in ("m_H", "m_Y", "m_P", "R_s"):
+            assert population.RANGES[name].low <= p[name] <= population.RANGES[name].high
+        r = population.RANGES["R_p/R_s"]
+        assert r.low <= p["R_p"] / p["R_s"] <= r.high and p["R_p"] < p["R_s"]
+
+
+def test_scaled_gains_keep_the_default_loops():
+    defaults = parameter_defaults("paper")
+    reference = population.time_constants(defaults)
+    assert reference["speed_loop_s"] == pytest.approx(1.08e-3, rel=0.01)     # ~1 ms, as the defaults
+    assert reference["pendulum_loop_s"] == pytest.approx(5.2e-3, rel=0.01)
+    for i in range(20):
+        p = population.draw(1, i)
+        assert population.time_constants(p) == pytest.approx(reference, rel=1e-12)
+    assert population.scaled_gains(defaults) == pytest.approx({k: defaults[k] for k in population.GAINS})
+
+
+def test_bad_campaign_input_is_refused():
+    with pytest.raises(ValueError, match="--n 0"):
+        campaign.runs(0, 1, MODELS, SCENARIOS)
+    with pytest.raises(ValueError, match="--scenarios"):
+        campaign.runs(1, 1, MODELS, ["sideways"])
+    with pytest.raises(ValueError, match="seed"):
+        population.draw(-1, 0)
+    with pytest.raises(SystemExit, match="--workers 0"):
+        cli.main(["campaign", "--n", "1", "--workers", "0", "--out", "unused"])
+
+
+@pytest.mark.parametrize("text, values", [
+    ("0:20:5", [0, 5, 10, 15, 20]),
+    ("0:20:3", [0, 10, 20]),
+    ("0:1:0.25", [0, 0.25, 0.5, 0.75, 1.0]),
+    ("5,10,15", [5, 10, 15]),
+    ("15", [15]),
+    ("2:2:1", [2]),
+])
+def test_range_syntax(text, values):
+    assert wobble_map.parse_range(text, "--beta") == pytest.approx(values)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("20:0:5", "below START"), ("0:20:0", "COUNT 0"), ("0:1:0.3", "does not reach"),
+    ("0:20", "three fields"), ("0:x:5", "'x' is not a number"), ("0:1:-0.5", "must be > 0"),
+    ("", "expected"), ("0:nan:3", "not finite"),
+])
+def test_bad_ranges_are_refused(text, message):
+    with pytest.raises(ValueError, match=message):
+        wobble_map.parse_range(text, "--beta")
+
+
+def test_serial_rows_are_complete(serial_rows):
+    assert [r["run"] for r in serial_rows] == list(range(N * len(MODELS)))
+    for r in serial_rows:
+        assert r["error"] is None and r["passed"] is True, r
+        assert set(r) == set(campaign.COLUMNS)
+        assert (r["max_alpha"] is None) == (r["model"] == "paper")
+        assert r["fmu_wall_s"] > 0 and r["mujoco_wall_s"] > 0
+
+
+@pytest.mark.slow
+def test_local_cluster_gives_the_serial_rows_and_loads_each_fmu_once_per_worker(fmu3_of, serial_rows):
+    with cluster.client(workers=2) as client:
+        rows = campaign.run(N, 7, MODELS, SCENARIOS, fmu3_of, client=client, progress=False)
+        loads = cluster.worker_loads(client)
+        pids = [os.getpid(), *client.run(os.getpid).values()]
+        listening = {c.laddr.ip for pid in pids for c in psutil.Process(pid).net_connections("inet")
+                     if c.status == psutil.CONN_LISTEN}
+    assert listening == {"127.0.0.1"}          # scheduler, nannies, workers and their HTTP servers
+    assert [campaign.comparable(r) for r in rows] == [campaign.comparable(r) for r in serial_rows]
+    ran = {w: sum(r["worker"] == w for r in rows) for w in loads}
+    models_on = {w: len({r["model"] for r in rows if r["worker"] == w}) for w in loads}
+    # each worker extracted each model's FMU it ran exactly once, however many runs it did
+    assert loads == models_on, (loads, ran)
+    assert sum(ran.values()) == len(rows) > sum(loads.values())
+
+
+def test_the_reported_command_reruns_the_row(serial_rows, fmu3_of, tmp_path):
+    row = max((r for r in serial_rows if r["model"] == "free_yoke"), key=lambda r: r["worst_ratio"])
+    argv = shlex.split(campaign.command(row, out=str(tmp_path / "rerun")))
+    assert argv[:2] == ["spherical-robot", "crosscheck"]
+    assert cli.main(argv[1:] + ["--fmu", str(fmu3_of["free_yoke"])]) == 0
+    again = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
+    for s, value in again["max_abs_error"].items():
+        assert value == row[f"max_{s}"], s
+    assert again["max_slip_speed"] == row["max_slip_speed"]
+    assert again["passed"] == row["passed"]
+
+
+def test_a_run_the_fmu_rejects_is_a_row_with_its_error(fmu3_of, monkeypatch):
+    real = population.draw
+
+    def impossible(seed, index, model="paper"):
+        p = real(seed, index, model)
+        if index == 1:
+            p["R_p"] = 2 * p["R_s"]         # the pendulum outside the hull
+        return p
+    monkeypatch.setattr(population, "draw", impossible)
+    rows = campaign.run(2, 7, ["paper"], SCENARIOS, fmu3_of, progress=False)
+    assert rows[0]["error"] is None and rows[0]["passed"] is True
+    assert rows[1]["error"] and rows[1]["passed"] is None and rows[1]["max_phi"] is None
+
+
+def test_campaign_command_writes_its_files(fmu3_of, tmp_path, capsys):
+    fmu_dir = fmu3_of["paper"].parent.parent
+    out = tmp_path / "c"
+    assert cli.main(["campaign", "--n", "2", "--seed", "7", "--model", "all", "--scenarios", "straight",
+                     "--out", str(out), "--fmu-dir", str(fmu_dir), "--serial"]) == 0
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert len(rows) == 4 and rows[0]["m_H"] == population.draw(7, 0)["m_H"]
+    text = (out / "report.md").read_text()
+    assert "| paper | straight | 2 | 2 | 0 | 0 | 100.0 % |" in text
+    assert "spherical-robot crosscheck --model" in text and "histograms.png" in text
+    assert "<table>" in (out / "report.html").read_text()
+    for name in ("campaign.rrd", "histograms.png", "against_parameters.png"):
+        assert (out / name).stat().st_size > 1000
+    assert "2/2 passed" in capsys.readouterr().out
+
+
+def test_map_measures_the_turning_manoeuvre(fmu3_of, tmp_path):
+    """The default grid point is the paper's manoeuvre: the claims' numbers (README)."""
+    rows = wobble_map.run(["paper"], [0.0, 15.0], [1.0], {"paper": {}}, fmu3_of, progress=False)
+    still, turning = rows
+    assert still["precession_deg_s"] == pytest.approx(0.0, abs=1e-9) and still["radius_m"] == math.inf
+    assert still["wobble_frequency_hz"] is None
+    assert turning["error"] is None
+    assert turning["precession_deg_s"] == pytest.approx(-9.7, abs=0.1)
+    # the radius against the chord of the circle window: |chord| = 2 R sin(heading change / 2)
+    run = fmu_engine.simulate_cs(fmu3_of["paper"], wobble_map.manoeuvre(15.0, 1.0), step=0.01)
+    a, b = claims.Phases.of(scenarios.TURNING).circle
+    i, j = (int(round(t / 0.01)) for t in (a, b))
+    chord = math.hypot(run["X"][j] - run["X"][i], run["Z"][j] - run["Z"][i])
+    turned = math.radians(abs(turning["precession_deg_s"])) * (b - a)
+    assert turning["radius_m"] == pytest.approx(chord / (2 * math.sin(turned / 2)), rel=0.03)
+    assert turning["wobble_amplitude_deg"] > 1.0 and 0.1 < turning["wobble_frequency_hz"] < 5.0
+    assert abs(turning["heading_drift_deg_s"]) < abs(turning["precession_deg_s"])
+    wobble_map.write(rows, tmp_path, ["paper"], [0.0, 15.0], [1.0],
+                     {"beta": "0,15", "psi_dot": "1", "where": "serial", "wall_s": 1.0, "sets": ""})
+    assert pq.read_table(tmp_path / "map.parquet").num_rows == 2
+    for column, _, _ in wobble_map.MEASURES:
+        assert (tmp_path / f"{column}.png").stat().st_size > 1000
+    assert (tmp_path / "map.rrd").stat().st_size > 1000 and "<img" in (tmp_path / "map.html").read_text()
+
+
+def test_map_refuses_a_bad_range(tmp_path):
+    with pytest.raises(SystemExit, match="--beta '0:20:x'"):
+        cli.main(["map", "--beta", "0:20:x", "--psi-dot", "1", "--out", str(tmp_path)])

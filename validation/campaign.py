@@ -1,0 +1,144 @@
+"""A parameter campaign: the cross-check (FMU against MuJoCo, each at its validated
+settings) for many drawn robots, each model and scenario, on Dask or in this process.
+
+One row per run (`COLUMNS`): which run (seed, robot, model, scenario), the robot's
+parameters, every discrepancy's maximum and RMS, MuJoCo's slip, both energy balances,
+the verdict, the error of a failed run, and where and how long it ran (`WALL_COLUMNS`, the
+only columns that differ between two runs of one campaign).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import cluster, population
+from .crosscheck import metrics
+from .crosscheck.run import run_engines
+from .scenarios import SCENARIOS
+
+SIGNALS = metrics.MODEL_SIGNALS["free_yoke"]          # every model's signals are among these
+KEY_COLUMNS = ("run", "seed", "robot", "model", "scenario")
+RESULT_COLUMNS = (tuple(f"max_{s}" for s in SIGNALS) + tuple(f"rms_{s}" for s in SIGNALS)
+                  + ("max_slip_speed", "rms_slip_speed", "mujoco_energy_drift", "fmu_energy_drift",
+                     "worst_signal", "worst_ratio", "passed", "error"))
+WALL_COLUMNS = ("fmu_wall_s", "mujoco_wall_s", "load_s", "run_wall_s", "worker")
+COLUMNS = KEY_COLUMNS + population.PARAMETERS + RESULT_COLUMNS + WALL_COLUMNS
+
+
+@dataclass(frozen=True)
+class Run:
+    run: int
+    seed: int
+    robot: int
+    model: str            # interface key
+    scenario: str
+
+
+def runs(n: int, seed: int, models, scenarios) -> list[Run]:
+    """Robot by robot, every model and scenario of each: the campaign's runs in row order."""
+    if n < 1:
+        raise ValueError(f"--n {n}: expected a count >= 1")
+    if seed < 0:
+        raise ValueError(f"--seed {seed}: expected an integer >= 0")
+    unknown = [s for s in scenarios if s not in SCENARIOS]
+    if unknown or not scenarios:
+        raise ValueError(f"--scenarios {','.join(scenarios)}: expected a comma-separated list of "
+                         f"{', '.join(sorted(SCENARIOS))}")
+    out = []
+    for robot in range(n):
+        for model in models:
+            for scenario in scenarios:
+                out.append(Run(len(out), seed, robot, model, scenario))
+    return out
+
+
+def empty_row(spec: Run) -> dict:
+    row = dict.fromkeys(COLUMNS)
+    row.update({k: getattr(spec, k) for k in KEY_COLUMNS})
+    row.update(population.draw(spec.seed, spec.robot, spec.model))
+    return row
+
+
+def run_one(shipped: dict, spec: Run) -> dict:
+    """One cross-check: its row; a failure (the FMU refusing the robot, MuJoCo diverging)
+    is the row's error, with passed left empty."""
+    t0 = time.perf_counter()
+    row = empty_row(spec)
+    row["worker"] = cluster.where()
+    try:
+        loads = cluster.loads()
+        fmu = cluster.fmu(shipped, spec.model)
+        row["load_s"] = time.perf_counter() - t0 if cluster.loads() > loads else 0.0
+        params = {k: row[k] for k in population.PARAMETERS}
+        fmu_run, mj, walls = run_engines(fmu, SCENARIOS[spec.scenario], params, progress=False)
+        m = metrics.measure(fmu_run, mj, spec.model)
+        for s in metrics.MODEL_SIGNALS[spec.model]:
+            row[f"max_{s}"], row[f"rms_{s}"] = m["max_abs_error"][s], m["rms_error"][s]
+        for k in ("max_slip_speed", "rms_slip_speed", "mujoco_energy_drift", "fmu_energy_drift", "passed"):
+            row[k] = m[k]
+        ratios = {s: m["max_abs_error"][s] / tol for s, tol in m["tolerances"].items()}
+        row["worst_signal"] = max(ratios, key=ratios.get)
+        row["worst_ratio"] = ratios[row["worst_signal"]]
+        row.update(walls)
+    except Exception as e:
+        row["error"] = cluster.failure(e)
+    row["run_wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def lost(spec: Run, error: BaseException) -> dict:
+    """The row of a run whose task did not come back (its exception escaped, its workers died)."""
+    return {**empty_row(spec), "error": cluster.lost(error)}
+
+
+def failed(row: dict) -> bool:
+    return row["error"] is not None
+
+
+def run(n: int, seed: int, models, scenarios, fmus: dict, *, client=None, progress=True, task=run_one) -> list[dict]:
+    """Every run's row, in run order. fmus: {model: FMI 3.0 archive}; client: a Dask client
+    (None: one after the other in this process)."""
+    specs = runs(n, seed, models, scenarios)
+    shipped = cluster.blobs({m: fmus[m] for m in models})
+    bar = cluster.Counter("campaign", len(specs)) if progress else None
+    return cluster.execute(task, specs, shipped, lost, client=client, progress=bar, failed=failed)
+
+
+def comparable(row: dict) -> dict:
+    """A row without where and how long it ran: what two runs of one campaign share exactly."""
+    return {k: v for k, v in row.items() if k not in WALL_COLUMNS}
+
+
+def write_parquet(rows: list[dict], path: Path) -> Path:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    pq.write_table(pa.Table.from_pylist(rows, schema=schema()), path)
+    return path
+
+
+def read_parquet(path: Path) -> list[dict]:
+    import pyarrow.parquet as pq
+    return pq.read_table(path).to_pylist()
+
+
+def schema():
+    import pyarrow as pa
+    kinds = {"run": pa.int64(), "seed": pa.int64(), "robot": pa.int64(), "model": pa.string(),
+             "scenario": pa.string(), "worst_signal": pa.string(), "passed": pa.bool_(), "error": pa.string(),
+             "worker": pa.string()}
+    return pa.schema([(c, kinds.get(c, pa.float64())) for c in COLUMNS])
+
+
+def command(row: dict, out: str | None = None) -> str:
+    """The crosscheck command that reruns this row's robot (floats written to round-trip exactly)."""
+    from .cli import model_option
+    sets = " ".join(f"--set {k}={row[k]!r}" for k in population.PARAMETERS)
+    out = out or f"out/campaign-run-{row['run']}"
+    return (f"spherical-robot crosscheck --model {model_option(row['model'])} --scenario {row['scenario']} "
+            f"{sets} --out {out}")
+
+
+def finite(value) -> bool:
+    return value is not None and math.isfinite(value)

@@ -1,0 +1,260 @@
+"""What a campaign writes besides its rows: report.md and its HTML twin (pass rates, the worst
+runs with the command that reruns each, histograms, discrepancy against each parameter),
+the figures and campaign.rrd (the same plots in Rerun).
+
+The documents are built once as a list of blocks and written as Markdown and as HTML.
+"""
+from __future__ import annotations
+
+import html
+import math
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from . import campaign, population
+from .cli import model_option
+from .crosscheck import metrics
+
+WORST = 5                 # runs listed as the worst
+ERRORS = 10               # failed runs listed with their error
+BINS = 20
+MODEL_COLORS = {"paper": (31, 119, 180), "free_yoke": (214, 39, 40)}
+
+
+def judged(rows) -> list[str]:
+    """The signals with a tolerance in any of the rows' models, in SIGNALS order."""
+    models = {r["model"] for r in rows}
+    return [s for s in campaign.SIGNALS if any(s in metrics.MODEL_TOLERANCES[m] for m in models)]
+
+
+def ratio(row: dict, signal: str):
+    """max |discrepancy| / tolerance of a row's signal, None where not measured or not judged."""
+    tol = metrics.MODEL_TOLERANCES[row["model"]].get(signal)
+    value = row[f"max_{signal}"]
+    return None if tol is None or not campaign.finite(value) else value / tol
+
+
+def summary(rows) -> list[dict]:
+    """Per model and scenario: runs, passed, over the bar, failed to run."""
+    out = []
+    for model in dict.fromkeys(r["model"] for r in rows):
+        for scenario in dict.fromkeys(r["scenario"] for r in rows):
+            group = [r for r in rows if r["model"] == model and r["scenario"] == scenario]
+            if not group:
+                continue
+            ok = sum(r["passed"] is True for r in group)
+            over = sum(r["passed"] is False for r in group)
+            out.append({"model": model, "scenario": scenario, "runs": len(group), "passed": ok, "over_the_bar": over,
+                        "errors": len(group) - ok - over, "pass_rate": ok / len(group)})
+    return out
+
+
+def worst(rows, k: int = WORST) -> list[dict]:
+    measured = [r for r in rows if campaign.finite(r["worst_ratio"])]
+    return sorted(measured, key=lambda r: -r["worst_ratio"])[:k]
+
+
+def histograms(rows, path: Path) -> dict:
+    """max |discrepancy| / tolerance of each judged signal, per model; {(model, signal): (counts, edges)}."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    signals = judged(rows)
+    data = {}
+    fig, axes = plt.subplots(1, len(signals), figsize=(3.2 * len(signals), 3.0), squeeze=False)
+    for ax, s in zip(axes[0], signals):
+        values = {m: [x for x in (ratio(r, s) for r in rows if r["model"] == m) if x is not None]
+                  for m in dict.fromkeys(r["model"] for r in rows)}
+        every = [x for v in values.values() for x in v]
+        edges = np.linspace(0.0, max(every + [1.0]) * 1.05, BINS + 1)
+        for m, v in values.items():
+            if not v:
+                continue
+            counts, _ = np.histogram(v, edges)
+            data[m, s] = (counts, edges)
+            ax.hist(v, edges, alpha=0.6, label=model_option(m), color=np.array(MODEL_COLORS[m]) / 255)
+        ax.axvline(1.0, color="k", lw=1, ls="--")
+        ax.set_xlabel(f"max |d {s}| / tolerance")
+        ax.set_ylabel("runs")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return data
+
+
+def against_parameters(rows, path: Path) -> dict:
+    """The worst ratio of each run against each drawn parameter; {parameter: {model: (x, y)}}."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = population.PARAMETERS
+    data = {}
+    cols = 4
+    fig, axes = plt.subplots(math.ceil(len(names) / cols), cols, figsize=(3.2 * cols, 2.8 * math.ceil(len(names) / cols)),
+                             squeeze=False)
+    for ax, name in zip(axes.flat, names):
+        data[name] = {}
+        for m in dict.fromkeys(r["model"] for r in rows):
+            got = [(r[name], r["worst_ratio"]) for r in rows if r["model"] == m and campaign.finite(r["worst_ratio"])]
+            if got:
+                x, y = map(np.array, zip(*got))
+                data[name][m] = (x, y)
+                ax.scatter(x, y, s=8, label=model_option(m), color=np.array(MODEL_COLORS[m]) / 255)
+        ax.axhline(1.0, color="k", lw=1, ls="--")
+        ax.set_xlabel(f"{name} [{_unit(name)}]")
+        ax.set_ylabel("worst max|d| / tol")
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return data
+
+
+def _unit(name: str) -> str:
+    from .codegen import interface
+    return interface.PAPER.by_name[name].unit
+
+
+def _fmt(value, signal=None) -> str:
+    if value is None:
+        return ""
+    if signal is not None:
+        return metrics.display(value, signal)
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
+    """The report: ("h", text), ("p", text), ("table", header, rows), ("code", text), ("img", name, file)."""
+    out = [("h1", f"Campaign: {meta['n']} robots, seed {meta['seed']}"),
+           ("p", f"Models {', '.join(model_option(m) for m in meta['models'])}; scenarios "
+                 f"{', '.join(meta['scenarios'])}; {len(rows)} runs on {meta['where']} in "
+                 f"{meta['wall_s']:.1f} s wall ({sum(r['run_wall_s'] or 0 for r in rows):.1f} s of runs). "
+                 "Each run is the cross-check (FMU against MuJoCo at the validated settings); a run passes "
+                 "when every discrepancy is within its model's tolerance."),
+           ("h2", "Robots drawn"),
+           ("p", "Uniform in each range, robot i from the generator seeded (seed, i); the servo gains are the "
+                 "defaults scaled by the robot's inertias (docs/campaigns.md)."),
+           ("table", ("parameter", "low", "high", "unit", "what"),
+            [(k, f"{r.low:g}", f"{r.high:g}", r.unit, r.description) for k, r in population.RANGES.items()]),
+           ("h2", "Pass rate"),
+           ("table", ("model", "scenario", "runs", "passed", "over the bar", "failed to run", "pass rate"),
+            [(model_option(s["model"]), s["scenario"], s["runs"], s["passed"], s["over_the_bar"], s["errors"],
+              f"{100 * s['pass_rate']:.1f} %") for s in summary(rows)])]
+    out.append(("h2", f"The {WORST} worst runs (largest max |discrepancy| / tolerance)"))
+    for r in worst(rows):
+        signals = metrics.MODEL_SIGNALS[r["model"]]
+        out.append(("h3", f"run {r['run']}: {model_option(r['model'])}, {r['scenario']}, robot {r['robot']}: "
+                          f"{r['worst_signal']} at {r['worst_ratio']:.2f} x its tolerance "
+                          f"({'passed' if r['passed'] else 'over the bar'})"))
+        out.append(("table", ("", *signals, "max slip"),
+                    [("max abs", *[_fmt(r[f"max_{s}"], s) for s in signals], f"{r['max_slip_speed']:.2e} m/s")]))
+        out.append(("table", population.PARAMETERS, [tuple(f"{r[k]:.6g}" for k in population.PARAMETERS)]))
+        out.append(("code", campaign.command(r)))
+    errors = [r for r in rows if r["error"]]
+    out.append(("h2", f"Runs that failed to run: {len(errors)}"))
+    for r in errors[:ERRORS]:
+        out.append(("p", f"run {r['run']} ({model_option(r['model'])}, {r['scenario']}, robot {r['robot']}): "
+                         f"{r['error']}"))
+        out.append(("code", campaign.command(r)))
+    out.append(("h2", "Histograms"))
+    out.append(("img", "histograms", pictures["histograms"]))
+    out.append(("h2", "Discrepancy against each parameter"))
+    out.append(("img", "against_parameters", pictures["against_parameters"]))
+    return out
+
+
+def markdown(parts) -> str:
+    lines = []
+    for part in parts:
+        kind = part[0]
+        if kind.startswith("h"):
+            lines += ["#" * int(kind[1]) + " " + part[1], ""]
+        elif kind == "p":
+            lines += [part[1], ""]
+        elif kind == "table":
+            header, body = part[1], part[2]
+            lines += ["| " + " | ".join(map(str, header)) + " |", "|" + "---|" * len(header)]
+            lines += ["| " + " | ".join(map(str, row)) + " |" for row in body] + [""]
+        elif kind == "code":
+            lines += ["```sh", part[1], "```", ""]
+        elif kind == "img":
+            lines += [f"![{part[1]}]({Path(part[2]).name})", ""]
+    return "\n".join(lines)
+
+
+def to_html(parts, title: str) -> str:
+    e = html.escape
+    body = []
+    for part in parts:
+        kind = part[0]
+        if kind.startswith("h"):
+            body.append(f"<{kind}>{e(part[1])}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{e(part[1])}</p>")
+        elif kind == "table":
+            head = "".join(f"<th>{e(str(h))}</th>" for h in part[1])
+            rows = "".join("<tr>" + "".join(f"<td>{e(str(c))}</td>" for c in row) + "</tr>" for row in part[2])
+            body.append(f"<table><tr>{head}</tr>{rows}</table>")
+        elif kind == "code":
+            body.append(f"<pre><code>{e(part[1])}</code></pre>")
+        elif kind == "img":
+            body.append(f'<img alt="{e(part[1])}" src="{e(Path(part[2]).name)}">')
+    style = ("body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
+             "td,th{border:1px solid #ccc;padding:2px 6px}pre{background:#f4f4f4;padding:6px;white-space:pre-wrap}"
+             "img{max-width:100%}")
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{e(title)}</title><style>{style}</style>"
+            f"</head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+
+
+def recording(path: Path, app: str, markdown_text: str, pictures: dict, log=lambda rec: None) -> Path:
+    """A Rerun recording of a report: its text, its figures (figures/NAME) and what log(rec) adds."""
+    import rerun as rr
+    rec = rr.RecordingStream(app, recording_id=uuid.uuid4())
+    rec.save(str(path))
+    try:
+        rec.log("report", rr.TextDocument(markdown_text, media_type=rr.MediaType.MARKDOWN), static=True)
+        log(rec)
+        for name, png in pictures.items():
+            rec.log(f"figures/{name}", rr.EncodedImage(path=png), static=True)
+        rec.flush()
+    finally:
+        rec.disconnect()
+    return path
+
+
+def plots(hist: dict, against: dict):
+    """log(rec) for recording(): the histograms as bar charts, discrepancy against each parameter as points."""
+    import rerun as rr
+
+    def log(rec):
+        for (model, signal), (counts, edges) in hist.items():
+            rec.log(f"histograms/{signal}/{model_option(model)}",
+                    rr.BarChart(counts.astype(np.float64), abscissa=0.5 * (edges[1:] + edges[:-1]),
+                                color=MODEL_COLORS[model]), static=True)
+        for name, per_model in against.items():
+            for model, (x, y) in per_model.items():
+                rec.log(f"against_parameters/{name}/{model_option(model)}",
+                        rr.Points2D(np.column_stack([x, y]), colors=MODEL_COLORS[model],
+                                    radii=0.01 * max(float(np.ptp(y)), 1e-9)), static=True)
+    return log
+
+
+def write(rows, out: Path, meta: dict) -> dict:
+    """results.parquet, report.md, report.html, the figures, campaign.rrd under out."""
+    out.mkdir(parents=True, exist_ok=True)
+    campaign.write_parquet(rows, out / "results.parquet")
+    pictures = {"histograms": out / "histograms.png", "against_parameters": out / "against_parameters.png"}
+    hist = histograms(rows, pictures["histograms"])
+    against = against_parameters(rows, pictures["against_parameters"])
+    parts = blocks(rows, meta, pictures)
+    text = markdown(parts)
+    (out / "report.md").write_text(text)
+    title = f"campaign seed {meta['seed']}"
+    (out / "report.html").write_text(to_html(parts, title))
+    recording(out / "campaign.rrd", "spherical_robot_campaign", text, pictures, plots(hist, against))
+    return {"summary": summary(rows), "worst": worst(rows, 1)}

@@ -1,0 +1,263 @@
+"""Wobble and precession maps: the paper's manoeuvre over a grid of pendulum angle beta_ref and
+speed psi_dot_ref, through the FMU only, on Dask or in this process.
+
+Each grid point is the turning manoeuvre (scenarios.TURNING's switch times) with its psi_dot_ref
+and its beta_ref on the circle. On the circle (claims.Phases.circle, after the settling time) it
+measures the mean precession rate (a line fitted to phi), the turning radius (a circle fitted to the hull
+centre's path), the wobble amplitude (half the peak-to-peak of theta) and frequency
+(from the upward zero crossings of theta minus its mean); after beta returns to 0
+(claims.Phases.after) the residual wobble amplitude and the heading drift (a line fitted to phi).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import claims, cluster
+from .crosscheck.run import FMU_RTOL, SAMPLE_DT
+from .engines import fmu as fmu_engine
+from .scenarios import TURNING, Scenario, state_names
+
+# what a grid point measures: (column, unit, description); the one list the heatmaps follow
+MEASURES = (
+    ("precession_deg_s", "deg/s", "mean precession rate on the circle"),
+    ("radius_m", "m", "turning radius on the circle (inf: no precession)"),
+    ("wobble_amplitude_deg", "deg", "wobble amplitude on the circle"),
+    ("wobble_frequency_hz", "Hz", "wobble frequency on the circle (empty: under two periods)"),
+    ("residual_wobble_deg", "deg", "wobble amplitude after beta returns to 0"),
+    ("heading_drift_deg_s", "deg/s", "heading drift after beta returns to 0"),
+)
+STILL_RATE = 1e-9            # rad/s: below this the robot does not precess (radius inf)
+WALL_COLUMNS = ("wall_s", "worker")
+COLUMNS = ("point", "model", "beta_deg", "psi_dot_ref") + tuple(m[0] for m in MEASURES) + ("error",) + WALL_COLUMNS
+
+
+def parse_range(text: str, option: str) -> list[float]:
+    """START:STOP:COUNT (COUNT an integer: that many points, both ends included),
+    START:STOP:STEP (STEP with a decimal point: START, START+STEP, ... up to STOP, which the
+    steps must reach), a comma list (5,10,15) or one value."""
+    def number(part):
+        try:
+            value = float(part)
+        except ValueError:
+            raise ValueError(f"{option} {text!r}: {part!r} is not a number") from None
+        if not math.isfinite(value):
+            raise ValueError(f"{option} {text!r}: {part!r} is not finite")
+        return value
+
+    parts = text.split(":")
+    if len(parts) == 1:
+        values = [number(p) for p in text.split(",") if p.strip()]
+        if not values:
+            raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT, START:STOP:STEP, a list or a value")
+        return values
+    if len(parts) != 3:
+        raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT or START:STOP:STEP (three fields)")
+    start, stop, third = number(parts[0]), number(parts[1]), parts[2].strip()
+    if stop < start:
+        raise ValueError(f"{option} {text!r}: STOP {stop:g} is below START {start:g}")
+    if third.lstrip("+").isdigit():
+        count = int(third)
+        if count < 1 or (count == 1 and stop != start):
+            raise ValueError(f"{option} {text!r}: COUNT {count} must be >= 2 (or 1 with START = STOP)")
+        return [float(v) for v in np.linspace(start, stop, count)]
+    step = number(third)
+    if step <= 0:
+        raise ValueError(f"{option} {text!r}: STEP {step:g} must be > 0")
+    n = (stop - start) / step
+    if abs(n - round(n)) > 1e-9 * max(1.0, n):
+        raise ValueError(f"{option} {text!r}: STEP {step:g} does not reach STOP {stop:g} from START {start:g}")
+    return [start + k * step for k in range(int(round(n)) + 1)]
+
+
+def manoeuvre(beta_deg: float, psi_dot_ref: float, base: Scenario = TURNING) -> Scenario:
+    """The turning manoeuvre with this speed and, on the circle, this pendulum angle."""
+    schedule = []
+    for t, change in base.schedule:
+        change = dict(change)
+        if "psi_dot_ref" in change:
+            change["psi_dot_ref"] = psi_dot_ref
+        if change.get("beta_ref", 0.0) != 0.0:
+            change["beta_ref"] = math.radians(beta_deg)
+        schedule.append((t, change))
+    return dataclasses.replace(base, name=f"{base.name} beta {beta_deg:g} deg psi_dot_ref {psi_dot_ref:g} rad/s",
+                               schedule=tuple(schedule))
+
+
+def _rate(run, a, b) -> float:
+    w = claims.window(run, a, b)
+    return float(np.polyfit(run["time"][w], run["phi"][w], 1)[0])
+
+
+def _frequency(run, a, b):
+    w = claims.window(run, a, b)
+    t, th = run["time"][w], run["theta"][w]
+    th = th - th.mean()
+    up = np.where((th[:-1] < 0) & (th[1:] >= 0))[0]
+    if len(up) < 3:
+        return None
+    # the crossing times, interpolated between the samples
+    tc = t[up] - th[up] * (t[up + 1] - t[up]) / (th[up + 1] - th[up])
+    return float((len(tc) - 1) / (tc[-1] - tc[0]))
+
+
+def _radius(run, a, b) -> float:
+    """The radius of the circle fitted to the hull centre's path (least squares on
+    x^2 + z^2 = cx x + cz z + c: the wobble's ripple averages out over the window)."""
+    w = claims.window(run, a, b)
+    x, z = run["X"][w], run["Z"][w]
+    (cx, cz, c), *_ = np.linalg.lstsq(np.column_stack([x, z, np.ones_like(x)]), x**2 + z**2, rcond=None)
+    return float(math.sqrt(c + (cx**2 + cz**2) / 4))
+
+
+def measure(run, scenario: Scenario) -> dict:
+    ph = claims.Phases.of(scenario)
+    a, b = ph.circle
+    rate = _rate(run, a, b)
+    return {"precession_deg_s": math.degrees(rate),
+            "radius_m": _radius(run, a, b) if abs(rate) > STILL_RATE else math.inf,
+            "wobble_amplitude_deg": claims.amplitude(run, a, b),
+            "wobble_frequency_hz": _frequency(run, a, b),
+            "residual_wobble_deg": claims.amplitude(run, *ph.after),
+            "heading_drift_deg_s": math.degrees(_rate(run, *ph.after))}
+
+
+@dataclasses.dataclass(frozen=True)
+class Point:
+    point: int
+    model: str
+    beta_deg: float
+    psi_dot_ref: float
+    parameters: tuple          # ((name, value), ...): --set, parameters and start values
+
+
+def points(models, betas, speeds, sets: dict) -> list[Point]:
+    """sets: {model: {name: value}}."""
+    out = []
+    for model in models:
+        for beta in betas:
+            for speed in speeds:
+                out.append(Point(len(out), model, float(beta), float(speed), tuple(sorted(sets[model].items()))))
+    return out
+
+
+def _row(p: Point) -> dict:
+    row = dict.fromkeys(COLUMNS)
+    row.update(point=p.point, model=p.model, beta_deg=p.beta_deg, psi_dot_ref=p.psi_dot_ref)
+    return row
+
+
+def run_point(shipped: dict, p: Point) -> dict:
+    t0 = time.perf_counter()
+    row = _row(p)
+    try:
+        row["worker"] = cluster.where()
+        values = dict(p.parameters)
+        scenario = manoeuvre(p.beta_deg, p.psi_dot_ref)
+        initial = {k: v for k, v in values.items() if k in state_names(p.model)}
+        params = {k: v for k, v in values.items() if k not in initial}
+        if initial:
+            scenario = dataclasses.replace(scenario, initial={**scenario.initial, **initial})
+        run = fmu_engine.simulate_cs(cluster.fmu(shipped, p.model), scenario, params, step=SAMPLE_DT,
+                                     rtol=params.get("rtol", FMU_RTOL))
+        row.update(measure(run, scenario))
+    except Exception as e:
+        row["error"] = cluster.failure(e)
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def lost(p: Point, error: BaseException) -> dict:
+    return {**_row(p), "error": cluster.lost(error)}
+
+
+def run(models, betas, speeds, sets: dict, fmus: dict, *, client=None, progress=True, task=run_point) -> list[dict]:
+    grid = points(models, betas, speeds, sets)
+    shipped = cluster.blobs({m: fmus[m] for m in models})
+    bar = cluster.Counter("map", len(grid)) if progress else None
+    return cluster.execute(task, grid, shipped, lost, client=client, progress=bar,
+                           failed=lambda r: r["error"] is not None)
+
+
+def comparable(row: dict) -> dict:
+    return {k: v for k, v in row.items() if k not in WALL_COLUMNS}
+
+
+def schema():
+    import pyarrow as pa
+    kinds = {"point": pa.int64(), "model": pa.string(), "error": pa.string(), "worker": pa.string()}
+    return pa.schema([(c, kinds.get(c, pa.float64())) for c in COLUMNS])
+
+
+def grid_of(rows, model: str, column: str, betas, speeds) -> np.ndarray:
+    """[beta, speed] values of one measure (nan where a run failed or it has no value)."""
+    values = np.full((len(betas), len(speeds)), np.nan)
+    index = {(r["beta_deg"], r["psi_dot_ref"]): r for r in rows if r["model"] == model}
+    for i, b in enumerate(betas):
+        for j, s in enumerate(speeds):
+            v = index[float(b), float(s)][column]
+            if v is not None and math.isfinite(v):
+                values[i, j] = v
+    return values
+
+
+def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
+    """map.parquet, one heatmap PNG per measure (a panel per model), map.md, map.html, map.rrd."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import rerun as rr
+    from . import campaign_report
+    from .cli import model_option
+    out.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.Table.from_pylist(rows, schema=schema()), out / "map.parquet")
+    pictures, grids = {}, {}
+    for column, unit, description in MEASURES:
+        fig, axes = plt.subplots(1, len(models), figsize=(4.6 * len(models), 3.6), squeeze=False)
+        for ax, model in zip(axes[0], models):
+            g = grid_of(rows, model, column, betas, speeds)
+            grids[model, column] = g
+            image = ax.imshow(g, origin="lower", aspect="auto", cmap="viridis",
+                              extent=_extent(speeds) + _extent(betas))
+            ax.set_xlabel("psi_dot_ref [rad/s]")
+            ax.set_ylabel("beta_ref [deg]")
+            ax.set_title(f"{model_option(model)}: {description}", fontsize=8)
+            fig.colorbar(image, ax=ax, label=unit)
+        fig.tight_layout()
+        pictures[column] = out / f"{column}.png"
+        fig.savefig(pictures[column], dpi=100)
+        plt.close(fig)
+    failed = [r for r in rows if r["error"]]
+    parts = [("h1", f"Wobble and precession map: {', '.join(model_option(m) for m in models)}"),
+             ("p", f"beta_ref {meta['beta']} deg ({len(betas)} values) by psi_dot_ref {meta['psi_dot']} rad/s "
+                   f"({len(speeds)} values), the turning manoeuvre's switch times; {len(rows)} runs "
+                   f"({len(failed)} failed) on {meta['where']} in {meta['wall_s']:.1f} s wall. "
+                   f"Settings: {meta['sets'] or 'the defaults'}."),
+             ("table", ("measure", "unit", "what"), [m for m in MEASURES])]
+    for r in failed[:10]:
+        parts.append(("p", f"point {r['point']} ({model_option(r['model'])}, beta {r['beta_deg']:g} deg, "
+                           f"psi_dot_ref {r['psi_dot_ref']:g} rad/s): {r['error']}"))
+    for column, _, description in MEASURES:
+        parts += [("h2", description), ("img", column, pictures[column])]
+    text = campaign_report.markdown(parts)
+    (out / "map.md").write_text(text)
+    (out / "map.html").write_text(campaign_report.to_html(parts, "wobble and precession map"))
+
+    def grid_tensors(rec):
+        for (model, column), g in grids.items():
+            rec.log(f"grids/{column}/{model_option(model)}", rr.Tensor(g, dim_names=("beta_ref", "psi_dot_ref")),
+                    static=True)
+    campaign_report.recording(out / "map.rrd", "spherical_robot_map", text, pictures, grid_tensors)
+    return pictures
+
+
+def _extent(values) -> list[float]:
+    values = list(values)
+    half = (values[1] - values[0]) / 2 if len(values) > 1 else 0.5
+    return [values[0] - half, values[-1] + half]
