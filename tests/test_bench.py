@@ -106,3 +106,12 @@ def test_the_campaign_is_benchmarked(quick):
     assert 1 <= c["fmu_loads"] <= c["workers"] * len(interface.MODELS)
     text = bench.format_table(quick)
     assert "parallel efficiency = " in text and "runs/s" in text
+
+
+def test_campaign_only(tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    assert cli.main(["bench", "--quick", "--campaign-only", "--campaign-robots", "1", "--json", str(path)]) == 0
+    r = json.loads(path.read_text())
+    assert r["models"] == {} and r["campaign"]["runs"] == len(interface.MODELS)
+    assert [t["target"].split(" ")[1] for t in r["targets"]] == ["parallel", "overhead"]
+    assert "parallel efficiency = " in capsys.readouterr().out

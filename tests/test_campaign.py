@@ -52,7 +52,7 @@ def test_scaled_gains_keep_the_default_loops():
     defaults = parameter_defaults("paper")
     reference = population.time_constants(defaults)
     assert reference["speed_loop_s"] == pytest.approx(1.08e-3, rel=0.01)     # ~1 ms, as the defaults
-    assert reference["pendulum_loop_s"] == pytest.approx(5.2e-3, rel=0.01)
+    assert reference["pendulum_fast_s"] == pytest.approx(2.7e-4, rel=0.01)
     for i in range(20):
         p = population.draw(1, i)
         assert population.time_constants(p) == pytest.approx(reference, rel=1e-12)
@@ -188,3 +188,12 @@ def test_map_measures_the_turning_manoeuvre(fmu3_of, tmp_path):
 def test_map_refuses_a_bad_range(tmp_path):
     with pytest.raises(SystemExit, match="--beta '0:20:x'"):
         cli.main(["map", "--beta", "0:20:x", "--psi-dot", "1", "--out", str(tmp_path)])
+
+
+def test_the_documented_ranges_are_the_table():
+    from pathlib import Path
+    text = (Path(__file__).parents[1] / "docs" / "campaigns.md").read_text()
+    for name, r in population.RANGES.items():
+        line = next(line for line in text.splitlines() if line.startswith(f"| `{name}` |"))
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert (float(cells[1]), float(cells[2]), cells[3]) == (r.low, r.high, r.unit), line

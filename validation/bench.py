@@ -60,6 +60,7 @@ class Config:
     campaign_robots: int = 6     # the campaign part: robots, each in every model, one scenario
     campaign_scenario: str = "turning"
     campaign_workers: int | None = None          # None: one per core
+    engines: bool = True         # False: the campaign part only
 
 
 QUICK = Config(t_end=6.0, repeats=1, slow_repeats=1, durations=(3.0, 6.0), instances=(1, 2),
@@ -282,6 +283,8 @@ def targets(r: dict) -> list[dict]:
 
 
 def format_table(r: dict) -> str:
+    if not r["models"]:
+        return format_campaign(r)
     m = r["machine"]
     models = r["models"]
     lines = [f"Turning manoeuvre, {r['t_end_s']:g} s simulated, rtol {r['rtol']:g}; "
@@ -334,11 +337,20 @@ def format_table(r: dict) -> str:
     if "campaign" in r:
         lines += [""] + campaign_bench.lines(r["campaign"])
     lines.append("")
-    lines.append("targets:")
-    for t in r["targets"]:
-        lines.append(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.3g}"
-                     + (f" ({t['note']})" if "note" in t else ""))
+    lines += _target_lines(r)
     return "\n".join(lines)
+
+
+def _target_lines(r: dict) -> list[str]:
+    return ["targets:"] + [f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: measured {t['measured']:.3g}"
+                           + (f" ({t['note']})" if "note" in t else "") for t in r["targets"]]
+
+
+def format_campaign(r: dict) -> str:
+    """The table of a campaign-only run (--campaign-only)."""
+    m = r["machine"]
+    return "\n".join([f"{m['cpu']}, {m['cores']} cores, {m['system']}", ""] + campaign_bench.lines(r["campaign"])
+                     + [""] + _target_lines(r))
 
 
 def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=print) -> dict:
@@ -350,7 +362,7 @@ def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=pr
     try:
         models = {key: Bench(work / "fmus" / "cmake-build", fmus[key][3], config, progress, model=key,
                              tmp=tmp).run()
-                  for key in config.models}
+                  for key in config.models if config.engines}
         campaign = campaign_bench.measure({key: fmus[key][3] for key in config.models}, config.models,
                                           robots=config.campaign_robots, scenario=config.campaign_scenario,
                                           workers=config.campaign_workers, progress=progress)
@@ -360,7 +372,7 @@ def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=pr
             shutil.rmtree(work, ignore_errors=True)
     # the models share the rtol row of the variable table: one default for all
     result = {"scenario": scenarios.TURNING.name, "t_end_s": config.t_end,
-              "rtol": next(iter(models.values()))["rtol"], "machine": machine(), "models": models,
+              "rtol": next(iter(models.values()))["rtol"] if models else None, "machine": machine(), "models": models,
               "campaign": campaign}
     result["targets"] = targets(result)
     return result

@@ -177,6 +177,8 @@ def cmd_bench(args) -> int:
         if args.campaign_robots < 1:
             raise SystemExit(f"--campaign-robots {args.campaign_robots}: expected a count >= 1")
         config = dataclasses.replace(config, campaign_robots=args.campaign_robots)
+    if args.campaign_only:
+        config = dataclasses.replace(config, engines=False)
     result = bench.bench(config, progress=lambda text: print(text, file=sys.stderr))
     print(bench.format_table(result))
     if args.json:
@@ -363,6 +365,8 @@ def main(argv=None) -> int:
                    help="only this model (default: every model, each in every table)")
     p.add_argument("--campaign-robots", type=int,
                    help="robots of the campaign part, each in every model (default 6; --quick 2)")
+    p.add_argument("--campaign-only", action="store_true",
+                   help="only the campaign part: serial loop against a local Dask cluster")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("compare-models", help="the paper's model and the free yoke on one scenario: which of "

@@ -11,10 +11,12 @@ The servo gains follow the robot so that its loops keep the default robot's time
   hull's contact point), I_H = 2/3 m_H R_s^2: time constant I_psi / k_psi_dot;
 - the pendulum loop, T_p = k_beta (beta_ref - beta) - d_beta beta_dot (gravity cancelled by
   the feed-forward), acts on the pendulum about its hinge, I_beta = 4/3 m_P R_p^2 (the
-  paper's pendulum inertia m_P R_p^2 / 3 plus m_P R_p^2 to the hinge): natural frequency
-  sqrt(k_beta / I_beta), damping ratio d_beta / (2 sqrt(k_beta I_beta)).
+  paper's pendulum inertia m_P R_p^2 / 3 plus m_P R_p^2 to the hinge): I_beta s^2 + d_beta s
+  + k_beta, heavily damped at the defaults, so its poles are near -d_beta / I_beta (the fast
+  one) and -k_beta / d_beta (the slow one).
 
-Scaling each gain by the robot's inertia over the default robot's keeps all three numbers.
+Scaling each gain by the robot's inertia over the default robot's keeps all three time
+constants (1.08 ms, 0.27 ms, 0.1 s for the defaults) and the damping ratio.
 """
 from __future__ import annotations
 
@@ -60,11 +62,12 @@ def pendulum_inertia(p: dict) -> float:
 
 
 def time_constants(p: dict) -> dict:
-    """The loops' figures the scaling keeps (s, s, 1): speed-loop time constant, pendulum
-    loop's 1/natural frequency and damping ratio."""
+    """What the scaling keeps: the speed loop's time constant, the pendulum loop's fast and
+    slow time constants [s] and its damping ratio."""
     i_psi, i_beta = speed_inertia(p), pendulum_inertia(p)
     return {"speed_loop_s": i_psi / p["k_psi_dot"],
-            "pendulum_loop_s": float(np.sqrt(i_beta / p["k_beta"])),
+            "pendulum_fast_s": i_beta / p["d_beta"],
+            "pendulum_slow_s": p["d_beta"] / p["k_beta"],
             "pendulum_damping_ratio": p["d_beta"] / (2.0 * float(np.sqrt(p["k_beta"] * i_beta)))}
 
 
