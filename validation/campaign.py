@@ -16,6 +16,7 @@ from pathlib import Path
 from . import cluster, population
 from .crosscheck import metrics
 from .crosscheck.run import run_engines
+from .engines.mujoco import CROSSCHECK_CONTACT
 from .scenarios import SCENARIOS
 
 SIGNALS = metrics.MODEL_SIGNALS["free_yoke"]          # every model's signals are among these
@@ -93,6 +94,11 @@ def lost(spec: Run, error: BaseException) -> dict:
     return {**empty_row(spec), "error": cluster.lost(error)}
 
 
+def cost(spec: Run) -> float:
+    """MuJoCo's steps: what a run's time goes by (the FMU takes a few per cent of it)."""
+    return SCENARIOS[spec.scenario].t_end / CROSSCHECK_CONTACT[spec.model].timestep
+
+
 def failed(row: dict) -> bool:
     return row["error"] is not None
 
@@ -103,7 +109,7 @@ def run(n: int, seed: int, models, scenarios, fmus: dict, *, client=None, progre
     specs = runs(n, seed, models, scenarios)
     shipped = cluster.blobs({m: fmus[m] for m in models})
     bar = cluster.Counter("campaign", len(specs)) if progress else None
-    return cluster.execute(task, specs, shipped, lost, client=client, progress=bar, failed=failed)
+    return cluster.execute(task, specs, shipped, lost, client=client, progress=bar, failed=failed, cost=cost)
 
 
 def comparable(row: dict) -> dict:

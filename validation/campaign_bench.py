@@ -3,6 +3,9 @@ local Dask cluster of K worker processes; runs per second of each, the parallel 
 the campaign's own overhead, with the numbers behind them.
 
 - efficiency = serial wall / (K x cluster wall): 1 when K workers finish K times sooner;
+- run slowdown = the runs' own times on the cluster over the serial loop's: 1 on idle cores,
+  more when the workers compete with other load (efficiency = 1 / (slowdown x (1 + overhead)),
+  up to the serial loop's FMU loading);
 - overhead = the workers' time not spent simulating, K x cluster wall - sum of the runs' own
   times (each measured inside its task, FMU loading left out), over that sum: scheduling,
   sending the FMUs and the rows, loading the FMUs (also given alone) and the workers' idle time
@@ -45,6 +48,8 @@ def measure(fmus: dict, models, *, robots: int, scenario: str, workers: int | No
             "cluster_simulating_s": simulating, "fmu_loading_s": loading, "fmu_loads": sum(loads.values()),
             "speed_up": serial_wall / wall, "efficiency": serial_wall / (workers * wall),
             "overhead": (workers * wall - simulating) / simulating,
+            # > 1 where the workers' runs are slower than the serial loop's: cores shared with other load
+            "run_slowdown": simulating / sum(r["run_wall_s"] for r in serial),
             "loading_overhead": loading / simulating}
 
 
@@ -58,7 +63,10 @@ def lines(c: dict) -> list[str]:
             f"{100 * c['efficiency']:.1f} %",
             f"  overhead = ({c['workers']} x {c['cluster_wall_s']:.2f} - {c['cluster_simulating_s']:.2f} s simulating) / "
             f"{c['cluster_simulating_s']:.2f} = {100 * c['overhead']:.1f} % (of it FMU loading: {c['fmu_loads']} loads, "
-            f"{c['fmu_loading_s']:.3f} s = {100 * c['loading_overhead']:.2f} %)"]
+            f"{c['fmu_loading_s']:.3f} s = {100 * c['loading_overhead']:.2f} %)",
+            f"  the runs themselves on the cluster: {c['cluster_simulating_s']:.2f} s against {c['serial_simulating_s']:.2f} s "
+            f"serially (x {c['run_slowdown']:.2f}; above 1 when the cores are shared with other load); efficiency = "
+            f"1 / (slowdown x (1 + overhead)) = {100 / (c['run_slowdown'] * (1 + c['overhead'])):.1f} %"]
 
 
 def targets(c: dict) -> list[tuple]:

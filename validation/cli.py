@@ -233,6 +233,13 @@ def _cluster(args):
     return cluster.client(args.scheduler, args.workers)
 
 
+def _where(args, client) -> str:
+    """Where the runs went, in the report's words."""
+    if client is None:
+        return "this process (serial)"
+    return args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes"
+
+
 def cmd_campaign(args) -> int:
     import time
     from . import campaign, campaign_report, cluster
@@ -248,8 +255,7 @@ def cmd_campaign(args) -> int:
     fmus = _fmus_for(args, out)
     t0 = time.perf_counter()
     with _cluster(args) as client:
-        where = "this process (serial)" if client is None else (
-            args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes")
+        where = _where(args, client)
         rows = campaign.run(args.n, args.seed, models, scenarios, fmus, client=client)
     meta = {"n": args.n, "seed": args.seed, "models": models, "scenarios": scenarios, "where": where,
             "wall_s": time.perf_counter() - t0}
@@ -282,8 +288,7 @@ def cmd_map(args) -> int:
     fmus = _fmus_for(args, out)
     t0 = time.perf_counter()
     with _cluster(args) as client:
-        where = "this process (serial)" if client is None else (
-            args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes")
+        where = _where(args, client)
         rows = wobble_map.run(models, betas, speeds, sets, fmus, client=client)
     meta = {"beta": args.beta, "psi_dot": args.psi_dot, "where": where, "wall_s": time.perf_counter() - t0,
             "sets": " ".join(f"--set {s}" for s in args.set or [])}

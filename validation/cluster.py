@@ -141,10 +141,13 @@ class Counter:
 
 
 def execute(task: Callable, items: Iterable, shared, on_error: Callable, *, client=None,
-            progress: Callable[[bool], None] | None = None, failed: Callable[[object], bool] = lambda r: False):
+            progress: Callable[[bool], None] | None = None, failed: Callable[[object], bool] = lambda r: False,
+            cost: Callable[[object], float] | None = None):
     """[task(shared, item) for item in items], in the items' order: on `client`'s cluster or, with
     no client, in this process. on_error(item, exception) makes the result of a task whose
-    exception escaped it; progress(failed) is called as each one finishes."""
+    exception escaped it; progress(failed) is called as each one finishes. cost(item): an
+    estimate of a task's time; the costliest are submitted first (Dask runs them in that
+    order), so that no long task starts last and leaves the other workers idle."""
     items = list(items)
     results = [None] * len(items)
 
@@ -163,7 +166,8 @@ def execute(task: Callable, items: Iterable, shared, on_error: Callable, *, clie
         return results
     from dask.distributed import as_completed
     [everywhere] = client.scatter([shared], broadcast=True, hash=False)
-    futures = {client.submit(task, everywhere, item, pure=False): i for i, item in enumerate(items)}
+    order = sorted(range(len(items)), key=lambda i: -cost(items[i])) if cost else range(len(items))
+    futures = {client.submit(task, everywhere, items[i], pure=False): i for i in order}
     for future in as_completed(futures):
         i = futures[future]
         if future.status == "finished":
