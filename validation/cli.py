@@ -194,6 +194,12 @@ def cmd_bench(args) -> int:
     if args.model is not None:
         from .codegen import interface
         config = dataclasses.replace(config, models=(interface.model(args.model).key,))
+    if args.campaign_robots is not None:
+        if args.campaign_robots < 1:
+            raise SystemExit(f"--campaign-robots {args.campaign_robots}: expected a count >= 1")
+        config = dataclasses.replace(config, campaign_robots=args.campaign_robots)
+    if args.campaign_only:
+        config = dataclasses.replace(config, engines=False)
     result = bench.bench(config, progress=lambda text: print(text, file=sys.stderr))
     print(bench.format_table(result))
     if args.json:
@@ -218,22 +224,9 @@ def cmd_compare_models(args) -> int:
     return 0
 
 
-def _fmus_of(args, out: Path) -> dict:
-    """{model key: FMI 3.0 FMU} from --fmu-dir, or built under OUT/fmus."""
-    from . import build
-    from .codegen import interface
-    if args.fmu_dir:
-        found = {k: Path(args.fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for k, m in interface.FMUS.items()}
-        missing = [str(p) for p in found.values() if not p.is_file()]
-        if missing:
-            raise SystemExit(f"--fmu-dir {args.fmu_dir}: no {', '.join(missing)}")
-        return found
-    return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
-
-
 def cmd_controller_design(args) -> int:
     from . import heading_design
-    fmus = _fmus_of(args, Path(args.out))
+    fmus = _fmus_for(args, Path(args.out), every=True)
     print(heading_design.design(fmus["paper"]).report())
     return 0
 
@@ -242,7 +235,7 @@ def cmd_heading_change(args) -> int:
     from . import closed_loop
     from .codegen import interface
     out = Path(args.out)
-    fmus = _fmus_of(args, out)
+    fmus = _fmus_for(args, out, every=True)
     keys = [interface.model(args.model).key] if args.model else list(interface.MODELS)
     met = True
     for key in keys:
@@ -357,6 +350,104 @@ def _trim_arguments(p, required: bool):
                             "its mean lean and turn rate on the circle next to the trim's")
 
 
+def _models(args) -> list[str]:
+    """--model paper|free-yoke|all: the interface keys."""
+    from .codegen import interface
+    return list(interface.MODELS) if args.model == "all" else [interface.model(args.model).key]
+
+
+def _fmus_for(args, out: Path, every: bool = False) -> dict:
+    """{model: FMI 3.0 FMU} (the robots, or every FMU, the controller too): those in --fmu-dir,
+    else built once under OUT/fmus."""
+    from . import build, comparison
+    from .codegen import interface
+    if args.fmu_dir:
+        try:
+            return comparison.fmus_in(args.fmu_dir, interface.FMUS if every else None)
+        except FileNotFoundError as e:
+            raise SystemExit(f"spherical-robot {args.command}: {e}")
+    return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
+
+
+def _check_workers(args) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"--workers {args.workers}: expected a count >= 1")
+
+
+def _cluster(args):
+    from . import cluster
+    if args.serial:
+        import contextlib
+        return contextlib.nullcontext(None)
+    return cluster.client(args.scheduler, args.workers)
+
+
+def _where(args, client) -> str:
+    """Where the runs went, in the report's words."""
+    if client is None:
+        return "this process (serial)"
+    return args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes"
+
+
+def cmd_campaign(args) -> int:
+    import time
+    from . import campaign, campaign_report, cluster
+    cluster.require()
+    out = Path(args.out)
+    models = _models(args)
+    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    _check_workers(args)
+    try:
+        campaign.runs(args.n, args.seed, models, scenarios)
+    except ValueError as e:
+        raise SystemExit(f"spherical-robot campaign: {e}")
+    fmus = _fmus_for(args, out)
+    t0 = time.perf_counter()
+    with _cluster(args) as client:
+        where = _where(args, client)
+        rows = campaign.run(args.n, args.seed, models, scenarios, fmus, client=client)
+    meta = {"n": args.n, "seed": args.seed, "models": models, "scenarios": scenarios, "where": where,
+            "wall_s": time.perf_counter() - t0}
+    result = campaign_report.write(rows, out, meta)
+    for s in result["summary"]:
+        print(f"{model_option(s['model'])} {s['scenario']}: {s['passed']}/{s['runs']} passed "
+              f"({100 * s['pass_rate']:.1f} %), {s['over_the_bar']} over the bar, {s['errors']} failed to run")
+    if result["worst"]:
+        w = result["worst"][0]
+        print(f"worst: run {w['run']} ({model_option(w['model'])}, {w['scenario']}): {w['worst_signal']} at "
+              f"{w['worst_ratio']:.2f} x its tolerance\n  {campaign.command(w)}")
+    print(f"{len(rows)} runs in {meta['wall_s']:.1f} s; wrote {out / 'results.parquet'}, {out / 'report.md'}, "
+          f"{out / 'report.html'} and {out / 'campaign.rrd'}")
+    return 0
+
+
+def cmd_map(args) -> int:
+    import time
+    from . import cluster, wobble_map
+    cluster.require()
+    out = Path(args.out)
+    models = _models(args)
+    try:
+        betas = wobble_map.parse_range(args.beta, "--beta")
+        speeds = wobble_map.parse_range(args.psi_dot, "--psi-dot")
+    except ValueError as e:
+        raise SystemExit(f"spherical-robot map: {e}")
+    _check_workers(args)
+    sets = {m: _parse_sets(args.set, m) for m in models}
+    fmus = _fmus_for(args, out)
+    t0 = time.perf_counter()
+    with _cluster(args) as client:
+        where = _where(args, client)
+        rows = wobble_map.run(models, betas, speeds, sets, fmus, client=client)
+    meta = {"beta": args.beta, "psi_dot": args.psi_dot, "where": where, "wall_s": time.perf_counter() - t0,
+            "sets": " ".join(f"--set {s}" for s in args.set or [])}
+    wobble_map.write(rows, out, models, betas, speeds, meta)
+    failed = sum(r["error"] is not None for r in rows)
+    print(f"{len(rows)} grid points ({failed} failed) in {meta['wall_s']:.1f} s; wrote {out / 'map.parquet'}, "
+          f"{out / 'map.md'}, {out / 'map.html'}, heatmaps and {out / 'map.rrd'}")
+    return 0
+
+
 def cmd_fuzz(args) -> int:
     from .fuzz import cli
     return cli.command(args)
@@ -440,6 +531,10 @@ def main(argv=None) -> int:
     p.add_argument("--rtol", type=float, help="rtol of the FMU and the ODE solvers (default: the FMU's)")
     p.add_argument("--model", choices=model_options(),
                    help="only this model (default: every model, each in every table)")
+    p.add_argument("--campaign-robots", type=int,
+                   help="robots of the campaign part, each in every model (default 6; --quick 2)")
+    p.add_argument("--campaign-only", action="store_true",
+                   help="only the campaign part: serial loop against a local Dask cluster")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("compare-models", help="the paper's model and the free yoke on one scenario: which of "
@@ -474,6 +569,39 @@ def main(argv=None) -> int:
     p.add_argument("--at", choices=("rest", "trim"), default="rest")
     _trim_arguments(p, required=False)
     p.set_defaults(func=cmd_linearize)
+
+    def cluster_options(p):
+        p.add_argument("--model", choices=model_options() + ["all"], default="paper",
+                       help="the model, or all (each robot or grid point runs in every model)")
+        p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and "
+                                         "fmi3/SphericalRobotFreeYoke.fmu (default: build them under OUT/fmus)")
+        where = p.add_mutually_exclusive_group()
+        where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                           help="run on this Dask cluster as it is (dask-jobqueue, dask-kubernetes: its address)")
+        where.add_argument("--workers", type=int, metavar="K",
+                           help="a local cluster of K worker processes on 127.0.0.1 (default: one per core)")
+        where.add_argument("--serial", action="store_true", help="one run after the other in this process")
+
+    p = sub.add_parser("campaign", help="the cross-check for N robots drawn from the documented ranges, on Dask: "
+                                        "results.parquet, report.md/.html, campaign.rrd")
+    p.add_argument("--n", type=int, required=True, help="robots to draw")
+    p.add_argument("--seed", type=int, default=0, help="robot i is drawn from (seed, i)")
+    p.add_argument("--scenarios", default="turning",
+                   help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} (default turning)")
+    p.add_argument("--out", default="out/campaign")
+    cluster_options(p)
+    p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser("map", help="wobble and precession over a grid of beta_ref and psi_dot_ref (the turning "
+                                   "manoeuvre, FMU only), on Dask: map.parquet, heatmaps, map.md/.html, map.rrd")
+    p.add_argument("--beta", required=True, metavar="DEG_RANGE",
+                   help="beta_ref on the circle [deg]: START:STOP:COUNT (integer COUNT, ends included), "
+                        "START:STOP:STEP (STEP with a decimal point, e.g. 0:20:2.5), a list 5,10,15 or a value")
+    p.add_argument("--psi-dot", required=True, metavar="RANGE", help="psi_dot_ref [rad/s], as --beta")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter or start value, every point")
+    p.add_argument("--out", default="out/map")
+    cluster_options(p)
+    p.set_defaults(func=cmd_map)
 
     from .fuzz.cli import add_arguments as fuzz_arguments
     p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "

@@ -26,9 +26,11 @@ SIGNALS = ("phi", "theta", metrics.YOKE_PITCH, "psi_dot", "beta", "X", "Z")
 DIFFERENCE = f"{interface.FREE_YOKE.key} - {BASE}"
 
 
-def fmus_in(fmu_dir) -> dict[str, Path]:
-    """Every model's FMI 3.0 FMU in a folder as `build` writes it: DIR/fmi3/<Identifier>.fmu."""
-    found = {key: Path(fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for key, m in interface.MODELS.items()}
+def fmus_in(fmu_dir, table=None) -> dict[str, Path]:
+    """Every model's (or every FMU of `table`'s) FMI 3.0 FMU in a folder as `build` writes it:
+    DIR/fmi3/<Identifier>.fmu."""
+    table = interface.MODELS if table is None else table
+    found = {key: Path(fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for key, m in table.items()}
     missing = [str(p) for p in found.values() if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"--fmu-dir {fmu_dir}: no {', '.join(missing)} "
