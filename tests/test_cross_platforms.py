@@ -27,6 +27,8 @@ WINDOWS, AARCH64 = "x86_64-windows", "aarch64-linux"
 # what every Windows has: the C runtime (msvcrt, or the UCRT through its api sets) and KERNEL32
 WINDOWS_DLLS = re.compile(r"(kernel32|msvcrt|ucrtbase|api-ms-win-crt-[a-z0-9-]+)\.dll", re.I)
 RUNNER_PACKAGE = {WINDOWS: "wine64", AARCH64: "qemu-user"}
+# the archive checks take every FMU; the manoeuvre runs (sr_run) are the robots' (MODELS)
+EVERY_FMU = tuple(interface.FMUS.values())
 
 
 def _declared_functions(version):
@@ -81,7 +83,7 @@ def _dll_exports_and_imports(dll: Path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model", MODELS, ids=[m.key for m in MODELS])
+@pytest.mark.parametrize("model", EVERY_FMU, ids=[m.key for m in EVERY_FMU])
 @pytest.mark.parametrize("version", [2, 3])
 def test_dll_exports_exactly_the_version_s_functions_and_imports_only_windows_dlls(
         cross_build, model, version, tmp_path):
@@ -98,7 +100,7 @@ def test_dll_exports_exactly_the_version_s_functions_and_imports_only_windows_dl
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model", MODELS, ids=[m.key for m in MODELS])
+@pytest.mark.parametrize("model", EVERY_FMU, ids=[m.key for m in EVERY_FMU])
 def test_aarch64_library_exports_the_fmi3_functions_and_needs_only_libc(cross_build, model, tmp_path):
     _require(AARCH64)
     so = _extract(cross_build["fmus"][model.key][3], AARCH64, 3, model, tmp_path)
@@ -113,7 +115,7 @@ def test_aarch64_library_exports_the_fmi3_functions_and_needs_only_libc(cross_bu
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model", MODELS, ids=[m.key for m in MODELS])
+@pytest.mark.parametrize("model", EVERY_FMU, ids=[m.key for m in EVERY_FMU])
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmpy_validate_passes_on_the_multi_platform_archives(cross_build, model, version):
     fmu = cross_build["fmus"][model.key][version]

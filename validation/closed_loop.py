@@ -21,17 +21,14 @@ import numpy as np
 
 from . import fmi
 from .codegen import interface
-from .scenarios import TURNING, parameter_defaults
+from .engines import fmu as fmu_engine
+from .scenarios import TURNING
 from .trajectory import Trajectory
 
 # the connections: equal names (the controller's table takes them from the robot's)
 MEASURED = interface.MEASURED
 COMMANDS = interface.COMMANDS
 LOGGED = ("phi", "theta", "theta_dot", "psi_dot", "beta")   # of the robot, besides the commands
-
-
-def _controller_defaults() -> dict:
-    return {v.name: v.start for v in interface.CONTROLLER.slot_members("parameter")}
 
 
 def simulate(robot_fmu, controller_fmu, phi_ref, *, t_end: float, step: float = 0.01,
@@ -114,6 +111,7 @@ class HeadingChange:
     window: tuple
     closed: Trajectory
     open: Trajectory
+    speed: float                  # rad/s, the controller's psi_dot_ref
 
     @property
     def ratio(self) -> float:
@@ -127,8 +125,8 @@ class HeadingChange:
     def report(self) -> str:
         deg = math.degrees
         return "\n".join([
-            f"{self.model}: 90 deg heading change at psi_dot_ref = "
-            f"{_controller_defaults()['speed']:g} rad/s, reference stepped at {STEP_TIME:g} s",
+            f"{self.model}: {deg(HEADING_CHANGE):g} deg heading change at psi_dot_ref = "
+            f"{self.speed:g} rad/s, reference stepped at {STEP_TIME:g} s",
             f"  settling time (within {deg(SETTLE_BAND):g} deg): {self.settling_time:.2f} s; "
             f"heading error at {T_END:g} s: {deg(self.final_error):.3f} deg",
             f"  wobble amplitude, closed loop ({self.window[0]:.2f}-{self.window[1]:.2f} s): "
@@ -143,15 +141,12 @@ def heading_change(robot_fmu, controller_fmu, *, step: float = 0.01,
                    controller_parameters: dict | None = None) -> HeadingChange:
     """The issue's target on one robot: the closed loop's 90 deg heading change, against the
     open-loop paper manoeuvre (the `turning` scenario) of the same robot FMU."""
-    from .engines import fmu as fmu_engine
     model = fmu_engine.model_of(robot_fmu)
-    params = parameter_defaults(model)
 
     def reference(t):
         return HEADING_CHANGE if t >= STEP_TIME - 1e-9 else 0.0
 
     closed = simulate(robot_fmu, controller_fmu, reference, t_end=T_END, step=step,
-                      robot_parameters={k: v for k, v in params.items() if k != "servo"},
                       controller_parameters=controller_parameters)
     t = closed.time
     error = closed["phi_ref"] - closed["phi"]
@@ -164,4 +159,4 @@ def heading_change(robot_fmu, controller_fmu, *, step: float = 0.01,
     opened = fmu_engine.simulate_cs(robot_fmu, TURNING, step=step, outputs=["theta"])
     return HeadingChange(model, ts, float(error[-1]), wobble_amplitude(t, closed["theta"], *window),
                          wobble_amplitude(opened.time, opened["theta"], *OPEN_LOOP_WINDOW), window,
-                         closed, opened)
+                         closed, opened, float(closed["psi_dot_ref"][-1]))
