@@ -34,7 +34,7 @@ REDUCED = ("phi", "theta", "beta", "theta_dot", "beta_dot")
 MEASURED = ("phi", "theta", "theta_dot")        # the controller's inputs, but psi_dot
 # Bryson's rule: the deviations tolerated [rad, rad/s]; the input's is the controller's limit
 BRYSON = {"phi": math.radians(5.0), "theta": math.radians(5.0), "theta_dot": math.radians(20.0)}
-GAIN_NAMES = ("k_phi", "k_theta", "k_theta_dot")
+GAIN_NAMES = ("k_phi", "k_theta", "k_theta_dot")     # the controller table's, in MEASURED's order
 STABILITY = 1e-6        # [1/s] the search's closed loops keep every pole left of -STABILITY
 # Nelder-Mead from these (K on MEASURED): the cost is not convex in K, the best is kept
 STARTS = ((0.5, 0.5, 0.1), (1.0, 1.0, 0.2), (0.5, 0.0, 0.1), (2.0, 0.5, 0.5))
@@ -184,7 +184,7 @@ def design(robot_fmu, speed: float | None = None, beta_max: float | None = None)
     def sort(ev):
         return ev[np.lexsort((ev.imag, ev.real))]
     gm, pm = margins(A, b, K, C)
-    gains = {"k_phi": float(-K[0]), "k_theta": float(K[1]), "k_theta_dot": float(K[2])}
+    gains = dict(zip(GAIN_NAMES, (float(-K[0]), float(K[1]), float(K[2]))))   # k_phi acts on -phi
     T = table["sample_step"]
     sampled = {label: sampled_radius(A, b, K, C, T, delay)
                for label, delay in (("no delay", False), ("one step late", True))}
