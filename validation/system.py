@@ -19,7 +19,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from . import master, ssp
+from . import closed_loop, master, ssp
 from .codegen import interface
 from .scenarios import parameter_defaults
 from .trajectory import Trajectory
@@ -27,9 +27,8 @@ from .trajectory import Trajectory
 NAME = "HeadingControl"
 ROBOT, CONTROLLER = "robot", "controller"       # the components' names in the system
 FMI_VERSION = 2
-PHI_REF_DEG = 90.0          # the heading reference the package holds: issue 13's heading change
+PHI_REF_DEG = math.degrees(closed_loop.HEADING_CHANGE)   # the heading reference the package holds
 SAMPLE_STEP = parameter_defaults(interface.CONTROLLER)["sample_step"]
-WOBBLE_WINDOW = 5.0         # s: the wobble amplitude is half theta's peak-to-peak over the last one
 
 
 def components(fmus: dict, version: int = FMI_VERSION) -> list[ssp.Component]:
@@ -91,13 +90,13 @@ def heading_error(run: Trajectory) -> np.ndarray:
 
 def measures(run: Trajectory) -> dict:
     t, theta = run.time, run[f"{ROBOT}.theta"]
-    start = max(t[0], t[-1] - WOBBLE_WINDOW)      # a shorter run: all of it
+    start = max(t[0], t[-1] - closed_loop.WINDOW)      # a shorter run: all of it
     last = t >= start - 1e-9
     return {"phi_ref_deg": math.degrees(run[f"{CONTROLLER}.phi_ref"][-1]),
             "phi_end_deg": math.degrees(run[f"{ROBOT}.phi"][-1]),
             "heading_error_end_deg": math.degrees(heading_error(run)[-1]),
             "max_abs_heading_error_last_window_deg": math.degrees(np.max(np.abs(heading_error(run)[last]))),
-            "wobble_amplitude_last_window_deg": math.degrees((theta[last].max() - theta[last].min()) / 2),
+            "wobble_amplitude_last_window_deg": math.degrees(closed_loop.wobble_amplitude(t, theta, start, t[-1])),
             "max_abs_beta_ref_deg": math.degrees(np.max(np.abs(run[f"{CONTROLLER}.beta_ref"]))),
             "window_s": [float(start), float(t[-1])]}
 
