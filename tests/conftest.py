@@ -61,6 +61,12 @@ def all_fmus(request, sanitized, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def fmu_dir(all_fmus):
+    """The session build's folder, as `build --out DIR` writes it (what --fmu-dir takes)."""
+    return all_fmus["paper"][3].parent.parent
+
+
+@pytest.fixture(scope="session")
 def fmus(all_fmus):
     """The paper's FMUs {version: path}: for what only the paper's model claims."""
     return all_fmus["paper"]

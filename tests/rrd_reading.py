@@ -31,6 +31,17 @@ class Recording:
     def entities(self):
         return set(self.static) | set(self.temporal)
 
+    def blueprint(self):
+        """(views, containers, other) of the blueprint store: {entity path: {component: last value}}."""
+        views, containers, other = {}, {}, {}
+        for chunk in self.reader.stream(store=self.blueprints[0]):
+            batch = chunk.to_record_batch()
+            row = {n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n}
+            target = (views if chunk.entity_path.startswith("/view/") and chunk.entity_path.count("/") == 2
+                      else containers if chunk.entity_path.startswith("/container/") else other)
+            target.setdefault(chunk.entity_path.lstrip("/"), {}).update(row)
+        return views, containers, other
+
     def column(self, entity, component, timeline=rerun_log.TIMELINE):
         """(times [ns], values) of a temporal component, sorted by time, over all chunks."""
         times, values = [], []

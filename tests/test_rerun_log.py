@@ -358,14 +358,7 @@ def test_discrepancy_views_one_per_unit_with_the_tolerances(recording, data):
 
 
 def _blueprint(recording):
-    views, containers, other = {}, {}, {}
-    for chunk in recording.reader.stream(store=recording.blueprints[0]):
-        batch = chunk.to_record_batch()
-        row = {n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n}
-        target = (views if chunk.entity_path.startswith("/view/") and chunk.entity_path.count("/") == 2
-                  else containers if chunk.entity_path.startswith("/container/") else other)
-        target.setdefault(chunk.entity_path.lstrip("/"), {}).update(row)
-    return views, containers, other
+    return recording.blueprint()
 
 
 def test_blueprint_layout(recording):

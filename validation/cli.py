@@ -64,6 +64,18 @@ def _fmu_or_build(args, out: Path, version: int = 3, model: str = "paper") -> Pa
     return Path(args.fmu) if args.fmu else build.build(out / "fmus")[interface.model(model).key][version]
 
 
+def _fmus_of_every_model(args, out: Path, command: str) -> dict | None:
+    """{model key: FMI 3.0 FMU}: those of --fmu-dir, else every model's built under OUT/fmus;
+    None (after saying why) where --fmu-dir lacks one."""
+    from . import build, comparison
+    try:
+        return (comparison.fmus_in(args.fmu_dir) if args.fmu_dir else
+                {key: paths[3] for key, paths in build.build(out / "fmus").items()})
+    except FileNotFoundError as e:
+        print(f"spherical-robot {command}: {e}", file=sys.stderr)
+        return None
+
+
 def _model(args) -> str:
     """The model key of --model, or of the --fmu given (default the paper's); they must agree."""
     from .codegen import interface
@@ -134,6 +146,29 @@ def cmd_crosscheck(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .codegen import interface
+    from .crosscheck import overview
+    from .scenarios import SCENARIOS
+    out = Path(args.out)
+    models = list(interface.MODELS) if args.model == "all" else [interface.model(args.model).key]
+    fmus = _fmus_of_every_model(args, out, "report")
+    if fmus is None:
+        return 2
+    scenarios = [SCENARIOS[name] for name in (args.scenario or SCENARIOS)]
+    # every chosen model must have the parameter (a MuJoCo-only one of one model is refused)
+    mujoco_only = [_parse_sets(args.mujoco_set, m) for m in models][0]
+    result = overview.report(fmus, out, models, scenarios, mujoco_overrides=mujoco_only)
+    print(result["table"])
+    paths = result["paths"]
+    print(f"wrote {paths['index']}, {paths['page']}, {paths['recording']} and a folder per run under {out}")
+    if not result["passed"]:
+        failed = [f"{r['scenario']} ({model_option(r['model'])})" for r in result["runs"] if not r["passed"]]
+        print(f"report: FAILED: {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_contact_study(args) -> int:
     from .crosscheck import contact_study
     out = Path(args.out)
@@ -182,14 +217,11 @@ def cmd_bench(args) -> int:
 
 
 def cmd_compare_models(args) -> int:
-    from . import build, comparison
+    from . import comparison
     from .scenarios import SCENARIOS
     out = Path(args.out)
-    try:
-        fmus = (comparison.fmus_in(args.fmu_dir) if args.fmu_dir else
-                {key: paths[3] for key, paths in build.build(out / "fmus").items()})
-    except FileNotFoundError as e:
-        print(f"spherical-robot compare-models: {e}", file=sys.stderr)
+    fmus = _fmus_of_every_model(args, out, "compare-models")
+    if fmus is None:
         return 2
     comparison.compare(fmus, SCENARIOS[args.scenario], out)
     print((out / "report.md").read_text())
@@ -243,6 +275,20 @@ def main(argv=None) -> int:
     p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
                    help="parameter given to MuJoCo only: shows how the check reacts to a wrong model")
     p.set_defaults(func=cmd_crosscheck)
+
+    p = sub.add_parser("report", help="every scenario of the cross-check for the chosen models: one verdict "
+                                      "table (OUT/index.md, OUT/index.html) and one recording (OUT/validation.rrd); "
+                                      "exit status 1 if any run fails")
+    p.add_argument("--out", default="out/report", help="the report's folder (default out/report)")
+    p.add_argument("--model", choices=[*model_options(), "all"], default="all",
+                   help="the models to check, each against its MuJoCo model (default: all)")
+    p.add_argument("--scenario", action="append", choices=sorted(SCENARIOS),
+                   help="only this scenario (repeatable; default: every scenario)")
+    p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
+                                     "(default: build them under OUT/fmus)")
+    p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
+                   help="parameter given to MuJoCo only, in every run: shows how the report reacts to a wrong model")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("contact-study", help="MuJoCo contact settings vs discrepancy to the FMU (turning)")
     p.add_argument("--out", default="out/contact-study")

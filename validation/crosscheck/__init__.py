@@ -21,16 +21,27 @@ SEPARATION_RADII = 3.0
 
 def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
                contact: ContactSettings | None = None,
-               progress: bool = True, mujoco_overrides: dict | None = None) -> dict:
+               progress=True, mujoco_overrides: dict | None = None) -> dict:
     """Run, judge and report into out_dir: report.md, metrics.json, the figures
     and crosscheck.rrd; returns the metrics (without the error arrays).
+    The arguments are check()'s."""
+    return check(fmu_path, scenario, out_dir, params, contact, progress, mujoco_overrides)[0]
+
+
+def check(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
+          contact: ContactSettings | None = None,
+          progress=True, mujoco_overrides: dict | None = None) -> tuple[dict, rerun_log.RunRecording]:
+    """crosscheck(), which returns the metrics; this returns them and the run as
+    the recording shows it too (the validation report logs it again, with every
+    other run, into its own recording).
 
     The FMU's model picks MuJoCo's: the paper's model runs against the
     equivalent MJCF, the free-yoke model against the free-yoke MJCF; contact:
     default the cross-check's setting for that model (CROSSCHECK_CONTACT).
 
     mujoco_overrides: parameters given to MuJoCo only, to see that (and how much)
-    the check fails when the two sides do not describe the same robot."""
+    the check fails when the two sides do not describe the same robot.
+    progress: True (a bar on stderr), False or a function of MuJoCo's fraction done."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
@@ -56,8 +67,9 @@ def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None
     # samples and as the maximum over every MuJoCo step of each interval (the summary's)
     in_viewer = report.markdown(scenario, model, p, contact, m, walls, pictures, mujoco_overrides, mj,
                                 viewer=True)
-    rerun_log.log_crosscheck(out / "crosscheck.rrd", {"fmu": fmu, "mujoco": mj}, m["errors"],
-                             mj["slip_speed"], in_viewer, p, title=f"crosscheck {scenario.name}",
-                             separation=SEPARATION_RADII * float(p["R_s"]), slip_speed_max=mj["slip_speed_max"],
-                             tolerances=m["tolerances"], figures={f.stem: f for f in pictures})
-    return result
+    recording = rerun_log.RunRecording(
+        {"fmu": fmu, "mujoco": mj}, m["errors"], mj["slip_speed"], in_viewer, p,
+        separation=SEPARATION_RADII * float(p["R_s"]), slip_speed_max=mj["slip_speed_max"],
+        tolerances=m["tolerances"], figures={f.stem: f for f in pictures})
+    rerun_log.write(out / "crosscheck.rrd", {"": recording}, title=f"crosscheck {scenario.name}")
+    return result, recording

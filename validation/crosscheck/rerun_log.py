@@ -17,6 +17,11 @@ viewer (``spherical-robot view crosscheck.rrd`` or :func:`view`):
 all on the ``sim_time`` duration timeline (seconds), plus a default
 blueprint laying out the 3D view, the summary and one plot per signal.
 
+A run is a :class:`RunRecording` (its inputs checked, its layout, its logging
+under an entity prefix); :func:`write` puts one run at the root of a file, or
+several, each under its prefix (``paper/turning/...``), behind a text they open
+on (the validation report's verdict table, at ``verdicts``).
+
 Written against rerun-sdk 0.41 (``rr.Scalars``, ``rr.SeriesLines``,
 ``rr.TimeColumn``, ``RecordingStream.send_columns``, ``rerun.blueprint``).
 """
@@ -61,6 +66,7 @@ _PALETTE = [(44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
             (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 MAX_3D_FRAMES = 1000
 CROSSCHECK_DIFFERENCE = "MuJoCo - FMU"     # what the discrepancy series are
+COVER = "verdicts"     # the entity of the text a recording of several runs opens on
 
 
 # ---------------------------------------------------------------- rotations
@@ -250,53 +256,58 @@ def view_3d_name(engines, colors=None, offsets=None) -> str:
     return "3D: " + " vs ".join(parts)
 
 
-def make_blueprint(signals=SIGNALS, engines=("fmu", "mujoco"), difference=CROSSCHECK_DIFFERENCE,
-                   slip: bool = True, *, discrepancy_signals=None, discrepancy_ranges=None,
-                   figures=(), slip_title: str | None = None, title_3d: str | None = None) -> rrb.Blueprint:
+def run_layout(signals=SIGNALS, engines=("fmu", "mujoco"), difference=CROSSCHECK_DIFFERENCE,
+               slip: bool = True, *, discrepancy_signals=None, discrepancy_ranges=None,
+               figures=(), slip_title: str | None = None, title_3d: str | None = None,
+               prefix: str = "", name: str | None = None) -> rrb.Horizontal:
     """3D view over the summary (and the figures, in tabs) on the left; a grid of
     plots on the right: one per signal (all engines), one per unit of the
     discrepancies (discrepancy_signals: those logged, default signals), one with
     the slip speed (slip: MuJoCo's slip is in the recording).
     discrepancy_ranges: {unit: (lo, hi)}, the y range of that view (room for the legend);
-    figures: the names of the images logged under figures/."""
-    plots = [rrb.TimeSeriesView(origin=f"signals/{s}", name=_signal_view_name(s)) for s in signals]
+    figures: the names of the images logged under figures/. prefix: the run's
+    entity path ("" or e.g. "paper/turning/"), name: the container's (a tab's) title."""
+    plots = [rrb.TimeSeriesView(origin=f"{prefix}signals/{s}", name=_signal_view_name(s)) for s in signals]
     for unit, group in discrepancy_groups(signals if discrepancy_signals is None else discrepancy_signals).items():
         rng = (discrepancy_ranges or {}).get(unit)
         plots.append(rrb.TimeSeriesView(
-            origin="discrepancy", name=discrepancy_view_name(difference, unit),
-            contents=[f"+ /discrepancy/{s}/**" for s in group],
+            origin=f"{prefix}discrepancy", name=discrepancy_view_name(difference, unit),
+            contents=[f"+ /{prefix}discrepancy/{s}/**" for s in group],
             axis_y=rrb.ScalarAxis(range=rng) if rng else None,
             plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)))
     if slip:
-        plots.append(rrb.TimeSeriesView(origin="mujoco/slip_speed", name=slip_title or slip_view_name(None, False)))
-    report = rrb.TextDocumentView(origin="summary", name="summary")
+        plots.append(rrb.TimeSeriesView(origin=f"{prefix}mujoco/slip_speed",
+                                        name=slip_title or slip_view_name(None, False)))
+    report = rrb.TextDocumentView(origin=f"{prefix}summary", name="summary")
     if figures:
-        report = rrb.Tabs(report, *[rrb.Spatial2DView(origin=f"figures/{f}", name=f"figure: {f}") for f in figures])
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name=title_3d or view_3d_name(engines),
-                                  line_grid=rrb.LineGrid3D(visible=False)),
-                report,
-                row_shares=[3, 2],
-            ),
-            rrb.Grid(*plots, grid_columns=2),
-            column_shares=[2, 3],
+        report = rrb.Tabs(report, *[rrb.Spatial2DView(origin=f"{prefix}figures/{f}", name=f"figure: {f}")
+                                    for f in figures])
+    return rrb.Horizontal(
+        rrb.Vertical(
+            rrb.Spatial3DView(origin=f"{prefix}world", name=title_3d or view_3d_name(engines),
+                              line_grid=rrb.LineGrid3D(visible=False)),
+            report,
+            row_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=TIMELINE),
-        collapse_panels=False,
+        rrb.Grid(*plots, grid_columns=2),
+        column_shares=[2, 3], name=name,
     )
+
+
+def _blueprint(contents) -> rrb.Blueprint:
+    return rrb.Blueprint(contents, rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
+
+
+def make_blueprint(*args, **kwargs) -> rrb.Blueprint:
+    """The blueprint of a recording of one run: run_layout's (same arguments)."""
+    return _blueprint(run_layout(*args, **kwargs))
 
 
 # ---------------------------------------------------------------- logging
 
-def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarray],
-                   slip_speed: np.ndarray, summary_markdown: str, params: dict,
-                   title: str = "crosscheck", *, separation: float = 0.0,
-                   max_frames: int = MAX_3D_FRAMES, signals=SIGNALS,
-                   difference: str = CROSSCHECK_DIFFERENCE, slip_speed_max: np.ndarray | None = None,
-                   tolerances: dict | None = None, figures: dict | None = None) -> Path:
-    """Write the cross-check as a Rerun recording at path and return the path.
+class RunRecording:
+    """One run as a recording shows it: its entities (`log`, under an entity prefix)
+    and its layout (`layout`); the inputs are checked when it is made.
 
     runs: {"fmu": run, "mujoco": run}, trajectories (or mappings with "time")
     on one grid with phi, theta, psi, beta, X, Z, psi_dot, ... (radians,
@@ -318,45 +329,60 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
     figures/<name>. Relative image links are left out of the logged summary (the
     viewer cannot resolve them).
     """
-    path = Path(path)
-    runs = _check_inputs(runs, errors, slip_speed, params, signals)
-    t = next(iter(runs.values())).time
-    if slip_speed_max is not None and np.shape(slip_speed_max) != t.shape:
-        raise ValueError(f"log_crosscheck: slip_speed_max has shape {np.shape(slip_speed_max)}, expected {t.shape}")
-    tolerances = dict(tolerances or {})
-    figures = {str(k): Path(v) for k, v in (figures or {}).items()}
-    sample_dt = float(t[1] - t[0]) if len(t) > 1 else None
-    R_s, R_p = float(params["R_s"]), float(params["R_p"])
-    engines = list(runs)
-    colors = _engine_colors(engines)
-    offsets = {e: np.array([0.0, 0.0, i * separation]) for i, e in enumerate(engines)}
-    ordered = [s for s in signals if s in errors] + [s for s in errors if s not in signals]
-    ranges = {}
-    for unit, group in discrepancy_groups(ordered).items():
-        k = DISPLAY.get(group[0], ("SI", 1.0))[1]
-        big = max([float(np.max(np.abs(errors[s]))) * k for s in group]
-                  + [tolerances[s] * k for s in group if s in tolerances] + [1e-12])
-        # the data and the tolerance lines in the lower 55 %, the legend (top left) above them
-        ranges[unit] = (-1.1 * big, 1.1 * big * 1.45 / 0.55)
-    path.parent.mkdir(parents=True, exist_ok=True)
 
-    rec = rr.RecordingStream("spherical_robot_crosscheck", recording_id=uuid.uuid4())
-    try:
-        # the blueprint goes into the same file, as a store of kind "blueprint"
-        blueprint = make_blueprint(signals, engines, difference, slip=slip_speed is not None,
-                                   discrepancy_signals=ordered, discrepancy_ranges=ranges,
-                                   figures=list(figures),
-                                   slip_title=slip_view_name(sample_dt, slip_speed_max is not None),
-                                   title_3d=view_3d_name(engines, colors, offsets))
-        rec.save(path, default_blueprint=blueprint)
-        rec.send_recording_name(title)
+    def __init__(self, runs: dict[str, Trajectory], errors: dict[str, np.ndarray],
+                 slip_speed: np.ndarray, summary_markdown: str, params: dict, *, separation: float = 0.0,
+                 max_frames: int = MAX_3D_FRAMES, signals=SIGNALS,
+                 difference: str = CROSSCHECK_DIFFERENCE, slip_speed_max: np.ndarray | None = None,
+                 tolerances: dict | None = None, figures: dict | None = None):
+        runs = _check_inputs(runs, errors, slip_speed, params, signals)
+        t = next(iter(runs.values())).time
+        if slip_speed_max is not None and np.shape(slip_speed_max) != t.shape:
+            raise ValueError(f"log_crosscheck: slip_speed_max has shape {np.shape(slip_speed_max)}, expected {t.shape}")
+        tolerances = dict(tolerances or {})
+        figures = {str(k): Path(v) for k, v in (figures or {}).items()}
+        sample_dt = float(t[1] - t[0]) if len(t) > 1 else None
+        R_s, R_p = float(params["R_s"]), float(params["R_p"])
+        engines = list(runs)
+        colors = _engine_colors(engines)
+        offsets = {e: np.array([0.0, 0.0, i * separation]) for i, e in enumerate(engines)}
+        ordered = [s for s in signals if s in errors] + [s for s in errors if s not in signals]
+        ranges = {}
+        for unit, group in discrepancy_groups(ordered).items():
+            k = DISPLAY.get(group[0], ("SI", 1.0))[1]
+            big = max([float(np.max(np.abs(errors[s]))) * k for s in group]
+                      + [tolerances[s] * k for s in group if s in tolerances] + [1e-12])
+            # the data and the tolerance lines in the lower 55 %, the legend (top left) above them
+            ranges[unit] = (-1.1 * big, 1.1 * big * 1.45 / 0.55)
+        self.runs, self.errors, self.t, self.signals, self.engines, self.ordered = (
+            runs, errors, t, signals, engines, ordered)
+        self.tolerances, self.colors, self.offsets, self.difference = tolerances, colors, offsets, difference
+        self.slip_speed, self.slip_speed_max, self.sample_dt = slip_speed, slip_speed_max, sample_dt
+        self.R_s, self.R_p, self.max_frames, self.figures = R_s, R_p, max_frames, figures
+        self.summary_markdown, self.ranges = summary_markdown, ranges
+
+    def layout(self, prefix: str = "", name: str | None = None) -> rrb.Horizontal:
+        """The run's views, their entities under prefix (as logged by `log`)."""
+        return run_layout(self.signals, self.engines, self.difference, slip=self.slip_speed is not None,
+                          discrepancy_signals=self.ordered, discrepancy_ranges=self.ranges,
+                          figures=list(self.figures),
+                          slip_title=slip_view_name(self.sample_dt, self.slip_speed_max is not None),
+                          title_3d=view_3d_name(self.engines, self.colors, self.offsets), prefix=prefix, name=name)
+
+    def log(self, rec: rr.RecordingStream, prefix: str = "") -> None:
+        """Log the run into rec, every entity under prefix ("" or e.g. "paper/turning/")."""
+        runs, errors, t, signals, engines, ordered = (self.runs, self.errors, self.t, self.signals,
+                                                      self.engines, self.ordered)
+        tolerances, colors, offsets, difference = self.tolerances, self.colors, self.offsets, self.difference
+        slip_speed, slip_speed_max, sample_dt = self.slip_speed, self.slip_speed_max, self.sample_dt
+        R_s, R_p, max_frames, figures = self.R_s, self.R_p, self.max_frames, self.figures
         times = rr.TimeColumn(TIMELINE, duration=seconds_to_ns(t))
 
         # --- time series, one column each
         for s in signals:
             unit, k = DISPLAY[s]
             for e in [e for e in engines if s in runs[e]]:
-                entity = f"signals/{s}/{e}"
+                entity = f"{prefix}signals/{s}/{e}"
                 wide = e == engines[0] and len(engines) > 1
                 rec.log(entity, rr.SeriesLines(names=f"{_engine_label(e)} {s} [{unit}]"
                                                + (" (wide)" if wide else ""),
@@ -368,7 +394,7 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
         ends = rr.TimeColumn(TIMELINE, duration=seconds_to_ns([t[0], t[-1]]))
         for i, s in enumerate(ordered):
             unit, k = DISPLAY.get(s, ("SI", 1.0))
-            entity = f"discrepancy/{s}"
+            entity = f"{prefix}discrepancy/{s}"
             color = _PALETTE[i % len(_PALETTE)]
             rec.log(entity, rr.SeriesLines(names=f"{s} {difference} [{unit}]", colors=color,
                                            widths=NARROW_LINE, aggregation_policy="MinMax"), static=True)
@@ -385,29 +411,29 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
                                      columns=rr.Scalars.columns(scalars=[sign * tolerances[s] * k] * 2),
                                      strict=True)
         if slip_speed_max is not None:
-            rec.log("mujoco/slip_speed/interval_max",
+            rec.log(prefix + "mujoco/slip_speed/interval_max",
                     rr.SeriesLines(names=f"max over every MuJoCo step of each "
                                    f"{(sample_dt or 0) * 1e3:g} ms interval [m/s]",
                                    colors=SLIP_MAX_COLOR, widths=WIDE_LINE / 2, aggregation_policy="Max"),
                     static=True)
-            rec.send_columns("mujoco/slip_speed/interval_max", indexes=[times],
+            rec.send_columns(prefix + "mujoco/slip_speed/interval_max", indexes=[times],
                              columns=rr.Scalars.columns(scalars=np.asarray(slip_speed_max, float)),
                              strict=True)
         if slip_speed is not None:
-            rec.log("mujoco/slip_speed/sample",
+            rec.log(prefix + "mujoco/slip_speed/sample",
                     rr.SeriesLines(names=f"at the {(sample_dt or 0) * 1e3:g} ms samples [m/s]",
                                    colors=ENGINE_COLORS["mujoco"], widths=NARROW_LINE, aggregation_policy="Max"),
                     static=True)
-            rec.send_columns("mujoco/slip_speed/sample", indexes=[times],
+            rec.send_columns(prefix + "mujoco/slip_speed/sample", indexes=[times],
                              columns=rr.Scalars.columns(scalars=np.asarray(slip_speed, float)),
                              strict=True)
 
         # --- 3D scene
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
+        rec.log(f"{prefix}world", rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
         all_x = np.concatenate([np.asarray(runs[e]["X"]) + offsets[e][0] for e in engines])
         all_z = np.concatenate([np.asarray(runs[e]["Z"]) + offsets[e][2] for e in engines])
         grid, _ = _ground_grid(all_x, all_z, margin=2 * max(R_s, R_p))
-        rec.log("world/ground", rr.LineStrips3D(grid, colors=(120, 120, 120),
+        rec.log(f"{prefix}world/ground", rr.LineStrips3D(grid, colors=(120, 120, 120),
                                                 radii=rr.components.Radius.ui_points(0.75)), static=True)
         idx = frame_indices(len(t), max_frames)
         frame_times = rr.TimeColumn(TIMELINE, duration=seconds_to_ns(t[idx]))
@@ -416,7 +442,7 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
             run = {k: np.asarray(runs[e][k], dtype=float) for k in STATES}
             alpha = np.asarray(runs[e][YOKE_PITCH], dtype=float)[idx] if YOKE_PITCH in runs[e] else 0.0
             c = colors[e]
-            base = f"world/{e}"
+            base = f"{prefix}world/{e}"
             rec.log(base, rr.Transform3D(translation=offsets[e]), static=True)
             # the contact point's path on the ground (every sample, static)
             contact = np.stack([run["X"], np.zeros_like(run["X"]), run["Z"]], -1)
@@ -458,15 +484,51 @@ def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarr
                              columns=rr.Transform3D.columns(translation=translation), strict=True)
 
         # --- the report
-        rec.log("summary", rr.TextDocument(viewer_markdown(summary_markdown), media_type=rr.MediaType.MARKDOWN),
+        rec.log(f"{prefix}summary", rr.TextDocument(viewer_markdown(self.summary_markdown), media_type=rr.MediaType.MARKDOWN),
                 static=True)
         for name, png in figures.items():
-            rec.log(f"figures/{name}", rr.EncodedImage(path=png), static=True)
+            rec.log(f"{prefix}figures/{name}", rr.EncodedImage(path=png), static=True)
+
+
+def write(path, runs: dict[str, RunRecording], title: str, cover: str | None = None) -> Path:
+    """One recording at path holding runs, {entity prefix: run}, and return the path.
+    A single run at the root (prefix "") opens on its layout; otherwise each run's
+    entities lie under its prefix (e.g. "paper/turning/") and the recording opens on
+    the markdown `cover` (at COVER) in a tab beside a tab per run, named by its prefix."""
+    path = Path(path)
+    if not runs:
+        raise ValueError("rerun_log.write: no runs given")
+    if list(runs) == [""] and cover is None:
+        contents = runs[""].layout()
+    else:
+        if "" in runs or cover is None:
+            raise ValueError("rerun_log.write: several runs need a prefix each and a cover")
+        contents = rrb.Tabs(rrb.TextDocumentView(origin=COVER, name=COVER),
+                            *[run.layout(prefix, name=prefix.strip("/").replace("/", " / "))
+                              for prefix, run in runs.items()], active_tab=0)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = rr.RecordingStream("spherical_robot_crosscheck", recording_id=uuid.uuid4())
+    try:
+        # the blueprint goes into the same file, as a store of kind "blueprint"
+        rec.save(path, default_blueprint=_blueprint(contents))
+        rec.send_recording_name(title)
+        if cover is not None:
+            rec.log(COVER, rr.TextDocument(viewer_markdown(cover), media_type=rr.MediaType.MARKDOWN), static=True)
+        for prefix, run in runs.items():
+            run.log(rec, prefix)
         rec.flush()
     finally:
         # closes the file sink: writes the footer (chunk manifest) and closes the file
         rec.disconnect()
     return path
+
+
+def log_crosscheck(path, runs: dict[str, Trajectory], errors: dict[str, np.ndarray],
+                   slip_speed: np.ndarray, summary_markdown: str, params: dict,
+                   title: str = "crosscheck", **options) -> Path:
+    """Write one run as a Rerun recording at path and return the path; the
+    arguments but path and title are RunRecording's."""
+    return write(path, {"": RunRecording(runs, errors, slip_speed, summary_markdown, params, **options)}, title)
 
 
 # ---------------------------------------------------------------- viewing

@@ -12,16 +12,20 @@ SAMPLE_DT = 0.01
 
 
 class ProgressBar:
-    def __init__(self, label: str, stream=sys.stderr, width: int = 40):
-        self.label, self.stream, self.width, self.last = label, stream, width, -1
+    """A text bar on one line of stderr: `label [#####.....]  50.0 % detail`."""
 
-    def __call__(self, fraction: float) -> None:
+    def __init__(self, label: str, stream=sys.stderr, width: int = 40):
+        self.label, self.stream, self.width, self.last = label, stream, width, None
+
+    def __call__(self, fraction: float, detail: str = "") -> None:
         filled = int(round(self.width * min(max(fraction, 0.0), 1.0)))
-        if filled == self.last:
+        if (filled, detail) == self.last:
             return
-        self.last = filled
+        width = len(self.last[1]) if self.last else 0
+        self.last = filled, detail
+        # the spaces wipe a longer detail of the line before
         self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{100 * fraction:5.1f} %")
+                          f"{100 * fraction:5.1f} % {detail:<{width}}")
         if fraction >= 1.0:
             self.stream.write("\n")
         self.stream.flush()
@@ -31,13 +35,14 @@ def run_engines(fmu_path, scenario: Scenario, params: dict, *,
                 contact: mujoco_engine.ContactSettings | None = None, progress=True,
                 mujoco_overrides: dict | None = None):
     """(FMU trajectory, MuJoCo trajectory, wall times): MuJoCo runs the MJCF of
-    the FMU's model. contact: default the cross-check's for that model.
+    the FMU's model. contact: default the cross-check's for that model. progress:
+    True (a bar on stderr), False, or a function of MuJoCo's fraction done.
     mujoco_overrides: parameters given to MuJoCo only, over `params`."""
     model = fmu_engine.model_of(fmu_path)
     t0 = time.perf_counter()
     fmu = fmu_engine.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
     fmu_wall = time.perf_counter() - t0
-    bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress else None
+    bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress is True else (progress or None)
     t0 = time.perf_counter()
     mj = mujoco_engine.simulate_scenario(scenario, {**params, **(mujoco_overrides or {})}, model=model,
                                          contact=contact, sample_dt=SAMPLE_DT, progress=bar)

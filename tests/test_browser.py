@@ -1,0 +1,261 @@
+"""The reports in a real browser: headless Chromium (Debian's `chromium`, software
+rendering) opens (a) a cross-check recording served by the Rerun viewer's own web
+server, bound to 127.0.0.1, and (b) the validation report's index.html. Each takes a
+screenshot and fails on an error the page reports, on a blank page, on a view of the
+blueprint the viewer does not show (read from the viewer's own state), on a broken
+image. Chromium missing skips, naming the package, except where .ci/run installed it
+(SR_REQUIRE_BROWSER=1). SR_SCREENSHOT_DIR=DIR keeps a small copy of each screenshot
+there (the README's: SR_SCREENSHOT_DIR=docs/img)."""
+import os
+import re
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from PIL import Image, ImageChops, ImageStat
+from rrd_reading import Recording
+
+import browser
+from spherical_robot import cli
+from spherical_robot.crosscheck import rerun_log
+
+pytestmark = pytest.mark.slow
+
+SHORT = "straight"
+LOOPBACK = "127.0.0.1"
+# every host but this machine unresolvable: the page behaves the same with or without a
+# network (the viewer's web fonts and its examples list are not fetched)
+OFFLINE = f"--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE {LOOPBACK}"
+VIEWER_TIMEOUT = 150.0      # s: the viewer's wasm loads, then the recording streams in (software GL)
+SETTLED = 1e-3             # fraction of changed pixels under which two screenshots show the same
+BLANK_SPREAD = 4.0          # grey-level standard deviation below which a screenshot is blank
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    binary = browser.executable()
+    if not binary:
+        why = f"no Chromium (install the Debian package `{browser.PACKAGE}`)"
+        if os.environ.get("SR_REQUIRE_BROWSER") == "1":
+            pytest.fail(f"SR_REQUIRE_BROWSER=1 but {why}")
+        pytest.skip(why)
+    return binary
+
+
+@pytest.fixture(scope="module")
+def report(fmu_dir, tmp_path_factory):
+    """The validation report of the short scenario, both models."""
+    out = tmp_path_factory.mktemp("report")
+    assert cli.main(["report", "--out", str(out), "--fmu-dir", str(fmu_dir), "--scenario", SHORT]) == 0
+    return out
+
+
+def keep(screenshot: Path, name: str) -> None:
+    """A small copy under $SR_SCREENSHOT_DIR, if set (the README's screenshots)."""
+    folder = os.environ.get("SR_SCREENSHOT_DIR")
+    if folder:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        image = Image.open(screenshot).convert("RGB")
+        image.thumbnail((1200, 1200))
+        image.quantize(colors=128).save(Path(folder) / name, optimize=True)
+
+
+def changed(a: Image.Image, b: Image.Image) -> float:
+    """The fraction of pixels that differ between two grey-level pictures of one size."""
+    histogram = ImageChops.difference(a, b).point(lambda v: 255 if v > 8 else 0).histogram()
+    return histogram[255] / (a.width * a.height)
+
+
+def assert_not_blank(screenshot: Path) -> None:
+    spread = ImageStat.Stat(Image.open(screenshot).convert("L")).stddev[0]
+    assert spread > BLANK_SPREAD, f"{screenshot}: the page is blank (grey-level spread {spread:.2f})"
+
+
+def page_errors(page: browser.Chromium) -> list[str]:
+    """The page's errors but those of the offline resources: a failed load of a host other
+    than this machine, and as many `Failed to fetch` errors as there were such loads."""
+    errors = page.errors()
+    offline = [e for e in errors if e.startswith("log: Failed to load resource")
+               and not re.search(rf"\((https?://{re.escape(LOOPBACK)}[:/]|file:)", e)]
+    fetches = [e for e in errors if e.startswith("console.error: TypeError: Failed to fetch")]
+    return [e for e in errors if e not in offline and e not in fetches[:len(offline)]]
+
+
+# ---------------------------------------------------------------- the viewer's state
+
+def _varint(data: bytes, i: int):
+    shift = value = 0
+    while True:
+        byte = data[i]
+        i += 1
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if not byte & 0x80:
+            return value, i
+
+
+def protobuf_messages(data: bytes):
+    """Every (sub)message of a protobuf encoding, as the list of its UTF-8 string fields
+    (the viewer state's schema is not needed: a view is a message holding its name and
+    origin). Bytes that do not parse as a message count as a string only."""
+    found, strings, i = [], [], 0
+    while i < len(data):
+        key, i = _varint(data, i)
+        wire = key & 7
+        if wire == 0:
+            _, i = _varint(data, i)
+        elif wire in (1, 5):
+            i += 8 if wire == 1 else 4
+        elif wire == 2:
+            n, i = _varint(data, i)
+            field, i = data[i:i + n], i + n
+            try:
+                strings.append(field.decode())
+            except UnicodeDecodeError:
+                pass
+            try:
+                found += protobuf_messages(field)
+            except (IndexError, ValueError):
+                pass
+        else:
+            raise ValueError(f"wire type {wire}")
+        if i > len(data):
+            raise ValueError("truncated")
+    return [strings] + found
+
+
+def viewer_views(page: browser.Chromium) -> list[list[str]]:
+    state = page.evaluate("window._handle ? Array.from(window._handle.viewer_state()) : null", timeout=90)
+    return protobuf_messages(bytes(state)) if state else []
+
+
+def missing_views(messages, expected) -> list[str]:
+    """The (name, origin) pairs of expected that no message of the viewer state holds."""
+    return [name for name, origin in expected
+            if not any(name in m and f"/{origin}" in m for m in messages)]
+
+
+# ---------------------------------------------------------------- processes
+
+def group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
+class Server:
+    """`rerun FILE --serve-web` bound to 127.0.0.1 on free ports; stop() ends it and its
+    process group (the `rerun` on PATH is a Python script that starts the viewer binary)."""
+
+    def __init__(self, recording: Path):
+        self.process = subprocess.Popen(
+            [rerun_log.rerun_executable(), str(recording), "--serve-web", "--bind", LOOPBACK,
+             "--web-viewer-port", "0", "--port", "0"],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            start_new_session=True)
+        self.lines, self.url, self.grpc = [], None, None
+        found = threading.Event()
+
+        def read():
+            for line in self.process.stderr:
+                line = re.sub(r"\x1b\[[0-9;]*m", "", line).rstrip()     # no colours
+                self.lines.append(line)
+                if m := re.search(r"connect at (http://\S+)", line):
+                    self.url = m[1]
+                if m := re.search(r"Listening for gRPC connections on (\S+)", line):
+                    self.grpc = m[1].rstrip(".")
+                if self.url and self.grpc:
+                    found.set()
+        threading.Thread(target=read, daemon=True).start()
+        if not found.wait(60):
+            self.stop()
+            raise RuntimeError(f"the Rerun web viewer did not start: {self.lines[-10:]}")
+
+    def stop(self):
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            if group_alive(self.process.pid):
+                os.killpg(self.process.pid, sig)
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                continue
+            deadline = time.monotonic() + 10
+            while group_alive(self.process.pid) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            if not group_alive(self.process.pid):
+                return
+
+
+# ---------------------------------------------------------------- the checks
+
+def test_the_recording_in_the_web_viewer(chromium, report, tmp_path):
+    recording = report / "paper" / SHORT / "crosscheck.rrd"
+    views, _, _ = Recording(recording).blueprint()
+    expected = [(v["ViewBlueprint:display_name"][0], v["ViewBlueprint:space_origin"][0]) for v in views.values()
+                if not v["ViewBlueprint:space_origin"][0].startswith("figures/")]   # those are hidden tabs
+    assert len(expected) >= 10
+    server = Server(recording)
+    try:
+        # both servers on this machine only: what the server printed, and what listens
+        assert re.match(rf"http://{re.escape(LOOPBACK)}:\d+\?url=", server.url), server.url
+        assert re.fullmatch(rf"{re.escape(LOOPBACK)}:\d+", server.grpc), server.grpc
+        url = server.url.replace("localhost", LOOPBACK) + "&renderer=webgl"
+        with browser.Chromium(chromium, extra_flags=(OFFLINE,)) as page:
+            page.navigate(url)
+            deadline = time.monotonic() + VIEWER_TIMEOUT
+            missing = [name for name, _ in expected]
+            while missing and time.monotonic() < deadline:
+                time.sleep(2)
+                missing = missing_views(viewer_views(page), expected)
+            assert not missing, f"views of the blueprint the viewer does not show: {missing}"
+            # the data: the picture settles once every chunk has arrived and is drawn
+            # (the top bar, which shows the latency, is left out)
+            shot, before = tmp_path / "viewer.png", None
+            while time.monotonic() < deadline:
+                page.screenshot(shot)
+                now = Image.open(shot).convert("L")
+                now = now.crop((0, 40, now.width, now.height))
+                if before is not None and changed(before, now) < SETTLED:
+                    break
+                before = now
+                time.sleep(3)
+            else:
+                pytest.fail(f"the viewer's picture did not settle within {VIEWER_TIMEOUT:.0f} s")
+            assert page.evaluate("window._handle.has_panicked()") is False, \
+                page.evaluate("window._handle.panic_message()")
+            assert page_errors(page) == []
+            assert_not_blank(shot)
+            keep(shot, "web_viewer.png")
+    finally:
+        server.stop()
+    assert not group_alive(server.process.pid)
+
+
+def broken_images(page: browser.Chromium) -> list[str]:
+    page.wait_for("document.readyState === 'complete' && Array.from(document.images).every(i => i.complete)", 30)
+    return page.evaluate("Array.from(document.images).filter(i => i.naturalWidth === 0).map(i => i.alt)")
+
+
+def test_the_html_report_in_the_browser(chromium, report, tmp_path):
+    with browser.Chromium(chromium, width=1280, height=1100, extra_flags=(OFFLINE,)) as page:
+        # the check itself: a page with a missing image is caught
+        bad = tmp_path / "bad.html"
+        bad.write_text('<html><body><p>x</p><img alt="missing" src="nothing.png"></body></html>')
+        page.navigate(bad.as_uri())
+        assert broken_images(page) == ["missing"]
+        page.navigate((report / "index.html").as_uri())
+        assert broken_images(page) == []
+        figures = (report / "index.md").read_text().count("![")
+        assert figures >= 2 and page.evaluate("document.images.length") == figures
+        assert page.evaluate("Array.from(document.images).every(i => i.src.startsWith('data:image/png'))")
+        assert "PASS" in page.evaluate("document.querySelector('table').innerText")
+        shot = page.screenshot(tmp_path / "report.png")
+        errors = [e for e in page_errors(page) if "nothing.png" not in e]
+        assert errors == []
+    assert_not_blank(shot)
+    keep(shot, "html_report.png")

@@ -1,0 +1,153 @@
+"""`spherical-robot report`: every scenario of the cross-check for the chosen models, one
+verdict table (index.md, index.html) that matches each run's metrics.json, one recording
+(validation.rrd) with every run under its own entity path opening on the verdict table,
+and exit status 1 when a run fails. The fast tests run one short scenario for both models,
+the free-yoke model's run made to fail by a tolerance tightened for the test."""
+import base64
+import json
+import math
+import re
+
+import pytest
+import rerun.blueprint as rrb
+from rrd_reading import Recording
+
+from spherical_robot import cli
+from spherical_robot.codegen import interface
+from spherical_robot.crosscheck import html, metrics, overview
+from spherical_robot.scenarios import SCENARIOS
+
+SHORT = "straight"
+TIGHT_X = 1e-7          # m: the free-yoke model's X tolerance for the failing run
+# display units of the table, stated here rather than taken from the module
+TO_SI = {"deg": math.pi / 180, "cm": 0.01, "rad/s": 1.0}
+
+
+@pytest.fixture(scope="module")
+def failing_report(fmu_dir, tmp_path_factory):
+    """The short scenario for both models, the free-yoke run held to a tolerance it cannot meet."""
+    out = tmp_path_factory.mktemp("report")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setitem(metrics.MODEL_TOLERANCES, "free_yoke", {**metrics.MODEL_TOLERANCES["free_yoke"], "X": TIGHT_X})
+        code = cli.main(["report", "--out", str(out), "--fmu-dir", str(fmu_dir), "--scenario", SHORT])
+    return code, out
+
+
+def table_rows(index: str) -> list[list[str]]:
+    lines = [line for line in index.split("## Verdicts", 1)[1].split("\n") if line.startswith("|")]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    return header, [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
+
+
+def parse_value(text: str) -> tuple[float, float]:
+    """'0.0123 deg' -> (value in SI, half a unit of its last digit in SI)."""
+    number, unit = text.split()
+    decimals = len(number.split(".")[1]) if "." in number else 0
+    return float(number) * TO_SI[unit], 0.5 * 10 ** -decimals * TO_SI[unit]
+
+
+def test_a_failing_run_fails_the_report(failing_report):
+    code, out = failing_report
+    assert code == 1
+    assert json.loads((out / "paper" / SHORT / "metrics.json").read_text())["passed"] is True
+    written = json.loads((out / "free-yoke" / SHORT / "metrics.json").read_text())
+    assert written["passed"] is False and written["checks"]["X"] is False
+    assert written["tolerances"]["X"] == TIGHT_X
+
+
+def test_the_table_matches_each_runs_metrics(failing_report):
+    _, out = failing_report
+    header, rows = table_rows((out / "index.md").read_text())
+    assert [r[:2] for r in rows] == [[f"[{SHORT}](#{SHORT}-{m})", m] for m in ("paper", "free-yoke")]
+    signals = [h.split()[0] for h in header[2:-3]]
+    assert set(signals) == set(metrics.MODEL_TOLERANCES["free_yoke"])
+    for row in rows:
+        model = row[1]
+        written = json.loads((out / model / SHORT / "metrics.json").read_text())
+        assert written["model"] == interface.model(model).key and written["scenario"] == SHORT
+        for signal, text in zip(signals, row[2:-3]):
+            if signal not in written["tolerances"]:
+                assert text == "n/a"
+                continue
+            fail = text.startswith("**")
+            error_text, tol_text = re.split(r" <= | > ", text.strip("*").removesuffix(" FAIL"))
+            error, half = parse_value(error_text)
+            assert abs(error - written["max_abs_error"][signal]) <= half * (1 + 1e-9), (model, signal, text)
+            tol, half = parse_value(tol_text)
+            assert abs(tol - written["tolerances"][signal]) <= half * (1 + 1e-9) or signal == "X" and fail
+            assert fail == (not written["checks"][signal])
+        slip, energy, verdict = row[-3:]
+        assert float(slip) == pytest.approx(written["max_slip_speed"], rel=5e-4)
+        mj, fmu = (float(v) for v in energy.split(" / "))
+        assert mj == pytest.approx(written["mujoco_energy_drift"], rel=5e-4)
+        assert fmu == pytest.approx(written["fmu_energy_drift"], rel=5e-4)
+        assert verdict == ("PASS" if written["passed"] else "**FAIL**")
+
+
+def test_each_run_has_its_section_figures_and_files(failing_report):
+    _, out = failing_report
+    index = (out / "index.md").read_text()
+    for model in ("paper", "free-yoke"):
+        assert f"## {SHORT}: {model}" in index
+        for name in ("report.md", "metrics.json", "crosscheck.rrd", "eight_panels.png", "discrepancy.png"):
+            assert f"]({model}/{SHORT}/{name})" in index
+            assert (out / model / SHORT / name).stat().st_size > 500
+
+
+def test_the_html_page_is_self_contained(failing_report):
+    _, out = failing_report
+    page = (out / "index.html").read_text()
+    sources = re.findall(r'<img [^>]*src="([^"]+)"', page)
+    assert len(sources) == 4
+    for src in sources:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
+    assert page.count("<tr>") == 3 and "<strong>" in page
+    assert "|---" not in page and "![" not in page and "](" not in page
+    assert f'id="{SHORT}-free-yoke"' in page and f'href="#{SHORT}-free-yoke"' in page
+
+
+def test_one_recording_holds_every_run_and_opens_on_the_verdicts(failing_report):
+    _, out = failing_report
+    rec = Recording(out / "validation.rrd")
+    assert len(rec.recordings) == 1 and len(rec.blueprints) == 1
+    entities = rec.entities()
+    for model in ("paper", "free-yoke"):
+        for entity in ("signals/phi/fmu", "discrepancy/X", "world/mujoco/hull", "summary", "figures/eight_panels"):
+            assert f"/{model}/{SHORT}/{entity}" in entities, (model, entity)
+    cover = rec.static["/verdicts"]["TextDocument:text"][0]
+    assert "| straight | paper |" in cover and "**FAIL**" in cover
+    assert not re.search(r"\]\((?![a-z][a-z0-9+.-]*:)", cover)          # no relative link or image
+    views, containers, _ = rec.blueprint()
+    tabs = [c for c in containers.values()
+            if c["ContainerBlueprint:container_kind"] == [rrb.components.ContainerKind.Tabs.value]
+            and c.get("ContainerBlueprint:active_tab")]
+    (top,) = [c for c in tabs if views.get(c["ContainerBlueprint:active_tab"][0], {}).get(
+        "ViewBlueprint:space_origin") == ["verdicts"]]
+    names = [containers[k]["ContainerBlueprint:display_name"][0] for k in top["ContainerBlueprint:contents"][1:]]
+    assert names == [f"{m} / {SHORT}" for m in ("paper", "free-yoke")]
+    origins = {v["ViewBlueprint:space_origin"][0] for v in views.values()}
+    assert {f"{m}/{SHORT}/world" for m in ("paper", "free-yoke")} <= origins
+
+
+def test_the_report_refuses_what_it_cannot_run(tmp_path, all_fmus):
+    with pytest.raises(ValueError, match="free_yoke"):
+        overview.report({"paper": all_fmus["paper"][3]}, tmp_path, ["free_yoke"], progress=False)
+    assert cli.main(["report", "--out", str(tmp_path), "--fmu-dir", str(tmp_path / "none")]) == 2
+    with pytest.raises(SystemExit):
+        cli.main(["report", "--model", "both"])
+
+
+def test_html_refuses_markdown_it_does_not_render(tmp_path):
+    with pytest.raises(ValueError, match="does not render"):
+        html.page("# T\n\n> a quote\n", tmp_path, "t")
+    assert "<em>x</em>" in html.page("*x*\n", tmp_path, "t")
+
+
+@pytest.mark.slow
+def test_the_whole_report_passes(fmu_dir, tmp_path):
+    """Every scenario for every model: the cross-check's bar holds in each run."""
+    assert cli.main(["report", "--out", str(tmp_path), "--fmu-dir", str(fmu_dir)]) == 0
+    _, rows = table_rows((tmp_path / "index.md").read_text())
+    assert len(rows) == len(SCENARIOS) * len(interface.MODELS)
+    assert all(r[-1] == "PASS" for r in rows)
