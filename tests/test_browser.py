@@ -29,7 +29,7 @@ LOOPBACK = "127.0.0.1"
 # every host but this machine unresolvable: the page behaves the same with or without a
 # network (the viewer's web fonts and its examples list are not fetched)
 OFFLINE = f"--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE {LOOPBACK}"
-VIEWER_TIMEOUT = 150.0      # s: the viewer's wasm loads, then the recording streams in (software GL)
+VIEWER_TIMEOUT = 180.0      # s: the viewer's wasm loads, then the recording streams in (software GL)
 SETTLED = 1e-3             # fraction of changed pixels under which two screenshots show the same
 BLANK_SPREAD = 4.0          # grey-level standard deviation below which a screenshot is blank
 
@@ -196,9 +196,9 @@ class Server:
 def test_the_recording_in_the_web_viewer(chromium, report, tmp_path):
     recording = report / "paper" / SHORT / "crosscheck.rrd"
     views, _, _ = Recording(recording).blueprint()
-    expected = [(v["ViewBlueprint:display_name"][0], v["ViewBlueprint:space_origin"][0]) for v in views.values()
-                if not v["ViewBlueprint:space_origin"][0].startswith("figures/")]   # those are hidden tabs
-    assert len(expected) >= 10
+    # every view, the figures' too (tabs behind the summary: the state lists them as well)
+    expected = [(v["ViewBlueprint:display_name"][0], v["ViewBlueprint:space_origin"][0]) for v in views.values()]
+    assert len(expected) >= 12
     server = Server(recording)
     try:
         # both servers on this machine only: what the server printed, and what listens

@@ -59,13 +59,14 @@ def test_the_table_matches_each_runs_metrics(failing_report):
     _, out = failing_report
     header, rows = table_rows((out / "index.md").read_text())
     assert [r[:2] for r in rows] == [[f"[{SHORT}](#{SHORT}-{m})", m] for m in ("paper", "free-yoke")]
-    signals = [h.split()[0] for h in header[2:-3]]
+    assert header[2] == "verdict"
+    signals = [h.split()[0] for h in header[3:-2]]
     assert set(signals) == set(metrics.MODEL_TOLERANCES["free_yoke"])
     for row in rows:
         model = row[1]
         written = json.loads((out / model / SHORT / "metrics.json").read_text())
         assert written["model"] == interface.model(model).key and written["scenario"] == SHORT
-        for signal, text in zip(signals, row[2:-3]):
+        for signal, text in zip(signals, row[3:-2]):
             if signal not in written["tolerances"]:
                 assert text == "n/a"
                 continue
@@ -76,7 +77,7 @@ def test_the_table_matches_each_runs_metrics(failing_report):
             tol, half = parse_value(tol_text)
             assert abs(tol - written["tolerances"][signal]) <= half * (1 + 1e-9) or signal == "X" and fail
             assert fail == (not written["checks"][signal])
-        slip, energy, verdict = row[-3:]
+        verdict, (slip, energy) = row[2], row[-2:]
         assert float(slip) == pytest.approx(written["max_slip_speed"], rel=5e-4)
         mj, fmu = (float(v) for v in energy.split(" / "))
         assert mj == pytest.approx(written["mujoco_energy_drift"], rel=5e-4)
@@ -150,4 +151,4 @@ def test_the_whole_report_passes(fmu_dir, tmp_path):
     assert cli.main(["report", "--out", str(tmp_path), "--fmu-dir", str(fmu_dir)]) == 0
     _, rows = table_rows((tmp_path / "index.md").read_text())
     assert len(rows) == len(SCENARIOS) * len(interface.MODELS)
-    assert all(r[-1] == "PASS" for r in rows)
+    assert all(r[2] == "PASS" for r in rows)

@@ -57,16 +57,16 @@ def cell(result: dict, signal: str) -> str:
 def table(entries, anchors: bool = True) -> list[str]:
     """The verdict table; anchors: each scenario links to its run's section."""
     signals = judged_signals(entries)
-    lines = ["| scenario | model | " + " | ".join(f"{s} (max abs, tolerance)" for s in signals)
-             + " | MuJoCo slip speed max [m/s] | energy balance drift MuJoCo / FMU [J] | verdict |",
+    # the verdict first: a wide table scrolls (in the viewer too)
+    lines = ["| scenario | model | verdict | " + " | ".join(f"{s} (max abs, tolerance)" for s in signals)
+             + " | MuJoCo slip speed max [m/s] | energy balance drift MuJoCo / FMU [J] |",
              "|" + "---|" * (len(signals) + 5)]
     for e in entries:
         r = e.result
         name = f"[{e.scenario.name}](#{html.slug(e.heading)})" if anchors else e.scenario.name
-        lines.append(f"| {name} | {model_folder(e.model)} | "
+        lines.append(f"| {name} | {model_folder(e.model)} | {'PASS' if r['passed'] else '**FAIL**'} | "
                      + " | ".join(cell(r, s) for s in signals)
-                     + f" | {r['max_slip_speed']:.3e} | {r['mujoco_energy_drift']:.3e} / {r['fmu_energy_drift']:.3e}"
-                     + f" | {'PASS' if r['passed'] else '**FAIL**'} |")
+                     + f" | {r['max_slip_speed']:.3e} | {r['mujoco_energy_drift']:.3e} / {r['fmu_energy_drift']:.3e} |")
     return lines
 
 
