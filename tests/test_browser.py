@@ -4,7 +4,7 @@ server, bound to 127.0.0.1, and (b) the validation report's index.html. Each tak
 screenshot and fails on an error the page reports, on a blank page, on a view of the
 blueprint the viewer does not show (read from the viewer's own state), on a broken
 image. Chromium missing skips, naming the package, except where .ci/run installed it
-(SR_REQUIRE_BROWSER=1). SR_SCREENSHOT_DIR=DIR keeps a small copy of each screenshot
+(SR_REQUIRE_TOOLS=1). SR_SCREENSHOT_DIR=DIR keeps a small copy of each screenshot
 there (the README's: SR_SCREENSHOT_DIR=docs/img)."""
 import os
 import re
@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 from PIL import Image, ImageChops, ImageStat
+from conftest import missing_tool
 from rrd_reading import Recording
 
 import browser
@@ -39,9 +40,7 @@ def chromium():
     binary = browser.executable()
     if not binary:
         why = f"no Chromium (install the Debian package `{browser.PACKAGE}`)"
-        if os.environ.get("SR_REQUIRE_BROWSER") == "1":
-            pytest.fail(f"SR_REQUIRE_BROWSER=1 but {why}")
-        pytest.skip(why)
+        missing_tool(why)
     return binary
 
 
