@@ -70,18 +70,6 @@ def _fmu_or_build(args, out: Path, version: int = 3, model: str = "paper") -> Pa
     return Path(args.fmu) if args.fmu else build.build(out / "fmus")[interface.model(model).key][version]
 
 
-def _fmus_of_every_model(args, out: Path, command: str) -> dict | None:
-    """{model key: FMI 3.0 FMU}: those of --fmu-dir, else every model's built under OUT/fmus;
-    None (after saying why) where --fmu-dir lacks one."""
-    from . import build, comparison
-    try:
-        return (comparison.fmus_in(args.fmu_dir) if args.fmu_dir else
-                {key: paths[3] for key, paths in build.build(out / "fmus").items()})
-    except FileNotFoundError as e:
-        print(f"spherical-robot {command}: {e}", file=sys.stderr)
-        return None
-
-
 def _model(args) -> str:
     """The model key of --model, or of the --fmu given (default the paper's); they must agree."""
     from .codegen import interface
@@ -111,9 +99,10 @@ def cmd_build(args) -> int:
 
 def cmd_system(args) -> int:
     from . import master, ssp, system
+    from .fmi import FMICallError
     try:
         m = system.run(args.ssp, args.out, phi_ref_deg=args.phi_ref, step=args.step, stop_time=args.stop)
-    except (ValueError, master.MasterError, FileNotFoundError) as e:
+    except (ValueError, master.MasterError, FileNotFoundError, FMICallError) as e:
         raise SystemExit(f"spherical-robot system: {e}")
     print(f"{system.NAME}: heading {m['phi_end_deg']:.3f} deg for phi_ref {m['phi_ref_deg']:.3f} deg "
           f"(error {m['heading_error_end_deg']:.4f} deg); wobble amplitude over "
@@ -173,10 +162,8 @@ def cmd_report(args) -> int:
     from .scenarios import SCENARIOS
     out = Path(args.out)
     models = list(interface.MODELS) if args.model == "all" else [interface.model(args.model).key]
-    fmus = _fmus_of_every_model(args, out, "report")
-    if fmus is None:
-        return 2
-    scenarios = [SCENARIOS[name] for name in (args.scenario or SCENARIOS)]
+    fmus = _fmus_for(args, out)
+    scenarios = [SCENARIOS[name] for name in dict.fromkeys(args.scenario or SCENARIOS)]   # each once
     # every chosen model must have the parameter (a MuJoCo-only one of one model is refused)
     mujoco_only = [_parse_sets(args.mujoco_set, m) for m in models][0]
     result = overview.report(fmus, out, models, scenarios, mujoco_overrides=mujoco_only)
@@ -247,9 +234,7 @@ def cmd_compare_models(args) -> int:
     from . import comparison
     from .scenarios import SCENARIOS
     out = Path(args.out)
-    fmus = _fmus_of_every_model(args, out, "compare-models")
-    if fmus is None:
-        return 2
+    fmus = _fmus_for(args, out)
     comparison.compare(fmus, SCENARIOS[args.scenario], out)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'report.md'}, {out / 'comparison.json'}, figures and {out / 'comparison.rrd'}")
@@ -264,14 +249,22 @@ def cmd_controller_design(args) -> int:
 
 
 def cmd_heading_change(args) -> int:
-    from . import closed_loop
+    from . import closed_loop, master
     from .codegen import interface
     out = Path(args.out)
+    args.step = closed_loop.STEP if args.step is None else args.step
+    try:
+        master.steps(0.0, closed_loop.T_END, args.step)      # before a minute of building
+    except ValueError as e:
+        raise SystemExit(f"spherical-robot heading-change: --step {args.step}: {e}") from None
     fmus = _fmus_for(args, out, every=True)
     keys = [interface.model(args.model).key] if args.model else list(interface.MODELS)
     met = True
     for key in keys:
-        result = closed_loop.heading_change(fmus[key], fmus["controller"], step=args.step)
+        try:
+            result = closed_loop.heading_change(fmus[key], fmus["controller"], step=args.step)
+        except ValueError as e:
+            raise SystemExit(f"spherical-robot heading-change: {e}") from None
         print(result.report())
         out.mkdir(parents=True, exist_ok=True)
         result.closed.write_csv(out / f"heading_change_{key}.csv")
@@ -288,12 +281,28 @@ def _parameters_only(args, model: str) -> dict:
     return values
 
 
+def _trim_options(args):
+    """The trim options, checked before anything is built: (psi_dot_ref, beta_ref [rad], theta [rad])."""
+    import math
+    from . import trim
+    given = [f"--{n.replace('_', '-')}" for n in ("psi_dot_ref", "beta_ref", "theta") if getattr(args, n) is not None]
+    if getattr(args, "at", "trim") == "rest":
+        if given:
+            raise SystemExit(f"spherical-robot linearize --at rest: {', '.join(given)} apply to --at trim only")
+        return None
+    if args.psi_dot_ref is None or args.beta_ref is None:
+        raise SystemExit("a steady turn needs --psi-dot-ref (rad/s) and --beta-ref (deg)")
+    try:
+        return trim.check_references(args.psi_dot_ref, math.radians(args.beta_ref),
+                                     None if args.theta is None else math.radians(args.theta))
+    except ValueError as e:
+        raise SystemExit(f"spherical-robot {args.command}: {e}") from None
+
+
 def _operating_point(args, fmu, model: str):
     """The trim of the trim options (--psi-dot-ref, --beta-ref in degrees, --theta)."""
     import math
     from . import trim
-    if args.psi_dot_ref is None or args.beta_ref is None:
-        raise SystemExit("a steady turn needs --psi-dot-ref (rad/s) and --beta-ref (deg)")
     theta = None if args.theta is None else math.radians(args.theta)
     try:
         return trim.trim(fmu, args.psi_dot_ref, math.radians(args.beta_ref), theta=theta,
@@ -306,6 +315,7 @@ def _with_fmu(args, work):
     """work(fmu, model) on --fmu, or on the model's FMI 3.0 FMU built in a temporary folder."""
     import tempfile
     model = _model(args)
+    _trim_options(args)       # a bad option fails now, not after a minute of building
     if args.fmu:
         return work(Path(args.fmu), model)
     with tempfile.TemporaryDirectory(prefix="spherical-robot-") as tmp:
@@ -397,7 +407,8 @@ def _fmus_for(args, out: Path, every: bool = False) -> dict:
         try:
             return comparison.fmus_in(args.fmu_dir, interface.FMUS if every else None)
         except FileNotFoundError as e:
-            raise SystemExit(f"spherical-robot {args.command}: {e}")
+            print(f"spherical-robot {args.command}: {e}", file=sys.stderr)
+            raise SystemExit(2) from None      # 2: the command's input is missing (1: a check failed)
     return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
 
 
@@ -462,6 +473,9 @@ def cmd_map(args) -> int:
     try:
         betas = wobble_map.parse_range(args.beta, "--beta")
         speeds = wobble_map.parse_range(args.psi_dot, "--psi-dot")
+        if speeds[0] <= 0:
+            raise ValueError(f"--psi-dot {args.psi_dot!r}: {speeds[0]:g} rad/s; expected psi_dot_ref > 0 "
+                             "(the manoeuvre rolls forward; its turn and wobble need a speed)")
     except ValueError as e:
         raise SystemExit(f"spherical-robot map: {e}")
     _check_workers(args)
@@ -602,7 +616,7 @@ def main(argv=None) -> int:
     p.add_argument("--model", choices=model_options(), help="the robot (default: both, one after the other)")
     p.add_argument("--out", default="out/heading-change", help="writes OUT/heading_change_<model>.csv")
     p.add_argument("--fmu-dir", help="a folder holding every FMU (fmi3/<model>.fmu), as build writes it")
-    p.add_argument("--step", type=float, default=0.01, help="communication step [s]")
+    p.add_argument("--step", type=float, help="communication step [s] (default: the controller's sample_step)")
     p.set_defaults(func=cmd_heading_change)
 
     p = sub.add_parser("trim", help="the steady turn at psi_dot_ref and beta_ref, solved from the FMU (Model "
@@ -656,7 +670,12 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_fuzz)
 
     args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except SystemExit as e:
+        if isinstance(e.code, int):      # an exit status chosen after printing why: main returns it
+            return e.code
+        raise
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ import numpy as np
 from . import fmi
 from .codegen import interface
 from .engines import fmu as fmu_engine
-from .scenarios import TURNING
+from .scenarios import TURNING, parameter_defaults
 from .trajectory import Trajectory
 
 # the connections: equal names (the controller's table takes them from the robot's)
@@ -31,15 +31,17 @@ COMMANDS = interface.COMMANDS
 LOGGED = ("phi", "theta", "theta_dot", "psi_dot", "beta")   # of the robot, besides the commands
 
 
-def simulate(robot_fmu, controller_fmu, phi_ref, *, t_end: float, step: float = 0.01,
+STEP = parameter_defaults(interface.CONTROLLER)["sample_step"]   # s: the loop steps at the controller's sample
+
+
+def simulate(robot_fmu, controller_fmu, phi_ref, *, t_end: float, step: float = STEP,
              robot_parameters: dict | None = None, controller_parameters: dict | None = None,
              initial: dict | None = None) -> Trajectory:
     """Run the loop from t = 0 to t_end. phi_ref(t) -> rad: the heading reference in force at
     t (read at each communication point). The robot runs with servo = true. Returns the
     robot's LOGGED outputs, the controller's commands and phi_ref at every point."""
-    n = int(round(t_end / step))
-    if n < 1 or abs(n * step - t_end) > 1e-9 * t_end:
-        raise ValueError(f"t_end = {t_end} s is not a whole number of steps of {step} s")
+    from .master import steps
+    n = steps(0.0, t_end, step)
     robot = fmi.Instance(robot_fmu, name="robot")
     controller = fmi.Instance(controller_fmu, name="controller")
     try:
@@ -119,7 +121,7 @@ class HeadingChange:
 
     def meets_target(self) -> bool:
         """Issue 13's: settled within SETTLE_BAND, wobble WOBBLE_REDUCTION times smaller."""
-        return (math.isfinite(self.settling_time) and abs(self.final_error) <= SETTLE_BAND
+        return (STEP_TIME + self.settling_time + WINDOW <= T_END + 1e-9 and abs(self.final_error) <= SETTLE_BAND
                 and self.ratio >= WOBBLE_REDUCTION)
 
     def report(self) -> str:
@@ -137,7 +139,7 @@ class HeadingChange:
             f"{'met' if self.meets_target() else 'NOT met'}"])
 
 
-def heading_change(robot_fmu, controller_fmu, *, step: float = 0.01,
+def heading_change(robot_fmu, controller_fmu, *, step: float = STEP,
                    controller_parameters: dict | None = None) -> HeadingChange:
     """The issue's target on one robot: the closed loop's 90 deg heading change, against the
     open-loop paper manoeuvre (the `turning` scenario) of the same robot FMU."""
@@ -152,10 +154,11 @@ def heading_change(robot_fmu, controller_fmu, *, step: float = 0.01,
     error = closed["phi_ref"] - closed["phi"]
     ts = settling_time(t, error, SETTLE_BAND, STEP_TIME)
     start = STEP_TIME + ts
-    window = (start, min(start + WINDOW, T_END))
-    if window[1] - window[0] < WINDOW - 1e-9:
-        raise ValueError(f"the heading settles at {start:.2f} s, too late for a {WINDOW:g} s window before "
-                         f"{T_END:g} s")
+    if not start + WINDOW <= T_END + 1e-9:
+        # never settled, or too late for a whole window: the wobble over the run's last WINDOW,
+        # and the target is not met (settling_time says why)
+        start = T_END - WINDOW
+    window = (start, start + WINDOW)
     opened = fmu_engine.simulate_cs(robot_fmu, TURNING, step=step, outputs=["theta"])
     return HeadingChange(model, ts, float(error[-1]), wobble_amplitude(t, closed["theta"], *window),
                          wobble_amplitude(opened.time, opened["theta"], *OPEN_LOOP_WINDOW), window,

@@ -113,9 +113,9 @@ def client(scheduler: str | None = None, workers: int | None = None):
         with Client(scheduler, timeout="30s") as c:
             yield c
         return
-    n = workers or os.cpu_count() or 1
-    if n < 1:
+    if workers is not None and workers < 1:
         raise ValueError(f"--workers {workers}: expected a count >= 1")
+    n = workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as c:

@@ -36,6 +36,19 @@ def _outputs(inst: fmi.Instance) -> list[str]:
     return [v.name for v in inst.fmu.md.modelVariables if v.causality == "output"]
 
 
+def steps(start: float, stop: float, step: float) -> int:
+    """The number of fixed communication steps from start to stop, or a ValueError where the
+    step is not finite and positive or does not divide the run (both engines, one grid)."""
+    if not (step > 0 and np.isfinite(step)):
+        raise ValueError(f"step = {step!r} s: expected a finite communication step > 0")
+    if not (np.isfinite(stop) and stop > start):
+        raise ValueError(f"stop_time = {stop!r} s: expected a finite time after the start, {start} s")
+    n = int(round((stop - start) / step))
+    if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
+        raise ValueError(f"the run from {start} s to {stop} s is not a whole number of {step} s steps")
+    return n
+
+
 def run(system: System, *, step: float, stop_time: float | None = None,
         parameters: Mapping[str, Mapping] | None = None, record: Mapping[str, list[str]] | None = None
         ) -> Trajectory:
@@ -46,11 +59,7 @@ def run(system: System, *, step: float, stop_time: float | None = None,
     stop = system.stop_time if stop_time is None else stop_time
     if stop is None:
         raise MasterError(f"{system.name} has no DefaultExperiment stopTime: give stop_time")
-    if not (step > 0 and np.isfinite(step)):
-        raise ValueError(f"step = {step!r} s: expected a finite communication step > 0")
-    n = int(round((stop - system.start_time) / step))
-    if n < 1 or abs(system.start_time + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
-        raise ValueError(f"the run from {system.start_time} s to {stop} s is not a whole number of {step} s steps")
+    n = steps(system.start_time, stop, step)
     values = {c: dict(v) for c, v in system.parameters.items()}
     for c, v in (parameters or {}).items():
         if c not in system.fmus:

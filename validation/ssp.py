@@ -194,12 +194,20 @@ def read(path) -> System:
         ssd = Path(tmp, SSD)
         if not ssd.is_file():
             raise ValueError(f"{path} holds no {SSD}")
-        root = ET.parse(ssd).getroot()
+        try:
+            root = ET.parse(ssd).getroot()
+        except ET.ParseError as e:
+            raise ValueError(f"{path}: {SSD} is not well-formed XML ({e})") from None
         if root.tag != _q("ssd:SystemStructureDescription") or root.get("version") != "1.0":
             raise ValueError(f"{path}: {SSD} is not an SSP 1.0 SystemStructureDescription")
         system = root.find("ssd:System", NS)
+        elements = None if system is None else system.find("ssd:Elements", NS)
+        if elements is None:
+            raise ValueError(f"{path}: {SSD} has no ssd:System with ssd:Elements")
         fmus, parameters, sets = {}, {}, set()
-        for el in system.find("ssd:Elements", NS).findall("ssd:Component", NS):
+        for el in elements.findall("ssd:Component", NS):
+            if not el.get("source"):
+                raise ValueError(f"{path}: component {el.get('name')!r} has no source attribute")
             fmu = Path(tmp, el.get("source"))
             if not fmu.is_file():
                 raise ValueError(f"{path}: component {el.get('name')!r} has no FMU at {el.get('source')!r}")

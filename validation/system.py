@@ -28,7 +28,7 @@ NAME = "HeadingControl"
 ROBOT, CONTROLLER = "robot", "controller"       # the components' names in the system
 FMI_VERSION = 2
 PHI_REF_DEG = math.degrees(closed_loop.HEADING_CHANGE)   # the heading reference the package holds
-SAMPLE_STEP = parameter_defaults(interface.CONTROLLER)["sample_step"]
+SAMPLE_STEP = closed_loop.STEP
 
 
 def components(fmus: dict, version: int = FMI_VERSION) -> list[ssp.Component]:
@@ -68,6 +68,8 @@ def record(system: ssp.System) -> dict:
 def simulate(ssp_path, *, phi_ref_deg: float | None = None, step: float = SAMPLE_STEP,
              stop_time: float | None = None) -> Trajectory:
     """The package through the project's master; phi_ref_deg: over the package's phi_ref."""
+    if phi_ref_deg is not None and not math.isfinite(phi_ref_deg):
+        raise ValueError(f"phi_ref = {phi_ref_deg!r} deg: expected a finite heading")
     override = {} if phi_ref_deg is None else {CONTROLLER: {"phi_ref": math.radians(phi_ref_deg)}}
     with ssp.read(ssp_path) as system:
         trajectory = master.run(system, step=step, stop_time=stop_time, parameters=override, record=record(system))

@@ -47,6 +47,25 @@ class NoSteadyTurn(ValueError):
     """No steady turn exists for the references asked for (the message names them)."""
 
 
+def _named(values: dict) -> str:
+    return ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in values.items())
+
+
+def check_references(psi_dot_ref: float, beta_ref: float, theta: float | None = None):
+    """(psi_dot_ref, beta_ref, theta) as floats, or a ValueError naming the one out of range;
+    cheap, so a command checks them before it builds an FMU."""
+    psi_dot_ref = _finite("psi_dot_ref", psi_dot_ref, "rad/s")
+    beta_ref = _finite("beta_ref", beta_ref, "rad")
+    if not abs(beta_ref) < math.pi / 2:
+        raise ValueError(f"beta_ref = {math.degrees(beta_ref):g} deg: expected |beta_ref| < 90 deg "
+                         "(the pendulum below the drive axis)")
+    if theta is not None:
+        theta = _finite("theta", theta, "rad")
+        if not abs(theta) < MAX_LEAN:
+            raise ValueError(f"theta = {math.degrees(theta):g} deg: expected |theta| < {math.degrees(MAX_LEAN):g} deg")
+    return psi_dot_ref, beta_ref, theta
+
+
 def _finite(name: str, value, unit: str) -> float:
     try:
         value = float(value)
@@ -74,8 +93,12 @@ class ModelExchange:
                              f"some of {', '.join(parameter_defaults(self.model))}")
         self.parameters = p
         self.inst = fmi.Instance(fmu_path, "me", name=f"trim-{id(self)}")
-        self.inst.set(p)
-        self.inst.initialize()
+        try:
+            self.inst.set(p)
+            self.inst.initialize()
+        except fmi.FMICallError as e:
+            self.inst.free()      # the instance is ours until __init__ returns
+            raise ValueError(f"the FMU refuses these parameters ({_named(p)}): {e}") from None
         self.vr = self.inst.vr
 
     def close(self):
@@ -255,15 +278,7 @@ def trim(fmu_path, psi_dot_ref: float, beta_ref: float, *, theta: float | None =
     paper's manoeuvre wobbles about, _Family.manoeuvre_lean). params: parameter overrides
     (servo is always on). Raises ValueError for a bad argument, NoSteadyTurn where none
     exists."""
-    psi_dot_ref = _finite("psi_dot_ref", psi_dot_ref, "rad/s")
-    beta_ref = _finite("beta_ref", beta_ref, "rad")
-    if not abs(beta_ref) < math.pi / 2:
-        raise ValueError(f"beta_ref = {math.degrees(beta_ref):g} deg: expected |beta_ref| < 90 deg "
-                         "(the pendulum below the drive axis)")
-    if theta is not None:
-        theta = _finite("theta", theta, "rad")
-        if not abs(theta) < MAX_LEAN:
-            raise ValueError(f"theta = {math.degrees(theta):g} deg: expected |theta| < {math.degrees(MAX_LEAN):g} deg")
+    psi_dot_ref, beta_ref, theta = check_references(psi_dot_ref, beta_ref, theta)
     with ModelExchange(fmu_path, params) as me:
         family = _Family(me, psi_dot_ref, beta_ref)
         chosen = family.manoeuvre_lean() if theta is None else theta
@@ -315,6 +330,8 @@ def manoeuvre(fmu_path, t: Trim, *, rtol: float = 1e-8) -> dict:
     w = claims.window(run, a, b)
     time, theta, phi = run["time"][w], run["theta"][w], run["phi"][w]
     up = np.flatnonzero((theta[:-1] < theta.mean()) & (theta[1:] >= theta.mean()))
+    if len(up) < 2:      # no wobble to count (a straight line, a damped robot): the whole window
+        up = np.array([0, len(time) - 1])
     i, j = up[0], up[-1]
     return {"t_on": on, "window": [a, b], "mean_theta": math.radians(wobble["mean"].value), "phi_rate": math.radians(rate),
             "periods": [float(time[i]), float(time[j]), len(up) - 1],

@@ -51,9 +51,13 @@ def parse_range(text: str, option: str) -> list[float]:
 
     parts = text.split(":")
     if len(parts) == 1:
-        values = [number(p) for p in text.split(",") if p.strip()]
+        values = sorted(set(number(p) for p in text.split(",") if p.strip()))
         if not values:
             raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT, START:STOP:STEP, a list or a value")
+        gaps = np.diff(values)
+        if len(gaps) > 1 and np.ptp(gaps) > 1e-9 * max(1.0, abs(values[-1])):
+            raise ValueError(f"{option} {text!r}: a list must be evenly spaced (the heatmap's cells are); "
+                             "use START:STOP:COUNT or START:STOP:STEP")
         return values
     if len(parts) != 3:
         raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT or START:STOP:STEP (three fields)")

@@ -358,7 +358,7 @@ CONTROLLER_VARIABLES = (
 CONTROLLER = Model(
     "controller", "SphericalRobotController",
     "Heading controller with wobble damping for the pendulum-actuated spherical robot: "
-    "sampled state feedback from the robot's measured phi, theta, theta_dot, psi_dot to its "
+    "sampled output feedback from the robot's measured phi, theta, theta_dot, psi_dot to its "
     "servo references", CONTROLLER_VARIABLES,
     about=(
         "A discrete controller for the robot FMUs (SphericalRobot, SphericalRobotFreeYoke with "
@@ -379,7 +379,7 @@ CONTROLLER = Model(
     limitations=(
         "No Model Exchange: the controller is discrete and has no continuous states.",
         "A communication step longer than sample_step samples once per communication step; one "
-        "that is not a multiple of it samples at the first communication point after each "
+        "that is not a multiple of it samples at the first communication point at or after each "
         "sample instant.",
         "Forward rolling only (speed > 0); a heading error of exactly 180 deg turns one way.",
     ),

@@ -12,13 +12,16 @@ engine checks both itself: every name against the modelDescription, and after ev
 step the FMU's `time` (a refused step leaves it behind)."""
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import fmpy
 import numpy as np
 
-from .. import ssp
+from .. import master, ssp
 from ..scenarios import Scenario
 from ..trajectory import Trajectory
 from .fmu import model_of, output_names
@@ -152,13 +155,25 @@ def simulate_ssp(ssp_path, *, step: float, stop_time: float | None = None,
             check_names(system.fmus[c], [*names, "time"])
         components, start = list(system.fmus), system.start_time
         parameter_set = system.parameter_sets[0] if system.parameter_sets else None
-    n = int(round((stop - start) / step))
-    sim = ecos.EcosSimulation(step_size=step, ssp_path=str(Path(ssp_path).resolve()))
+    n = master.steps(start, stop, step)
+    # ecos unpacks the package under the temporary folder and leaves it there: give it one of
+    # ours for the run, removed after
+    unpacked = tempfile.mkdtemp(prefix="sr-ecos-")
+    saved = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = unpacked
     try:
-        if not sim.init(start, parameter_set):
-            raise EcosRunError(f"ecos could not initialize {ssp_path}: {ecos.EcosLib.get_last_error()}")
-        trajectory = run(sim, n, step, record, start_time=start, clock={c: "time" for c in components})
-        sim.terminate()
+        sim = ecos.EcosSimulation(step_size=step, ssp_path=str(Path(ssp_path).resolve()))
+        try:
+            if not sim.init(start, parameter_set):
+                raise EcosRunError(f"ecos could not initialize {ssp_path}: {ecos.EcosLib.get_last_error()}")
+            trajectory = run(sim, n, step, record, start_time=start, clock={c: "time" for c in components})
+            sim.terminate()
+        finally:
+            sim.free()
     finally:
-        sim.free()
+        if saved is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = saved
+        shutil.rmtree(unpacked, ignore_errors=True)
     return trajectory
