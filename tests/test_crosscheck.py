@@ -19,8 +19,8 @@ MODELS = list(interface.MODELS)      # every model's key, each against its own M
 
 @pytest.fixture(scope="session")
 def fmu3_of(all_fmus):
-    """Each model's FMI 3.0 FMU, by the model's key."""
-    return {key: fmus[3] for key, fmus in all_fmus.items()}
+    """Each robot model's FMI 3.0 FMU, by the model's key (the controller has no MuJoCo twin)."""
+    return {key: all_fmus[key][3] for key in MODELS}
 
 
 @pytest.fixture(scope="module", params=MODELS)
