@@ -57,7 +57,8 @@ class Config:
     rhs_calls: int = 2_000_000
     check_reference: bool = True
     models: tuple = tuple(interface.MODELS)     # model keys, each in every table
-    campaign_robots: int = 6     # the campaign part: robots, each in every model, one scenario
+    campaign_robots: int = 20    # the campaign part: robots, each in every model, one scenario (at 6
+                                 # the last runs finishing alone dominate the overhead: docs/campaigns.md)
     campaign_scenario: str = "turning"
     campaign_workers: int | None = None          # None: one per core
     engines: bool = True         # False: the campaign part only

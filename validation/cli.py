@@ -592,7 +592,8 @@ def main(argv=None) -> int:
     p.add_argument("--model", choices=model_options(),
                    help="only this model (default: every model, each in every table)")
     p.add_argument("--campaign-robots", type=int,
-                   help="robots of the campaign part, each in every model (default 6; --quick 2)")
+                   help="robots of the campaign part, each in every model (default: bench.Config's, "
+                        "fewer with --quick)")
     p.add_argument("--campaign-only", action="store_true",
                    help="only the campaign part: serial loop against a local Dask cluster")
     p.set_defaults(func=cmd_bench)
