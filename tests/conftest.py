@@ -3,8 +3,8 @@ import sys
 
 import pytest
 
-from spherical_robot import build
-from spherical_robot.codegen import interface
+from spherical_robot.fmu import build
+from spherical_robot.codegen import variables
 from spherical_robot.engines import ecos
 
 # `pytest --sanitize` runs the session against the AddressSanitizer + UBSan build of both
@@ -98,11 +98,11 @@ def free_yoke_fmus(all_fmus):
     return all_fmus["free_yoke"]
 
 
-# A test that asks for `model` (or `model_fmus`) runs once per robot model (interface.MODELS:
+# A test that asks for `model` (or `model_fmus`) runs once per robot model (variables.MODELS:
 # the FMUs whose role is "robot"); one that asks for `fmu_model` (or `every_fmus`) once per FMU,
 # the controller included. A test whose parameters depend on the model parametrizes "model"
 # itself with model_params().
-MODELS = tuple(interface.MODELS.values())
+MODELS = tuple(variables.MODELS.values())
 
 
 def _id(value) -> str:
@@ -129,8 +129,8 @@ def model_params(cases_of=None, where=None, slow=()) -> list:
 
 
 @pytest.fixture(params=model_params())
-def model(request) -> interface.Model:
-    """Each model of the variable table (interface.Model), one test per model."""
+def model(request) -> variables.Model:
+    """Each model of the variable table (variables.Model), one test per model."""
     return request.param
 
 
@@ -140,8 +140,8 @@ def model_fmus(all_fmus, model):
     return all_fmus[model.key]
 
 
-@pytest.fixture(params=[pytest.param(m, id=m.key) for m in interface.FMUS.values()])
-def fmu_model(request) -> interface.Model:
+@pytest.fixture(params=[pytest.param(m, id=m.key) for m in variables.FMUS.values()])
+def fmu_model(request) -> variables.Model:
     """Each FMU the project builds (the robots and the controller), one test per FMU: for what
     every FMU must do whatever its role."""
     return request.param

@@ -5,7 +5,7 @@ import os
 import signal
 from pathlib import Path
 
-from spherical_robot import campaign
+from spherical_robot.campaign import runs as campaign
 
 
 def raises_on_two(shipped, spec):

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from spherical_robot import equations, scenarios
-from spherical_robot.codegen import interface
+from spherical_robot.model import equations, scenarios
+from spherical_robot.codegen import variables
 from spherical_robot.engines import fmu as fmu_engine, reference
 
-MODELS = list(interface.MODELS)
+MODELS = list(variables.MODELS)
 models = pytest.mark.parametrize("model", MODELS)
 
 

@@ -6,8 +6,9 @@ import math
 
 import pytest
 
-from spherical_robot import bench, cli
-from spherical_robot.codegen import interface
+from spherical_robot.bench import engines as bench
+from spherical_robot import cli
+from spherical_robot.codegen import variables
 
 # the quick run builds the FMUs itself (about 15 s) and runs both models: 25 s here
 pytestmark = pytest.mark.slow
@@ -27,9 +28,9 @@ def quick(tmp_path_factory):
 
 
 def test_every_model_is_benchmarked(quick):
-    assert list(quick["models"]) == list(interface.MODELS) == list(ENGINES)
+    assert list(quick["models"]) == list(variables.MODELS) == list(ENGINES)
     for key, m in quick["models"].items():
-        assert m["identifier"] == interface.MODELS[key].identifier
+        assert m["identifier"] == variables.MODELS[key].identifier
 
 
 @pytest.mark.parametrize("model", ENGINES)
@@ -98,12 +99,12 @@ def test_one_model_only(tmp_path):
 
 def test_the_campaign_is_benchmarked(quick):
     c = quick["campaign"]
-    assert c["runs"] == bench.QUICK.campaign_robots * len(interface.MODELS) and c["failed"] == 0
+    assert c["runs"] == bench.QUICK.campaign_robots * len(variables.MODELS) and c["failed"] == 0
     assert c["identical_rows"] is True
     assert c["efficiency"] == pytest.approx(c["serial_wall_s"] / (c["workers"] * c["cluster_wall_s"]))
     assert c["overhead"] == pytest.approx((c["workers"] * c["cluster_wall_s"] - c["cluster_simulating_s"])
                                           / c["cluster_simulating_s"])
-    assert 1 <= c["fmu_loads"] <= c["workers"] * len(interface.MODELS)
+    assert 1 <= c["fmu_loads"] <= c["workers"] * len(variables.MODELS)
     text = bench.format_table(quick)
     assert "parallel efficiency = " in text and "runs/s" in text
 
@@ -112,6 +113,6 @@ def test_campaign_only(tmp_path, capsys):
     path = tmp_path / "bench.json"
     assert cli.main(["bench", "--quick", "--campaign-only", "--campaign-robots", "1", "--json", str(path)]) == 0
     r = json.loads(path.read_text())
-    assert r["models"] == {} and r["campaign"]["runs"] == len(interface.MODELS)
+    assert r["models"] == {} and r["campaign"]["runs"] == len(variables.MODELS)
     assert [t["target"].split(" ")[1] for t in r["targets"]] == ["parallel", "overhead"]
     assert "parallel efficiency = " in capsys.readouterr().out

@@ -11,12 +11,17 @@ import psutil
 import pyarrow.parquet as pq
 import pytest
 
-from spherical_robot import campaign, claims, cli, cluster, population, scenarios, wobble_map
+from spherical_robot.campaign import runs as campaign, cluster, maps as wobble_map
+from spherical_robot.analysis import claims
+from spherical_robot import cli
+from spherical_robot.cli.campaign import parse_range
+from spherical_robot.errors import InvalidValue
+from spherical_robot.model import population, scenarios
 from spherical_robot.engines import fmu as fmu_engine
-from spherical_robot.codegen import interface
-from spherical_robot.scenarios import parameter_defaults
+from spherical_robot.codegen import variables
+from spherical_robot.model.scenarios import parameter_defaults
 
-MODELS = list(interface.MODELS)
+MODELS = list(variables.MODELS)
 SCENARIOS = ["straight"]          # 5 s: the machinery, not the physics, is under test here
 N = 3
 
@@ -60,14 +65,23 @@ def test_scaled_gains_keep_the_default_loops():
 
 
 def test_bad_campaign_input_is_refused():
-    with pytest.raises(ValueError, match="--n 0"):
+    # the library names its parameter, the CLI its option (exit status 2)
+    with pytest.raises(InvalidValue, match="n = 0: expected a count >= 1"):
         campaign.runs(0, 1, MODELS, SCENARIOS)
-    with pytest.raises(ValueError, match="--scenarios"):
+    with pytest.raises(InvalidValue, match="scenarios = 'sideways'"):
         campaign.runs(1, 1, MODELS, ["sideways"])
     with pytest.raises(ValueError, match="seed"):
         population.draw(-1, 0)
     with pytest.raises(SystemExit, match="--workers 0"):
         cli.main(["campaign", "--n", "1", "--workers", "0", "--out", "unused"])
+    with pytest.raises(InvalidValue, match="workers = 0"):
+        with cluster.client(workers=0):
+            pass
+
+
+def test_the_cli_names_the_option_of_a_refused_parameter(capsys):
+    assert cli.main(["campaign", "--n", "0", "--out", "unused"]) == 2
+    assert "spherical-robot campaign: --n 0: expected a count >= 1" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("text, values", [
@@ -79,7 +93,7 @@ def test_bad_campaign_input_is_refused():
     ("2:2:1", [2]),
 ])
 def test_range_syntax(text, values):
-    assert wobble_map.parse_range(text, "--beta") == pytest.approx(values)
+    assert parse_range(text, "--beta") == pytest.approx(values)
 
 
 @pytest.mark.parametrize("text, message", [
@@ -89,7 +103,7 @@ def test_range_syntax(text, values):
 ])
 def test_bad_ranges_are_refused(text, message):
     with pytest.raises(ValueError, match=message):
-        wobble_map.parse_range(text, "--beta")
+        parse_range(text, "--beta")
 
 
 def test_serial_rows_are_complete(serial_rows):

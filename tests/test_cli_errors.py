@@ -23,7 +23,7 @@ CASES = [
 
 @pytest.mark.parametrize("argv, message", CASES, ids=[" ".join(a) for a, _ in CASES])
 def test_bad_input_fails_at_once_naming_it(argv, message, tmp_path, capsys, monkeypatch):
-    from spherical_robot import build
+    from spherical_robot.fmu import build
     monkeypatch.setattr(build, "build", lambda *a, **k: pytest.fail("built FMUs for a bad input"))
     out = ["--out", str(tmp_path / ("x.json" if argv[0] in ("trim", "linearize") else "out"))]
     try:
@@ -36,9 +36,9 @@ def test_bad_input_fails_at_once_naming_it(argv, message, tmp_path, capsys, monk
     assert message in text + capsys.readouterr().err
 
 
-def test_the_master_refuses_a_stop_time_that_is_not_finite(tmp_path):
-    from spherical_robot import master
+def test_the_sample_grid_refuses_a_stop_time_that_is_not_finite(tmp_path):
+    from spherical_robot.model.trajectory import steps
     for stop in (float("inf"), float("nan"), 0.0):
         with pytest.raises(ValueError, match="stop_time"):
-            master.steps(0.0, stop, 0.01)
-    assert master.steps(0.0, 1.0, 0.01) == 100
+            steps(0.0, stop, 0.01)
+    assert steps(0.0, 1.0, 0.01) == 100

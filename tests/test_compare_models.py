@@ -1,5 +1,5 @@
 """`spherical-robot compare-models`: both FMUs on the turning manoeuvre, the
-paper's claims judged on each (by spherical_robot.claims, the functions
+paper's claims judged on each (by spherical_robot.analysis.claims, the functions
 test_paper_claims asserts), the figures and the Rerun recording."""
 import json
 
@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from spherical_robot.crosscheck import rerun_log
-from spherical_robot import claims, cli, comparison, scenarios
-from spherical_robot.codegen import interface
+from spherical_robot.analysis import claims, comparison
+from spherical_robot import cli
+from spherical_robot.model import scenarios
+from spherical_robot.codegen import variables
 from spherical_robot.engines import fmu as fmu_engine
 from rrd_reading import Recording, matrix_from_quaternion, rx, ry, rz
 
@@ -34,7 +36,7 @@ def verdicts(fmu_dir):
     """The claims on each model's own run at the settings test_paper_claims uses."""
     return {key: claims.evaluate(fmu_engine.simulate_cs(fmu_dir / "fmi3" / f"{m.identifier}.fmu",
                                                         scenarios.TURNING, step=0.01, rtol=1e-8))
-            for key, m in interface.MODELS.items()}
+            for key, m in variables.MODELS.items()}
 
 
 def test_outputs_are_written(compared):
@@ -98,7 +100,7 @@ def test_how_far_the_robots_part(compared):
 def test_the_recording_shows_both_robots_and_the_yoke_pitch(compared):
     rec = Recording(compared / "comparison.rrd")
     entities = rec.entities()
-    labels = [m.identifier for m in interface.MODELS.values()]
+    labels = [m.identifier for m in variables.MODELS.values()]
     for label in labels:
         for part in ("hull", "yoke", "pendulum", "trajectory"):
             assert f"/world/{label}/{part}" in entities

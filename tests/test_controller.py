@@ -13,13 +13,15 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from spherical_robot import closed_loop, fmi, heading_design
-from spherical_robot.codegen import interface
+from spherical_robot.cosim import closed_loop
+from spherical_robot.fmu import fmi
+from spherical_robot.analysis import heading_design
+from spherical_robot.codegen import variables
 from spherical_robot.fuzz import runner
 
 VERSIONS = [2, 3]
 versions = pytest.mark.parametrize("version", VERSIONS)
-CONTROLLER = interface.CONTROLLER
+CONTROLLER = variables.CONTROLLER
 DEFAULTS = {v.name: v.start for v in CONTROLLER.slot_members("parameter")}
 
 
@@ -76,12 +78,12 @@ def law(p, phi_ref, phi, theta, theta_dot, psi_dot):
 @versions
 def test_the_connections_join_equal_names_units_and_opposite_causalities(all_fmus, version):
     ctl = {v.name: v for v in read_model_description(all_fmus["controller"][version]).modelVariables}
-    for robot in interface.MODELS:
+    for robot in variables.MODELS:
         rob = {v.name: v for v in read_model_description(all_fmus[robot][version]).modelVariables}
-        for name in interface.MEASURED:
+        for name in variables.MEASURED:
             assert (rob[name].causality, ctl[name].causality) == ("output", "input"), name
             assert rob[name].unit == ctl[name].unit, name
-        for name in interface.COMMANDS:
+        for name in variables.COMMANDS:
             assert (ctl[name].causality, rob[name].causality) == ("output", "input"), name
             assert rob[name].unit == ctl[name].unit and ctl[name].variability == "discrete", name
     assert ctl["phi_ref"].causality == "input" and ctl["phi_ref"].unit == "rad"
@@ -288,7 +290,7 @@ def test_the_loop_applies_the_law_at_each_point_without_delay(all_fmus):
     assert np.ptp(run["phi"]) > 0.01         # it did turn
 
 
-@pytest.mark.parametrize("model", list(interface.MODELS))
+@pytest.mark.parametrize("model", list(variables.MODELS))
 def test_a_90_deg_heading_change_settles_and_damps_the_wobble(all_fmus, model, capsys):
     result = closed_loop.heading_change(all_fmus[model][3], all_fmus["controller"][3])
     with capsys.disabled():

@@ -18,8 +18,9 @@ import pytest
 from conftest import MODELS, missing_tool
 from fmpy.validation import validate_fmu
 
-from spherical_robot import build, scenarios
-from spherical_robot.codegen import interface
+from spherical_robot.fmu import build
+from spherical_robot.model import scenarios
+from spherical_robot.codegen import variables
 from spherical_robot.engines import native
 
 CROSS = [p for p in build.PLATFORMS if p != build.HOST]
@@ -28,7 +29,7 @@ WINDOWS, AARCH64 = "x86_64-windows", "aarch64-linux"
 WINDOWS_DLLS = re.compile(r"(kernel32|msvcrt|ucrtbase|api-ms-win-crt-[a-z0-9-]+)\.dll", re.I)
 RUNNER_PACKAGE = {WINDOWS: "wine64", AARCH64: "qemu-user"}
 # the archive checks take every FMU; the manoeuvre runs (sr_run) are the robots' (MODELS)
-EVERY_FMU = tuple(interface.FMUS.values())
+EVERY_FMU = tuple(variables.FMUS.values())
 
 
 def _declared_functions(version):

@@ -8,13 +8,14 @@ import math
 
 import pytest
 
-from spherical_robot import cli, crosscheck, scenarios
-from spherical_robot.codegen import interface
+from spherical_robot import cli, crosscheck
+from spherical_robot.model import scenarios
+from spherical_robot.codegen import variables
 from spherical_robot.crosscheck import contact_study, metrics
 from spherical_robot.crosscheck.run import run_engines
 from spherical_robot.engines import mujoco as mujoco_engine
 
-MODELS = list(interface.MODELS)      # every model's key, each against its own MJCF
+MODELS = list(variables.MODELS)      # every model's key, each against its own MJCF
 
 
 @pytest.fixture(scope="session")

@@ -11,13 +11,14 @@ from pathlib import Path
 
 import pytest
 
-from spherical_robot import campaign, cli, wobble_map
-from spherical_robot.codegen import interface
+from spherical_robot.campaign import runs as campaign, maps as wobble_map
+from spherical_robot import cli
+from spherical_robot.codegen import variables
 
 import dask_faults
 
 pytestmark = pytest.mark.slow
-MODELS = list(interface.MODELS)
+MODELS = list(variables.MODELS)
 N, SEED, SCENARIOS = 2, 11, ["straight"]
 BETAS, SPEEDS = [0.0, 10.0], [1.0]
 TESTS = Path(__file__).parent           # the workers import the faults from here (dask_faults)
@@ -84,7 +85,7 @@ def _map(fmu_dir, out, *where):
 
 
 def _fmus(fmu_dir):
-    return {k: fmu_dir / "fmi3" / f"{m.identifier}.fmu" for k, m in interface.MODELS.items()}
+    return {k: fmu_dir / "fmi3" / f"{m.identifier}.fmu" for k, m in variables.MODELS.items()}
 
 
 def test_campaign_and_map_on_the_cluster_give_the_serial_and_local_rows(scheduler, fmu_dir, tmp_path):

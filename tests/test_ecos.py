@@ -11,7 +11,7 @@ import re
 import numpy as np
 import pytest
 
-from spherical_robot import scenarios
+from spherical_robot.model import scenarios
 from spherical_robot.engines import ecos, fmu
 
 TOLERANCE = 1e-9

@@ -26,8 +26,9 @@ import numpy as np
 import pytest
 from conftest import model_params
 
-from spherical_robot import equations, fmi
-from spherical_robot.codegen import interface
+from spherical_robot.model import equations
+from spherical_robot.fmu import fmi
+from spherical_robot.codegen import variables
 
 OK, WARNING, DISCARD, ERROR = fmi.OK, fmi.WARNING, fmi.DISCARD, fmi.ERROR
 STATUS_NAME = dict(enumerate(fmi.STATUS_NAMES[:5]))
@@ -36,17 +37,17 @@ versions = pytest.mark.parametrize("version", VERSIONS)
 
 
 # ------------------------------------------------ the models' variables ---
-def names_of(model: interface.Model, slot: str) -> list[str]:
+def names_of(model: variables.Model, slot: str) -> list[str]:
     """The model's variables of a slot of its table (state, input, output: the
     outputs that are not states, parameter), in the table's order."""
     return [v.name for v in model.slot_members(slot)]
 
 
-def float_parameters(model: interface.Model) -> list[str]:
+def float_parameters(model: variables.Model) -> list[str]:
     return [v.name for v in model.slot_members("parameter") if v.type == "Float64"]
 
 
-def tunable_parameters(model: interface.Model) -> list[str]:
+def tunable_parameters(model: variables.Model) -> list[str]:
     return [v.name for v in model.slot_members("parameter") if v.variability == "tunable"]
 
 
@@ -78,7 +79,7 @@ WARM_UP = 4       # steps before the bad call, so that the solver has a memory
 CONTINUE = 8      # steps compared after it
 
 
-def run_start(model: interface.Model) -> dict:
+def run_start(model: variables.Model) -> dict:
     return {**RUN_START, **{n: x for n, x in YOKE_PITCH_START.items() if n in model.by_name}}
 
 
@@ -118,7 +119,7 @@ class Robot(fmi.Instance):
     def __init__(self, fmu: fmi.FMU, kind="CS", logging_on=True):
         self.log: list[Message] = []
         self._taken = 0
-        self.model = interface.model_of_fmu(fmu.md.modelName)
+        self.model = variables.model_of_fmu(fmu.md.modelName)
         self.states = names_of(self.model, "state")
         self.outputs = names_of(self.model, "output")
         # everything an importer can observe of a running Co-Simulation instance
@@ -464,9 +465,9 @@ def test_parameter_table_is_covered(unzipped, model, version):
 
 def test_the_expectations_name_only_parameters_of_a_model():
     """No stale entry: every parameter the expectations name is some model's."""
-    known = {n for m in interface.MODELS.values() for n in float_parameters(m)}
+    known = {n for m in variables.MODELS.values() for n in float_parameters(m)}
     assert set(ALLOWED_RANGE) == set(OUT_OF_RANGE) == known
-    assert set(IN_RANGE) == {n for m in interface.MODELS.values() for n in tunable_parameters(m)}
+    assert set(IN_RANGE) == {n for m in variables.MODELS.values() for n in tunable_parameters(m)}
 
 
 @versions
@@ -608,12 +609,12 @@ SINGULAR_MESSAGE = ("singular mass matrix", names_value("theta", math.pi / 2), n
 COORDINATE_MESSAGE = ("singularity of the model's coordinates", r"\btheta\b", r"\+-90 deg", r"phi and alpha")
 
 
-def has_coordinate_singularity(model: interface.Model) -> bool:
+def has_coordinate_singularity(model: variables.Model) -> bool:
     """Whether the model's generated equations guard a singularity of its coordinates."""
     return hasattr(equations.of(model.key), "coordinate_margin")
 
 
-def singular_at_90_deg(model: interface.Model) -> tuple[dict, tuple]:
+def singular_at_90_deg(model: variables.Model) -> tuple[dict, tuple]:
     """(parameters, message patterns): the parameters with which the model cannot be
     evaluated at theta = 90 deg, and what its message says there."""
     if has_coordinate_singularity(model):

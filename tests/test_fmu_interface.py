@@ -13,7 +13,8 @@ from conftest import model_params
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from spherical_robot import build, scenarios
+from spherical_robot.fmu import build
+from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine
 
 
@@ -126,8 +127,8 @@ from html.parser import HTMLParser
 import matplotlib.image
 
 import spherical_robot
-from spherical_robot import icon
-from spherical_robot.codegen import interface
+from spherical_robot.fmu import icon
+from spherical_robot.codegen import interface, variables
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -183,7 +184,7 @@ ROLE_NEEDLES = {"robot": ("k_psi_dot (psi_dot_ref - psi_dot)", "simulate_fmu", "
 def test_archive_carries_documentation_from_the_table(every_fmus, fmu_model, version):
     model = fmu_model
     with zipfile.ZipFile(every_fmus[version]) as z:
-        pages = {name: z.read(name).decode() for name in interface.DOCUMENTATION_IN_ARCHIVE[version]}
+        pages = {name: z.read(name).decode() for name in variables.DOCUMENTATION_IN_ARCHIVE[version]}
     assert "documentation/index.html" in pages
     for name, text in pages.items():
         page = _page(text)
@@ -196,7 +197,7 @@ def test_archive_carries_documentation_from_the_table(every_fmus, fmu_model, ver
         body = " ".join(page.text)
         for needle in ("Pendulum Actuated Spherical Robot: Dynamic Modeling & Analysis for Wobble "
                        "& Precession", model.identifier, "Limitations",
-                       interface.GENERATION_TOOL, interface.LICENSE_SPDX, *ROLE_NEEDLES[model.role]):
+                       variables.GENERATION_TOOL, variables.LICENSE_SPDX, *ROLE_NEEDLES[model.role]):
             assert needle in body, needle
         for v in model.slot_members("parameter"):   # each default, as the table has it
             assert interface._start_text(v) in body
@@ -205,14 +206,14 @@ def test_archive_carries_documentation_from_the_table(every_fmus, fmu_model, ver
 @pytest.mark.parametrize("version", [2, 3])
 def test_archive_carries_the_licence(every_fmus, version):
     with zipfile.ZipFile(every_fmus[version]) as z:
-        text = z.read(interface.LICENSE_IN_ARCHIVE[version]).decode()
+        text = z.read(variables.LICENSE_IN_ARCHIVE[version]).decode()
     assert text == (REPO / "LICENSE").read_text()
     assert text.startswith("BSD 2-Clause License")
 
 
 def _icon(fmu, version):
     with zipfile.ZipFile(fmu) as z:
-        data = z.read(interface.ICON_IN_ARCHIVE[version])
+        data = z.read(variables.ICON_IN_ARCHIVE[version])
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     return matplotlib.image.imread(io.BytesIO(data), format="png")   # rows x columns x RGBA
 
@@ -250,7 +251,7 @@ def test_archive_carries_an_icon_drawn_from_the_geometry(model_fmus, model, vers
 
 
 def test_the_two_icons_differ():
-    a, b = (icon.draw(m) for m in (interface.PAPER, interface.FREE_YOKE))
+    a, b = (icon.draw(m) for m in (variables.PAPER, variables.FREE_YOKE))
     assert a != b
 
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from spherical_robot import fmi, scenarios
+from spherical_robot.fmu import fmi
+from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine
 
 

@@ -16,9 +16,10 @@ import pytest
 from scipy.integrate import cumulative_simpson
 from scipy.optimize import brentq
 
-from spherical_robot import fmi, scenarios
+from spherical_robot.fmu import fmi
+from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine, native
-from spherical_robot.trajectory import Trajectory
+from spherical_robot.model.trajectory import Trajectory
 
 MODEL = "free_yoke"
 DEFAULTS = scenarios.parameter_defaults(MODEL)

@@ -11,8 +11,8 @@ import textwrap
 
 import pytest
 
-from spherical_robot import fmi
-from spherical_robot.codegen import interface
+from spherical_robot.fmu import fmi
+from spherical_robot.codegen import variables
 from spherical_robot.fuzz import checks, runner, sanitizers
 from spherical_robot.fuzz.values import Table
 
@@ -47,7 +47,7 @@ def test_fuzz_the_sanitizer_build(sanitizer_build, capsys):
         for line, _ in summaries.values():
             print(f"\n{line}")
     reports = [text for text in SANITIZER_TEXT if text in output]
-    short = [m.identifier for m in interface.FMUS.values() if summaries.get(m.identifier, ("", 0))[1] < FUZZ_CALLS]
+    short = [m.identifier for m in variables.FMUS.values() if summaries.get(m.identifier, ("", 0))[1] < FUZZ_CALLS]
     assert r.returncode == 0 and not reports and not short, (
         f"{[line for line, _ in summaries.values()]}\nexit status {r.returncode}, sanitizer text {reports}, "
         f"models without {FUZZ_CALLS} calls {short}; replay: python -m spherical_robot.fuzz --sanitize "
@@ -159,7 +159,7 @@ def test_the_fuzzer_s_value_references_are_the_model_s(every_fmus, fmu_model):
         inst.free()
         fmu.close()
     # each model's table is its own: a value reference valid in one is invalid in another
-    others = [Table(m) for m in interface.FMUS.values() if m != model]
+    others = [Table(m) for m in variables.FMUS.values() if m != model]
     assert all(set(t.var_by_vr) != set(table.var_by_vr) for t in others)
 
 

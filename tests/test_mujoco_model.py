@@ -13,10 +13,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from spherical_robot import equations, scenarios
+from spherical_robot.model import equations, scenarios
 from spherical_robot.engines import fmu as fmu_engine, mujoco as ms, reference
 from spherical_robot.engines.mujoco import ContactSettings, RobotParameters, build_model, simulate
-from spherical_robot.rotations import rot_x, rot_y, rot_z
+from spherical_robot.model.rotations import rot_x, rot_y, rot_z
 
 P = RobotParameters()
 # The 0.1 ms step these checks were written at, ten times finer than the

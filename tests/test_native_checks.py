@@ -11,7 +11,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from spherical_robot import build, scenarios
+from spherical_robot.fmu import build
+from spherical_robot.model import scenarios
 from spherical_robot.engines import native
 
 

@@ -1,6 +1,6 @@
 """The paper's claims about its turning manoeuvre (servo on, psi_dot_ref = 1 rad/s,
 beta_ref 0 -> 15 deg at 5 s -> 0 at 20 s), checked on the FMU's trajectory by
-the claim functions of spherical_robot.claims (which compare-models reports for
+the claim functions of spherical_robot.analysis.claims (which compare-models reports for
 both models). The bars are stated here as well: the module's verdict and these
 assertions must agree."""
 import math
@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from spherical_robot import claims, scenarios
+from spherical_robot.analysis import claims
+from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine
-from spherical_robot.trajectory import Trajectory
+from spherical_robot.model.trajectory import Trajectory
 
 
 @pytest.fixture(scope="module")

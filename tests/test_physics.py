@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from spherical_robot import scenarios
+from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine
 
 P = scenarios.DEFAULT_PARAMETERS

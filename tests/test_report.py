@@ -13,9 +13,10 @@ import rerun.blueprint as rrb
 from rrd_reading import Recording
 
 from spherical_robot import cli
-from spherical_robot.codegen import interface
-from spherical_robot.crosscheck import html, metrics, overview
-from spherical_robot.scenarios import SCENARIOS
+from spherical_robot.codegen import variables
+from spherical_robot.report import document as html
+from spherical_robot.crosscheck import metrics, overview
+from spherical_robot.model.scenarios import SCENARIOS
 
 SHORT = "straight"
 TIGHT_X = 1e-7          # m: the free-yoke model's X tolerance for the failing run
@@ -65,7 +66,7 @@ def test_the_table_matches_each_runs_metrics(failing_report):
     for row in rows:
         model = row[1]
         written = json.loads((out / model / SHORT / "metrics.json").read_text())
-        assert written["model"] == interface.model(model).key and written["scenario"] == SHORT
+        assert written["model"] == variables.model(model).key and written["scenario"] == SHORT
         for signal, text in zip(signals, row[3:-2]):
             if signal not in written["tolerances"]:
                 assert text == "n/a"
@@ -150,5 +151,5 @@ def test_the_whole_report_passes(fmu_dir, tmp_path):
     """Every scenario for every model: the cross-check's bar holds in each run."""
     assert cli.main(["report", "--out", str(tmp_path), "--fmu-dir", str(fmu_dir)]) == 0
     _, rows = table_rows((tmp_path / "index.md").read_text())
-    assert len(rows) == len(SCENARIOS) * len(interface.MODELS)
+    assert len(rows) == len(SCENARIOS) * len(variables.MODELS)
     assert all(r[2] == "PASS" for r in rows)

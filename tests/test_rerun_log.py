@@ -14,7 +14,7 @@ rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
-from spherical_robot import rotations  # noqa: E402
+from spherical_robot.model import rotations  # noqa: E402
 from spherical_robot.crosscheck import rerun_log  # noqa: E402
 from rrd_reading import Recording, matrix_from_quaternion, ns, rx, ry, rz  # noqa: E402
 

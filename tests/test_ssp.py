@@ -16,10 +16,13 @@ from lxml import etree
 
 from rrd_reading import Recording
 
-from spherical_robot import cli, master, scenarios, ssp, system
-from spherical_robot.codegen import interface
+from spherical_robot import cli
+from spherical_robot.cosim import master, system
+from spherical_robot.model import scenarios
+from spherical_robot.fmu import ssp
+from spherical_robot.codegen import variables
 from spherical_robot.engines import ecos, fmu as fmu_engine
-from spherical_robot.trajectory import Trajectory
+from spherical_robot.model.trajectory import Trajectory
 
 SCHEMAS = Path(__file__).parent / "data" / "ssp1"
 STEP = 0.01
@@ -55,7 +58,7 @@ RECORD = {"leader": ["phi", "theta", "beta", "psi_dot"],
 
 @pytest.fixture(scope="module")
 def follow_ssp(fmus, tmp_path_factory):
-    paper = interface.model("paper")
+    paper = variables.model("paper")
     components = [ssp.Component("leader", fmus[2], paper), ssp.Component("follower", fmus[2], paper)]
     return ssp.write(tmp_path_factory.mktemp("ssp") / "Follow.ssp", "Follow", components, FOLLOW,
                      {"leader": LEADER_INPUTS, "follower": {"servo": True}}, stop_time=8.0)
@@ -93,7 +96,7 @@ def test_the_package_reads_back_as_written(follow_ssp):
 
 
 def test_bad_connections_and_parameters_are_refused(fmus, tmp_path):
-    paper = interface.model("paper")
+    paper = variables.model("paper")
     a, b = ssp.Component("a", fmus[2], paper), ssp.Component("b", fmus[2], paper)
     with pytest.raises(ValueError, match=r"'beta_ref' is not an output of a"):
         ssp.write(tmp_path / "x.ssp", "X", [a, b], [ssp.Connection("a", "beta_ref", "b", "beta")], {}, stop_time=1)
@@ -105,7 +108,7 @@ def test_bad_connections_and_parameters_are_refused(fmus, tmp_path):
 
 def test_the_master_on_one_robot_is_the_fmu_engine(fmus, tmp_path):
     """One component with constant inputs: the master steps it as engines.fmu does."""
-    path = ssp.write(tmp_path / "One.ssp", "One", [ssp.Component("robot", fmus[2], interface.model("paper"))], [],
+    path = ssp.write(tmp_path / "One.ssp", "One", [ssp.Component("robot", fmus[2], variables.model("paper"))], [],
                      {"robot": LEADER_INPUTS}, stop_time=3.0)
     with ssp.read(path) as system:
         run = master.run(system, step=STEP)
@@ -149,18 +152,18 @@ def test_the_heading_control_package_is_valid_and_wired_from_the_tables(heading_
     robot, controller = system.ROBOT, system.CONTROLLER
     with ssp.read(heading_ssp) as package:
         assert set(package.connections) == (
-            {ssp.Connection(robot, m, controller, m) for m in interface.MEASURED}
-            | {ssp.Connection(controller, c, robot, c) for c in interface.COMMANDS})
+            {ssp.Connection(robot, m, controller, m) for m in variables.MEASURED}
+            | {ssp.Connection(controller, c, robot, c) for c in variables.COMMANDS})
         # every input of the controller but its reference is fed, every output is used
         fed = {c.end_connector for c in package.connections if c.end_element == controller}
-        inputs = {v.name for v in interface.CONTROLLER.variables if v.causality == "input"}
+        inputs = {v.name for v in variables.CONTROLLER.variables if v.causality == "input"}
         assert fed == inputs - {"phi_ref"}
         used = {c.start_connector for c in package.connections if c.start_element == controller}
-        assert used == {v.name for v in interface.CONTROLLER.variables if v.causality == "output"}
+        assert used == {v.name for v in variables.CONTROLLER.variables if v.causality == "output"}
         assert package.parameters[robot]["servo"] is True
         assert package.parameters[controller]["phi_ref"] == math.radians(system.PHI_REF_DEG)
         assert package.parameters[controller]["sample_step"] == system.SAMPLE_STEP
-        assert (package.start_time, package.stop_time) == (0.0, interface.CONTROLLER.stop_time)
+        assert (package.start_time, package.stop_time) == (0.0, variables.CONTROLLER.stop_time)
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -177,7 +180,7 @@ def test_ecos_runs_the_heading_control_package_like_the_master(ecospy, all_fmus,
         record = system.record(package)
     theirs = ecos.simulate_ssp(heading_ssp, step=system.SAMPLE_STEP, record=record)
     assert ours.on_grid_of(theirs, tolerance=0.0)
-    assert ours.time[-1] == interface.CONTROLLER.stop_time and list(ours.signals) == list(theirs.signals)
+    assert ours.time[-1] == variables.CONTROLLER.stop_time and list(ours.signals) == list(theirs.signals)
     # not void: the controller commanded the pendulum and the robot turned
     assert np.ptp(ours["controller.beta_ref"]) > math.radians(5) and np.ptp(ours["robot.phi"]) > math.radians(10)
     worst = {n: float(np.max(np.abs(ours[n] - theirs[n]))) for n in ours.signals}

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from fmpy import extract
 
-from spherical_robot import scenarios
+from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine
 
 INSTANCES = 16

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
-from spherical_robot import cli, linearize, scenarios, trim
+from spherical_robot import cli
+from spherical_robot.analysis import linearize, trim
+from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine
 from spherical_robot.engines import reference
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from spherical_robot.codegen import interface
+from spherical_robot.codegen import variables
 
 REPO = Path(__file__).resolve().parent.parent
 # the user's top-level folders and where the package puts them
@@ -79,15 +79,15 @@ def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(d
     assert version.startswith("spherical-robot ")
     assert _run([py, "-m", "spherical_robot", "--version"], cwd=work) == version
     # nothing at runtime imports SymPy, and it is not installed without the [dev] extra
-    probe = ("import sys, spherical_robot.cli, spherical_robot.crosscheck, spherical_robot.build;"
+    probe = ("import sys, spherical_robot.cli, spherical_robot.crosscheck, spherical_robot.fmu.build;"
              "import importlib.util; print(importlib.util.find_spec('sympy') is None, 'sympy' in sys.modules,"
-             " spherical_robot.build.FMU_SRC)")
+             " spherical_robot.fmu.build.FMU_SRC)")
     no_sympy, imported, src = _run([py, "-c", probe], cwd=work).split()
     assert (no_sympy, imported) == ("True", "False")
     assert Path(src).is_relative_to(env_dir), f"the C sources come from {src}, not the installed package"
 
     _run([cli, "build", "--out", "fmus"], cwd=work)
-    for m in interface.FMUS.values():       # every FMU of the table, the controller too
+    for m in variables.FMUS.values():       # every FMU of the table, the controller too
         for v in (2, 3):
             assert (work / "fmus" / f"fmi{v}" / f"{m.identifier}.fmu").is_file(), m.identifier
     _run([cli, "simulate", "--scenario", "straight", "--fmu", "fmus/fmi3/SphericalRobot.fmu",

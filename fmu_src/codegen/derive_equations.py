@@ -26,7 +26,7 @@ G_R_Y R_Z(psi) and the pendulum G_R_Y R_X(beta), and rolling without slip is
 X_dot = -R_s w_z, Z_dot = R_s w_x with w the hull's angular velocity in the
 world frame.
 
-Parameters and inputs are the variable table's (interface.py): the generated
+Parameters and inputs are the variable table's (variables.py): the generated
 code reads them by the table's names, so no second list of them exists.
 
 Run as a module to (re)write the generated C and Python files:
@@ -43,7 +43,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 
-from . import interface
+from . import interface, variables
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -78,7 +78,7 @@ def _trig_simplify(expr):
 class Robot:
     """One model's derivation: its symbols, kinematics, energies and reduced dynamics.
 
-    model: the variable table (interface.Model); angles: the names of the angles q
+    model: the variable table (variables.Model); angles: the names of the angles q
     in the order of the table's states; yoke_pitch: whether the yoke carries the
     pitch alpha about its z axis (the drive axis)."""
 
@@ -321,11 +321,11 @@ class Robot:
 
     @property
     def py_module(self):
-        return REPO / "validation" / "equations" / f"{self.model.key}.py"
+        return REPO / "validation" / "model" / "equations" / f"{self.model.key}.py"
 
 
-PAPER = Robot(interface.PAPER, ("phi", "theta", "psi", "beta"), yoke_pitch=False)
-FREE_YOKE = Robot(interface.FREE_YOKE, ("phi", "theta", "alpha", "psi", "beta"), yoke_pitch=True)
+PAPER = Robot(variables.PAPER, ("phi", "theta", "psi", "beta"), yoke_pitch=False)
+FREE_YOKE = Robot(variables.FREE_YOKE, ("phi", "theta", "alpha", "psi", "beta"), yoke_pitch=True)
 ROBOTS = {r.model.key: r for r in (PAPER, FREE_YOKE)}
 
 

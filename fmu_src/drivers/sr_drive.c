@@ -8,7 +8,7 @@
    scenario options: --step H --stop T --set NAME=VALUE ... --at T:NAME=VALUE ...
    (--set: parameters and start values before initialization; --at: an input
    switch applied to the communication steps starting at or after T).
-   The scenario comes from the command line so that validation/scenarios.py
+   The scenario comes from the command line so that validation/model/scenarios.py
    stays its only definition. Every command prints one JSON object on stdout
    and exits 0 when the FMU did what it must, 1 when a check failed, 2 on bad
    usage or an FMU error. */

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..engines import fmu as fmu_engine
 from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, MODEL_FILES, ContactSettings
-from ..scenarios import Scenario
+from ..model.scenarios import Scenario
 from . import figures, metrics, report, rerun_log
 from .run import FMU_RTOL, run_engines
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from .. import scenarios
+from ..model import scenarios
 from ..engines import fmu as fmu_engine
 from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, ContactSettings
 from . import metrics

@@ -5,15 +5,15 @@ import math
 
 import numpy as np
 
-from ..codegen import interface
-from ..trajectory import Trajectory
+from ..codegen import variables
+from ..model.trajectory import Trajectory
 
 # The signals compared: every model's, and per model (the free-yoke model's yoke pitch too)
 SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
 # the free-yoke model's yoke pitch; a model without it (the paper's) keeps its yoke level, alpha = 0
 YOKE_PITCH = "alpha"
 MODEL_SIGNALS = {"paper": SIGNALS, "free_yoke": ("phi", "theta", YOKE_PITCH, "psi_dot", "beta", "X", "Z")}
-UNITS = {s: interface.FREE_YOKE.by_name[s].unit for s in MODEL_SIGNALS["free_yoke"]}
+UNITS = {s: variables.FREE_YOKE.by_name[s].unit for s in MODEL_SIGNALS["free_yoke"]}
 # The bar (the issue's, for the default robot's turning manoeuvre; the other
 # scenarios are held to the same bar), the paper's model's and the free-yoke
 # model's, which adds the yoke pitch. Signals without an entry are reported, not judged.

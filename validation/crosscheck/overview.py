@@ -9,11 +9,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
-from ..cli import model_option as model_folder     # a run's folder is its --model value
-from ..codegen import interface
+from ..codegen.variables import name_of as model_folder
+from ..codegen import variables
 from ..engines.mujoco import mujoco
-from ..scenarios import SCENARIOS, Scenario
-from . import check, html, metrics, rerun_log
+from ..model.scenarios import SCENARIOS, Scenario
+from . import check, metrics, rerun_log
+from ..report import document as html
 from .run import ProgressBar
 
 INDEX, PAGE, RECORDING = "index.md", "index.html", "validation.rrd"
@@ -93,7 +94,7 @@ def markdown(entries, viewer: bool = False) -> str:
         r = e.result
         lines += [f"## {e.heading}", "",
                   f"{e.scenario.description}. **Verdict: {'PASS' if r['passed'] else 'FAIL'}** "
-                  f"({interface.model(e.model).identifier} FMU against the MuJoCo model `{r['mujoco_model']}`).", "",
+                  f"({variables.model(e.model).identifier} FMU against the MuJoCo model `{r['mujoco_model']}`).", "",
                   "Files: " + ", ".join(f"[{name}]({e.folder}/{name})" for name in RUN_FILES)
                   + f" (the recording: `spherical-robot view {e.folder}/crosscheck.rrd`)", "",
                   *[f"![{e.heading}: {Path(f).stem}]({e.folder}/{f})" for f in FIGURES], ""]

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..codegen import interface
+from ..codegen import variables
 from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, MODEL_FILES, mujoco
 from . import metrics
 from .contact_study import crosscheck_case, file_name
@@ -32,7 +32,7 @@ def markdown(scenario, model, params, contact, m, walls, figures, mujoco_overrid
     the Rerun recording, where the figures are logged as images (figures/<name>)
     and a link to a file beside the report would not resolve."""
     mjcf = f"{MJCF_NAMES[model]} model `{MODEL_FILES[model].name}`"
-    lines = [f"# Cross-check: {scenario.name} ({interface.model(model).identifier} FMU, "
+    lines = [f"# Cross-check: {scenario.name} ({variables.model(model).identifier} FMU, "
              f"{MJCF_NAMES[model]} MuJoCo model)", "",
              scenario.description, "",
              "## Settings", "",

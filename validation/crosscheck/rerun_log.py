@@ -41,9 +41,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from ..codegen import interface
-from ..rotations import rot_x, rot_y, rot_z
-from ..trajectory import Trajectory
+from ..codegen import variables
+from ..model.rotations import rot_x, rot_y, rot_z
+from ..model.trajectory import Trajectory
 from .metrics import SIGNALS, YOKE_PITCH
 
 TIMELINE = "sim_time"
@@ -53,7 +53,7 @@ STATES = ("phi", "theta", "psi", "beta", "X", "Z")      # what the 3D scene need
 # display unit and factor from SI per variable of every model: angles in
 # degrees, the rest in SI (metres, as the 3D scene)
 DISPLAY = {v.name: ("deg", 180.0 / math.pi) if v.unit == "rad" else (v.unit, 1.0)
-           for m in interface.MODELS.values() for v in m.variables}
+           for m in variables.MODELS.values() for v in m.variables}
 ENGINE_LABELS = {"fmu": "FMU", "mujoco": "MuJoCo"}
 ENGINE_COLORS = {"fmu": (31, 119, 180), "mujoco": (255, 127, 14)}
 COLOR_NAMES = {(31, 119, 180): "blue", (255, 127, 14): "orange", (44, 160, 44): "green",

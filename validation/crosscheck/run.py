@@ -5,7 +5,7 @@ import sys
 import time
 
 from ..engines import fmu as fmu_engine, mujoco as mujoco_engine
-from ..scenarios import Scenario
+from ..model.scenarios import Scenario
 
 FMU_RTOL = 1e-8
 SAMPLE_DT = 0.01

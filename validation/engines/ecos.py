@@ -21,9 +21,9 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from .. import master, ssp
-from ..scenarios import Scenario
-from ..trajectory import Trajectory
+from ..fmu import ssp
+from ..model.scenarios import Scenario
+from ..model.trajectory import Trajectory, steps
 from .fmu import model_of, output_names
 
 INSTANCE = "robot"
@@ -155,7 +155,7 @@ def simulate_ssp(ssp_path, *, step: float, stop_time: float | None = None,
             check_names(system.fmus[c], [*names, "time"])
         components, start = list(system.fmus), system.start_time
         parameter_set = system.parameter_sets[0] if system.parameter_sets else None
-    n = master.steps(start, stop, step)
+    n = steps(start, stop, step)
     # ecos unpacks the package under the temporary folder and leaves it there: give it one of
     # ours for the run, removed after
     unpacked = tempfile.mkdtemp(prefix="sr-ecos-")

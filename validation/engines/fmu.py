@@ -6,20 +6,20 @@ from __future__ import annotations
 import fmpy
 import numpy as np
 
-from .. import fmi
-from ..codegen import interface
-from ..scenarios import INPUT_NAMES, Scenario
-from ..trajectory import Trajectory
+from ..fmu import fmi
+from ..codegen import variables
+from ..model.scenarios import INPUT_NAMES, Scenario
+from ..model.trajectory import Trajectory
 
 def output_names(model: str = "paper") -> list[str]:
     """Every output of a model, in the variable table's order."""
-    return [v.name for v in interface.model(model).variables if v.causality == "output"]
+    return [v.name for v in variables.model(model).variables if v.causality == "output"]
 
 
 def model_of(fmu_path) -> str:
     """The key of the model an FMU archive (or a loaded fmi.FMU) holds, from its modelDescription."""
     md = fmu_path.md if isinstance(fmu_path, fmi.FMU) else fmpy.read_model_description(str(fmu_path))
-    return interface.model_of_fmu(md.modelName).key
+    return variables.model_of_fmu(md.modelName).key
 
 
 def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,

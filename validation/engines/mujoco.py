@@ -1,7 +1,7 @@
 """MuJoCo, the cross-check's independent engine, on the models of mujoco_model/.
 
 Two MuJoCo models live in ``mujoco_model/``, one for each FMU's model (the
-``model`` argument, interface.MODELS' keys):
+``model`` argument, variables.MODELS' keys):
 
 ``paper``: the equivalent model (``spherical_robot.xml``)
     The paper's own kinematics: a yoke body with slide joints X, Y (vertical,
@@ -114,13 +114,14 @@ from typing import Callable, Mapping
 import mujoco
 import numpy as np
 
-from .. import equations, resources
-from ..codegen import interface
-from ..rotations import rot_x, rot_y, rot_z
-from ..scenarios import Scenario, parameter_defaults, state_names
-from ..trajectory import Trajectory
+from ..model import equations
+from ..fmu import resources
+from ..codegen import variables
+from ..model.rotations import rot_x, rot_y, rot_z
+from ..model.scenarios import Scenario, parameter_defaults, state_names
+from ..model.trajectory import Trajectory
 
-#: The MJCF of each FMU's model (interface.MODELS' keys): the paper's model
+#: The MJCF of each FMU's model (variables.MODELS' keys): the paper's model
 #: against the equivalent MuJoCo model, the free-yoke model against the physical one.
 MODEL_FILES = {
     "paper": resources.mujoco_model("spherical_robot.xml"),
@@ -245,7 +246,7 @@ CROSSCHECK_CONTACT = {
 
 def model_key(model: str) -> str:
     """The interface's key of a model named as the CLI does (paper | free-yoke) or by its key."""
-    return interface.model(model).key
+    return variables.model(model).key
 
 
 def build_model(params: RobotParameters | None = None, model: str = "paper",

@@ -2,7 +2,7 @@
 Co-Simulation master that loads the FMI 3.0 binary with dlopen, and
 sr_rhs_cost, the right-hand-side cost benchmark. Each prints one JSON object.
 
-The scenario is passed on the command line, so validation/scenarios.py stays
+The scenario is passed on the command line, so validation/model/scenarios.py stays
 its only definition."""
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from ..codegen import interface
-from ..scenarios import Scenario
-from ..trajectory import Trajectory
+from ..codegen import variables
+from ..model.scenarios import Scenario
+from ..model.trajectory import Trajectory
 
 
 class DriverError(RuntimeError):
@@ -22,7 +22,7 @@ class DriverError(RuntimeError):
 
 def binary(build_dir: Path, model: str = "paper") -> Path:
     """The FMI 3.0 shared library of a model in a CMake build folder."""
-    return Path(build_dir) / "fmi3" / f"{interface.model(model).identifier}.so"
+    return Path(build_dir) / "fmi3" / f"{variables.model(model).identifier}.so"
 
 
 def scenario_args(scenario: Scenario, params: dict | None = None, *, step: float,
@@ -48,7 +48,7 @@ def run(build_dir: Path, command: str, args: list[str] = (), *, wrapper: list[st
     valgrind); returns its JSON. Raises DriverError with its stderr when it
     fails, so that a failed check says why."""
     build_dir = Path(build_dir)
-    driver = build_dir / f"sr_drive_{interface.model(model).identifier}"
+    driver = build_dir / f"sr_drive_{variables.model(model).identifier}"
     cmd = [*wrapper, str(driver), str(binary(build_dir, model)), command, *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if proc.returncode != 0:
@@ -72,7 +72,7 @@ def simulate(build_dir: Path, scenario: Scenario, params: dict | None = None, *,
 
 
 def rhs_cost(build_dir: Path, calls: int = 2_000_000, model: str = "paper") -> dict:
-    cmd = [str(Path(build_dir) / f"sr_rhs_cost_{interface.model(model).identifier}"), "--calls", str(calls)]
+    cmd = [str(Path(build_dir) / f"sr_rhs_cost_{variables.model(model).identifier}"), "--calls", str(calls)]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise DriverError(f"{' '.join(cmd)} exited with {proc.returncode}: {proc.stderr}")

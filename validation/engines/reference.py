@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .. import equations
-from ..codegen import interface
-from ..scenarios import Scenario
-from ..trajectory import Trajectory
+from ..model import equations
+from ..codegen import variables
+from ..model.scenarios import Scenario
+from ..model.trajectory import Trajectory
 
 
 class Equations:
@@ -19,7 +19,7 @@ class Equations:
     table's states: q and u are runs of it (derive_equations checks that)."""
 
     def __init__(self, model: str = "paper"):
-        self.model = interface.model(model)
+        self.model = variables.model(model)
         self.eq = equations.of(self.model.key)
         self.state_names = [v.name for v in self.model.slot_members("state")]
         ix = {name: i for i, name in enumerate(self.state_names)}

@@ -40,5 +40,5 @@ instance, one method each), `calls` (one call: counted, checked, recorded),
 `checks` (what fails a run), `heap` (the C arrays the FMU sees), `watchdog`
 (a hang ends the process), `sanitizers` (their environment, the leak check,
 the death callback), `runner` (a run from start to statistics), `report`
-(the text) and `cli`. The FMI 2 / 3 differences are spherical_robot.fmi's.
+(the text) and `cli`. The FMI 2 / 3 differences are spherical_robot.fmu.fmi's.
 """

@@ -11,11 +11,11 @@ from dataclasses import dataclass
 
 from fmpy import fmi2, fmi3
 
-from .. import fmi
+from ..fmu import fmi
 from .calls import Caller
 from .checks import FuzzFinding, check_finite
 from .heap import Heap
-from .instances import AFTER_INIT, ANY, CT, EVENT, INIT, INST, ME_READ, RUNNING, SETTABLE, STEP, TERM, Instance
+from .instances import (AFTER_INIT, ANY, CT, EVENT, INIT, INST, ME_READ, RUNNING, SETTABLE, STEP, TERM, Instance)
 from .values import INSTANCE_NAMES, KNOWN_SLOTS, LOG_CATEGORY_CHOICES, SETTABLE_SLOTS, UNKNOWN_SLOTS, Values
 
 MAX_STATES = 4          # FMU states held per instance

@@ -8,7 +8,7 @@ import time
 
 from fmpy import fmi2, fmi3
 
-from .. import fmi
+from ..fmu import fmi
 from .checks import FuzzFinding, check_status
 from .heap import calloc, free
 from .instances import Instance

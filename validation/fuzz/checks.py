@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ..fmi import STATUS_NAMES
+from ..fmu.fmi import STATUS_NAMES
 
 
 class FuzzFinding(Exception):

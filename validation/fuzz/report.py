@@ -1,8 +1,8 @@
 """The fuzzer's text: one call as a line, a finding with what replays it, the summary of a run."""
 from __future__ import annotations
 
-from ..cli import model_option
-from ..fmi import STATUS_NAMES, status_name
+from ..codegen.variables import name_of
+from ..fmu.fmi import STATUS_NAMES, status_name
 
 
 def format_record(record) -> str:
@@ -32,7 +32,7 @@ def format_failure(report: dict) -> str:
     if report.get("history"):
         lines.append(f"fuzz: the calls that changed {report['instance']} (OK or Warning), oldest first:")
         lines += [f"  {r}" for r in report["history"]]
-    lines.append(f"fuzz: replay with --model {model_option(report['model'])} --seed {report['seed']} "
+    lines.append(f"fuzz: replay with --model {name_of(report['model'])} --seed {report['seed']} "
                  f"--calls {k + 1} --trace-from {max(0, k - 20)} (and the same --versions and build)")
     return "\n".join(lines)
 

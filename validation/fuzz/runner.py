@@ -9,8 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-from .. import build, fmi
-from ..codegen import interface
+from ..fmu import build, fmi
+from ..codegen import variables
 from . import sanitizers
 from .actions import ACTIONS, Actions
 from .calls import Caller
@@ -168,7 +168,7 @@ def default_fmus(sanitize: bool, fmu_dir: Path | None = None) -> dict:
     else built there (default out/fuzz[-sanitize] in the working directory)."""
     out = Path(fmu_dir) if fmu_dir else Path("out") / ("fuzz-sanitize" if sanitize else "fuzz")
     paths = {m.key: {v: out / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)}
-             for m in interface.FMUS.values()}
+             for m in variables.FMUS.values()}
     if fmu_dir and all(p.exists() for model in paths.values() for p in model.values()):
         return paths
     return build.build(out, sanitize=sanitize)
@@ -184,7 +184,7 @@ def run(calls: int, seed: int, versions=(2, 3), fmus: dict | None = None, *, mod
     the FMUs of `model` (paper | free-yoke), built (with the sanitizers when
     this process runs under them). progress: None, True (print to stderr) or
     a function (calls made, calls)."""
-    fmus = fmus or default_fmus(sanitizers.under_sanitizer())[interface.fmu(model).key]
+    fmus = fmus or default_fmus(sanitizers.under_sanitizer())[variables.fmu(model).key]
     if progress is True:
         def progress(done, total):
             print(f"fuzz: {done}/{total} calls", file=sys.stderr, flush=True)

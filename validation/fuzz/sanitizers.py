@@ -12,8 +12,8 @@ import tempfile
 from ctypes import c_int
 from pathlib import Path
 
-from .. import build
-from ..codegen import interface
+from ..fmu import build
+from ..codegen import variables
 
 
 def under_sanitizer() -> bool:
@@ -59,7 +59,7 @@ def fmu_leaks(identifiers=None) -> list[str]:
         text = tmp.read().decode("utf-8", "replace")
     if not found:
         return []
-    binaries = [f"{name}.so" for name in identifiers or (m.identifier for m in interface.FMUS.values())]
+    binaries = [f"{name}.so" for name in identifiers or (m.identifier for m in variables.FMUS.values())]
     blocks = re.split(r"\n(?=(?:Direct|Indirect) leak of)", text)
     return ["\n".join(b.strip().splitlines()[:6]) for b in blocks
             if "leak of" in b and any(binary in b for binary in binaries)]

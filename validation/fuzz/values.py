@@ -7,15 +7,15 @@ import math
 import random
 import sys
 
-from ..codegen import interface
+from ..codegen import variables
 
-LOG_CATEGORIES = frozenset(name for name, _ in interface.LOG_CATEGORIES)
+LOG_CATEGORIES = frozenset(name for name, _ in variables.LOG_CATEGORIES)
 
 
 class Table:
     """The variables of the fuzzed model, from its variable table."""
 
-    def __init__(self, model: interface.Model):
+    def __init__(self, model: variables.Model):
         self.model = model
         self.state_names = [v.name for v in model.slot_members("state")]
         self.nx = len(self.state_names)
@@ -31,7 +31,7 @@ class Table:
     @classmethod
     def of(cls, fmu) -> "Table":
         """The table of the model an FMU (fmi.FMU) holds, as its modelDescription names it."""
-        return cls(interface.model_of_fmu(fmu.md.modelName))
+        return cls(variables.model_of_fmu(fmu.md.modelName))
 
     def vr_name(self, vr: int) -> str:
         v = self.var_by_vr.get(vr)

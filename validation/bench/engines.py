@@ -30,11 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, campaign_bench, scenarios
-from .codegen import interface
-from .crosscheck import contact_study, metrics
-from .engines import fmu, mujoco, native, reference
-from .trajectory import Trajectory
+from ..fmu import build
+from . import campaign as campaign_bench
+from ..model import scenarios
+from ..codegen import variables
+from ..crosscheck import contact_study, metrics
+from ..engines import fmu, mujoco, native, reference
+from ..model.trajectory import Trajectory
 
 SAMPLE_DT = 0.01           # accuracy is compared on this grid
 REFERENCE_RTOL = 1e-11     # the model's FMU, native, at this rtol is its reference...
@@ -42,7 +44,7 @@ CHECK_RTOL = 1e-10         # ...checked against scipy Radau at this one
 RECORD = ("phi", "theta")
 # MuJoCo's equivalent MJCF is the paper's model; the free-yoke MJCF needs the
 # contact settings of its own cross-check, not this benchmark's
-MUJOCO_MODEL = interface.PAPER.key
+MUJOCO_MODEL = variables.PAPER.key
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,7 +58,7 @@ class Config:
     precision_rtols: tuple = (1e-4, 1e-6, 1e-8, 1e-10)
     rhs_calls: int = 2_000_000
     check_reference: bool = True
-    models: tuple = tuple(interface.MODELS)     # model keys, each in every table
+    models: tuple = tuple(variables.MODELS)     # model keys, each in every table
     campaign_robots: int = 20    # the campaign part: robots, each in every model, one scenario (at 6
                                  # the last runs finishing alone dominate the overhead: docs/campaigns.md)
     campaign_scenario: str = "turning"
@@ -99,13 +101,13 @@ class Bench:
     def __init__(self, build_dir: Path, fmu3: Path, config: Config, progress=print, *,
                  model: str = "paper", tmp: Path):
         self.build_dir, self.fmu3, self.c = Path(build_dir), Path(fmu3), config
-        self.model = interface.model(model).key
+        self.model = variables.model(model).key
         self.say = lambda text: progress(f"{self.model}: {text}")
         self.scenario = dataclasses.replace(scenarios.TURNING, t_end=config.t_end)
         default_rtol = scenarios.parameter_defaults(self.model)["rtol"]
         self.rtol = config.rtol if config.rtol is not None else default_rtol
         self.params = {"rtol": self.rtol}
-        self.tmp = Path(tmp) / interface.model(model).identifier
+        self.tmp = Path(tmp) / variables.model(model).identifier
 
     # -- engines ---------------------------------------------------------
     def native_run(self, step: float, params: dict, repeats: int, record=True, t_end=None):
@@ -226,7 +228,7 @@ class Bench:
         self.say("work-precision ...")
         precision = self.work_precision(ref)
         self.say("growth with duration and instances ...")
-        return {"identifier": interface.model(self.model).identifier, "rtol": self.rtol,
+        return {"identifier": variables.model(self.model).identifier, "rtol": self.rtol,
                 "reference": ref_info, "engines": engines, "rhs_cost": rhs, "work_precision": precision,
                 "duration_scaling": self.duration_scaling(), "instance_scaling": self.instance_scaling()}
 
@@ -259,7 +261,7 @@ def targets(r: dict) -> list[dict]:
         rows.append((f"{key}: fmu_native realtime factor", nat["realtime_factor"], ">=", 1000.0,
                      f"max heading error against the converged run at rtol {m['reference']['rtol']:g}: "
                      f"{nat['max_error_phi_rad']:.2e} rad"))
-        if key != interface.PAPER.key:
+        if key != variables.PAPER.key:
             continue
         cs = e["fmu_cs_fmpy"]
         rows += [

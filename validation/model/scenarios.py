@@ -8,24 +8,24 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .codegen import interface
+from ..codegen import variables
 
 
 
-def parameter_defaults(model: str | interface.Model = "paper") -> dict:
+def parameter_defaults(model: str | variables.Model = "paper") -> dict:
     """Every parameter of a model (a robot's key, or any FMU's table) with its start value
     from the variable table."""
-    table = model if isinstance(model, interface.Model) else interface.model(model)
+    table = model if isinstance(model, variables.Model) else variables.model(model)
     return {v.name: (bool(v.start) if v.type == "Boolean" else v.start) for v in table.slot_members("parameter")}
 
 
 def state_names(model: str = "paper") -> list[str]:
-    return [v.name for v in interface.model(model).slot_members("state")]
+    return [v.name for v in variables.model(model).slot_members("state")]
 
 
 # the paper's model; the inputs are the same in every model
 STATE_NAMES = state_names("paper")
-INPUT_NAMES = [v.name for v in interface.PAPER.slot_members("input")]
+INPUT_NAMES = [v.name for v in variables.PAPER.slot_members("input")]
 DEFAULT_PARAMETERS = parameter_defaults("paper")
 
 

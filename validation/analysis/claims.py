@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from . import scenarios
+from ..model import scenarios
 
 SETTLE = 1.0                 # s skipped after a switch (the speed loop and the pendulum settle in ~1 s)
 STILL = 1e-9                 # rad: "no wobble, no precession" is zero to round-off

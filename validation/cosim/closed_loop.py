@@ -19,19 +19,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import fmi
-from .codegen import interface
-from .engines import fmu as fmu_engine
-from .scenarios import TURNING, parameter_defaults
-from .trajectory import Trajectory
+from ..fmu import fmi
+from ..codegen import variables
+from ..engines import fmu as fmu_engine
+from ..model.scenarios import TURNING, parameter_defaults
+from ..model.trajectory import Trajectory
 
 # the connections: equal names (the controller's table takes them from the robot's)
-MEASURED = interface.MEASURED
-COMMANDS = interface.COMMANDS
+MEASURED = variables.MEASURED
+COMMANDS = variables.COMMANDS
 LOGGED = ("phi", "theta", "theta_dot", "psi_dot", "beta")   # of the robot, besides the commands
 
 
-STEP = parameter_defaults(interface.CONTROLLER)["sample_step"]   # s: the loop steps at the controller's sample
+STEP = parameter_defaults(variables.CONTROLLER)["sample_step"]   # s: the loop steps at the controller's sample
 
 
 def simulate(robot_fmu, controller_fmu, phi_ref, *, t_end: float, step: float = STEP,
@@ -40,7 +40,7 @@ def simulate(robot_fmu, controller_fmu, phi_ref, *, t_end: float, step: float = 
     """Run the loop from t = 0 to t_end. phi_ref(t) -> rad: the heading reference in force at
     t (read at each communication point). The robot runs with servo = true. Returns the
     robot's LOGGED outputs, the controller's commands and phi_ref at every point."""
-    from .master import steps
+    from ..model.trajectory import steps
     n = steps(0.0, t_end, step)
     robot = fmi.Instance(robot_fmu, name="robot")
     controller = fmi.Instance(controller_fmu, name="controller")

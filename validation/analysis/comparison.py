@@ -15,27 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from . import claims
-from .codegen import interface
-from .crosscheck import figures, metrics, rerun_log
-from .crosscheck.run import FMU_RTOL, SAMPLE_DT
-from .engines import fmu as fmu_engine
-from .scenarios import Scenario
+from ..codegen import variables
+from ..crosscheck import figures, metrics, rerun_log
+from ..crosscheck.run import FMU_RTOL, SAMPLE_DT
+from ..engines import fmu as fmu_engine
+from ..model.scenarios import Scenario
 
-BASE = interface.PAPER.key                  # the differences are each model less the paper's
+BASE = variables.PAPER.key                  # the differences are each model less the paper's
 SIGNALS = ("phi", "theta", metrics.YOKE_PITCH, "psi_dot", "beta", "X", "Z")
-DIFFERENCE = f"{interface.FREE_YOKE.key} - {BASE}"
-
-
-def fmus_in(fmu_dir, table=None) -> dict[str, Path]:
-    """Every model's (or every FMU of `table`'s) FMI 3.0 FMU in a folder as `build` writes it:
-    DIR/fmi3/<Identifier>.fmu."""
-    table = interface.MODELS if table is None else table
-    found = {key: Path(fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for key, m in table.items()}
-    missing = [str(p) for p in found.values() if not p.is_file()]
-    if missing:
-        raise FileNotFoundError(f"--fmu-dir {fmu_dir}: no {', '.join(missing)} "
-                                "(write them with `spherical-robot build --out DIR`)")
-    return found
+DIFFERENCE = f"{variables.FREE_YOKE.key} - {BASE}"
 
 
 def _phases(scenario: Scenario):
@@ -54,7 +42,7 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
     runs, walls = {}, {}
-    for key in interface.MODELS:
+    for key in variables.MODELS:
         t0 = time.perf_counter()
         runs[key] = fmu_engine.simulate_cs(fmus[key], scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
         walls[key] = time.perf_counter() - t0
@@ -68,7 +56,7 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
               "robots": robots}
     (out / "comparison.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
 
-    labels = {key: interface.MODELS[key].identifier for key in runs}
+    labels = {key: variables.MODELS[key].identifier for key in runs}
     by_label = {labels[key]: run for key, run in runs.items()}
     pictures = [out / "eight_panels.png", out / "models.png"]
     figures.eight_panels(by_label, pictures[0], title=f"{scenario.name}: the paper's model and the free yoke")

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import claims, cluster
-from .crosscheck.run import FMU_RTOL, SAMPLE_DT
-from .engines import fmu as fmu_engine
-from .scenarios import TURNING, Scenario, state_names
+from ..analysis import claims
+from . import cluster
+from ..crosscheck.run import FMU_RTOL, SAMPLE_DT
+from ..engines import fmu as fmu_engine
+from ..model.scenarios import TURNING, Scenario, state_names
 
 # what a grid point measures: (column, unit, description); the one list the heatmaps follow
 MEASURES = (
@@ -34,48 +35,6 @@ MEASURES = (
 STILL_RATE = 1e-9            # rad/s: below this the robot does not precess (radius inf)
 WALL_COLUMNS = ("wall_s", "worker")
 COLUMNS = ("point", "model", "beta_deg", "psi_dot_ref") + tuple(m[0] for m in MEASURES) + ("error",) + WALL_COLUMNS
-
-
-def parse_range(text: str, option: str) -> list[float]:
-    """START:STOP:COUNT (COUNT an integer: that many points, both ends included),
-    START:STOP:STEP (STEP with a decimal point: START, START+STEP, ... up to STOP, which the
-    steps must reach), a comma list (5,10,15) or one value."""
-    def number(part):
-        try:
-            value = float(part)
-        except ValueError:
-            raise ValueError(f"{option} {text!r}: {part!r} is not a number") from None
-        if not math.isfinite(value):
-            raise ValueError(f"{option} {text!r}: {part!r} is not finite")
-        return value
-
-    parts = text.split(":")
-    if len(parts) == 1:
-        values = sorted(set(number(p) for p in text.split(",") if p.strip()))
-        if not values:
-            raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT, START:STOP:STEP, a list or a value")
-        gaps = np.diff(values)
-        if len(gaps) > 1 and np.ptp(gaps) > 1e-9 * max(1.0, abs(values[-1])):
-            raise ValueError(f"{option} {text!r}: a list must be evenly spaced (the heatmap's cells are); "
-                             "use START:STOP:COUNT or START:STOP:STEP")
-        return values
-    if len(parts) != 3:
-        raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT or START:STOP:STEP (three fields)")
-    start, stop, third = number(parts[0]), number(parts[1]), parts[2].strip()
-    if stop < start:
-        raise ValueError(f"{option} {text!r}: STOP {stop:g} is below START {start:g}")
-    if third.lstrip("+").isdigit():
-        count = int(third)
-        if count < 1 or (count == 1 and stop != start):
-            raise ValueError(f"{option} {text!r}: COUNT {count} must be >= 2 (or 1 with START = STOP)")
-        return [float(v) for v in np.linspace(start, stop, count)]
-    step = number(third)
-    if step <= 0:
-        raise ValueError(f"{option} {text!r}: STEP {step:g} must be > 0")
-    n = (stop - start) / step
-    if abs(n - round(n)) > 1e-9 * max(1.0, n):
-        raise ValueError(f"{option} {text!r}: STEP {step:g} does not reach STOP {stop:g} from START {start:g}")
-    return [start + k * step for k in range(int(round(n)) + 1)]
 
 
 def manoeuvre(beta_deg: float, psi_dot_ref: float, base: Scenario = TURNING) -> Scenario:
@@ -217,8 +176,8 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
     import pyarrow as pa
     import pyarrow.parquet as pq
     import rerun as rr
-    from . import campaign_report
-    from .cli import model_option
+    from . import report as campaign_report
+    from ..codegen.variables import name_of
     out.mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.Table.from_pylist(rows, schema=schema()), out / "map.parquet")
     pictures, grids = {}, {}
@@ -231,21 +190,21 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
                               extent=_extent(speeds) + _extent(betas))
             ax.set_xlabel("psi_dot_ref [rad/s]")
             ax.set_ylabel("beta_ref [deg]")
-            ax.set_title(f"{model_option(model)}: {description}", fontsize=8)
+            ax.set_title(f"{name_of(model)}: {description}", fontsize=8)
             fig.colorbar(image, ax=ax, label=unit)
         fig.tight_layout()
         pictures[column] = out / f"{column}.png"
         fig.savefig(pictures[column], dpi=100)
         plt.close(fig)
     failed = [r for r in rows if r["error"]]
-    parts = [("h1", f"Wobble and precession map: {', '.join(model_option(m) for m in models)}"),
+    parts = [("h1", f"Wobble and precession map: {', '.join(name_of(m) for m in models)}"),
              ("p", f"beta_ref {meta['beta']} deg ({len(betas)} values) by psi_dot_ref {meta['psi_dot']} rad/s "
                    f"({len(speeds)} values), the turning manoeuvre's switch times; {len(rows)} runs "
                    f"({len(failed)} failed) on {meta['where']} in {meta['wall_s']:.1f} s wall. "
                    f"Settings: {meta['sets'] or 'the defaults'}."),
              ("table", ("measure", "unit", "what"), [m for m in MEASURES])]
     for r in failed[:10]:
-        parts.append(("p", f"point {r['point']} ({model_option(r['model'])}, beta {r['beta_deg']:g} deg, "
+        parts.append(("p", f"point {r['point']} ({name_of(r['model'])}, beta {r['beta_deg']:g} deg, "
                            f"psi_dot_ref {r['psi_dot_ref']:g} rad/s): {r['error']}"))
     for column, _, description in MEASURES:
         parts += [("h2", description), ("img", column, pictures[column])]
@@ -255,7 +214,7 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
 
     def grid_tensors(rec):
         for (model, column), g in grids.items():
-            rec.log(f"grids/{column}/{model_option(model)}", rr.Tensor(g, dim_names=("beta_ref", "psi_dot_ref")),
+            rec.log(f"grids/{column}/{name_of(model)}", rr.Tensor(g, dim_names=("beta_ref", "psi_dot_ref")),
                     static=True)
     campaign_report.recording(out / "map.rrd", "spherical_robot_map", text, pictures, grid_tensors)
     return pictures

@@ -22,8 +22,8 @@ import numpy as np
 from fmpy import read_model_description
 
 from . import trim as trim_module
-from .engines import fmu as fmu_engine
-from .scenarios import INPUT_NAMES, state_names
+from ..engines import fmu as fmu_engine
+from ..model.scenarios import INPUT_NAMES, state_names
 
 HEADING = "phi"
 DROPPED_STATES = tuple(n for n in trim_module.CYCLIC if n != HEADING)

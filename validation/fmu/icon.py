@@ -13,7 +13,7 @@ from __future__ import annotations
 import io
 import math
 
-from .codegen import interface
+from ..codegen import variables
 
 SIZE_PX = 256
 HULL_FRACTION = 0.9     # hull radius / half the icon's width
@@ -22,12 +22,12 @@ COLOURS = {"hull": "#cfe3f5", "hull_edge": "#1f4e79", "yoke": "#7f7f7f", "axle":
            "pendulum": "#c0392b", "ground": "#404040"}
 
 
-def pitch(model: interface.Model) -> float:
+def pitch(model: variables.Model) -> float:
     """The yoke pitch the icon shows, rad: 0 for a model without the alpha state."""
     return math.radians(PITCH_DEG) if "alpha" in model.by_name else 0.0
 
 
-def bob_centre(model: interface.Model) -> tuple[float, float]:
+def bob_centre(model: variables.Model) -> tuple[float, float]:
     """The pendulum bob's centre in the icon's axes coordinates (-1..1, y up, hull centre at 0):
     the pendulum hangs along the yoke's -y axis, rotated with the yoke by its pitch."""
     p = model.by_name
@@ -41,7 +41,7 @@ def to_pixel(x: float, y: float, size: int = SIZE_PX) -> tuple[int, int]:
     return int((1 - (y + 1) / 2) * size), int((x + 1) / 2 * size)
 
 
-def draw(model: interface.Model, size: int = SIZE_PX) -> bytes:
+def draw(model: variables.Model, size: int = SIZE_PX) -> bytes:
     """The icon as PNG bytes, size x size pixels, transparent outside the drawing."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure

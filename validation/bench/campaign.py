@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import time
 
-from . import campaign, cluster
+from ..campaign import runs as campaign, cluster
 
 SEED = 20261217
 

@@ -7,13 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .. import build
-from ..cli import fmu_options
-from ..codegen import interface
-from .checks import FuzzFailure
-from .report import format_failure, format_summary
-from .runner import DEFAULT_CALL_TIMEOUT_S, DEFAULT_CALLS, default_fmus, run
-from .sanitizers import fuzz_env, under_sanitizer
+from .. import fuzz
+from ..fmu import build
+from .common import fmu_options
+from ..codegen import variables
+from ..fuzz.checks import FuzzFailure
+from ..fuzz.report import format_failure, format_summary
+from ..fuzz.runner import DEFAULT_CALL_TIMEOUT_S, DEFAULT_CALLS, default_fmus, run
+from ..fuzz.sanitizers import fuzz_env, under_sanitizer
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -57,12 +58,12 @@ def command(args) -> int:
         rc = subprocess.call(cmd, env=env)
         return rc if rc >= 0 else 128 - rc
     fmus = default_fmus(args.sanitize, args.fmu_dir)
-    keys = [interface.fmu(model).key] if model else list(interface.FMUS)
+    keys = [variables.fmu(model).key] if model else list(variables.FMUS)
     # every model, one run each: a finding in one does not keep the others from being fuzzed
-    return max(_fuzz_one(args, versions, interface.FMUS[key], fmus[key]) for key in keys)
+    return max(_fuzz_one(args, versions, variables.FMUS[key], fmus[key]) for key in keys)
 
 
-def _fuzz_one(args, versions, model: interface.Model, fmus: dict) -> int:
+def _fuzz_one(args, versions, model: variables.Model, fmus: dict) -> int:
     which = "sanitizer build" if under_sanitizer() else "build"
     print(f"fuzz: {model.identifier}, seed {args.seed}, {args.calls} calls, FMI "
           f"{' and '.join(map(str, versions))}, {which} in {Path(fmus[versions[0]]).parents[1]}", flush=True)
@@ -86,8 +87,14 @@ def _fuzz_one(args, versions, model: interface.Model, fmus: dict) -> int:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m spherical_robot.fuzz",
-                                     description=sys.modules[__package__].__doc__.split("\n\n")[0],
+                                     description=fuzz.__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(parser)
     return command(parser.parse_args(argv))
 
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("fuzz", help="random FMI call sequences against both FMUs: fails on a crash, sanitizer "
+                                    "report, leak, hang or non-finite output")
+    add_arguments(p)
+    p.set_defaults(func=command)

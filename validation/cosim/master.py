@@ -23,9 +23,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from . import fmi
-from .ssp import System
-from .trajectory import Trajectory
+from ..fmu import fmi
+from ..fmu.ssp import System
+from ..model.trajectory import Trajectory, steps
 
 
 class MasterError(RuntimeError):
@@ -34,19 +34,6 @@ class MasterError(RuntimeError):
 
 def _outputs(inst: fmi.Instance) -> list[str]:
     return [v.name for v in inst.fmu.md.modelVariables if v.causality == "output"]
-
-
-def steps(start: float, stop: float, step: float) -> int:
-    """The number of fixed communication steps from start to stop, or a ValueError where the
-    step is not finite and positive or does not divide the run (both engines, one grid)."""
-    if not (step > 0 and np.isfinite(step)):
-        raise ValueError(f"step = {step!r} s: expected a finite communication step > 0")
-    if not (np.isfinite(stop) and stop > start):
-        raise ValueError(f"stop_time = {stop!r} s: expected a finite time after the start, {start} s")
-    n = int(round((stop - start) / step))
-    if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
-        raise ValueError(f"the run from {start} s to {stop} s is not a whole number of {step} s steps")
-    return n
 
 
 def run(system: System, *, step: float, stop_time: float | None = None,

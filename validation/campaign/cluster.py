@@ -26,7 +26,8 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterable
 
-from . import fmi
+from ..errors import InvalidValue, MissingDependency
+from ..fmu import fmi
 
 # per process: {digest: loaded FMU}, and how many FMUs this process has extracted
 _LOADED: dict[str, fmi.FMU] = {}
@@ -94,8 +95,8 @@ def require() -> None:
     """Dask and pyarrow are dependencies of the package; say so if an install lacks them."""
     missing = [name for name in ("distributed", "pyarrow") if _absent(name)]
     if missing:
-        raise SystemExit(f"spherical-robot: {' and '.join(missing)} not installed; the campaign and map "
-                         "commands need them: pip install 'dask[distributed]' pyarrow")
+        raise MissingDependency(f"{' and '.join(missing)} not installed; campaigns and maps need them: "
+                                "pip install 'dask[distributed]' pyarrow")
 
 
 def _absent(module: str) -> bool:
@@ -114,7 +115,7 @@ def client(scheduler: str | None = None, workers: int | None = None):
             yield c
         return
     if workers is not None and workers < 1:
-        raise ValueError(f"--workers {workers}: expected a count >= 1")
+        raise InvalidValue("workers", workers, "a count >= 1")
     n = workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},

@@ -27,7 +27,7 @@ from scipy import linalg, optimize, signal
 
 from . import linearize as linearize_module
 from . import trim as trim_module
-from .codegen import interface
+from ..codegen import variables
 
 INPUT = "beta_ref"
 REDUCED = ("phi", "theta", "beta", "theta_dot", "beta_dot")
@@ -160,7 +160,7 @@ class Design:
 
 def design(robot_fmu, speed: float | None = None, beta_max: float | None = None) -> Design:
     """Gains for the robot FMU (FMI 3.0) at psi_dot = speed; defaults: the controller table's."""
-    table = {v.name: v.start for v in interface.CONTROLLER.slot_members("parameter")}
+    table = {v.name: v.start for v in variables.CONTROLLER.slot_members("parameter")}
     speed = table["speed"] if speed is None else speed
     beta_max = table["beta_max"] if beta_max is None else beta_max
     lin = linearize_module.linearize(robot_fmu, trim_module.trim(robot_fmu, speed, 0.0))

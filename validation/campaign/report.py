@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import campaign, population
-from .cli import model_option
-from .crosscheck import metrics
+from . import runs as campaign
+from ..model import population
+from ..codegen.variables import name_of
+from ..crosscheck import metrics
 
 WORST = 5                 # runs listed as the worst
 ERRORS = 10               # failed runs listed with their error
@@ -74,7 +75,7 @@ def histograms(rows, path: Path) -> dict:
                 continue
             counts, _ = np.histogram(v, edges)
             data[m, s] = (counts, edges)
-            ax.hist(v, edges, alpha=0.6, label=model_option(m), color=np.array(MODEL_COLORS[m]) / 255)
+            ax.hist(v, edges, alpha=0.6, label=name_of(m), color=np.array(MODEL_COLORS[m]) / 255)
         ax.axvline(1.0, color="k", lw=1, ls="--")
         ax.set_xlabel(f"max |d {s}| / tolerance")
         ax.set_ylabel("runs")
@@ -102,7 +103,7 @@ def against_parameters(rows, path: Path) -> dict:
             if got:
                 x, y = map(np.array, zip(*got))
                 data[name][m] = (x, y)
-                ax.scatter(x, y, s=8, label=model_option(m), color=np.array(MODEL_COLORS[m]) / 255)
+                ax.scatter(x, y, s=8, label=name_of(m), color=np.array(MODEL_COLORS[m]) / 255)
         ax.axhline(1.0, color="k", lw=1, ls="--")
         ax.set_xlabel(f"{name} [{_unit(name)}]")
         ax.set_ylabel("worst max|d| / tol")
@@ -116,8 +117,8 @@ def against_parameters(rows, path: Path) -> dict:
 
 
 def _unit(name: str) -> str:
-    from .codegen import interface
-    return interface.PAPER.by_name[name].unit
+    from ..codegen import variables
+    return variables.PAPER.by_name[name].unit
 
 
 def _fmt(value, signal=None) -> str:
@@ -131,7 +132,7 @@ def _fmt(value, signal=None) -> str:
 def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
     """The report: ("h", text), ("p", text), ("table", header, rows), ("code", text), ("img", name, file)."""
     out = [("h1", f"Campaign: {meta['n']} robots, seed {meta['seed']}"),
-           ("p", f"Models {', '.join(model_option(m) for m in meta['models'])}; scenarios "
+           ("p", f"Models {', '.join(name_of(m) for m in meta['models'])}; scenarios "
                  f"{', '.join(meta['scenarios'])}; {len(rows)} runs on {meta['where']} in "
                  f"{meta['wall_s']:.1f} s wall ({sum(r['run_wall_s'] or 0 for r in rows):.1f} s of runs). "
                  "Each run is the cross-check (FMU against MuJoCo at the validated settings); a run passes "
@@ -143,12 +144,12 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
             [(k, f"{r.low:g}", f"{r.high:g}", r.unit, r.description) for k, r in population.RANGES.items()]),
            ("h2", "Pass rate"),
            ("table", ("model", "scenario", "runs", "passed", "over the bar", "failed to run", "pass rate"),
-            [(model_option(s["model"]), s["scenario"], s["runs"], s["passed"], s["over_the_bar"], s["errors"],
+            [(name_of(s["model"]), s["scenario"], s["runs"], s["passed"], s["over_the_bar"], s["errors"],
               f"{100 * s['pass_rate']:.1f} %") for s in summary(rows)])]
     out.append(("h2", f"The {WORST} worst runs (largest max |discrepancy| / tolerance)"))
     for r in worst(rows):
         signals = metrics.MODEL_SIGNALS[r["model"]]
-        out.append(("h3", f"run {r['run']}: {model_option(r['model'])}, {r['scenario']}, robot {r['robot']}: "
+        out.append(("h3", f"run {r['run']}: {name_of(r['model'])}, {r['scenario']}, robot {r['robot']}: "
                           f"{r['worst_signal']} at {r['worst_ratio']:.2f} x its tolerance "
                           f"({'passed' if r['passed'] else 'over the bar'})"))
         out.append(("table", ("", *signals, "max slip"),
@@ -158,7 +159,7 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
     errors = [r for r in rows if r["error"]]
     out.append(("h2", f"Runs that failed to run: {len(errors)}"))
     for r in errors[:ERRORS]:
-        out.append(("p", f"run {r['run']} ({model_option(r['model'])}, {r['scenario']}, robot {r['robot']}): "
+        out.append(("p", f"run {r['run']} ({name_of(r['model'])}, {r['scenario']}, robot {r['robot']}): "
                          f"{r['error']}"))
         out.append(("code", campaign.command(r)))
     out.append(("h2", "Histograms"))
@@ -233,12 +234,12 @@ def plots(hist: dict, against: dict):
 
     def log(rec):
         for (model, signal), (counts, edges) in hist.items():
-            rec.log(f"histograms/{signal}/{model_option(model)}",
+            rec.log(f"histograms/{signal}/{name_of(model)}",
                     rr.BarChart(counts.astype(np.float64), abscissa=0.5 * (edges[1:] + edges[:-1]),
                                 color=MODEL_COLORS[model]), static=True)
         for name, per_model in against.items():
             for model, (x, y) in per_model.items():
-                rec.log(f"against_parameters/{name}/{model_option(model)}",
+                rec.log(f"against_parameters/{name}/{name_of(model)}",
                         rr.Points2D(np.column_stack([x, y]), colors=MODEL_COLORS[model],
                                     radii=0.01 * max(float(np.ptp(y)), 1e-9)), static=True)
     return log

@@ -91,3 +91,16 @@ class Trajectory(Mapping):
             raise ValueError(f"{path}: the first column is {names[:1]}, expected {TIME!r}")
         data = np.loadtxt(Path(path), delimiter=",", skiprows=1, ndmin=2)
         return cls(data[:, 0], {name: data[:, i] for i, name in enumerate(names) if i > 0}, info)
+
+
+def steps(start: float, stop: float, step: float) -> int:
+    """The number of fixed communication steps from start to stop, or a ValueError where the
+    step is not finite and positive or does not divide the run (both engines, one grid)."""
+    if not (step > 0 and np.isfinite(step)):
+        raise ValueError(f"step = {step!r} s: expected a finite communication step > 0")
+    if not (np.isfinite(stop) and stop > start):
+        raise ValueError(f"stop_time = {stop!r} s: expected a finite time after the start, {start} s")
+    n = int(round((stop - start) / step))
+    if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
+        raise ValueError(f"the run from {start} s to {stop} s is not a whole number of {step} s steps")
+    return n

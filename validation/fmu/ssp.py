@@ -20,7 +20,7 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .codegen import interface
+from ..codegen import variables
 
 SSD = "SystemStructure.ssd"
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -41,7 +41,7 @@ def _q(tag: str) -> str:
 class Component:
     name: str                  # the element's name in the system, e.g. "robot"
     fmu: Path                  # the archive (written under resources/ with its file name)
-    model: interface.Model     # its variable table
+    model: variables.Model     # its variable table
 
     @property
     def source(self) -> str:
@@ -59,7 +59,7 @@ class Connection:
         return f"{self.start_element}.{self.start_connector} -> {self.end_element}.{self.end_connector}"
 
 
-def _names(model: interface.Model, causality: str) -> list[str]:
+def _names(model: variables.Model, causality: str) -> list[str]:
     return [v.name for v in model.variables if v.causality == causality]
 
 
@@ -109,7 +109,7 @@ def write(path, name: str, components: list[Component], connections: list[Connec
     value}}: parameters, start values of inputs and states) and the default experiment."""
     _check(components, connections, parameters)
     root = ET.Element(_q("ssd:SystemStructureDescription"),
-                      {"version": "1.0", "name": name, "generationTool": interface.GENERATION_TOOL})
+                      {"version": "1.0", "name": name, "generationTool": variables.GENERATION_TOOL})
     system = ET.SubElement(root, _q("ssd:System"), {"name": name, **({"description": description}
                                                                       if description else {})})
     elements = ET.SubElement(system, _q("ssd:Elements"))

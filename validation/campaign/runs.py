@@ -13,11 +13,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import cluster, population
-from .crosscheck import metrics
-from .crosscheck.run import run_engines
-from .engines.mujoco import CROSSCHECK_CONTACT
-from .scenarios import SCENARIOS
+from ..errors import InvalidValue
+from . import cluster
+from ..model import population
+from ..crosscheck import metrics
+from ..crosscheck.run import run_engines
+from ..engines.mujoco import CROSSCHECK_CONTACT
+from ..model.scenarios import SCENARIOS
 
 SIGNALS = metrics.MODEL_SIGNALS["free_yoke"]          # every model's signals are among these
 KEY_COLUMNS = ("run", "seed", "robot", "model", "scenario")
@@ -40,13 +42,12 @@ class Run:
 def runs(n: int, seed: int, models, scenarios) -> list[Run]:
     """Robot by robot, every model and scenario of each: the campaign's runs in row order."""
     if n < 1:
-        raise ValueError(f"--n {n}: expected a count >= 1")
+        raise InvalidValue("n", n, "a count >= 1")
     if seed < 0:
-        raise ValueError(f"--seed {seed}: expected an integer >= 0")
+        raise InvalidValue("seed", seed, "an integer >= 0")
     unknown = [s for s in scenarios if s not in SCENARIOS]
     if unknown or not scenarios:
-        raise ValueError(f"--scenarios {','.join(scenarios)}: expected a comma-separated list of "
-                         f"{', '.join(sorted(SCENARIOS))}")
+        raise InvalidValue("scenarios", ",".join(scenarios), f"a list of {', '.join(sorted(SCENARIOS))}")
     out = []
     for robot in range(n):
         for model in models:
@@ -139,10 +140,10 @@ def schema():
 
 def command(row: dict, out: str | None = None) -> str:
     """The crosscheck command that reruns this row's robot (floats written to round-trip exactly)."""
-    from .cli import model_option
+    from ..codegen.variables import name_of
     sets = " ".join(f"--set {k}={row[k]!r}" for k in population.PARAMETERS)
     out = out or f"out/campaign-run-{row['run']}"
-    return (f"spherical-robot crosscheck --model {model_option(row['model'])} --scenario {row['scenario']} "
+    return (f"spherical-robot crosscheck --model {name_of(row['model'])} --scenario {row['scenario']} "
             f"{sets} --out {out}")
 
 

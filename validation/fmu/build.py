@@ -6,7 +6,7 @@ cross-compiled with the toolchain files in fmu_src/toolchains/), the C sources (
 source FMU: `fmpy compile` rebuilds it) and, for FMI 3.0, buildDescription.xml;
 and what a tool expects besides: the generated documentation, the licence text
 and an icon drawn from the model's geometry (icon.py).
-The models are the variable table's (codegen/interface.py, FMUS): the robots
+The models are the variable table's (codegen/variables.py, FMUS): the robots
 SphericalRobot, the paper's, and SphericalRobotFreeYoke, whose yoke may pitch, and
 SphericalRobotController, the heading controller (Co-Simulation only).
 """
@@ -23,7 +23,7 @@ from pathlib import Path
 import fmpy
 
 from . import icon, resources
-from .codegen import interface  # the variable table: one source of truth
+from ..codegen import variables  # the variable table: one source of truth
 
 FMU_SRC = resources.fmu_src()
 
@@ -101,7 +101,7 @@ def build_cross(name: str, build_dir: Path, *, quiet: bool = True) -> dict[str, 
     subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
                    check=True, stdout=out)
     return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}{p.suffix}" for v in p.folders}
-            for m in interface.FMUS.values()}
+            for m in variables.FMUS.values()}
 
 
 def fmi_headers_dir() -> Path:
@@ -125,14 +125,14 @@ def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str =
     subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
                    check=True, stdout=out)
     return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}.so" for v in (2, 3)}
-            for m in interface.FMUS.values()}
+            for m in variables.FMUS.values()}
 
 
-def _source_files(model: interface.Model, version: int) -> list[Path]:
+def _source_files(model: variables.Model, version: int) -> list[Path]:
     return [FMU_SRC / r for r in model.c_sources(version) + model.c_headers()]
 
 
-def package(model: interface.Model, version: int, binary: Path | dict, fmu_path: Path) -> Path:
+def package(model: variables.Model, version: int, binary: Path | dict, fmu_path: Path) -> Path:
     """Write one FMU archive; binary: the host's library, or {platform name: library}."""
     binaries = binary if isinstance(binary, dict) else {HOST: binary}
     fmu_path.parent.mkdir(parents=True, exist_ok=True)
@@ -146,11 +146,11 @@ def package(model: interface.Model, version: int, binary: Path | dict, fmu_path:
             z.write(src, f"sources/{src.name}")
         if version == 3:
             z.write(generated / "fmi3" / "buildDescription.xml", "sources/buildDescription.xml")
-        for name in interface.DOCUMENTATION_IN_ARCHIVE[version]:
+        for name in variables.DOCUMENTATION_IN_ARCHIVE[version]:
             z.write(generated / "documentation" / "index.html", name)
-        z.write(FMU_SRC / interface.LICENSE_COPY, interface.LICENSE_IN_ARCHIVE[version])
+        z.write(FMU_SRC / variables.LICENSE_COPY, variables.LICENSE_IN_ARCHIVE[version])
         if model.role == "robot":     # the icon is drawn from the robot's geometry
-            z.writestr(interface.ICON_IN_ARCHIVE[version], icon.draw(model))
+            z.writestr(variables.ICON_IN_ARCHIVE[version], icon.draw(model))
     return fmu_path
 
 
@@ -197,4 +197,15 @@ def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = Fals
     return {m.key: {v: package(m, v, {n: b[m.key][v] for n, b in binaries.items() if v in b[m.key]},
                                out_dir / f"fmi{v}" / f"{m.identifier}.fmu")
                     for v in (2, 3)}
-            for m in interface.FMUS.values()}
+            for m in variables.FMUS.values()}
+
+
+def fmus_in(fmu_dir, table=None) -> dict[str, Path]:
+    """Every model's (or every FMU of `table`'s) FMI 3.0 FMU in a folder as `build` writes it:
+    DIR/fmi3/<Identifier>.fmu."""
+    table = variables.MODELS if table is None else table
+    found = {key: Path(fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for key, m in table.items()}
+    missing = [str(p) for p in found.values() if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"{fmu_dir}: no {', '.join(missing)} (write them with `build`)")
+    return found

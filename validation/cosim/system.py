@@ -19,10 +19,11 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from . import closed_loop, master, ssp
-from .codegen import interface
-from .scenarios import parameter_defaults
-from .trajectory import Trajectory
+from . import closed_loop, master
+from ..fmu import ssp
+from ..codegen import variables
+from ..model.scenarios import parameter_defaults
+from ..model.trajectory import Trajectory
 
 NAME = "HeadingControl"
 ROBOT, CONTROLLER = "robot", "controller"       # the components' names in the system
@@ -33,13 +34,13 @@ SAMPLE_STEP = closed_loop.STEP
 
 def components(fmus: dict, version: int = FMI_VERSION) -> list[ssp.Component]:
     """The system's components from a build's {model key: {version: path}}."""
-    return [ssp.Component(ROBOT, fmus[interface.PAPER.key][version], interface.PAPER),
-            ssp.Component(CONTROLLER, fmus[interface.CONTROLLER.key][version], interface.CONTROLLER)]
+    return [ssp.Component(ROBOT, fmus[variables.PAPER.key][version], variables.PAPER),
+            ssp.Component(CONTROLLER, fmus[variables.CONTROLLER.key][version], variables.CONTROLLER)]
 
 
 def parameters(phi_ref_deg: float = PHI_REF_DEG) -> dict:
-    return {ROBOT: {**parameter_defaults(interface.PAPER), "servo": True},
-            CONTROLLER: {**parameter_defaults(interface.CONTROLLER), "phi_ref": math.radians(phi_ref_deg)}}
+    return {ROBOT: {**parameter_defaults(variables.PAPER), "servo": True},
+            CONTROLLER: {**parameter_defaults(variables.CONTROLLER), "phi_ref": math.radians(phi_ref_deg)}}
 
 
 def write_ssp(fmus: dict, out_dir, version: int = FMI_VERSION) -> Path:
@@ -48,7 +49,7 @@ def write_ssp(fmus: dict, out_dir, version: int = FMI_VERSION) -> Path:
     parts = components(fmus, version)
     name = NAME if version == FMI_VERSION else f"{NAME}_fmi{version}"
     return ssp.write(Path(out_dir) / "ssp" / f"{name}.ssp", NAME, parts, ssp.connections_between(*parts),
-                     parameters(), stop_time=interface.CONTROLLER.stop_time,
+                     parameters(), stop_time=variables.CONTROLLER.stop_time,
                      description="the paper's spherical robot under the heading controller with wobble damping")
 
 
@@ -60,9 +61,9 @@ def record(system: ssp.System) -> dict:
             raise ValueError(f"{system.name} has no component {name!r} (it has {sorted(system.fmus)}): "
                              f"`system` runs the {NAME} package that `spherical-robot build` writes")
     outputs = {m: [v.name for v in m.variables if v.causality == "output"]
-               for m in (interface.PAPER, interface.CONTROLLER)}
-    return {ROBOT: outputs[interface.PAPER] + list(interface.COMMANDS),
-            CONTROLLER: outputs[interface.CONTROLLER] + ["phi_ref"]}
+               for m in (variables.PAPER, variables.CONTROLLER)}
+    return {ROBOT: outputs[variables.PAPER] + list(variables.COMMANDS),
+            CONTROLLER: outputs[variables.CONTROLLER] + ["phi_ref"]}
 
 
 def simulate(ssp_path, *, phi_ref_deg: float | None = None, step: float = SAMPLE_STEP,
@@ -73,7 +74,7 @@ def simulate(ssp_path, *, phi_ref_deg: float | None = None, step: float = SAMPLE
     override = {} if phi_ref_deg is None else {CONTROLLER: {"phi_ref": math.radians(phi_ref_deg)}}
     with ssp.read(ssp_path) as system:
         trajectory = master.run(system, step=step, stop_time=stop_time, parameters=override, record=record(system))
-        robot = {**parameter_defaults(interface.PAPER), **system.parameters.get(ROBOT, {})}
+        robot = {**parameter_defaults(variables.PAPER), **system.parameters.get(ROBOT, {})}
     trajectory.info["geometry"] = {k: float(robot[k]) for k in ("R_s", "R_p")}     # to draw the robot
     return trajectory
 
@@ -114,7 +115,7 @@ PANELS = (  # (title, [(signal, label)], unit, factor from SI)
 
 
 def figure(run: Trajectory, path) -> Path:
-    from .crosscheck import figures        # matplotlib with the Agg backend
+    from ..crosscheck import figures  # matplotlib with the Agg backend
     plt = figures.plt
     fig, axes = plt.subplots(3, 2, figsize=(11, 10), constrained_layout=True)
     for ax, (title, series, unit, k) in zip(axes.flat, PANELS):
@@ -163,7 +164,7 @@ def report(ssp_path, run: Trajectory, m: dict, step: float) -> str:
 
 def log_rerun(path, run: Trajectory, summary: str, png: Path) -> Path:
     """The run as a Rerun recording: the 3D robot, one plot per panel, the summary and the figure."""
-    from .crosscheck import rerun_log
+    from ..crosscheck import rerun_log
     path = Path(path)
     robot = robot_run(run)
     R = run.info["geometry"]

@@ -29,10 +29,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
-from . import fmi
-from .codegen import interface
-from .engines import fmu as fmu_engine
-from .scenarios import INPUT_NAMES, parameter_defaults, state_names
+from ..fmu import fmi
+from ..codegen import variables
+from ..engines import fmu as fmu_engine
+from ..model.scenarios import INPUT_NAMES, parameter_defaults, state_names
 
 # The cyclic coordinates: the state derivatives depend on none of them (a steady turn is
 # not an equilibrium in them); the actuator work is an integral nothing depends on either.
@@ -153,7 +153,7 @@ class Trim:
     extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        d = {"model": interface.model(self.model).key.replace("_", "-"),
+        d = {"model": variables.model(self.model).key.replace("_", "-"),
              "psi_dot_ref": self.psi_dot_ref, "beta_ref": self.beta_ref,
              "theta": self.theta, "phi_dot": self.phi_dot,
              "turning_radius": None if math.isinf(self.turning_radius) else self.turning_radius,
@@ -314,7 +314,8 @@ def manoeuvre(fmu_path, t: Trim, *, rtol: float = 1e-8) -> dict:
     Co-Simulation: the mean lean and the phi rate over the circle (claims' window) next to
     the trim's, and the wobble amplitude there."""
     import dataclasses
-    from . import claims, scenarios
+    from . import claims
+    from ..model import scenarios
     paper = claims.Phases.of(scenarios.TURNING)
     on, off = paper.t_on, paper.t_off
     scenario = dataclasses.replace(scenarios.TURNING, parameters=t.parameters, schedule=(

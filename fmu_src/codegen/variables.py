@@ -1,0 +1,415 @@
+"""The FMUs' interfaces as one table per model: the single source of truth that the
+generators (interface.py: the C table, modelDescription.xml, the documentation pages, CMake's
+source lists) and the runtime code both read. Importing it loads no generator.
+
+One row per model variable: name, value reference, causality, variability,
+unit, start, bounds. Two models share the rows they have in common (same names,
+value references, units and meanings): SphericalRobot, the paper's model, and
+SphericalRobotFreeYoke, whose yoke may pitch about the drive axis; the heading
+controller's signals are the robot's (same names, units and value references).
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import __version__ as VERSION  # the one place the version is written
+
+# Regenerating writes into the source tree this file sits in (a checkout, not an installed wheel).
+REPO = Path(__file__).resolve().parents[2]
+SRC = REPO / "fmu_src"
+
+# Source files of a binary, relative to fmu_src/: the core every FMU shares (instance, values,
+# FMU states, log), the FMI layer of the version, the model's own hand-written files (Model.sources,
+# Model.headers: ROBOT_* or CONTROLLER_*) and its generated ones (in generated/<model>/); CMake
+# builds from these lists (generated/sr_sources.cmake), the source FMU ships them flat.
+CORE_SOURCES = ["model/sr_instance.c", "model/sr_values.c", "model/sr_state.c", "model/sr_log.c"]
+CORE_HEADERS = ["model/sr_instance.h", "model/sr_core.h", "model/sr_log.h", "model/sr_status.h"]
+LAYER_SOURCES = {2: ["fmi2/fmi2_layer.c"], 3: ["fmi3/fmi3_layer.c"]}
+ROBOT_SOURCES = ("model/sr_robot.c", "model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c")
+ROBOT_HEADERS = ("model/sr_robot.h", "model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h")
+CONTROLLER_SOURCES = ("model/sr_controller.c",)
+CONTROLLER_HEADERS = ("model/sr_controller.h",)
+
+# What the modelDescription says about who made the FMU: the project and its version, and the
+# repository's LICENSE (copied into every archive; its copyright line names the authors).
+PROJECT = "spherical-robot"
+GENERATION_TOOL = f"{PROJECT} {VERSION}"
+LICENSE_SPDX = "BSD-2-Clause"
+LICENSE_COPY = "generated/LICENSE.txt"      # relative to fmu_src/: the copy the archives ship
+# Where the extras sit inside an archive, per FMI version (FMI 2: documentation/_main.html is
+# the entry point the standard names, index.html the one FMI 3 names; both carry the same page).
+DOCUMENTATION_IN_ARCHIVE = {2: ["documentation/index.html", "documentation/_main.html"],
+                            3: ["documentation/index.html"]}
+# FMI 3.0 names documentation/licenses/license.{txt|html} the entry point of the licence
+# information (the FMI compliance checker looks for it); FMI 2.0 has no such folder.
+LICENSE_IN_ARCHIVE = {2: "documentation/LICENSE.txt", 3: "documentation/licenses/license.txt"}
+ICON_IN_ARCHIVE = {2: "model.png", 3: "terminalsAndIcons/icon.png"}
+PAPER_REFERENCE = ("Singhal, Modi, Gupta, Vachhani, Ghag, \"Pendulum Actuated Spherical Robot: "
+                   "Dynamic Modeling & Analysis for Wobble & Precession\"")
+
+
+@dataclass(frozen=True)
+class Unit:
+    name: str
+    base: dict            # SI base-unit exponents, e.g. {"kg": 1, "m": 2, "s": -2}
+    display: tuple = ()   # (name, factor) so that display = factor * value
+
+
+UNITS = [
+    Unit("s", {"s": 1}),
+    Unit("kg", {"kg": 1}),
+    Unit("m", {"m": 1}),
+    Unit("m/s", {"m": 1, "s": -1}),
+    Unit("m/s2", {"m": 1, "s": -2}),
+    Unit("rad", {"rad": 1}, ("deg", 180.0 / math.pi)),
+    Unit("rad/s", {"rad": 1, "s": -1}, ("deg/s", 180.0 / math.pi)),
+    Unit("rad/s2", {"rad": 1, "s": -2}, ("deg/s2", 180.0 / math.pi)),
+    Unit("N.m", {"kg": 1, "m": 2, "s": -2}),
+    Unit("J", {"kg": 1, "m": 2, "s": -2}),
+    Unit("W", {"kg": 1, "m": 2, "s": -3}),
+    Unit("N.m/rad", {"kg": 1, "m": 2, "s": -2, "rad": -1}),
+    Unit("N.m.s/rad", {"kg": 1, "m": 2, "s": -1, "rad": -1}),
+    Unit("1", {}),
+]
+UNIT_BY_NAME = {u.name: u for u in UNITS}
+DISPLAY = {u.name: u.display[0] for u in UNITS if u.display}
+
+
+CAUSALITIES = ("parameter", "input", "output", "local", "independent")
+VARIABILITIES = ("fixed", "tunable", "continuous", "discrete")
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    vr: int
+    causality: str            # parameter | input | output | local | independent
+    variability: str          # fixed | tunable | continuous | discrete
+    slot: str                 # where C keeps it: time | parameter | input | state | derivative | output
+    unit: str = "1"
+    start: float | None = None
+    description: str = ""
+    type: str = "Float64"     # Float64 | Boolean
+    initial: str | None = None
+    min: float | None = None
+    max: float | None = None
+    open_bounds: bool = False     # checked in C: min < value < max (else min <= value <= max)
+    derivative_of: str | None = None
+
+
+def _p(name, vr, unit, start, desc, variability="fixed", **kw):
+    return Var(name, vr, "parameter", variability, "parameter", unit, start, desc, **kw)
+
+
+# (name, vr, unit, description) of the states. The state vector holds them in this order: the
+# angles q, X and Z, the rates u, the actuator work (the C model takes q and u as runs of it).
+# der(x) has value reference vr + 20.
+PAPER_STATES = [
+    ("phi", 20, "rad", "heading (precession): yoke rotation about the global vertical Y"),
+    ("theta", 21, "rad", "lateral tilt (wobble): rotation about the yoke x axis"),
+    ("psi", 22, "rad", "forward spin: hull rotation about the yoke z axis"),
+    ("beta", 23, "rad", "pendulum angle relative to the yoke, about the yoke x axis"),
+    ("X", 24, "m", "hull centre, global X"),
+    ("Z", 25, "m", "hull centre, global Z"),
+    ("phi_dot", 26, "rad/s", "heading rate"),
+    ("theta_dot", 27, "rad/s", "wobble rate"),
+    ("psi_dot", 28, "rad/s", "forward spin rate"),
+    ("beta_dot", 29, "rad/s", "pendulum rate relative to the yoke"),
+    ("actuator_work", 30, "J", "work done by both motors: integral of T_s psi_dot + T_p beta_dot"),
+]
+ALPHA_STATES = {  # the free-yoke model's yoke pitch, inserted after theta and theta_dot
+    "theta": ("alpha", 31, "rad", "yoke pitch about the drive axis (the yoke z axis) from the level "
+              "yoke: 0 is the paper's model"),
+    "theta_dot": ("alpha_dot", 32, "rad/s", "yoke pitch rate"),
+}
+FREE_YOKE_STATES = [row for r in PAPER_STATES for row in (r, ALPHA_STATES.get(r[0])) if row]
+DERIVATIVE_UNIT = {"rad": "rad/s", "m": "m/s", "rad/s": "rad/s2", "J": "W"}
+DERIVATIVE_VR_OFFSET = 20
+
+PARAMETERS = [
+    _p("m_H", 1, "kg", 0.6, "hull mass", min=0.0, open_bounds=True),
+    _p("m_Y", 2, "kg", 0.4, "yoke mass", min=0.0, open_bounds=True),
+    _p("m_P", 3, "kg", 1.0, "pendulum mass", min=0.0, open_bounds=True),
+    _p("R_s", 4, "m", 0.15, "hull (sphere) radius", min=0.0, open_bounds=True),
+    _p("R_p", 5, "m", 0.09, "pendulum centre of mass distance from the hull centre (< R_s)",
+       min=0.0, open_bounds=True),
+    _p("g", 6, "m/s2", 9.81, "gravitational acceleration", min=0.0),
+    _p("servo", 7, "1", 0.0, "enable the paper's inner loops (speed loop on T_s, PD plus "
+       "gravity feed-forward on T_p)", type="Boolean"),
+    _p("k_psi_dot", 8, "N.m.s/rad", 50.0, "speed-loop gain: T_s += k_psi_dot (psi_dot_ref - psi_dot)",
+       variability="tunable", min=0.0),
+    _p("k_beta", 9, "N.m/rad", 400.0, "pendulum-loop stiffness: T_p += k_beta (beta_ref - beta)",
+       variability="tunable", min=0.0),
+    _p("d_beta", 10, "N.m.s/rad", 40.0, "pendulum-loop damping: T_p -= d_beta beta_dot",
+       variability="tunable", min=0.0),
+    _p("rtol", 11, "1", 1e-6, "relative tolerance of the embedded Co-Simulation solver",
+       variability="tunable", min=0.0, max=1.0, open_bounds=True),
+]
+YOKE_PITCH_PARAMETERS = [
+    _p("k_alpha", 12, "N.m/rad", 0.0, "yoke-pitch spring about the drive axis: torque -k_alpha alpha "
+       "on the yoke (large k_alpha tends to the paper's level yoke)", variability="tunable", min=0.0),
+    _p("d_alpha", 13, "N.m.s/rad", 0.0, "yoke-pitch damper about the drive axis: torque "
+       "-d_alpha alpha_dot on the yoke", variability="tunable", min=0.0),
+]
+INPUTS_AND_OUTPUTS = [
+    Var("T_s", 60, "input", "continuous", "input", "N.m", 0.0,
+        "hull motor torque, hull relative to yoke about the drive axis (added to the servo's)"),
+    Var("T_p", 61, "input", "continuous", "input", "N.m", 0.0,
+        "pendulum motor torque, pendulum relative to yoke (added to the servo's)"),
+    Var("psi_dot_ref", 62, "input", "continuous", "input", "rad/s", 0.0,
+        "speed-loop reference (used when servo = true)"),
+    Var("beta_ref", 63, "input", "continuous", "input", "rad", 0.0,
+        "pendulum-loop reference (used when servo = true)"),
+    Var("X_dot", 70, "output", "continuous", "output", "m/s", None,
+        "hull centre velocity, global X (rolling constraint)", initial="calculated"),
+    Var("Z_dot", 71, "output", "continuous", "output", "m/s", None,
+        "hull centre velocity, global Z (rolling constraint)", initial="calculated"),
+    Var("energy", 72, "output", "continuous", "output", "J", None,
+        "kinetic plus potential energy, potential datum at the sphere centre", initial="calculated"),
+    Var("T_s_applied", 73, "output", "continuous", "output", "N.m", None,
+        "hull motor torque applied (input plus servo)", initial="calculated"),
+    Var("T_p_applied", 74, "output", "continuous", "output", "N.m", None,
+        "pendulum motor torque applied (input plus servo)", initial="calculated"),
+]
+LOG_CATEGORIES = [
+    ("logEvents", "lifecycle: instantiation, initialization, termination, state get/set"),
+    ("logStatusWarning", "warnings"),
+    ("logStatusDiscard", "steps discarded: solver could not meet rtol, singular configuration"),
+    ("logStatusError", "errors: illegal calls, invalid values"),
+    ("logSolver", "per-step statistics of the embedded solver (debug)"),
+]
+
+
+def _variables(parameters, states):
+    rows = [Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time")]
+    rows += parameters
+    rows += [Var(name, vr, "output", "continuous", "state", unit, 0.0, desc, initial="exact")
+             for name, vr, unit, desc in states]
+    rows += [Var(f"der({name})", vr + DERIVATIVE_VR_OFFSET, "local", "continuous", "derivative",
+                 DERIVATIVE_UNIT[unit], None, f"time derivative of {name}", initial="calculated",
+                 derivative_of=name) for name, vr, unit, desc in states]
+    return tuple(rows + INPUTS_AND_OUTPUTS)
+
+
+@dataclass(frozen=True)
+class Model:
+    """One FMU: its identifier, what it is, and its variable table."""
+    key: str                  # the CLI's --model (with - for _) and the Python module's name
+    identifier: str           # modelIdentifier, modelName and file name
+    description: str
+    variables: tuple
+    # the documentation's per-model prose (everything else it says comes from the table)
+    about: tuple = ()         # what the model is, one paragraph each
+    feedforward: str = ""     # the servo's gravity feed-forward on T_p
+    limitations: tuple = ()   # beyond those every model shares (LIMITATIONS)
+    outputs_to_plot: tuple = ("phi", "theta", "X", "Z", "energy")
+    # what the FMU is: "robot" (continuous states, Model Exchange and Co-Simulation, an MJCF
+    # twin, the CLI's --model) or "controller" (discrete, Co-Simulation only); code that
+    # applies to one kind selects by it (MODELS are the robots, FMUS every FMU)
+    role: str = "robot"
+    interfaces: tuple = ("ModelExchange", "CoSimulation")
+    directional_derivatives: bool = True
+    sources: tuple = ROBOT_SOURCES        # its hand-written C, relative to fmu_src/
+    headers: tuple = ROBOT_HEADERS        # the first is the one the core includes
+    generated_sources: tuple = ("sr_equations.c", "sr_variables.c")
+    generated_headers: tuple = ("sr_equations.h", "sr_variables.h")
+    stop_time: float = 30.0               # the DefaultExperiment's
+
+    def slot_members(self, slot):
+        return [v for v in self.variables if v.slot == slot]
+
+    @functools.cached_property
+    def by_name(self):
+        return {v.name: v for v in self.variables}
+
+    def token(self):
+        """Deterministic GUID / instantiationToken: changes whenever the interface does."""
+        text = repr([(v.name, v.vr, v.causality, v.variability, v.unit, v.type, v.start)
+                     for v in self.variables])
+        return "{" + str(uuid.UUID(hashlib.sha256(text.encode()).hexdigest()[:32])) + "}"
+
+    @property
+    def generated_dir(self):
+        """Where its generated C and XML files are, relative to fmu_src/."""
+        return f"generated/{self.identifier}"
+
+    @property
+    def model_exchange(self) -> bool:
+        return "ModelExchange" in self.interfaces
+
+    def c_sources(self, version: int) -> list[str]:
+        """Every C source of its FMI `version` binary, relative to fmu_src/."""
+        return (CORE_SOURCES + LAYER_SOURCES[version] + list(self.sources)
+                + [f"{self.generated_dir}/{g}" for g in self.generated_sources])
+
+    def c_headers(self) -> list[str]:
+        return (CORE_HEADERS + list(self.headers)
+                + [f"{self.generated_dir}/{g}" for g in self.generated_headers])
+
+
+PAPER = Model(
+    "paper", "SphericalRobot",
+    "Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and pendulum, "
+    "YXZ Euler angles, rolling without slip", _variables(PARAMETERS, PAPER_STATES),
+    about=(
+        "The model of the paper: a spherical hull of radius R_s rolls without slipping on level "
+        "ground; inside it a yoke hangs on the drive axle (the yoke z axis) and a pendulum hangs "
+        "from the yoke, its centre of mass R_p from the hull centre. Two motors drive it: T_s "
+        "turns the hull relative to the yoke about the drive axis (forward spin psi), T_p turns "
+        "the pendulum relative to the yoke about the yoke x axis (beta), which tilts the robot "
+        "(wobble theta) and turns it (precession phi).",
+        "Coordinates q = (X, Z, phi, theta, psi, beta), YXZ Euler angles; two rolling "
+        "constraints leave four independent velocities; Lagrange-d'Alembert equations derived "
+        "with SymPy from the paper's definitions. As in the paper the yoke's x axis stays level "
+        "and the inertias are the paper's approximations. The mass matrix stays regular at "
+        "theta = +-90 deg, where the Euler angles have gimbal lock.",
+    ),
+    feedforward="m_P g R_p sin(theta + beta)",
+    limitations=(
+        "The yoke's x axis is held level (the paper's assumption); the physical robot's yoke may "
+        "pitch about the drive axle: that is the model SphericalRobotFreeYoke.",
+    ))
+FREE_YOKE = Model(
+    "free_yoke", "SphericalRobotFreeYoke",
+    "Pendulum-actuated spherical robot (Singhal et al.) with a yoke that may pitch about "
+    "the drive axis: rolling hull, pitching yoke and pendulum, rolling without slip",
+    _variables(PARAMETERS + YOKE_PITCH_PARAMETERS, FREE_YOKE_STATES),
+    about=(
+        "The physical robot: the paper's model (a spherical hull of radius R_s rolling without "
+        "slipping, a yoke on the drive axle, a pendulum whose centre of mass is R_p from the "
+        "hull centre, motors T_s and T_p), except that the yoke hangs on the drive axle and may "
+        "pitch about it (alpha), with an optional spring k_alpha and damper d_alpha (both 0 by "
+        "default). With alpha held at 0 it is the paper's model.",
+        "Coordinates q = (X, Z, phi, theta, alpha, psi, beta), G_R_Y = R_Y(phi) R_X(theta) "
+        "R_Z(alpha); psi is still the hull relative to the yoke (the drive motor's angle). The "
+        "same SymPy derivation as the paper's model gives its equations.",
+    ),
+    feedforward="m_P g R_p (sin theta cos beta + cos alpha cos theta sin beta), the exact hinge torque",
+    limitations=(
+        "theta = +-90 deg is a true singularity of the coordinates (phi and alpha turn about one "
+        "axis): the FMU refuses theta within 5.7e-5 deg of 90 deg with a message naming the "
+        "configuration; a Co-Simulation step that approaches it slowly spends its work limit "
+        "before the Discard.",
+    ),
+    outputs_to_plot=("phi", "theta", "alpha", "X", "Z", "energy"))
+
+
+# ------------------------------------------------------------- controller ---
+# The heading controller's signals are the robot's: its inputs are the robot's measured outputs
+# and its outputs the robot's servo references, with the robot table's names, units and value
+# references, so that a connection joins equal names.
+MEASURED = ("phi", "theta", "theta_dot", "psi_dot")
+COMMANDS = ("psi_dot_ref", "beta_ref")
+
+
+def _measured(name):
+    v = PAPER.by_name[name]
+    return Var(name, v.vr, "input", "continuous", "input", v.unit, 0.0,
+               f"measured {v.description} (the robot's output {name})")
+
+
+def _command(name, what):
+    v = PAPER.by_name[name]
+    return Var(name, v.vr, "output", "discrete", "output", v.unit, None,
+               f"{what} (to the robot's input {name})", initial="calculated")
+
+
+_HALF_PI = math.pi / 2
+CONTROLLER_VARIABLES = (
+    Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time"),
+    _p("speed", 1, "rad/s", 1.0, "forward spin rate commanded (psi_dot_ref); the heading loop is "
+       "scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls",
+       variability="tunable", min=0.0, open_bounds=True),
+    _p("k_phi", 2, "1", -1.154, "heading gain: the heading term is k_phi s wrap(phi_ref - phi), "
+       "limited to [beta_min, beta_max]; s is the speed scale (docs/controller.md)",
+       variability="tunable"),
+    _p("k_theta", 3, "1", 0.4298, "tilt gain: beta_ref += k_theta theta", variability="tunable"),
+    _p("k_theta_dot", 4, "s", 0.4364, "wobble damping gain: beta_ref += k_theta_dot theta_dot",
+       variability="tunable"),
+    _p("beta_min", 5, "rad", -math.radians(15.0), "lower limit of beta_ref",
+       variability="tunable", min=-_HALF_PI, max=0.0, open_bounds=True),
+    _p("beta_max", 6, "rad", math.radians(15.0), "upper limit of beta_ref",
+       variability="tunable", min=0.0, max=_HALF_PI, open_bounds=True),
+    _p("sample_step", 7, "s", 0.01, "sample step: the controller samples its inputs at the first "
+       "communication point at or after each multiple of it (at most once per point)",
+       min=0.0, open_bounds=True),
+    *(_measured(n) for n in MEASURED),
+    Var("phi_ref", 64, "input", "continuous", "input", "rad", 0.0, "heading reference"),
+    _command("psi_dot_ref", "speed-loop reference: speed"),
+    _command("beta_ref", "pendulum reference: heading loop plus wobble damping, limited to "
+             "[beta_min, beta_max]"),
+)
+
+CONTROLLER = Model(
+    "controller", "SphericalRobotController",
+    "Heading controller with wobble damping for the pendulum-actuated spherical robot: "
+    "sampled output feedback from the robot's measured phi, theta, theta_dot, psi_dot to its "
+    "servo references", CONTROLLER_VARIABLES,
+    about=(
+        "A discrete controller for the robot FMUs (SphericalRobot, SphericalRobotFreeYoke with "
+        "servo = true): it commands the speed loop to psi_dot_ref = speed and turns the robot to "
+        "the heading phi_ref through the pendulum reference beta_ref, damping the wobble theta "
+        "through the same beta_ref. Connect the robot's outputs phi, theta, theta_dot, psi_dot to "
+        "the inputs of the same names and psi_dot_ref, beta_ref to the robot's inputs.",
+        "Law: beta_ref = clip(h + k_theta theta + k_theta_dot theta_dot, beta_min, beta_max), "
+        "h = clip(k_phi s wrap(phi_ref - phi), beta_min, beta_max), s = clip(psi_dot / speed, 0, "
+        "1), wrap to [-pi, pi]: the heading term saturates first, so that a large heading error "
+        "leaves the tilt and wobble terms room to act. The default gains are designed from the "
+        "paper's robot FMU's linear model at straight rolling (docs/controller.md).",
+        "Sampling: at a sample instant the outputs follow the inputs set at that communication "
+        "point (direct feedthrough), and hold until the next sample; DoStep moves the sample "
+        "clock. A master that sets the controller's inputs, reads its outputs and then sets the "
+        "robot's inputs before both step applies the law without delay.",
+    ),
+    limitations=(
+        "No Model Exchange: the controller is discrete and has no continuous states.",
+        "A communication step longer than sample_step samples once per communication step; one "
+        "that is not a multiple of it samples at the first communication point at or after each "
+        "sample instant.",
+        "Forward rolling only (speed > 0); a heading error of exactly 180 deg turns one way.",
+    ),
+    outputs_to_plot=COMMANDS, role="controller", interfaces=("CoSimulation",),
+    directional_derivatives=False, sources=CONTROLLER_SOURCES, headers=CONTROLLER_HEADERS,
+    generated_sources=("sr_variables.c",), generated_headers=("sr_variables.h",))
+
+FMUS = {m.key: m for m in (PAPER, FREE_YOKE, CONTROLLER)}   # every FMU the project builds
+MODELS = {k: m for k, m in FMUS.items() if m.role == "robot"}   # the robots: --model
+
+
+def name_of(key: str) -> str:
+    """A model's name as people write it: its key with - for _ (paper, free-yoke), the
+    --model value, a run's folder and a legend's label."""
+    return key.replace("_", "-")
+
+
+def fmu(key: str) -> Model:
+    """Any FMU of FMUS by its key (or the CLI's form of it, - for _): the robots and the
+    controller."""
+    name = key.replace("-", "_")
+    if name not in FMUS:
+        raise ValueError(f"unknown FMU {key!r}: expected one of "
+                         f"{', '.join(k.replace('_', '-') for k in FMUS)}")
+    return FMUS[name]
+
+
+def model_of_fmu(model_name: str) -> Model:
+    """The model whose identifier is an FMU's modelName (its modelDescription says)."""
+    for m in FMUS.values():
+        if m.identifier == model_name:
+            return m
+    raise ValueError(f"{model_name!r} is not one of this project's models "
+                     f"({', '.join(m.identifier for m in FMUS.values())})")
+
+
+def model(key: str) -> Model:
+    """The model named by the CLI's --model (paper | free-yoke) or its key."""
+    name = key.replace("-", "_")
+    if name not in MODELS:
+        raise ValueError(f"unknown model {key!r}: expected one of "
+                         f"{', '.join(k.replace('_', '-') for k in MODELS)}")
+    return MODELS[name]

@@ -1,0 +1,162 @@
+"""`campaign` and `map`: many runs on Dask."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .common import check_workers, fmus_for, model_option, model_options, models_of_args, parse_sets
+
+
+def parse_range(text: str, option: str) -> list[float]:
+    """START:STOP:COUNT (COUNT an integer: that many points, both ends included),
+    START:STOP:STEP (STEP with a decimal point: START, START+STEP, ... up to STOP, which the
+    steps must reach), a comma list (5,10,15) or one value."""
+    def number(part):
+        try:
+            value = float(part)
+        except ValueError:
+            raise ValueError(f"{option} {text!r}: {part!r} is not a number") from None
+        if not math.isfinite(value):
+            raise ValueError(f"{option} {text!r}: {part!r} is not finite")
+        return value
+
+    parts = text.split(":")
+    if len(parts) == 1:
+        values = sorted(set(number(p) for p in text.split(",") if p.strip()))
+        if not values:
+            raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT, START:STOP:STEP, a list or a value")
+        gaps = np.diff(values)
+        if len(gaps) > 1 and np.ptp(gaps) > 1e-9 * max(1.0, abs(values[-1])):
+            raise ValueError(f"{option} {text!r}: a list must be evenly spaced (the heatmap's cells are); "
+                             "use START:STOP:COUNT or START:STOP:STEP")
+        return values
+    if len(parts) != 3:
+        raise ValueError(f"{option} {text!r}: expected START:STOP:COUNT or START:STOP:STEP (three fields)")
+    start, stop, third = number(parts[0]), number(parts[1]), parts[2].strip()
+    if stop < start:
+        raise ValueError(f"{option} {text!r}: STOP {stop:g} is below START {start:g}")
+    if third.lstrip("+").isdigit():
+        count = int(third)
+        if count < 1 or (count == 1 and stop != start):
+            raise ValueError(f"{option} {text!r}: COUNT {count} must be >= 2 (or 1 with START = STOP)")
+        return [float(v) for v in np.linspace(start, stop, count)]
+    step = number(third)
+    if step <= 0:
+        raise ValueError(f"{option} {text!r}: STEP {step:g} must be > 0")
+    n = (stop - start) / step
+    if abs(n - round(n)) > 1e-9 * max(1.0, n):
+        raise ValueError(f"{option} {text!r}: STEP {step:g} does not reach STOP {stop:g} from START {start:g}")
+    return [start + k * step for k in range(int(round(n)) + 1)]
+
+
+def _cluster(args):
+    from ..campaign import cluster
+    if args.serial:
+        import contextlib
+        return contextlib.nullcontext(None)
+    return cluster.client(args.scheduler, args.workers)
+
+
+def _where(args, client) -> str:
+    """Where the runs went, in the report's words."""
+    if client is None:
+        return "this process (serial)"
+    return args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes"
+
+
+def cmd_campaign(args) -> int:
+    import time
+    from ..campaign import runs as campaign, report as campaign_report, cluster
+    cluster.require()
+    out = Path(args.out)
+    models = models_of_args(args)
+    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    check_workers(args)
+    campaign.runs(args.n, args.seed, models, scenarios)      # refuses bad input before the build
+    fmus = fmus_for(args, out)
+    t0 = time.perf_counter()
+    with _cluster(args) as client:
+        where = _where(args, client)
+        rows = campaign.run(args.n, args.seed, models, scenarios, fmus, client=client)
+    meta = {"n": args.n, "seed": args.seed, "models": models, "scenarios": scenarios, "where": where,
+            "wall_s": time.perf_counter() - t0}
+    result = campaign_report.write(rows, out, meta)
+    for s in result["summary"]:
+        print(f"{model_option(s['model'])} {s['scenario']}: {s['passed']}/{s['runs']} passed "
+              f"({100 * s['pass_rate']:.1f} %), {s['over_the_bar']} over the bar, {s['errors']} failed to run")
+    if result["worst"]:
+        w = result["worst"][0]
+        print(f"worst: run {w['run']} ({model_option(w['model'])}, {w['scenario']}): {w['worst_signal']} at "
+              f"{w['worst_ratio']:.2f} x its tolerance\n  {campaign.command(w)}")
+    print(f"{len(rows)} runs in {meta['wall_s']:.1f} s; wrote {out / 'results.parquet'}, {out / 'report.md'}, "
+          f"{out / 'report.html'} and {out / 'campaign.rrd'}")
+    return 0
+
+
+def cmd_map(args) -> int:
+    import time
+    from ..campaign import cluster, maps as wobble_map
+    cluster.require()
+    out = Path(args.out)
+    models = models_of_args(args)
+    try:
+        betas = parse_range(args.beta, "--beta")
+        speeds = parse_range(args.psi_dot, "--psi-dot")
+        if speeds[0] <= 0:
+            raise ValueError(f"--psi-dot {args.psi_dot!r}: {speeds[0]:g} rad/s; expected psi_dot_ref > 0 "
+                             "(the manoeuvre rolls forward; its turn and wobble need a speed)")
+    except ValueError as e:
+        raise SystemExit(f"spherical-robot map: {e}")
+    check_workers(args)
+    sets = {m: parse_sets(args.set, m) for m in models}
+    fmus = fmus_for(args, out)
+    t0 = time.perf_counter()
+    with _cluster(args) as client:
+        where = _where(args, client)
+        rows = wobble_map.run(models, betas, speeds, sets, fmus, client=client)
+    meta = {"beta": args.beta, "psi_dot": args.psi_dot, "where": where, "wall_s": time.perf_counter() - t0,
+            "sets": " ".join(f"--set {s}" for s in args.set or [])}
+    wobble_map.write(rows, out, models, betas, speeds, meta)
+    failed = sum(r["error"] is not None for r in rows)
+    print(f"{len(rows)} grid points ({failed} failed) in {meta['wall_s']:.1f} s; wrote {out / 'map.parquet'}, "
+          f"{out / 'map.md'}, {out / 'map.html'}, heatmaps and {out / 'map.rrd'}")
+    return 0
+
+
+def _cluster_options(p):
+    p.add_argument("--model", choices=model_options() + ["all"], default="paper",
+                   help="the model, or all (each robot or grid point runs in every model)")
+    p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and "
+                                     "fmi3/SphericalRobotFreeYoke.fmu (default: build them under OUT/fmus)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run on this Dask cluster as it is (dask-jobqueue, dask-kubernetes: its address)")
+    where.add_argument("--workers", type=int, metavar="K",
+                       help="a local cluster of K worker processes on 127.0.0.1 (default: one per core)")
+    where.add_argument("--serial", action="store_true", help="one run after the other in this process")
+
+
+def add_parsers(sub) -> None:
+    from ..model.scenarios import SCENARIOS
+    p = sub.add_parser("campaign", help="the cross-check for N robots drawn from the documented ranges, on Dask: "
+                                        "results.parquet, report.md/.html, campaign.rrd")
+    p.add_argument("--n", type=int, required=True, help="robots to draw")
+    p.add_argument("--seed", type=int, default=0, help="robot i is drawn from (seed, i)")
+    p.add_argument("--scenarios", default="turning",
+                   help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} (default turning)")
+    p.add_argument("--out", default="out/campaign")
+    _cluster_options(p)
+    p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser("map", help="wobble and precession over a grid of beta_ref and psi_dot_ref (the turning "
+                                   "manoeuvre, FMU only), on Dask: map.parquet, heatmaps, map.md/.html, map.rrd")
+    p.add_argument("--beta", required=True, metavar="DEG_RANGE",
+                   help="beta_ref on the circle [deg]: START:STOP:COUNT (integer COUNT, ends included), "
+                        "START:STOP:STEP (STEP with a decimal point, e.g. 0:20:2.5), a list 5,10,15 or a value")
+    p.add_argument("--psi-dot", required=True, metavar="RANGE", help="psi_dot_ref [rad/s], as --beta")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter or start value, every point")
+    p.add_argument("--out", default="out/map")
+    _cluster_options(p)
+    p.set_defaults(func=cmd_map)

@@ -1,0 +1,105 @@
+"""What every command shares: the --model values, --set parsing, the FMUs a command runs
+(given or built), and the exception that says which option was wrong."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def model_option(key: str) -> str:
+    """The --model value that names a model (paper, free-yoke)."""
+    from ..codegen.variables import name_of
+    return name_of(key)
+
+
+def model_options() -> list[str]:
+    from ..codegen import variables
+    return [model_option(key) for key in variables.MODELS]
+
+
+def fmu_options() -> list[str]:
+    """Every FMU's --model value, the controller's too (for what applies to any FMU)."""
+    from ..codegen import variables
+    return [model_option(key) for key in variables.FMUS]
+
+
+def parse_sets(items, model: str = "paper"):
+    """--set NAME=VALUE items: parameters and start values of the model."""
+    from ..model.scenarios import parameter_defaults, state_names
+    known = list(parameter_defaults(model)) + state_names(model)
+    values = {}
+    for item in items or []:
+        if "=" not in item:
+            raise SystemExit(f"--set {item!r}: expected NAME=VALUE")
+        name, text = item.split("=", 1)
+        if name not in known:
+            raise SystemExit(f"--set {name}: unknown; expected one of {', '.join(known)}")
+        if name == "servo":
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise SystemExit(f"--set servo={text}: expected true or false")
+            values[name] = text.lower() in ("true", "1")
+            continue
+        try:
+            values[name] = float(text)
+        except ValueError:
+            raise SystemExit(f"--set {name}={text}: expected a number") from None
+    return values
+
+
+def scenario_and_parameters(name, sets, model: str = "paper"):
+    """The named scenario with --set start values applied, and the --set parameters."""
+    from ..model import scenarios
+    import dataclasses
+    values = parse_sets(sets, model)
+    initial = {k: v for k, v in values.items() if k in scenarios.state_names(model)}
+    params = {k: v for k, v in values.items() if k not in initial}
+    scenario = scenarios.SCENARIOS[name]
+    if initial:
+        scenario = dataclasses.replace(scenario, initial={**scenario.initial, **initial})
+    return scenario, params
+
+
+def fmu_or_build(args, out: Path, version: int = 3, model: str = "paper") -> Path:
+    """--fmu if given, else every model's FMUs built under OUT/fmus and the path of this
+    model's, of this version."""
+    from ..fmu import build
+    from ..codegen import variables
+    return Path(args.fmu) if args.fmu else build.build(out / "fmus")[variables.model(model).key][version]
+
+
+def model_of_args(args) -> str:
+    """The model key of --model, or of the --fmu given (default the paper's); they must agree."""
+    from ..codegen import variables
+    from ..engines import fmu as fmu_engine
+    chosen = variables.model(args.model).key if args.model else None
+    if args.fmu:
+        held = fmu_engine.model_of(args.fmu)
+        if chosen not in (None, held):
+            raise SystemExit(f"--model {args.model}: the FMU {args.fmu} holds the model {model_option(held)}")
+        return held
+    return chosen or "paper"
+
+
+def models_of_args(args) -> list[str]:
+    """--model paper|free-yoke|all: the interface keys."""
+    from ..codegen import variables
+    return list(variables.MODELS) if args.model == "all" else [variables.model(args.model).key]
+
+
+def fmus_for(args, out: Path, every: bool = False) -> dict:
+    """{model: FMI 3.0 FMU} (the robots, or every FMU, the controller too): those in --fmu-dir,
+    else built once under OUT/fmus."""
+    from ..fmu import build
+    from ..codegen import variables
+    if args.fmu_dir:
+        try:
+            return build.fmus_in(args.fmu_dir, variables.FMUS if every else None)
+        except FileNotFoundError as e:
+            print(f"spherical-robot {args.command}: --fmu-dir {e}", file=sys.stderr)
+            raise SystemExit(2) from None      # 2: the command's input is missing (1: a check failed)
+    return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
+
+
+def check_workers(args) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"--workers {args.workers}: expected a count >= 1")

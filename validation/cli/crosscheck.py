@@ -1,0 +1,115 @@
+"""`crosscheck`, `report`, `contact-study` and `view`: the FMU against MuJoCo, and its recordings."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+from .common import fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets, scenario_and_parameters
+
+
+def cmd_crosscheck(args) -> int:
+    from .. import crosscheck
+    out = Path(args.out)
+    model = model_of_args(args)
+    scenario, params = scenario_and_parameters(args.scenario, args.set, model)
+    fmu = fmu_or_build(args, out, model=model)
+    mujoco_only = parse_sets(args.mujoco_set, model)
+    result = crosscheck.crosscheck(fmu, scenario, out, params, mujoco_overrides=mujoco_only)
+    print((out / "report.md").read_text())
+    print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, figures and {out / 'crosscheck.rrd'}")
+    if result["passed"] is False:
+        print("cross-check FAILED: a discrepancy exceeds its tolerance", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_report(args) -> int:
+    from ..codegen import variables
+    from ..crosscheck import overview
+    from ..model.scenarios import SCENARIOS
+    out = Path(args.out)
+    models = list(variables.MODELS) if args.model == "all" else [variables.model(args.model).key]
+    fmus = fmus_for(args, out)
+    scenarios = [SCENARIOS[name] for name in dict.fromkeys(args.scenario or SCENARIOS)]   # each once
+    # every chosen model must have the parameter (a MuJoCo-only one of one model is refused)
+    mujoco_only = [parse_sets(args.mujoco_set, m) for m in models][0]
+    result = overview.report(fmus, out, models, scenarios, mujoco_overrides=mujoco_only)
+    print(result["table"])
+    paths = result["paths"]
+    print(f"wrote {paths['index']}, {paths['page']}, {paths['recording']} and a folder per run under {out}")
+    if not result["passed"]:
+        failed = [f"{r['scenario']} ({model_option(r['model'])})" for r in result["runs"] if not r["passed"]]
+        print(f"report: FAILED: {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_contact_study(args) -> int:
+    from ..crosscheck import contact_study
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    model = model_of_args(args)
+    fmu = fmu_or_build(args, out, model=model)
+    rows = contact_study.run(fmu, progress=True)
+    text = contact_study.document(rows)
+    path = out / contact_study.file_name(model)
+    path.write_text(text)
+    path.with_suffix(".json").write_text(json.dumps(rows, indent=2, default=float))
+    print(text)
+    return 0
+
+
+def cmd_view(args) -> int:
+    from ..crosscheck import rerun_log
+    try:
+        return rerun_log.view(args.recording, web=args.web, bind=args.bind)
+    except FileNotFoundError as e:
+        print(f"spherical-robot view: {e}", file=sys.stderr)
+        return 2
+
+
+def add_parsers(sub) -> None:
+    from ..model.scenarios import SCENARIOS
+    p = sub.add_parser("crosscheck", help="run a scenario through the FMU and MuJoCo; report the discrepancies")
+    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
+    p.add_argument("--out", default="out/crosscheck")
+    p.add_argument("--model", choices=model_options(),
+                   help="the FMU's model and its MuJoCo model: paper (spherical_robot.xml, the "
+                        "equivalent model) or free-yoke (spherical_robot_free_yoke.xml); default: "
+                        "paper, or the model of --fmu")
+    p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="parameter or start value, applied to both engines")
+    p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
+                   help="parameter given to MuJoCo only: shows how the check reacts to a wrong model")
+    p.set_defaults(func=cmd_crosscheck)
+
+    p = sub.add_parser("report", help="every scenario of the cross-check for the chosen models: one verdict "
+                                      "table (OUT/index.md, OUT/index.html) and one recording (OUT/validation.rrd); "
+                                      "exit status 1 if any run fails")
+    p.add_argument("--out", default="out/report", help="the report's folder (default out/report)")
+    p.add_argument("--model", choices=[*model_options(), "all"], default="all",
+                   help="the models to check, each against its MuJoCo model (default: all)")
+    p.add_argument("--scenario", action="append", choices=sorted(SCENARIOS),
+                   help="only this scenario (repeatable; default: every scenario)")
+    p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
+                                     "(default: build them under OUT/fmus)")
+    p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
+                   help="parameter given to MuJoCo only, in every run: shows how the report reacts to a wrong model")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("contact-study", help="MuJoCo contact settings vs discrepancy to the FMU (turning)")
+    p.add_argument("--out", default="out/contact-study")
+    p.add_argument("--model", choices=model_options(), help="whose study (as crosscheck)")
+    p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
+    p.set_defaults(func=cmd_contact_study)
+
+    p = sub.add_parser("view", help="open a cross-check recording in the Rerun viewer")
+    p.add_argument("recording", help="an .rrd file, e.g. out/crosscheck/crosscheck.rrd")
+    p.add_argument("--web", action="store_true", help="use the web viewer in a browser")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
+                   help="address the viewer's servers listen on (default 127.0.0.1: this machine "
+                        "only; 0.0.0.0 for every interface)")
+    p.set_defaults(func=cmd_view)
