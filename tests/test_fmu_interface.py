@@ -266,3 +266,21 @@ def test_model_description_says_who_made_it_in_which_version(every_fmus, version
     licence = (REPO / "LICENSE").read_text()
     assert md.copyright.startswith("Copyright (c) ") and md.copyright in licence
     assert md.author and md.author in md.copyright
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_controller_carries_its_icon_too(all_fmus, version):
+    img = _icon(all_fmus[variables.CONTROLLER.key][version], version)
+    assert img.shape == (icon.SIZE_PX, icon.SIZE_PX, 4)
+
+    def colour_at(xy):
+        px = img[icon.to_pixel(*xy)]
+        assert px[3] > 0.99, xy
+        return px[:3]
+
+    R = icon.HULL_FRACTION
+    heading = icon.CONTROLLER_REFERENCE_DEG + icon.CONTROLLER_ERROR_DEG
+    assert img[2, 2, 3] == 0                                   # transparent outside the dial
+    assert np.abs(colour_at(icon.needle(heading, 0.55 * R)) - _colour(icon.COLOURS["heading"])).max() < 0.08
+    assert np.abs(colour_at(icon.needle(-135.0, 0.5 * R)) - _colour(icon.COLOURS["dial"])).max() < 0.08
+    assert np.abs(colour_at((0.0, 0.0)) - _colour(icon.COLOURS["hull"])).max() < 0.08

@@ -5,6 +5,7 @@ import csv
 import pytest
 
 from spherical_robot import cli
+from spherical_robot.codegen import variables
 from spherical_robot.engines import fmu as fmu_engine
 
 
@@ -19,7 +20,7 @@ def test_simulate_writes_every_output_of_the_model(all_fmus, model, tmp_path, ca
     fmu = all_fmus[model.key][3]
     args = ["simulate", "--scenario", "free", "--fmu", str(fmu), "--out", str(tmp_path)]
     if how == "--model":
-        args += ["--model", cli.model_option(model.key)]
+        args += ["--model", variables.name_of(model.key)]
     assert cli.main(args) == 0
     assert _columns(tmp_path / "free.csv") == ["time"] + fmu_engine.output_names(model.key)
     assert (tmp_path / "free.png").stat().st_size > 0

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from ..model import scenarios
+from ..model import scenarios, trajectory
 
 SETTLE = 1.0                 # s skipped after a switch (the speed loop and the pendulum settle in ~1 s)
 STILL = 1e-9                 # rad: "no wobble, no precession" is zero to round-off
@@ -101,7 +101,7 @@ class Phases:
 
 
 def window(run, a: float, b: float) -> np.ndarray:
-    return (run["time"] >= a) & (run["time"] <= b)
+    return trajectory.window(run["time"], a, b)
 
 
 def _span(a, b) -> str:
@@ -121,9 +121,8 @@ def period_means(run, a: float, b: float):
 
 
 def amplitude(run, a: float, b: float, name: str = "theta") -> float:
-    """Half the peak-to-peak of a signal over [a, b], in degrees."""
-    x = np.degrees(run[name][window(run, a, b)])
-    return float((x.max() - x.min()) / 2)
+    """Half the peak-to-peak of a signal over [a, b], in its unit (theta: rad)."""
+    return trajectory.amplitude(run["time"], run[name], a, b)
 
 
 def straight_before_the_turn(run, ph: Phases) -> Claim:
@@ -175,8 +174,8 @@ def precession_on_the_circle(run, ph: Phases) -> Claim:
 
 def wobble_grows_after(run, ph: Phases) -> Claim:
     circle, after = amplitude(run, *ph.circle), amplitude(run, *ph.after)
-    n = {"circle": Number(f"theta amplitude, {_span(*ph.circle)}", circle, "deg"),
-         "after": Number(f"theta amplitude, {_span(*ph.after)}", after, "deg")}
+    n = {"circle": Number(f"theta amplitude, {_span(*ph.circle)}", circle, "rad"),
+         "after": Number(f"theta amplitude, {_span(*ph.after)}", after, "rad")}
     return Claim("wobble_grows", f"After beta returns to 0 at {ph.t_off:g} s the wobble grows", n,
                  (("amplitude after > amplitude on the circle", after > circle),))
 

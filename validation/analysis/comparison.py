@@ -17,6 +17,7 @@ import numpy as np
 from . import claims
 from ..codegen import variables
 from ..crosscheck import figures, metrics, rerun_log
+from ..report.figures import eight_panels
 from ..crosscheck.run import FMU_RTOL, SAMPLE_DT
 from ..engines import fmu as fmu_engine
 from ..model.scenarios import Scenario
@@ -59,7 +60,7 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
     labels = {key: variables.MODELS[key].identifier for key in runs}
     by_label = {labels[key]: run for key, run in runs.items()}
     pictures = [out / "eight_panels.png", out / "models.png"]
-    figures.eight_panels(by_label, pictures[0], title=f"{scenario.name}: the paper's model and the free yoke")
+    eight_panels(by_label, pictures[0], title=f"{scenario.name}: the paper's model and the free yoke")
     # the means the heading claim is judged on, on the circle and after it
     averages = ({labels[key]: tuple(np.concatenate(pair) for pair in zip(claims.period_means(run, *phases.circle),
                                                                          claims.period_means(run, *phases.after)))

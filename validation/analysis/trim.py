@@ -338,5 +338,5 @@ def manoeuvre(fmu_path, t: Trim, *, rtol: float = 1e-8) -> dict:
             "periods": [float(time[i]), float(time[j]), len(up) - 1],
             "period_mean_theta": float(theta[i:j].mean()),
             "period_phi_rate": float((phi[j] - phi[i]) / (time[j] - time[i])),
-            "wobble_amplitude": math.radians(claims.amplitude(run, a, b)),
+            "wobble_amplitude": claims.amplitude(run, a, b),
             "trim_theta": t.theta, "trim_phi_dot": t.phi_dot}

@@ -21,7 +21,6 @@ import logging
 import os
 import platform
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 from typing import Callable, Iterable
@@ -121,24 +120,6 @@ def client(scheduler: str | None = None, workers: int | None = None):
                       dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as c:
         yield c
-
-
-class Counter:
-    """A progress bar counting finished runs (and the failed among them)."""
-
-    def __init__(self, label: str, total: int, stream=sys.stderr, width: int = 30):
-        self.label, self.total, self.stream, self.width = label, total, stream, width
-        self.done = self.failed = 0
-
-    def __call__(self, failed: bool) -> None:
-        self.done += 1
-        self.failed += bool(failed)
-        filled = int(round(self.width * self.done / max(self.total, 1)))
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} "
-                          f"runs finished, {self.failed} failed")
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 def execute(task: Callable, items: Iterable, shared, on_error: Callable, *, client=None,

@@ -18,7 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import claims
+from ..report import document
+from ..report.progress import ProgressBar
 from . import cluster
+from .table import Table
 from ..crosscheck.run import FMU_RTOL, SAMPLE_DT
 from ..engines import fmu as fmu_engine
 from ..model.scenarios import TURNING, Scenario, state_names
@@ -35,6 +38,7 @@ MEASURES = (
 STILL_RATE = 1e-9            # rad/s: below this the robot does not precess (radius inf)
 WALL_COLUMNS = ("wall_s", "worker")
 COLUMNS = ("point", "model", "beta_deg", "psi_dot_ref") + tuple(m[0] for m in MEASURES) + ("error",) + WALL_COLUMNS
+TABLE = Table(COLUMNS, {"point": "int64", "model": "string", "error": "string", "worker": "string"}, WALL_COLUMNS)
 
 
 def manoeuvre(beta_deg: float, psi_dot_ref: float, base: Scenario = TURNING) -> Scenario:
@@ -83,9 +87,9 @@ def measure(run, scenario: Scenario) -> dict:
     rate = _rate(run, a, b)
     return {"precession_deg_s": math.degrees(rate),
             "radius_m": _radius(run, a, b) if abs(rate) > STILL_RATE else math.inf,
-            "wobble_amplitude_deg": claims.amplitude(run, a, b),
+            "wobble_amplitude_deg": math.degrees(claims.amplitude(run, a, b)),
             "wobble_frequency_hz": _frequency(run, a, b),
-            "residual_wobble_deg": claims.amplitude(run, *ph.after),
+            "residual_wobble_deg": math.degrees(claims.amplitude(run, *ph.after)),
             "heading_drift_deg_s": math.degrees(_rate(run, *ph.after))}
 
 
@@ -135,25 +139,18 @@ def run_point(shipped: dict, p: Point) -> dict:
 
 
 def lost(p: Point, error: BaseException) -> dict:
-    return {**_row(p), "error": cluster.lost(error)}
+    return TABLE.lost(_row(p), error)
 
 
 def run(models, betas, speeds, sets: dict, fmus: dict, *, client=None, progress=True, task=run_point) -> list[dict]:
     grid = points(models, betas, speeds, sets)
     shipped = cluster.blobs({m: fmus[m] for m in models})
-    bar = cluster.Counter("map", len(grid)) if progress else None
+    bar = ProgressBar("map", len(grid)).tick if progress else None
     return cluster.execute(task, grid, shipped, lost, client=client, progress=bar,
                            failed=lambda r: r["error"] is not None)
 
 
-def comparable(row: dict) -> dict:
-    return {k: v for k, v in row.items() if k not in WALL_COLUMNS}
-
-
-def schema():
-    import pyarrow as pa
-    kinds = {"point": pa.int64(), "model": pa.string(), "error": pa.string(), "worker": pa.string()}
-    return pa.schema([(c, kinds.get(c, pa.float64())) for c in COLUMNS])
+comparable = TABLE.comparable
 
 
 def grid_of(rows, model: str, column: str, betas, speeds) -> np.ndarray:
@@ -173,13 +170,11 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import pyarrow as pa
-    import pyarrow.parquet as pq
     import rerun as rr
     from . import report as campaign_report
     from ..codegen.variables import name_of
     out.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.Table.from_pylist(rows, schema=schema()), out / "map.parquet")
+    TABLE.write(rows, out / "map.parquet")
     pictures, grids = {}, {}
     for column, unit, description in MEASURES:
         fig, axes = plt.subplots(1, len(models), figsize=(4.6 * len(models), 3.6), squeeze=False)
@@ -208,9 +203,9 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
                            f"psi_dot_ref {r['psi_dot_ref']:g} rad/s): {r['error']}"))
     for column, _, description in MEASURES:
         parts += [("h2", description), ("img", column, pictures[column])]
-    text = campaign_report.markdown(parts)
+    text = document.from_parts(parts)
     (out / "map.md").write_text(text)
-    (out / "map.html").write_text(campaign_report.to_html(parts, "wobble and precession map"))
+    (out / "map.html").write_text(document.page(text, out, "wobble and precession map"))
 
     def grid_tensors(rec):
         for (model, column), g in grids.items():

@@ -6,13 +6,13 @@ The documents are built once as a list of blocks and written as Markdown and as 
 """
 from __future__ import annotations
 
-import html
 import math
-import uuid
 from pathlib import Path
 
 import numpy as np
 
+from ..report import document
+from ..report.recording import recording as recording_file
 from . import runs as campaign
 from ..model import population
 from ..codegen.variables import name_of
@@ -169,62 +169,14 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
     return out
 
 
-def markdown(parts) -> str:
-    lines = []
-    for part in parts:
-        kind = part[0]
-        if kind.startswith("h"):
-            lines += ["#" * int(kind[1]) + " " + part[1], ""]
-        elif kind == "p":
-            lines += [part[1], ""]
-        elif kind == "table":
-            header, body = part[1], part[2]
-            lines += ["| " + " | ".join(map(str, header)) + " |", "|" + "---|" * len(header)]
-            lines += ["| " + " | ".join(map(str, row)) + " |" for row in body] + [""]
-        elif kind == "code":
-            lines += ["```sh", part[1], "```", ""]
-        elif kind == "img":
-            lines += [f"![{part[1]}]({Path(part[2]).name})", ""]
-    return "\n".join(lines)
-
-
-def to_html(parts, title: str) -> str:
-    e = html.escape
-    body = []
-    for part in parts:
-        kind = part[0]
-        if kind.startswith("h"):
-            body.append(f"<{kind}>{e(part[1])}</{kind}>")
-        elif kind == "p":
-            body.append(f"<p>{e(part[1])}</p>")
-        elif kind == "table":
-            head = "".join(f"<th>{e(str(h))}</th>" for h in part[1])
-            rows = "".join("<tr>" + "".join(f"<td>{e(str(c))}</td>" for c in row) + "</tr>" for row in part[2])
-            body.append(f"<table><tr>{head}</tr>{rows}</table>")
-        elif kind == "code":
-            body.append(f"<pre><code>{e(part[1])}</code></pre>")
-        elif kind == "img":
-            body.append(f'<img alt="{e(part[1])}" src="{e(Path(part[2]).name)}">')
-    style = ("body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
-             "td,th{border:1px solid #ccc;padding:2px 6px}pre{background:#f4f4f4;padding:6px;white-space:pre-wrap}"
-             "img{max-width:100%}")
-    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{e(title)}</title><style>{style}</style>"
-            f"</head><body>\n" + "\n".join(body) + "\n</body></html>\n")
-
-
 def recording(path: Path, app: str, markdown_text: str, pictures: dict, log=lambda rec: None) -> Path:
     """A Rerun recording of a report: its text, its figures (figures/NAME) and what log(rec) adds."""
     import rerun as rr
-    rec = rr.RecordingStream(app, recording_id=uuid.uuid4())
-    rec.save(str(path))
-    try:
+    with recording_file(path, app) as rec:
         rec.log("report", rr.TextDocument(markdown_text, media_type=rr.MediaType.MARKDOWN), static=True)
         log(rec)
         for name, png in pictures.items():
             rec.log(f"figures/{name}", rr.EncodedImage(path=png), static=True)
-        rec.flush()
-    finally:
-        rec.disconnect()
     return path
 
 
@@ -253,9 +205,9 @@ def write(rows, out: Path, meta: dict) -> dict:
     hist = histograms(rows, pictures["histograms"])
     against = against_parameters(rows, pictures["against_parameters"])
     parts = blocks(rows, meta, pictures)
-    text = markdown(parts)
+    text = document.from_parts(parts)
     (out / "report.md").write_text(text)
     title = f"campaign seed {meta['seed']}"
-    (out / "report.html").write_text(to_html(parts, title))
+    (out / "report.html").write_text(document.page(text, out, title))
     recording(out / "campaign.rrd", "spherical_robot_campaign", text, pictures, plots(hist, against))
     return {"summary": summary(rows), "worst": worst(rows, 1)}

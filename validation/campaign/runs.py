@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 from ..errors import InvalidValue
-from . import cluster
+from ..report.progress import ProgressBar
+from . import cluster, table
+from .table import Table
 from ..model import population
 from ..crosscheck import metrics
 from ..crosscheck.run import run_engines
@@ -28,6 +29,9 @@ RESULT_COLUMNS = (tuple(f"max_{s}" for s in SIGNALS) + tuple(f"rms_{s}" for s in
                      "worst_signal", "worst_ratio", "passed", "error"))
 WALL_COLUMNS = ("fmu_wall_s", "mujoco_wall_s", "load_s", "run_wall_s", "worker")
 COLUMNS = KEY_COLUMNS + population.PARAMETERS + RESULT_COLUMNS + WALL_COLUMNS
+TABLE = Table(COLUMNS, {"run": "int64", "seed": "int64", "robot": "int64", "model": "string", "scenario": "string",
+                        "worst_signal": "string", "passed": "bool_", "error": "string", "worker": "string"},
+              WALL_COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -92,7 +96,7 @@ def run_one(shipped: dict, spec: Run) -> dict:
 
 def lost(spec: Run, error: BaseException) -> dict:
     """The row of a run whose task did not come back (its exception escaped, its workers died)."""
-    return {**empty_row(spec), "error": cluster.lost(error)}
+    return TABLE.lost(empty_row(spec), error)
 
 
 def cost(spec: Run) -> float:
@@ -109,33 +113,13 @@ def run(n: int, seed: int, models, scenarios, fmus: dict, *, client=None, progre
     (None: one after the other in this process)."""
     specs = runs(n, seed, models, scenarios)
     shipped = cluster.blobs({m: fmus[m] for m in models})
-    bar = cluster.Counter("campaign", len(specs)) if progress else None
+    bar = ProgressBar("campaign", len(specs)).tick if progress else None
     return cluster.execute(task, specs, shipped, lost, client=client, progress=bar, failed=failed, cost=cost)
 
 
-def comparable(row: dict) -> dict:
-    """A row without where and how long it ran: what two runs of one campaign share exactly."""
-    return {k: v for k, v in row.items() if k not in WALL_COLUMNS}
-
-
-def write_parquet(rows: list[dict], path: Path) -> Path:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-    pq.write_table(pa.Table.from_pylist(rows, schema=schema()), path)
-    return path
-
-
-def read_parquet(path: Path) -> list[dict]:
-    import pyarrow.parquet as pq
-    return pq.read_table(path).to_pylist()
-
-
-def schema():
-    import pyarrow as pa
-    kinds = {"run": pa.int64(), "seed": pa.int64(), "robot": pa.int64(), "model": pa.string(),
-             "scenario": pa.string(), "worst_signal": pa.string(), "passed": pa.bool_(), "error": pa.string(),
-             "worker": pa.string()}
-    return pa.schema([(c, kinds.get(c, pa.float64())) for c in COLUMNS])
+comparable = TABLE.comparable
+write_parquet = TABLE.write
+read_parquet = table.read
 
 
 def command(row: dict, out: str | None = None) -> str:

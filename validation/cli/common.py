@@ -95,7 +95,8 @@ def fmus_for(args, out: Path, every: bool = False) -> dict:
         try:
             return build.fmus_in(args.fmu_dir, variables.FMUS if every else None)
         except FileNotFoundError as e:
-            print(f"spherical-robot {args.command}: --fmu-dir {e}", file=sys.stderr)
+            print(f"spherical-robot {args.command}: --fmu-dir {e} (write them with `spherical-robot build "
+                  "--out DIR`)", file=sys.stderr)
             raise SystemExit(2) from None      # 2: the command's input is missing (1: a check failed)
     return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
 

@@ -9,7 +9,7 @@ from .common import fmu_or_build, model_of_args, model_options, scenario_and_par
 
 
 def cmd_simulate(args) -> int:
-    from ..crosscheck import figures
+    from ..report.figures import eight_panels
     from ..engines import fmu as fmu_engine
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -24,7 +24,7 @@ def cmd_simulate(args) -> int:
     run.write_csv(csv_path)     # every output of the model: its states (alpha too), energy, ...
     png = out / f"{scenario.name}.png"
     from ..codegen import variables
-    figures.eight_panels({f"{variables.model(model).identifier} ({args.interface.upper()}, FMI "
+    eight_panels({f"{variables.model(model).identifier} ({args.interface.upper()}, FMI "
                           f"{args.fmi_version})": run}, png, title=f"{scenario.name}: {scenario.description}")
     k = {t: int(round(t / (run["time"][1] - run["time"][0]))) for t in (5.0, 20.0, scenario.t_end)
          if t <= scenario.t_end}

@@ -23,7 +23,7 @@ from ..fmu import fmi
 from ..codegen import variables
 from ..engines import fmu as fmu_engine
 from ..model.scenarios import TURNING, parameter_defaults
-from ..model.trajectory import Trajectory
+from ..model.trajectory import Trajectory, amplitude
 
 # the connections: equal names (the controller's table takes them from the robot's)
 MEASURED = variables.MEASURED
@@ -95,14 +95,6 @@ def settling_time(t, error, band, after) -> float:
     return math.inf if last == len(t) - 1 else float(t[last + 1] - after)
 
 
-def wobble_amplitude(t, theta, start, end) -> float:
-    """Half the peak-to-peak theta over [start, end]."""
-    w = (t >= start - 1e-9) & (t <= end + 1e-9)
-    if not w.any():
-        raise ValueError(f"no samples in [{start}, {end}] s")
-    return float((theta[w].max() - theta[w].min()) / 2)
-
-
 @dataclass
 class HeadingChange:
     model: str
@@ -160,6 +152,6 @@ def heading_change(robot_fmu, controller_fmu, *, step: float = STEP,
         start = T_END - WINDOW
     window = (start, start + WINDOW)
     opened = fmu_engine.simulate_cs(robot_fmu, TURNING, step=step, outputs=["theta"])
-    return HeadingChange(model, ts, float(error[-1]), wobble_amplitude(t, closed["theta"], *window),
-                         wobble_amplitude(opened.time, opened["theta"], *OPEN_LOOP_WINDOW), window,
+    return HeadingChange(model, ts, float(error[-1]), amplitude(t, closed["theta"], *window),
+                         amplitude(opened.time, opened["theta"], *OPEN_LOOP_WINDOW), window,
                          closed, opened, float(closed["psi_dot_ref"][-1]))

@@ -23,7 +23,7 @@ from . import closed_loop, master
 from ..fmu import ssp
 from ..codegen import variables
 from ..model.scenarios import parameter_defaults
-from ..model.trajectory import Trajectory
+from ..model.trajectory import Trajectory, amplitude
 
 NAME = "HeadingControl"
 ROBOT, CONTROLLER = "robot", "controller"       # the components' names in the system
@@ -99,7 +99,7 @@ def measures(run: Trajectory) -> dict:
             "phi_end_deg": math.degrees(run[f"{ROBOT}.phi"][-1]),
             "heading_error_end_deg": math.degrees(heading_error(run)[-1]),
             "max_abs_heading_error_last_window_deg": math.degrees(np.max(np.abs(heading_error(run)[last]))),
-            "wobble_amplitude_last_window_deg": math.degrees(closed_loop.wobble_amplitude(t, theta, start, t[-1])),
+            "wobble_amplitude_last_window_deg": math.degrees(amplitude(t, theta, start, t[-1])),
             "max_abs_beta_ref_deg": math.degrees(np.max(np.abs(run[f"{CONTROLLER}.beta_ref"]))),
             "window_s": [float(start), float(t[-1])]}
 
@@ -115,8 +115,7 @@ PANELS = (  # (title, [(signal, label)], unit, factor from SI)
 
 
 def figure(run: Trajectory, path) -> Path:
-    from ..crosscheck import figures  # matplotlib with the Agg backend
-    plt = figures.plt
+    from ..report.figures import plt, save
     fig, axes = plt.subplots(3, 2, figsize=(11, 10), constrained_layout=True)
     for ax, (title, series, unit, k) in zip(axes.flat, PANELS):
         for signal, label in series:
@@ -130,7 +129,7 @@ def figure(run: Trajectory, path) -> Path:
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     axes.flat[5].axis("off")
-    figures._save(fig, path, f"{NAME}: the robot under the heading controller")
+    save(fig, path, f"{NAME}: the robot under the heading controller")
     return Path(path)
 
 
@@ -165,22 +164,21 @@ def report(ssp_path, run: Trajectory, m: dict, step: float) -> str:
 def log_rerun(path, run: Trajectory, summary: str, png: Path) -> Path:
     """The run as a Rerun recording: the 3D robot, one plot per panel, the summary and the figure."""
     from ..crosscheck import rerun_log
+    from ..report.recording import recording
     path = Path(path)
     robot = robot_run(run)
     R = run.info["geometry"]
-    rec = rr.RecordingStream("spherical_robot_system")
-    try:
-        plots = [rrb.TimeSeriesView(origin=f"signals/{i}", name=f"{title} [{unit}]")
-                 for i, (title, _, unit, _) in enumerate(PANELS)]
-        blueprint = rrb.Blueprint(
-            rrb.Horizontal(
-                rrb.Vertical(rrb.Spatial3DView(origin="world", name=f"3D: {NAME}"),
-                             rrb.Tabs(rrb.TextDocumentView(origin="summary", name="summary"),
-                                      rrb.Spatial2DView(origin="figures/system", name="figure")),
-                             row_shares=[3, 2]),
-                rrb.Grid(*plots, grid_columns=2), column_shares=[2, 3]),
-            rrb.TimePanel(timeline=rerun_log.TIMELINE), collapse_panels=False)
-        rec.save(path, default_blueprint=blueprint)
+    plots = [rrb.TimeSeriesView(origin=f"signals/{i}", name=f"{title} [{unit}]")
+             for i, (title, _, unit, _) in enumerate(PANELS)]
+    blueprint = rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Spatial3DView(origin="world", name=f"3D: {NAME}"),
+                         rrb.Tabs(rrb.TextDocumentView(origin="summary", name="summary"),
+                                  rrb.Spatial2DView(origin="figures/system", name="figure")),
+                         row_shares=[3, 2]),
+            rrb.Grid(*plots, grid_columns=2), column_shares=[2, 3]),
+        rrb.TimePanel(timeline=rerun_log.TIMELINE), collapse_panels=False)
+    with recording(path, "spherical_robot_system", blueprint) as rec:
         times = rr.TimeColumn(rerun_log.TIMELINE, duration=rerun_log.seconds_to_ns(run.time))
         for i, (_, series, unit, k) in enumerate(PANELS):
             for j, (signal, label) in enumerate(series):
@@ -195,9 +193,6 @@ def log_rerun(path, run: Trajectory, summary: str, png: Path) -> Path:
         rec.log("summary", rr.TextDocument(rerun_log.viewer_markdown(summary), media_type=rr.MediaType.MARKDOWN),
                 static=True)
         rec.log("figures/system", rr.EncodedImage(path=png), static=True)
-        rec.flush()
-    finally:
-        rec.disconnect()
     return path
 
 

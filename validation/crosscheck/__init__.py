@@ -12,6 +12,7 @@ from pathlib import Path
 from ..engines import fmu as fmu_engine
 from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, MODEL_FILES, ContactSettings
 from ..model.scenarios import Scenario
+from ..report.figures import eight_panels
 from . import figures, metrics, report, rerun_log
 from .run import FMU_RTOL, run_engines
 
@@ -52,7 +53,7 @@ def check(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
     m = metrics.measure(fmu, mj, model)
     p = {**scenario.with_parameters(params, model=model), "rtol": FMU_RTOL}
     pictures = [out / "eight_panels.png", out / "discrepancy.png"]
-    figures.eight_panels({"FMU": fmu, f"MuJoCo ({MJCF_NAMES[model]})": mj}, pictures[0],
+    eight_panels({"FMU": fmu, f"MuJoCo ({MJCF_NAMES[model]})": mj}, pictures[0],
                          title=f"{scenario.name}: FMU and MuJoCo")
     figures.discrepancy(m, mj, pictures[1])
     summary = report.markdown(scenario, model, p, contact, m, walls, pictures, mujoco_overrides, mj)

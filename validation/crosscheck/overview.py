@@ -15,7 +15,7 @@ from ..engines.mujoco import mujoco
 from ..model.scenarios import SCENARIOS, Scenario
 from . import check, metrics, rerun_log
 from ..report import document as html
-from .run import ProgressBar
+from ..report.progress import ProgressBar
 
 INDEX, PAGE, RECORDING = "index.md", "index.html", "validation.rrd"
 FIGURES = ("eight_panels.png", "discrepancy.png")     # what check() draws into each run's folder

@@ -34,7 +34,6 @@ import re
 import shutil
 import subprocess
 import sys
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +43,7 @@ import rerun.blueprint as rrb
 from ..codegen import variables
 from ..model.rotations import rot_x, rot_y, rot_z
 from ..model.trajectory import Trajectory
+from ..report.recording import recording
 from .metrics import SIGNALS, YOKE_PITCH
 
 TIMELINE = "sim_time"
@@ -517,20 +517,11 @@ def write(path, runs: dict[str, RunRecording], title: str, cover: str | None = N
         contents = rrb.Tabs(rrb.TextDocumentView(origin=COVER, name=COVER),
                             *[run.layout(prefix, name=prefix.strip("/").replace("/", " / "))
                               for prefix, run in runs.items()], active_tab=0)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream("spherical_robot_crosscheck", recording_id=uuid.uuid4())
-    try:
-        # the blueprint goes into the same file, as a store of kind "blueprint"
-        rec.save(path, default_blueprint=_blueprint(contents))
-        rec.send_recording_name(title)
+    with recording(path, "spherical_robot_crosscheck", _blueprint(contents), name=title) as rec:
         if cover is not None:
             rec.log(COVER, rr.TextDocument(viewer_markdown(cover), media_type=rr.MediaType.MARKDOWN), static=True)
         for prefix, run in runs.items():
             run.log(rec, prefix)
-        rec.flush()
-    finally:
-        # closes the file sink: writes the footer (chunk manifest) and closes the file
-        rec.disconnect()
     return path
 
 

@@ -1,34 +1,14 @@
 """The cross-check's two engines on one scenario, one parameter set and one sample grid."""
 from __future__ import annotations
 
-import sys
 import time
 
 from ..engines import fmu as fmu_engine, mujoco as mujoco_engine
 from ..model.scenarios import Scenario
+from ..report.progress import ProgressBar
 
 FMU_RTOL = 1e-8
 SAMPLE_DT = 0.01
-
-
-class ProgressBar:
-    """A text bar on one line of stderr: `label [#####.....]  50.0 % detail`."""
-
-    def __init__(self, label: str, stream=sys.stderr, width: int = 40):
-        self.label, self.stream, self.width, self.last = label, stream, width, None
-
-    def __call__(self, fraction: float, detail: str = "") -> None:
-        filled = int(round(self.width * min(max(fraction, 0.0), 1.0)))
-        if (filled, detail) == self.last:
-            return
-        width = len(self.last[1]) if self.last else 0
-        self.last = filled, detail
-        # the spaces wipe a longer detail of the line before
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{100 * fraction:5.1f} % {detail:<{width}}")
-        if fraction >= 1.0:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 def run_engines(fmu_path, scenario: Scenario, params: dict, *,

@@ -149,8 +149,7 @@ def package(model: variables.Model, version: int, binary: Path | dict, fmu_path:
         for name in variables.DOCUMENTATION_IN_ARCHIVE[version]:
             z.write(generated / "documentation" / "index.html", name)
         z.write(FMU_SRC / variables.LICENSE_COPY, variables.LICENSE_IN_ARCHIVE[version])
-        if model.role == "robot":     # the icon is drawn from the robot's geometry
-            z.writestr(variables.ICON_IN_ARCHIVE[version], icon.draw(model))
+        z.writestr(variables.ICON_IN_ARCHIVE[version], icon.draw(model))
     return fmu_path
 
 
@@ -207,5 +206,5 @@ def fmus_in(fmu_dir, table=None) -> dict[str, Path]:
     found = {key: Path(fmu_dir) / "fmi3" / f"{m.identifier}.fmu" for key, m in table.items()}
     missing = [str(p) for p in found.values() if not p.is_file()]
     if missing:
-        raise FileNotFoundError(f"{fmu_dir}: no {', '.join(missing)} (write them with `build`)")
+        raise FileNotFoundError(f"{fmu_dir}: no {', '.join(missing)}")
     return found

@@ -7,6 +7,10 @@ the pendulum hanging from it) pitched by PITCH_DEG about the axle; the paper's y
 Drawn with matplotlib's Agg canvas (no pyplot, no display); the PNG carries no software or
 date metadata. The geometry is the model's default parameters (R_s, R_p of its variable
 table), scaled so that the hull fills HULL_FRACTION of the half-width.
+
+The heading controller's icon is a compass dial seen from above: the heading reference phi_ref
+(a dashed needle) and the measured heading phi (a solid needle) CONTROLLER_ERROR_DEG behind
+it, the error the controller turns the robot through, and the robot's hull at the centre.
 """
 from __future__ import annotations
 
@@ -19,7 +23,11 @@ SIZE_PX = 256
 HULL_FRACTION = 0.9     # hull radius / half the icon's width
 PITCH_DEG = 25.0        # the free-yoke icon's yoke pitch (illustrative)
 COLOURS = {"hull": "#cfe3f5", "hull_edge": "#1f4e79", "yoke": "#7f7f7f", "axle": "#202020",
-           "pendulum": "#c0392b", "ground": "#404040"}
+           "pendulum": "#c0392b", "ground": "#404040", "dial": "#f4f4f4", "reference": "#27ae60",
+           "heading": "#1f4e79"}
+# the controller's needles: directions in the icon, degrees anticlockwise from up
+CONTROLLER_REFERENCE_DEG = -45.0
+CONTROLLER_ERROR_DEG = 60.0
 
 
 def pitch(model: variables.Model) -> float:
@@ -41,12 +49,15 @@ def to_pixel(x: float, y: float, size: int = SIZE_PX) -> tuple[int, int]:
     return int((1 - (y + 1) / 2) * size), int((x + 1) / 2 * size)
 
 
-def draw(model: variables.Model, size: int = SIZE_PX) -> bytes:
-    """The icon as PNG bytes, size x size pixels, transparent outside the drawing."""
+def needle(angle_deg: float, length: float) -> tuple[float, float]:
+    """The tip of a needle from the centre, angle_deg anticlockwise from up."""
+    a = math.radians(angle_deg)
+    return -length * math.sin(a), length * math.cos(a)
+
+
+def _canvas(size: int):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Polygon
-
     dpi = 100
     fig = Figure(figsize=(size / dpi, size / dpi), dpi=dpi)
     FigureCanvasAgg(fig)
@@ -56,6 +67,22 @@ def draw(model: variables.Model, size: int = SIZE_PX) -> bytes:
     ax.set_aspect("equal")
     ax.axis("off")
     fig.patch.set_alpha(0.0)
+    return fig, ax
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=fig.dpi, transparent=True, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def draw(model: variables.Model, size: int = SIZE_PX) -> bytes:
+    """The icon as PNG bytes, size x size pixels, transparent outside the drawing."""
+    if model.role == "controller":
+        return draw_controller(size)
+    from matplotlib.patches import Circle, Polygon
+
+    fig, ax = _canvas(size)
     R = HULL_FRACTION
     ax.plot([-1, 1], [-R - 0.02, -R - 0.02], color=COLOURS["ground"], lw=3, solid_capstyle="butt",
             zorder=1)
@@ -81,7 +108,22 @@ def draw(model: variables.Model, size: int = SIZE_PX) -> bytes:
         ax.plot([-R, R], [0, 0], color=COLOURS["hull_edge"], lw=1.5, ls=(0, (4, 3)), zorder=5)
     # the drive axle, seen end on, over everything
     ax.add_patch(Circle((0, 0), 0.07, facecolor=COLOURS["axle"], edgecolor=COLOURS["axle"], zorder=6))
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, transparent=True,
-                metadata={"Software": None})
-    return buf.getvalue()
+    return _png(fig)
+
+
+def draw_controller(size: int = SIZE_PX) -> bytes:
+    """The heading controller's icon (the module's docstring), as PNG bytes."""
+    from matplotlib.patches import Circle
+
+    fig, ax = _canvas(size)
+    R = HULL_FRACTION
+    ax.add_patch(Circle((0, 0), R, facecolor=COLOURS["dial"], edgecolor=COLOURS["hull_edge"], lw=4, zorder=1))
+    for k in range(12):      # the dial's ticks, every 30 deg
+        (x0, y0), (x1, y1) = needle(30 * k, 0.85 * R), needle(30 * k, R)
+        ax.plot([x0, x1], [y0, y1], color=COLOURS["hull_edge"], lw=2, zorder=2)
+    for angle, colour, style in ((CONTROLLER_REFERENCE_DEG, "reference", (0, (3, 1.5))),
+                                 (CONTROLLER_REFERENCE_DEG + CONTROLLER_ERROR_DEG, "heading", "-")):
+        x, y = needle(angle, 0.8 * R)
+        ax.plot([0, x], [0, y], color=COLOURS[colour], lw=7, ls=style, solid_capstyle="round", zorder=3)
+    ax.add_patch(Circle((0, 0), 0.18, facecolor=COLOURS["hull"], edgecolor=COLOURS["hull_edge"], lw=2, zorder=4))
+    return _png(fig)

@@ -104,3 +104,19 @@ def steps(start: float, stop: float, step: float) -> int:
     if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
         raise ValueError(f"the run from {start} s to {stop} s is not a whole number of {step} s steps")
     return n
+
+
+def window(time, start: float, end: float) -> np.ndarray:
+    """The samples in [start, end], a grid's rounding (1e-9 s) included."""
+    time = np.asarray(time)
+    return (time >= start - 1e-9) & (time <= end + 1e-9)
+
+
+def amplitude(time, values, start: float, end: float) -> float:
+    """Half the peak-to-peak of a signal over [start, end], in the signal's unit (the wobble
+    amplitude of theta: radians), or a ValueError where no sample lies there."""
+    w = window(time, start, end)
+    if not w.any():
+        raise ValueError(f"no samples in [{start}, {end}] s")
+    x = np.asarray(values)[w]
+    return float((x.max() - x.min()) / 2)

@@ -95,13 +95,21 @@ def page(markdown: str, base, title: str) -> str:
                 i += 1
             body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>")
             continue
+        elif line.startswith("```"):
+            flush()
+            end = next((j for j in range(i + 1, len(lines)) if lines[j].rstrip() == "```"), None)
+            if end is None:
+                raise ValueError(f"html.page: a code block opened at line {i + 1} is never closed")
+            body.append("<pre><code>" + html.escape("\n".join(lines[i + 1:end])) + "</code></pre>")
+            i = end + 1
+            continue
         elif line.startswith("- "):
             if paragraph:
                 flush()
             items.append(line[2:])
         elif line.startswith(("  ", "\t")) and items:
             items[-1] += " " + line.strip()
-        elif line.startswith(("|", ">", "```", "1. ", "* ", "+ ")):
+        elif line.startswith(("|", ">", "1. ", "* ", "+ ")):
             raise ValueError(f"html.page: Markdown this module does not render: {line!r}")
         else:
             if items:
@@ -111,3 +119,24 @@ def page(markdown: str, base, title: str) -> str:
     flush()
     return (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
             f"<style>{STYLE}</style></head>\n<body>\n" + "\n".join(body) + "\n</body></html>\n")
+
+
+def from_parts(parts) -> str:
+    """Markdown of a report built as parts: ("h1".."h6", text), ("p", text), ("table", header, rows),
+    ("code", text), ("img", alt, path): what page() renders and the viewer shows."""
+    lines = []
+    for part in parts:
+        kind = part[0]
+        if kind.startswith("h"):
+            lines += ["#" * int(kind[1]) + " " + part[1], ""]
+        elif kind == "p":
+            lines += [part[1], ""]
+        elif kind == "table":
+            header, body = part[1], part[2]
+            lines += ["| " + " | ".join(map(str, header)) + " |", "|" + "---|" * len(header)]
+            lines += ["| " + " | ".join(map(str, row)) + " |" for row in body] + [""]
+        elif kind == "code":
+            lines += ["```sh", part[1], "```", ""]
+        elif kind == "img":
+            lines += [f"![{part[1]}]({Path(part[2]).name})", ""]
+    return "\n".join(lines)
