@@ -32,8 +32,8 @@ def test_regenerating_gives_the_committed_files(generator, generated):
 @GENERATORS
 def test_generated_files_name_their_generator(generator, generated):
     for path, text in generated(generator).items():
-        if path.suffix == ".md":        # README.md, docs/controller.md: a generated table inside
-            assert interface.README_BEGIN in text
+        if path.suffix == ".md":        # docs/interface.md, docs/controller.md: a generated table inside
+            assert interface.TABLE_BEGIN in text
             continue
         if path == variables.SRC / variables.LICENSE_COPY:   # the licence, word for word
             assert text == (variables.REPO / "LICENSE").read_text()
