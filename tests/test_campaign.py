@@ -211,3 +211,41 @@ def test_the_documented_ranges_are_the_table():
         line = next(line for line in text.splitlines() if line.startswith(f"| `{name}` |"))
         cells = [c.strip() for c in line.strip("|").split("|")]
         assert (float(cells[1]), float(cells[2]), cells[3]) == (r.low, r.high, r.unit), line
+
+
+def test_a_killed_campaign_resumes_to_the_same_rows(fmu3_of, serial_rows, tmp_path):
+    """Killed midway (SIGKILL: no chance to clean up), the campaign's checkpoint holds the runs
+    finished so far; --resume keeps them as they are and runs the others: the rows of one
+    uninterrupted run."""
+    import subprocess
+    import sys
+    import time
+    fmu_dir = fmu3_of["paper"].parent.parent
+    out = tmp_path / "c"
+    checkpoint = out / "results.parquet"
+    cmd = [sys.executable, "-m", "spherical_robot", "campaign", "--n", str(N), "--seed", "7", "--model", "all",
+           "--scenarios", ",".join(SCENARIOS), "--serial", "--fmu-dir", str(fmu_dir), "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 900
+        while not (checkpoint.is_file() and len(campaign.read_parquet(checkpoint)) >= 2):
+            assert proc.poll() is None, "the campaign ended before it could be killed midway"
+            assert time.monotonic() < deadline, "no checkpoint after 900 s"
+            time.sleep(0.05)
+    finally:
+        proc.kill()
+        proc.wait()
+    before = campaign.read_parquet(checkpoint)
+    assert 2 <= len(before) < N * len(MODELS), len(before)
+    assert cli.main(["campaign", "--resume", str(out), "--serial", "--fmu-dir", str(fmu_dir)]) == 0
+    after = campaign.read_parquet(checkpoint)
+    assert after[:len(before)] == before                     # finished runs kept, wall times too
+    assert [campaign.comparable(r) for r in after] == [campaign.comparable(r) for r in serial_rows]
+    assert "resumed with" in (out / "report.md").read_text()
+
+
+def test_resume_refuses_a_definition_and_a_folder_without_a_campaign(tmp_path, capsys):
+    with pytest.raises(SystemExit, match="--n: the campaign in"):
+        cli.main(["campaign", "--resume", str(tmp_path), "--n", "3"])
+    assert cli.main(["campaign", "--resume", str(tmp_path)]) == 2
+    assert "no campaign.json" in capsys.readouterr().err

@@ -124,17 +124,21 @@ def client(scheduler: str | None = None, workers: int | None = None):
 
 def execute(task: Callable, items: Iterable, shared, on_error: Callable, *, client=None,
             progress: Callable[[bool], None] | None = None, failed: Callable[[object], bool] = lambda r: False,
-            cost: Callable[[object], float] | None = None):
+            cost: Callable[[object], float] | None = None,
+            on_result: Callable[[int, object], None] | None = None):
     """[task(shared, item) for item in items], in the items' order: on `client`'s cluster or, with
     no client, in this process. on_error(item, exception) makes the result of a task whose
-    exception escaped it; progress(failed) is called as each one finishes. cost(item): an
-    estimate of a task's time; the costliest are submitted first (Dask runs them in that
-    order), so that no long task starts last and leaves the other workers idle."""
+    exception escaped it; progress(failed) is called as each one finishes, and on_result(index,
+    result) (a checkpoint) before it. cost(item): an estimate of a task's time; the costliest are
+    submitted first (Dask runs them in that order), so that no long task starts last and leaves
+    the other workers idle."""
     items = list(items)
     results = [None] * len(items)
 
     def finished(i, result):
         results[i] = result
+        if on_result:
+            on_result(i, result)
         if progress:
             progress(failed(result))
 
@@ -169,9 +173,12 @@ def failure(error: BaseException) -> str:
     return f"{type(error).__name__}: {error}"
 
 
+LOST = " (the task did not return; not retried)"
+
+
 def lost(error: BaseException) -> str:
     """The error text of a run whose task did not come back."""
-    return failure(error) + " (the task did not return; not retried)"
+    return failure(error) + LOST
 
 
 def worker_loads(client) -> dict:

@@ -134,8 +134,9 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
     out = [("h1", f"Campaign: {meta['n']} robots, seed {meta['seed']}"),
            ("p", f"Models {', '.join(name_of(m) for m in meta['models'])}; scenarios "
                  f"{', '.join(meta['scenarios'])}; {len(rows)} runs on {meta['where']} in "
-                 f"{meta['wall_s']:.1f} s wall ({sum(r['run_wall_s'] or 0 for r in rows):.1f} s of runs). "
-                 "Each run is the cross-check (FMU against MuJoCo at the validated settings); a run passes "
+                 f"{meta['wall_s']:.1f} s wall ({sum(r['run_wall_s'] or 0 for r in rows):.1f} s of runs)"
+                 + (f", resumed with {meta['resumed']} runs already finished. " if meta.get("resumed") else ". ")
+                 + "Each run is the cross-check (FMU against MuJoCo at the validated settings); a run passes "
                  "when every discrepancy is within its model's tolerance."),
            ("h2", "Robots drawn"),
            ("p", "Uniform in each range, robot i from the generator seeded (seed, i); the servo gains are the "

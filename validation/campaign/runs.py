@@ -9,8 +9,10 @@ only columns that differ between two runs of one campaign).
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..errors import InvalidValue
 from ..report.progress import ProgressBar
@@ -108,13 +110,47 @@ def failed(row: dict) -> bool:
     return row["error"] is not None
 
 
-def run(n: int, seed: int, models, scenarios, fmus: dict, *, client=None, progress=True, task=run_one) -> list[dict]:
+def run(n: int, seed: int, models, scenarios, fmus: dict, *, client=None, progress=True, task=run_one,
+        checkpoint: Path | None = None, done: list[dict] = ()) -> list[dict]:
     """Every run's row, in run order. fmus: {model: FMI 3.0 archive}; client: a Dask client
-    (None: one after the other in this process)."""
+    (None: one after the other in this process). checkpoint: a Parquet file rewritten with
+    every row finished so far as each one finishes (what resume() continues from); done: rows of
+    an earlier, interrupted run of the same campaign, kept as they are (finished()'s)."""
     specs = runs(n, seed, models, scenarios)
+    rows = {r["run"]: r for r in done}
+    for r in rows.values():
+        if r["run"] >= len(specs) or any(r[k] != getattr(specs[r["run"]], k) for k in KEY_COLUMNS):
+            raise InvalidValue("done", f"run {r['run']}", f"a row of this campaign (n {n}, seed {seed}, models "
+                                                            f"{', '.join(models)}, scenarios {', '.join(scenarios)})")
+    todo = [s for s in specs if s.run not in rows]
     shipped = cluster.blobs({m: fmus[m] for m in models})
-    bar = ProgressBar("campaign", len(specs)).tick if progress else None
-    return cluster.execute(task, specs, shipped, lost, client=client, progress=bar, failed=failed, cost=cost)
+    bar = None
+    if progress:
+        bar = ProgressBar("campaign", len(todo)).tick if todo else None
+
+    def keep(i, row):
+        rows[todo[i].run] = row
+        if checkpoint is not None:
+            write_checkpoint([rows[k] for k in sorted(rows)], checkpoint)
+
+    cluster.execute(task, todo, shipped, lost, client=client, progress=bar, failed=failed, cost=cost,
+                    on_result=keep)
+    return [rows[s.run] for s in specs]
+
+
+def write_checkpoint(rows: list[dict], path: Path) -> None:
+    """The rows so far, written whole then renamed over the file: a campaign killed while
+    writing leaves the previous checkpoint, never a torn one."""
+    path = Path(path)
+    partial = path.with_name(path.name + ".partial")
+    TABLE.write(rows, partial)
+    os.replace(partial, path)
+
+
+def finished(rows: list[dict]) -> list[dict]:
+    """The rows of an interrupted campaign that need not run again: all but those whose task
+    never came back (its worker died with the campaign)."""
+    return [r for r in rows if not (r["error"] or "").endswith(cluster.LOST)]
 
 
 comparable = TABLE.comparable

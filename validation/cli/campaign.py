@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -66,22 +67,55 @@ def _where(args, client) -> str:
     return args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes"
 
 
+CAMPAIGN_FILE = "campaign.json"     # what a campaign is (n, seed, models, scenarios): --resume reads it
+DEFINITION = ("n", "seed", "scenarios", "model")
+
+
+def _definition(args):
+    """(out, n, seed, models, scenarios, rows done): a new campaign's from its options, or, with
+    --resume DIR, the one DIR holds and the rows its checkpoint has finished."""
+    import json
+    from ..campaign import runs as campaign
+    if args.resume:
+        given = [f"--{k}" for k in DEFINITION if getattr(args, k) is not None]
+        if given:
+            raise SystemExit(f"spherical-robot campaign --resume: {', '.join(given)}: the campaign in "
+                             f"{args.resume} defines itself ({CAMPAIGN_FILE}); give no definition options")
+        out = Path(args.resume)
+        try:
+            spec = json.loads((out / CAMPAIGN_FILE).read_text())
+        except FileNotFoundError:
+            print(f"spherical-robot campaign: --resume {out}: no {CAMPAIGN_FILE} (not a campaign's folder)",
+                  file=sys.stderr)
+            raise SystemExit(2) from None
+        checkpoint = out / "results.parquet"
+        done = campaign.finished(campaign.read_parquet(checkpoint)) if checkpoint.is_file() else []
+        return out, spec["n"], spec["seed"], spec["models"], spec["scenarios"], done
+    if args.n is None:
+        raise SystemExit("spherical-robot campaign: --n is required (or --resume DIR)")
+    args.model = args.model or "paper"
+    scenarios = [s.strip() for s in (args.scenarios or "turning").split(",") if s.strip()]
+    return Path(args.out), args.n, 0 if args.seed is None else args.seed, models_of_args(args), scenarios, []
+
+
 def cmd_campaign(args) -> int:
+    import json
     import time
     from ..campaign import runs as campaign, report as campaign_report, cluster
     cluster.require()
-    out = Path(args.out)
-    models = models_of_args(args)
-    scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    out, n, seed, models, scenarios, done = _definition(args)
     check_workers(args)
-    campaign.runs(args.n, args.seed, models, scenarios)      # refuses bad input before the build
+    campaign.runs(n, seed, models, scenarios)      # refuses bad input before the build
+    out.mkdir(parents=True, exist_ok=True)
+    (out / CAMPAIGN_FILE).write_text(json.dumps({"n": n, "seed": seed, "models": models, "scenarios": scenarios}))
     fmus = fmus_for(args, out)
     t0 = time.perf_counter()
     with _cluster(args) as client:
         where = _where(args, client)
-        rows = campaign.run(args.n, args.seed, models, scenarios, fmus, client=client)
-    meta = {"n": args.n, "seed": args.seed, "models": models, "scenarios": scenarios, "where": where,
-            "wall_s": time.perf_counter() - t0}
+        rows = campaign.run(n, seed, models, scenarios, fmus, client=client, checkpoint=out / "results.parquet",
+                            done=done)
+    meta = {"n": n, "seed": seed, "models": models, "scenarios": scenarios, "where": where,
+            "wall_s": time.perf_counter() - t0, "resumed": len(done)}
     result = campaign_report.write(rows, out, meta)
     for s in result["summary"]:
         print(f"{model_option(s['model'])} {s['scenario']}: {s['passed']}/{s['runs']} passed "
@@ -142,13 +176,17 @@ def add_parsers(sub) -> None:
     from ..model.scenarios import SCENARIOS
     p = sub.add_parser("campaign", help="the cross-check for N robots drawn from the documented ranges, on Dask: "
                                         "results.parquet, report.md/.html, campaign.rrd")
-    p.add_argument("--n", type=int, required=True, help="robots to draw")
-    p.add_argument("--seed", type=int, default=0, help="robot i is drawn from (seed, i)")
-    p.add_argument("--scenarios", default="turning",
+    p.add_argument("--n", type=int, help="robots to draw (required unless --resume)")
+    p.add_argument("--seed", type=int, help="robot i is drawn from (seed, i) (default 0)")
+    p.add_argument("--scenarios",
                    help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} (default turning)")
-    p.add_argument("--out", default="out/campaign")
+    p.add_argument("--out", default="out/campaign",
+                   help="the campaign's folder: results.parquet (rewritten as each run finishes), the reports")
+    p.add_argument("--resume", metavar="DIR",
+                   help="continue the interrupted campaign in DIR: its definition from DIR/campaign.json, the "
+                        "runs finished in DIR/results.parquet kept, the others run")
     _cluster_options(p)
-    p.set_defaults(func=cmd_campaign)
+    p.set_defaults(func=cmd_campaign, model=None)       # --model: default paper, none with --resume
 
     p = sub.add_parser("map", help="wobble and precession over a grid of beta_ref and psi_dot_ref (the turning "
                                    "manoeuvre, FMU only), on Dask: map.parquet, heatmaps, map.md/.html, map.rrd")
