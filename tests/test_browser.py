@@ -192,12 +192,50 @@ class Server:
 
 # ---------------------------------------------------------------- the checks
 
-def test_the_recording_in_the_web_viewer(chromium, report, tmp_path):
-    recording = report / "paper" / SHORT / "crosscheck.rrd"
+@pytest.fixture(scope="module")
+def campaign_dir(fmu_dir, tmp_path_factory):
+    """A one-robot campaign of both models on the short scenario (its campaign.rrd)."""
+    out = tmp_path_factory.mktemp("campaign")
+    assert cli.main(["campaign", "--n", "1", "--seed", "1", "--model", "all", "--scenarios", SHORT, "--serial",
+                     "--fmu-dir", str(fmu_dir), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def map_dir(fmu_dir, tmp_path_factory):
+    """A two-point map (its map.rrd)."""
+    out = tmp_path_factory.mktemp("map")
+    assert cli.main(["map", "--beta", "5,10", "--psi-dot", "1", "--model", "paper", "--serial",
+                     "--fmu-dir", str(fmu_dir), "--out", str(out)]) == 0
+    return out
+
+
+# each recording a command writes, and the fewest views its blueprint has (the figures' tabs included)
+RECORDINGS = {"crosscheck": (lambda r: r["report"] / "paper" / SHORT / "crosscheck.rrd", 12),
+              "validation": (lambda r: r["report"] / "validation.rrd", 12),
+              "campaign": (lambda r: r["campaign"] / "campaign.rrd", 5),
+              "map": (lambda r: r["map"] / "map.rrd", 6)}
+
+
+@pytest.fixture(params=list(RECORDINGS))
+def recording_of(request):
+    """(name, path, fewest views) of each recording, its command run once per module."""
+    path, fewest = RECORDINGS[request.param]
+    made = {"report": lambda: request.getfixturevalue("report"),
+            "campaign": lambda: request.getfixturevalue("campaign_dir"),
+            "map": lambda: request.getfixturevalue("map_dir")}
+    which = {"crosscheck": "report", "validation": "report"}.get(request.param, request.param)
+    return request.param, path({which: made[which]()}), fewest
+
+
+def test_the_recording_in_the_web_viewer(chromium, recording_of, tmp_path):
+    name, recording, fewest = recording_of
     views, _, _ = Recording(recording).blueprint()
     # every view, the figures' too (tabs behind the summary: the state lists them as well)
     expected = [(v["ViewBlueprint:display_name"][0], v["ViewBlueprint:space_origin"][0]) for v in views.values()]
-    assert len(expected) >= 12
+    assert len(expected) >= fewest, expected
+    # no text view links an image by a relative path (the viewer shows a broken image)
+    assert relative_images(Recording(recording)) == []
     server = Server(recording)
     try:
         # both servers on this machine only: what the server printed, and what listens
@@ -229,10 +267,34 @@ def test_the_recording_in_the_web_viewer(chromium, report, tmp_path):
                 page.evaluate("window._handle.panic_message()")
             assert page_errors(page) == []
             assert_not_blank(shot)
-            keep(shot, "web_viewer.png")
+            keep(shot, f"web_viewer_{name}.png" if name != "crosscheck" else "web_viewer.png")
     finally:
         server.stop()
     assert not group_alive(server.process.pid)
+
+
+RELATIVE_IMAGE = re.compile(r"!\[[^\]]*\]\((?![a-z][a-z0-9+.-]*:)([^)]*)\)", re.IGNORECASE)
+
+
+def relative_images(rec: Recording) -> list[str]:
+    """(entity: link) of every image a text document of the recording links by a relative path."""
+    return [f"{entity}: {link}" for entity, components in rec.static.items()
+            for text in [components.get("TextDocument:text")] if text
+            for link in RELATIVE_IMAGE.findall(text[0] if isinstance(text, list) else text)]
+
+
+def test_a_planted_relative_image_link_is_found(tmp_path):
+    from spherical_robot.report.recording import document_recording
+    png = tmp_path / "x.png"
+    Image.new("RGB", (8, 8), "white").save(png)
+    path = tmp_path / "planted.rrd"
+    document_recording(path, "planted", "# text\n", {"x": ("x", png)},
+                       log=lambda rec: rec.log("more", __import__("rerun").TextDocument(
+                           "see ![figure](x.png)", media_type="text/markdown"), static=True))
+    assert relative_images(Recording(path)) == ["/more: x.png"]
+    # the report's own text has its links replaced: nothing found there
+    document_recording(tmp_path / "clean.rrd", "clean", "![figure](x.png)\n", {"x": ("x", png)})
+    assert relative_images(Recording(tmp_path / "clean.rrd")) == []
 
 
 def broken_images(page: browser.Chromium) -> list[str]:

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..analysis import claims
 from ..report import document
+from ..report.recording import document_recording
 from ..report.progress import ProgressBar
 from . import cluster
 from .table import Table
@@ -38,6 +39,7 @@ MEASURES = (
 STILL_RATE = 1e-9            # rad/s: below this the robot does not precess (radius inf)
 WALL_COLUMNS = ("wall_s", "worker")
 COLUMNS = ("point", "model", "beta_deg", "psi_dot_ref") + tuple(m[0] for m in MEASURES) + ("error",) + WALL_COLUMNS
+ANNOTATED_CELLS = 64     # a heatmap with at most this many cells writes each cell's value
 TABLE = Table(COLUMNS, {"point": "int64", "model": "string", "error": "string", "worker": "string"}, WALL_COLUMNS)
 
 
@@ -170,19 +172,22 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import rerun as rr
-    from . import report as campaign_report
     from ..codegen.variables import name_of
     out.mkdir(parents=True, exist_ok=True)
     TABLE.write(rows, out / "map.parquet")
-    pictures, grids = {}, {}
+    pictures = {}
     for column, unit, description in MEASURES:
         fig, axes = plt.subplots(1, len(models), figsize=(4.6 * len(models), 3.6), squeeze=False)
         for ax, model in zip(axes[0], models):
             g = grid_of(rows, model, column, betas, speeds)
-            grids[model, column] = g
             image = ax.imshow(g, origin="lower", aspect="auto", cmap="viridis",
                               extent=_extent(speeds) + _extent(betas))
+            if g.size <= ANNOTATED_CELLS and np.isfinite(g).any():      # each cell's value, where they fit
+                middle = float(np.nanmean(g))
+                for (i, j), value in np.ndenumerate(g):
+                    if np.isfinite(value):
+                        ax.text(speeds[j], betas[i], f"{value:.3g}", ha="center", va="center", fontsize=6,
+                                color="white" if value < middle else "black")
             ax.set_xlabel("psi_dot_ref [rad/s]")
             ax.set_ylabel("beta_ref [deg]")
             ax.set_title(f"{name_of(model)}: {description}", fontsize=8)
@@ -206,12 +211,9 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
     text = document.from_parts(parts)
     (out / "map.md").write_text(text)
     (out / "map.html").write_text(document.page(text, out, "wobble and precession map"))
-
-    def grid_tensors(rec):
-        for (model, column), g in grids.items():
-            rec.log(f"grids/{column}/{name_of(model)}", rr.Tensor(g, dim_names=("beta_ref", "psi_dot_ref")),
-                    static=True)
-    campaign_report.recording(out / "map.rrd", "spherical_robot_map", text, pictures, grid_tensors)
+    # each heatmap as the figure draws it: the inputs on labelled axes, the colour scale with its unit
+    document_recording(out / "map.rrd", "spherical_robot_map", text,
+                       {column: (f"{column} [{unit}]", pictures[column]) for column, unit, _ in MEASURES})
     return pictures
 
 

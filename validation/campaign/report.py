@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..report import document
-from ..report.recording import recording as recording_file
+from ..report.recording import document_recording
 from . import runs as campaign
 from ..model import population
 from ..codegen.variables import name_of
@@ -57,32 +57,36 @@ def worst(rows, k: int = WORST) -> list[dict]:
     return sorted(measured, key=lambda r: -r["worst_ratio"])[:k]
 
 
-def histograms(rows, path: Path) -> dict:
-    """max |discrepancy| / tolerance of each judged signal, per model; {(model, signal): (counts, edges)}."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    signals = judged(rows)
+def histogram_file(signal: str) -> str:
+    return f"histogram_{signal}.png"
+
+
+def histograms(rows, out: Path) -> dict:
+    """One histogram per judged signal (histogram_<signal>.png): max |discrepancy| / tolerance
+    of each run, bars per model side by side on shared bin edges, the tolerance at 1;
+    {(model, signal): (counts, edges)}."""
+    from ..report.figures import plt, save
     data = {}
-    fig, axes = plt.subplots(1, len(signals), figsize=(3.2 * len(signals), 3.0), squeeze=False)
-    for ax, s in zip(axes[0], signals):
+    for s in judged(rows):
         values = {m: [x for x in (ratio(r, s) for r in rows if r["model"] == m) if x is not None]
                   for m in dict.fromkeys(r["model"] for r in rows)}
         every = [x for v in values.values() for x in v]
         edges = np.linspace(0.0, max(every + [1.0]) * 1.05, BINS + 1)
-        for m, v in values.items():
-            if not v:
-                continue
-            counts, _ = np.histogram(v, edges)
+        fig, ax = plt.subplots(figsize=(7.0, 4.0), constrained_layout=True)
+        shown = [m for m, v in values.items() if v]
+        width = np.diff(edges) / max(len(shown), 1)
+        for k, m in enumerate(shown):
+            counts, _ = np.histogram(values[m], edges)
             data[m, s] = (counts, edges)
-            ax.hist(v, edges, alpha=0.6, label=name_of(m), color=np.array(MODEL_COLORS[m]) / 255)
-        ax.axvline(1.0, color="k", lw=1, ls="--")
-        ax.set_xlabel(f"max |d {s}| / tolerance")
+            ax.bar(edges[:-1] + k * width, counts, width=width, align="edge", label=f"{name_of(m)} ({len(values[m])} runs)",
+                   color=np.array(MODEL_COLORS[m]) / 255, edgecolor="white", linewidth=0.5)
+        ax.axvline(1.0, color="k", lw=1.2, ls="--", label="tolerance")
+        ax.set_xticks(edges[::2])
+        ax.tick_params(axis="x", labelrotation=45, labelsize=7)
+        ax.set_xlabel(f"max |d {s}| / its tolerance (bin edges)")
         ax.set_ylabel("runs")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+        ax.legend(fontsize=8)
+        save(fig, out / histogram_file(s), f"Discrepancy of {s}: runs per bin")
     return data
 
 
@@ -164,51 +168,29 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
                          f"{r['error']}"))
         out.append(("code", campaign.command(r)))
     out.append(("h2", "Histograms"))
-    out.append(("img", "histograms", pictures["histograms"]))
+    for name, picture in pictures.items():
+        if name.startswith("histogram_"):
+            out.append(("img", name, picture))
     out.append(("h2", "Discrepancy against each parameter"))
     out.append(("img", "against_parameters", pictures["against_parameters"]))
     return out
-
-
-def recording(path: Path, app: str, markdown_text: str, pictures: dict, log=lambda rec: None) -> Path:
-    """A Rerun recording of a report: its text, its figures (figures/NAME) and what log(rec) adds."""
-    import rerun as rr
-    with recording_file(path, app) as rec:
-        rec.log("report", rr.TextDocument(markdown_text, media_type=rr.MediaType.MARKDOWN), static=True)
-        log(rec)
-        for name, png in pictures.items():
-            rec.log(f"figures/{name}", rr.EncodedImage(path=png), static=True)
-    return path
-
-
-def plots(hist: dict, against: dict):
-    """log(rec) for recording(): the histograms as bar charts, discrepancy against each parameter as points."""
-    import rerun as rr
-
-    def log(rec):
-        for (model, signal), (counts, edges) in hist.items():
-            rec.log(f"histograms/{signal}/{name_of(model)}",
-                    rr.BarChart(counts.astype(np.float64), abscissa=0.5 * (edges[1:] + edges[:-1]),
-                                color=MODEL_COLORS[model]), static=True)
-        for name, per_model in against.items():
-            for model, (x, y) in per_model.items():
-                rec.log(f"against_parameters/{name}/{name_of(model)}",
-                        rr.Points2D(np.column_stack([x, y]), colors=MODEL_COLORS[model],
-                                    radii=0.01 * max(float(np.ptp(y)), 1e-9)), static=True)
-    return log
 
 
 def write(rows, out: Path, meta: dict) -> dict:
     """results.parquet, report.md, report.html, the figures, campaign.rrd under out."""
     out.mkdir(parents=True, exist_ok=True)
     campaign.write_parquet(rows, out / "results.parquet")
-    pictures = {"histograms": out / "histograms.png", "against_parameters": out / "against_parameters.png"}
-    hist = histograms(rows, pictures["histograms"])
-    against = against_parameters(rows, pictures["against_parameters"])
+    histograms(rows, out)
+    pictures = {Path(histogram_file(s)).stem: out / histogram_file(s) for s in judged(rows)}
+    pictures["against_parameters"] = out / "against_parameters.png"
+    against_parameters(rows, pictures["against_parameters"])
     parts = blocks(rows, meta, pictures)
     text = document.from_parts(parts)
     (out / "report.md").write_text(text)
     title = f"campaign seed {meta['seed']}"
     (out / "report.html").write_text(document.page(text, out, title))
-    recording(out / "campaign.rrd", "spherical_robot_campaign", text, pictures, plots(hist, against))
+    titles = {name: f"histogram {name.removeprefix('histogram_')}" for name in pictures}
+    titles["against_parameters"] = "against each parameter"
+    document_recording(out / "campaign.rrd", "spherical_robot_campaign", text,
+                       {name: (titles[name], png) for name, png in pictures.items()})
     return {"summary": summary(rows), "worst": worst(rows, 1)}

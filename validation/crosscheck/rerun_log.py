@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -43,7 +42,7 @@ import rerun.blueprint as rrb
 from ..codegen import variables
 from ..model.rotations import rot_x, rot_y, rot_z
 from ..model.trajectory import Trajectory
-from ..report.recording import recording
+from ..report.recording import recording, viewer_markdown
 from .metrics import SIGNALS, YOKE_PITCH
 
 TIMELINE = "sim_time"
@@ -202,16 +201,6 @@ def _ground_grid(xs, zs, margin: float) -> tuple[list[np.ndarray], float]:
     lines = [np.array([[x, 0.0, z0], [x, 0.0, z1]]) for x in np.arange(x0, x1 + step / 2, step)]
     lines += [np.array([[x0, 0.0, z], [x1, 0.0, z]]) for z in np.arange(z0, z1 + step / 2, step)]
     return lines, step
-
-
-_RELATIVE_IMAGE = re.compile(r"!\[([^\]]*)\]\((?![a-z][a-z0-9+.-]*:)[^)]*\)", re.IGNORECASE)
-
-
-def viewer_markdown(markdown: str) -> str:
-    """The summary as the viewer shows it: an image linked by a relative path
-    (a file beside the report) becomes its alt text in italics, since the viewer
-    would show a broken image; the figures are logged as images instead."""
-    return _RELATIVE_IMAGE.sub(lambda m: f"*{m.group(1) or 'figure'} (in the figures tab)*", markdown)
 
 
 def _signal_view_name(signal: str) -> str:
