@@ -36,9 +36,11 @@ SRC = REPO / "fmu_src"
 # Source files of a binary, relative to fmu_src/: the core every FMU shares (instance, values,
 # FMU states, log), the FMI layer of the version, the model's own hand-written files (Model.sources,
 # Model.headers: ROBOT_* or CONTROLLER_*) and its generated ones (in generated/<model>/); CMake
-# builds from these lists (generated/sr_sources.cmake), the source FMU ships them flat.
+# builds from these lists (generated/sr_sources.cmake), the source FMU ships them flat. Of the
+# core's headers the model's sources include sr_hooks.h only (its data and hooks): the core
+# calls the model, never the reverse.
 CORE_SOURCES = ["model/sr_instance.c", "model/sr_values.c", "model/sr_state.c", "model/sr_log.c"]
-CORE_HEADERS = ["model/sr_instance.h", "model/sr_core.h", "model/sr_log.h", "model/sr_status.h"]
+CORE_HEADERS = ["model/sr_instance.h", "model/sr_core.h", "model/sr_hooks.h", "model/sr_log.h", "model/sr_status.h"]
 LAYER_SOURCES = {2: ["fmi2/fmi2_layer.c"], 3: ["fmi3/fmi3_layer.c"]}
 ROBOT_SOURCES = ("model/sr_robot.c", "model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c")
 ROBOT_HEADERS = ("model/sr_robot.h", "model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h")

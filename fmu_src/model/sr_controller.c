@@ -1,5 +1,5 @@
 /* The heading controller behind the core: the law (a pure function) and
-   sr_core.h's hooks, which sample it.
+   sr_hooks.h's hooks, which sample it.
 
    beta_ref = clip(h + k_theta theta + k_theta_dot theta_dot, beta_min, beta_max)
    h = clip(k_phi s e, beta_min, beta_max), e = phi_ref - phi wrapped to [-pi, pi],
@@ -20,7 +20,7 @@
 #endif
 #include <math.h>
 #include <stdio.h>
-#include "sr_core.h"
+#include "sr_hooks.h"
 
 #define SR_TWO_PI 6.283185307179586476925286766559
 
@@ -69,27 +69,23 @@ void sr_model_start(SR_Data *d)
     d->memory.n_samples = 0.0;
 }
 
-SR_Status sr_model_step(const SR_Log *log, SR_Data *next, double h)
+int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
 {
-    /* the inputs set at this communication point, if no Get has applied them yet */
-    const SR_ModelStatus st = sr_update(next);
-    if (st != SR_OK) {
-        char why[256];
-        sr_model_explain(st, next->parameter, NULL, why, sizeof(why));
-        return sr_discard(log, "the step from t = %.17g s by %g s was discarded: %s; outputs hold the "
-                          "values at t = %.17g s", next->time, h, why, next->time);
-    }
+    /* next is up to date (SR_MODEL_UPDATE_BEFORE_STEP): y holds the law at the
+       inputs set at this communication point where a sample is due */
     SR_ModelMemory *m = &next->memory;
     if (sample_due(next)) {
         const double T = next->parameter[SR_P_sample_step];
         m->next = floor((next->time - m->start) / T + SR_SAMPLE_TOLERANCE) + 1.0;
         m->n_samples += 1.0;
-        sr_debug(log, SR_LOG_logEvents, "sampled at t = %.17g s: beta_ref = %g rad; next sample at %.17g s",
-                 next->time, next->y[SR_Y_beta_ref], m->start + m->next * T);
+        if (report->note_wanted) {
+            report->category = SR_LOG_logEvents;
+            snprintf(report->text, sizeof(report->text), "sampled at t = %.17g s: beta_ref = %g rad; next sample "
+                     "at %.17g s", next->time, next->y[SR_Y_beta_ref], m->start + m->next * T);
+        }
     }
     next->time += h;
-    next->dirty = 1;
-    return SR_STATUS_OK;
+    return 0;
 }
 
 int sr_model_check(const double p[SR_P_COUNT], char *why, size_t size)

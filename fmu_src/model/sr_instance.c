@@ -2,8 +2,14 @@
    it: creation, the call sequence (phases, interface types, transitions),
    time, initialization, Model Exchange, the Co-Simulation step, and what the
    FMU does not support. Values live in sr_values.c, FMU states in
-   sr_state.c; what the model does, behind the hooks of sr_core.h. */
+   sr_state.c; what the model does, behind the hooks of sr_hooks.h. */
+/* MinGW: its own C99 printf family (%zu, %g as glibc prints them), not msvcrt's; the
+   define must precede the first standard header. */
+#if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
+#define __USE_MINGW_ANSI_STDIO 1
+#endif
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include "sr_core.h"
@@ -172,7 +178,10 @@ SR_Status sr_reset(SR_Instance *inst)
 
 /* ------------------------------------------------------------ evaluation --- */
 
-SR_ModelStatus sr_update(SR_Data *d)
+/* Recompute dx and y of d if dirty. On failure they keep their last good
+   values and d stays dirty. The core's alone: the model's hooks are handed
+   d up to date where they need it (sr_hooks.h), they never ask for it. */
+static SR_ModelStatus update(SR_Data *d)
 {
     if (!d->dirty) return SR_OK;
     const SR_ModelStatus st = sr_model_update(d);
@@ -182,7 +191,7 @@ SR_ModelStatus sr_update(SR_Data *d)
 
 SR_Status sr_evaluate(SR_Instance *inst)
 {
-    const SR_ModelStatus st = sr_update(&inst->d);
+    const SR_ModelStatus st = update(&inst->d);
     if (st == SR_OK) return SR_STATUS_OK;
     char why[512];
     sr_model_explain(st, inst->d.parameter, inst->d.x, why, sizeof(why));
@@ -231,7 +240,7 @@ SR_Status sr_exit_initialization_mode(SR_Instance *inst)
     memcpy(&start, &inst->d, sizeof(start));
     sr_model_start(&start);
     start.dirty = 1;
-    const SR_ModelStatus st = sr_update(&start);
+    const SR_ModelStatus st = update(&start);
     if (st != SR_OK) {
         char why[512];
         sr_model_explain(st, start.parameter, start.x, why, sizeof(why));
@@ -377,8 +386,17 @@ SR_Status sr_get_number_of_event_indicators(SR_Instance *inst, size_t *n)
 
 /* -------------------------------------------------------- co-simulation --- */
 
+/* A step that the model cannot take: a Discard that names it. */
+static SR_Status discard_step(SR_Instance *inst, double current_time, double h, const char *why)
+{
+    return sr_discard(&inst->log, "the step from t = %.17g s by %g s was discarded: %s; outputs hold the "
+                      "values at t = %.17g s", current_time, h, why, current_time);
+}
+
 /* The step itself: the model works on a copy, which replaces the
-   instance's data only when the whole step succeeded. */
+   instance's data only when the whole step succeeded. The core brings the
+   copy up to date around the model's step where the model asks for it
+   (sr_hooks.h, sr_model_step) and logs what the step hands back. */
 static SR_Status step(SR_Instance *inst, double current_time, double h)
 {
     SR_Data *d = &inst->d;
@@ -394,8 +412,32 @@ static SR_Status step(SR_Instance *inst, double current_time, double h)
     SR_Data next;
     memcpy(&next, d, sizeof(next));
     next.time = current_time;
-    const SR_Status st = sr_model_step(&inst->log, &next, h);
-    if (st != SR_STATUS_OK) return st;
+    if (SR_MODEL_UPDATE_BEFORE_STEP) {
+        const SR_ModelStatus st = update(&next);
+        if (st != SR_OK) {
+            char why[512];
+            sr_model_explain(st, next.parameter, next.x, why, sizeof(why));
+            return discard_step(inst, current_time, h, why);
+        }
+    }
+    SR_StepReport report;
+    /* a note only where it could be logged: sr_debug passes nothing below
+       Error while debug logging is off */
+    report.note_wanted = inst->log.debug_on;
+    report.category = SR_LOG_logEvents;
+    report.text[0] = '\0';
+    if (sr_model_step(&next, h, &report) != 0) return discard_step(inst, current_time, h, report.text);
+    next.dirty = 1;
+    if (SR_MODEL_UPDATE_AFTER_STEP) {
+        const SR_ModelStatus st = update(&next);
+        if (st != SR_OK) {
+            char model[512];
+            sr_model_explain(st, next.parameter, next.x, model, sizeof(model));
+            snprintf(report.text, sizeof(report.text), "the model could not be evaluated: %s", model);
+            return discard_step(inst, current_time, h, report.text);
+        }
+    }
+    if (report.text[0]) sr_debug(&inst->log, report.category, "%s", report.text);
     memcpy(d, &next, sizeof(next));
     return SR_STATUS_OK;
 }

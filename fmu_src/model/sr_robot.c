@@ -1,4 +1,4 @@
-/* A robot behind the core: sr_core.h's hooks over the continuous dynamics
+/* A robot behind the core: sr_hooks.h's hooks over the continuous dynamics
    (sr_model.c) and the embedded RODASP (sr_rosenbrock.c). */
 /* MinGW: its own C99 printf family (%zu, %g as glibc prints them), not msvcrt's; the
    define must precede the first standard header. */
@@ -8,7 +8,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
-#include "sr_core.h"
+#include "sr_hooks.h"
 
 /* Work bound of one DoStep: a call that needs more steps than this is
    reported as not meeting rtol instead of hanging the master. */
@@ -49,7 +49,7 @@ static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * 
     return sr_jacobian(d->parameter, d->input, x, J, NULL);
 }
 
-SR_Status sr_model_step(const SR_Log *log, SR_Data *next, double h)
+int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
 {
     const double current_time = next->time;
     SR_SolverSettings settings;
@@ -68,26 +68,26 @@ SR_Status sr_model_step(const SR_Log *log, SR_Data *next, double h)
     const double steps_before = m->solver.n_steps;
     const SR_SolverStatus st = sr_rosenbrock_integrate(rhs_cb, jac_cb, next, next->x, h, &settings,
                                                        &m->solver, &mst);
-    if (st == SR_SOLVER_OK) {
-        next->time = current_time + h;
-        next->dirty = 1;
-        mst = sr_update(next);
-    }
-    if (st != SR_SOLVER_OK || mst != SR_OK) {
+    if (st != SR_SOLVER_OK) {
         const char *why =
             st == SR_SOLVER_MAX_STEPS ? "the embedded solver exceeded its work limit" :
             st == SR_SOLVER_STEP_TOO_SMALL ? "the embedded solver could not meet rtol" :
             "the model could not be evaluated";
         char model[512] = "";
-        /* the solver does not say at which stage state it failed; the end state is known */
-        if (mst != SR_OK) sr_explain_failure(mst, next->parameter, st == SR_SOLVER_OK ? next->x : NULL, model, sizeof(model));
-        return sr_discard(log, "the step from t = %.17g s by %g s was discarded: %s%s%s (rtol = %g); "
-                          "outputs hold the values at t = %.17g s", current_time, h, why,
-                          mst != SR_OK ? ": " : "", model, settings.rtol, current_time);
+        /* the solver does not say at which stage state it failed */
+        if (mst != SR_OK) sr_explain_failure(mst, next->parameter, NULL, model, sizeof(model));
+        snprintf(report->text, sizeof(report->text), "%s%s%s (rtol = %g)", why, mst != SR_OK ? ": " : "",
+                 model, settings.rtol);
+        return -1;
     }
-    sr_debug(log, SR_LOG_logSolver, "reached t = %.17g s in %.0f steps (%.0f rejected in total)",
-             next->time, m->solver.n_steps - steps_before, m->solver.n_rejected);
-    return SR_STATUS_OK;
+    /* dx and y at the end state are the core's to evaluate (SR_MODEL_UPDATE_AFTER_STEP) */
+    next->time = current_time + h;
+    if (report->note_wanted) {
+        report->category = SR_LOG_logSolver;
+        snprintf(report->text, sizeof(report->text), "reached t = %.17g s in %.0f steps (%.0f rejected in total)",
+                 next->time, m->solver.n_steps - steps_before, m->solver.n_rejected);
+    }
+    return 0;
 }
 
 int sr_model_check(const double p[SR_P_COUNT], char *why, size_t size)

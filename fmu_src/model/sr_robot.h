@@ -1,6 +1,7 @@
-/* A robot behind the core (sr_core.h's hooks, in sr_robot.c): its continuous dynamics
+/* A robot behind the core (sr_hooks.h's hooks, in sr_robot.c): its continuous dynamics
    (sr_model.c) integrated over a Co-Simulation step by the embedded RODASP
-   (sr_rosenbrock.c). What it keeps between calls besides the variable table's values. */
+   (sr_rosenbrock.c). What it keeps between calls besides the variable table's values,
+   and what the core does around a step. */
 #ifndef SR_ROBOT_H
 #define SR_ROBOT_H
 
@@ -11,5 +12,13 @@ typedef struct {
     double step_input[SR_NU];   /* inputs of the last DoStep: a change is a discontinuity */
     SR_SolverMemory solver;
 } SR_ModelMemory;
+
+/* Around sr_model_step (sr_hooks.h). Before: nothing, the solver evaluates what it
+   needs at the start itself (an update there would cost an evaluation per step for
+   nothing). After: dx and y at the end state, so that a step is taken only where it
+   ends at a state the model can evaluate (else it is discarded and the master keeps
+   the last good one), and the outputs a master gets next are ready. */
+#define SR_MODEL_UPDATE_BEFORE_STEP 0
+#define SR_MODEL_UPDATE_AFTER_STEP 1
 
 #endif

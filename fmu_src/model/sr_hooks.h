@@ -1,0 +1,75 @@
+/* The model behind the core, as the core drives it: the data the core hands
+   it (SR_Data) and the hooks it implements (sr_robot.c for the robots,
+   sr_controller.c for the heading controller). The core calls the hooks,
+   never the reverse: this header declares none of the core's functions, and
+   a model's sources include it and nothing of the core's, so whatever a hook
+   needs the core passes in (dx and y brought up to date where the model asks
+   for it, what logging wants) and whatever it has to say it hands back as
+   text, which the core logs. The model is the variable table's: its header
+   (SR_MODEL_HEADER, generated) defines SR_ModelMemory and what the core does
+   around a step (SR_MODEL_UPDATE_BEFORE_STEP, SR_MODEL_UPDATE_AFTER_STEP). */
+#ifndef SR_HOOKS_H
+#define SR_HOOKS_H
+
+#include <stddef.h>
+#include "sr_status.h"
+#include "sr_variables.h"
+#include SR_MODEL_HEADER
+
+/* Everything an FMU state saves: plain data without padding, copied with
+   memcpy so that serialized bytes are fully defined. */
+typedef struct {
+    unsigned phase;
+    int dirty;                  /* dx and y must be recomputed before use */
+    double time;
+    double parameter[SR_ARRAY_LENGTH(SR_P_COUNT)];
+    double input[SR_ARRAY_LENGTH(SR_NU)];
+    double x[SR_ARRAY_LENGTH(SR_NX)];
+    double dx[SR_ARRAY_LENGTH(SR_NX)];   /* at (time, x, input), valid when !dirty */
+    double y[SR_ARRAY_LENGTH(SR_NY)];    /* outputs, last good values */
+    SR_ModelMemory memory;      /* the model's own, between calls */
+} SR_Data;
+
+/* What a step hands back for the core to log: why it failed, or a note on a
+   step that succeeded. A note is asked for only while debug logging is on, so
+   that a run without it formats nothing. */
+typedef struct {
+    int note_wanted;            /* in: the core would log a note */
+    SR_LogCategory category;    /* out: the note's category */
+    char text[1024];            /* out: the reason or the note (the core hands it over empty) */
+} SR_StepReport;
+
+/* dx and y at (time, parameters, inputs, x, memory); the core keeps d->dirty.
+   On failure they keep their last values. */
+SR_ModelStatus sr_model_update(SR_Data *d);
+/* A run starts at d->time (ExitInitializationMode, before the first update). */
+void sr_model_start(SR_Data *d);
+/* Advance next from next->time by h (> 0, finite: checked) with the inputs
+   held: 0 with next at next->time + h (and, where report->note_wanted, a
+   note in report or none), else -1 with the reason in report->text (the core
+   then drops next and logs a Discard that names the step). Around the call
+   the core keeps next->dirty: before it, it brings next up to date where the
+   model's header asks for it (SR_MODEL_UPDATE_BEFORE_STEP) and hands it over
+   as it is otherwise; after it, it marks next dirty and, where the header
+   asks for it (SR_MODEL_UPDATE_AFTER_STEP), brings it up to date at the end
+   of the step, discarding a step whose end state cannot be evaluated. */
+int sr_model_step(SR_Data *next, double h, SR_StepReport *report);
+/* The parameters against each other (each one's range is the table's): 0,
+   else -1 with the reason in why. */
+int sr_model_check(const double p[SR_ARRAY_LENGTH(SR_P_COUNT)], char *why, size_t size);
+/* What a failed update or step means, in words; x: NULL where the state that
+   failed is not known. */
+void sr_model_explain(SR_ModelStatus st, const double p[SR_ARRAY_LENGTH(SR_P_COUNT)], const double *x,
+                      char *text, size_t size);
+/* One line on d once initialized (logEvents) and, at Terminate of a
+   Co-Simulation instance, on what the run cost (logSolver). */
+void sr_model_summary(const SR_Data *d, char *text, size_t size);
+void sr_model_statistics(const SR_Data *d, char *text, size_t size);
+#if SR_PROVIDES_DIRECTIONAL_DERIVATIVES
+/* J = d dx/dx, Ju = d dx/d in, Yx = d y/dx, Yu = d y/d in, row-major, at
+   (parameters, inputs, x): they need neither dx nor y up to date. */
+SR_ModelStatus sr_model_jacobians(const SR_Data *d, double J[SR_NX * SR_NX], double Ju[SR_NX * SR_NU],
+                                  double Yx[SR_NY * SR_NX], double Yu[SR_NY * SR_NU]);
+#endif
+
+#endif
