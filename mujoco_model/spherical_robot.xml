@@ -21,7 +21,7 @@
 
   All numbers below are placeholders with the default parameter values: masses,
   inertias, radius, pendulum offset, gravity, gains and contact options are
-  overwritten from RobotParameters / ContactSettings by validation/engines/mujoco.py
+  overwritten from RobotParameters / ContactSettings by validation/engines/mujoco/mjcf.py
   (build_model), so parameters are never duplicated by hand.
 
   Default values: m_H=0.6, m_Y=0.4, m_P=1.0, R_s=0.15, R_p=0.09, g=9.81
@@ -31,7 +31,7 @@
              MuJoCo's compiler rejects the paper's exact zero ("mass and inertia
              of moving bodies must be larger than mjMINVAL"), so the axial entry
              is 1e-9 * m_P R_p^2 = 8.1e-12 (PENDULUM_AXIAL_INERTIA_EPS in
-             validation/engines/mujoco.py).
+             validation/engines/mujoco/mjcf.py).
 
   Contact defaults (ContactSettings(), the cross-check's, also overwritten by
   build_model): elliptic cone, friction 100 (the paper's ideal rolling needs
@@ -42,7 +42,7 @@
   Actuators: explicit motors carry the feed-forward (T_s_in; T_p_in + gravity
   compensation, set every step by engines.mujoco.simulate), the velocity-dependent
   servo terms are MuJoCo velocity/position actuators so that the integrator
-  treats their damping implicitly (see validation/engines/mujoco.py).
+  treats their damping implicitly (see validation/engines/mujoco/stepping.py).
 -->
 <mujoco model="spherical_robot_equivalent">
   <compiler angle="radian" autolimits="true"/>

@@ -13,9 +13,9 @@
                its orientation is decomposed as the FMU's G_R_Y = R_Y(phi) R_X(theta) R_Z(alpha).
     pendulum : child of the yoke, hinge `beta` about the yoke x axis: G_R_P = G_R_Y R_X(beta).
   The FMU's yoke-pitch spring and damper (k_alpha, d_alpha) have no joint here (alpha is
-  not a joint coordinate): validation/engines/mujoco.py applies them as a torque on the yoke.
+  not a joint coordinate): validation/engines/mujoco/stepping.py applies them as a torque on the yoke.
   Y axis up.  All parameter values are placeholders overwritten by
-  validation/engines/mujoco.py (build_model); see spherical_robot.xml for the inertias
+  validation/engines/mujoco/mjcf.py (build_spec); see spherical_robot.xml for the inertias
   and the pendulum's 1e-9 * m_P R_p^2 inertia epsilon.
 -->
 <mujoco model="spherical_robot_free_yoke">

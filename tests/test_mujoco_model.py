@@ -1,4 +1,4 @@
-"""Checks of the MuJoCo engine of the cross-check (validation/engines/mujoco.py).
+"""Checks of the MuJoCo engine of the cross-check (validation/engines/mujoco/).
 
 Run:  .venv/bin/python -m pytest tests/test_mujoco_model.py -s   (-s prints the numbers)
 Where a check needs the paper's model with ideal rolling as its reference, that
