@@ -22,7 +22,7 @@ P = RobotParameters()
 # The 0.1 ms step these checks were written at, ten times finer than the
 # cross-check's default: the bars below are the soft contact's error there.
 FINE = ContactSettings(timestep=1e-4)
-TURNING_INPUTS = scenarios.TURNING.inputs_at
+TURNING_INPUTS = scenarios.TURNING.schedule
 
 
 def _report(msg: str) -> None:
@@ -266,7 +266,7 @@ def test_rolling_from_rest_constant_torque():
     psi_ddot = T_s / ((2/3 m_H + m_H + m_Y + m_P) R_s^2) and X_dot = -R_s psi_dot."""
     Ts = 0.05
     expect = Ts / ((2 / 3 * P.m_H + P.m_total) * P.R_s**2)
-    r = simulate(P, 0.5, lambda t: {"T_s": Ts}, servo=False, sample_dt=0.01, contact=FINE)
+    r = simulate(P, 0.5, {"T_s": Ts}, servo=False, sample_dt=0.01, contact=FINE)
     t = r.time
     acc0 = r["psi_dot"][1] / t[1]
     acc_fit = np.polyfit(t, r["psi_dot"], 1)[0]
@@ -281,7 +281,7 @@ def test_rolling_from_rest_constant_torque():
     assert np.abs(r["phi"]).max() < 1e-9 and np.abs(r["theta"]).max() < 1e-9
     assert np.abs(r["Z_dot"]).max() < 1e-9
     # the same with the servo on and k_psi_dot = 0 (the pendulum held by the beta servo)
-    r2 = simulate(replace(P, k_psi_dot=0.0), 0.1, lambda t: {"T_s": Ts}, servo=True, sample_dt=0.01,
+    r2 = simulate(replace(P, k_psi_dot=0.0), 0.1, {"T_s": Ts}, servo=True, sample_dt=0.01,
                   contact=FINE)
     assert abs(r2["psi_dot"][1] / r2.time[1] / expect - 1) < 0.02
 
@@ -295,7 +295,7 @@ def test_free_yoke_rolling_initial_acceleration():
                   [-P.m_P * R * Rp, 0.25 * P.m_Y * R**2 + P.m_P * Rp**2 / 3 + P.m_P * Rp**2]])
     acc = np.linalg.solve(M, [Ts, -Ts])
     expect_rel = acc[0] - acc[1]
-    r = simulate(P, 0.002, lambda t: {"T_s": Ts}, servo=False, model="free_yoke", sample_dt=0.001,
+    r = simulate(P, 0.002, {"T_s": Ts}, servo=False, model="free_yoke", sample_dt=0.001,
                  contact=FINE)
     got = r["psi_dot"][1] / r.time[1]
     _report(f"free yoke: psi_rel_ddot(0) = {got:.4f} vs planar model {expect_rel:.4f}; "
@@ -470,7 +470,7 @@ def test_servo_law_reproduced(turning):
     free-yoke model's with its exact gravity feed-forward, which the paper's
     m_P g R_p sin(theta + beta) is not."""
     _, r, _, free = turning
-    inputs = {name: np.array([TURNING_INPUTS(t)[name] for t in r.time]) for name in scenarios.INPUT_NAMES}
+    inputs = {name: np.array([scenarios.TURNING.inputs_at(t)[name] for t in r.time]) for name in scenarios.INPUT_NAMES}
     for model, s in (("paper", r), ("free_yoke", free)):
         eq = equations.of(model)
         Ts, Tp = eq.servo(vars(P), inputs, [s[n] for n in eq.ANGLES], [s[n] for n in eq.RATES])
@@ -501,7 +501,7 @@ def test_sampling_times_and_errors():
 
 
 def test_servo_off_ignores_references():
-    r = simulate(P, 0.2, lambda t: {"psi_dot_ref": 1.0, "beta_ref": 0.3}, servo=False, contact=FINE)
+    r = simulate(P, 0.2, {"psi_dot_ref": 1.0, "beta_ref": 0.3}, servo=False, contact=FINE)
     assert np.abs(r["psi_dot"]).max() < 1e-9 and np.abs(r["beta"]).max() < 1e-9
     assert np.abs(r["T_s_applied"]).max() == 0.0 and np.abs(r["T_p_applied"]).max() == 0.0
 

@@ -69,6 +69,45 @@ def yoke_pitch_axis(R02: float, R22: float) -> tuple[float, float, float]:
     return R02 / c2, 0.0, R22 / c2
 
 
+# -- the same, vectorised over samples (the runner's signals from its records) --
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) of unit quaternions (n, 4) (w, x, y, z), with
+    mju_quat2Mat's expressions, so that they are MuJoCo's xmat to the last bit."""
+    w, x, y, z = q.T
+    q00, q01, q02, q03 = w * w, w * x, w * y, w * z
+    q11, q12, q13 = x * x, x * y, x * z
+    q22, q23, q33 = y * y, y * z, z * z
+    R = np.empty((len(q), 3, 3))
+    R[:, 0, 0] = q00 + q11 - q22 - q33
+    R[:, 1, 1] = q00 - q11 + q22 - q33
+    R[:, 2, 2] = q00 - q11 - q22 + q33
+    R[:, 0, 1] = 2 * (q12 - q03)
+    R[:, 0, 2] = 2 * (q13 + q02)
+    R[:, 1, 0] = 2 * (q12 + q03)
+    R[:, 1, 2] = 2 * (q23 - q01)
+    R[:, 2, 0] = 2 * (q13 - q02)
+    R[:, 2, 1] = 2 * (q23 + q01)
+    return R
+
+
+def yxz_angles_of(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """yxz_angles of each of the matrices R (n, 3, 3): (phi, theta, alpha), each (n,)."""
+    theta = np.arcsin(np.clip(-R[:, 1, 2], -1.0, 1.0))
+    return np.arctan2(R[:, 0, 2], R[:, 2, 2]), theta, np.arctan2(R[:, 1, 0], R[:, 1, 1])
+
+
+def yxz_rates_of(phi: np.ndarray, theta: np.ndarray, omega_world: np.ndarray) -> tuple[np.ndarray, ...]:
+    """yxz_rates of each sample: (phi_dot, theta_dot, alpha_dot) from world angular
+    velocities (n, 3), solving omega = A (phi_dot, theta_dot, alpha_dot) (A =
+    yxz_rate_axes) in closed form: its x and z rows give theta_dot and alpha_dot, its y
+    row phi_dot."""
+    sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+    wx, wy, wz = omega_world.T
+    alpha_dot = (sp * wx + cp * wz) / ct
+    return wy + st * alpha_dot, cp * wx - sp * wz, alpha_dot
+
+
 def _mat2quat(R: np.ndarray) -> np.ndarray:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())

@@ -1,4 +1,5 @@
-"""Stepping: the runner, a scenario through MuJoCo sampled on the FMU's grid.
+"""Stepping: the runner, a scenario through MuJoCo sampled on the FMU's grid, with no
+Python between two steps.
 
 Servo implementation (``servo=True``) -- reproduces the FMU's law
     T_s = T_s_in + k_psi_dot (psi_dot_ref - psi_dot)
@@ -16,59 +17,302 @@ velocity feedback is unstable for timesteps above ~0.5 ms.  Therefore:
   psi_dot_ref) and ``beta_servo`` (``<position kp=k_beta kv=d_beta>``, ctrl =
   beta_ref).  MuJoCo's implicit integrators treat d(actuator force)/d(qvel)
   implicitly, so the damping stays stable at any timestep.
-* the feed-forward terms are explicit ``<motor>`` actuators whose ctrl is set
-  before every single step from the current state: ``T_s_motor`` = T_s_in and
-  ``T_p_motor`` = T_p_in + tau_g.  The gravity
-  feed-forward is evaluated with the same state as MuJoCo's own gravity in that
-  step (it cancels the pendulum's gravity torque on beta exactly).
-With ``servo=False`` the servo actuators get zero gains and the motors carry
-T_s_in, T_p_in only.  The reported ``T_s_applied`` / ``T_p_applied`` are MuJoCo's
-actuator generalized forces on psi / beta evaluated at the sample's state,
+* the feed-forward terms are explicit ``<motor>`` actuators: ``T_s_motor`` =
+  T_s_in, ``T_p_motor`` = T_p_in, and ``T_p_gravity`` = tau_g, which the control
+  callback (control.py, C) sets in every step from the step's own state, so that it
+  cancels the pendulum's gravity torque on beta in that step exactly.
+With ``servo=False`` the servo actuators get zero gains, tau_g is 0 and the motors
+carry T_s_in, T_p_in only.  The reported ``T_s_applied`` / ``T_p_applied`` are
+MuJoCo's actuator generalized forces on psi / beta evaluated at the sample's state,
 i.e. exactly the servo law's value there.
 
 The free-yoke model's yoke-pitch spring and damper, the generalised force
-``Q = -k_alpha alpha - d_alpha alpha_dot`` on alpha alone, is a torque
-``Q n`` on the yoke (n: kinematics.yoke_pitch_axis), applied through
-xfrc_applied before every step.  Explicit, so a large damper needs a small
-step: on the turning manoeuvre at 0.5 ms, d_alpha = 30 N.m.s/rad runs and 60
-diverges (simulate raises on MuJoCo's instability warning), k_alpha up to
-2e5 N.m/rad runs.
+``Q = -k_alpha alpha - d_alpha alpha_dot`` on alpha alone, is a torque ``Q n`` on
+the yoke (n: kinematics.yoke_pitch_axis), which the control callback applies through
+xfrc_applied in every step.  Explicit, so a large damper needs a small step: on the
+turning manoeuvre at 0.5 ms, d_alpha = 30 N.m.s/rad runs and 60 diverges (simulate
+raises on MuJoCo's instability warning), k_alpha up to 2e5 N.m/rad runs.
+
+How it runs: ``mujoco.rollout`` steps in C, chunk after chunk of whole sample
+intervals (about 1 % of the run, at least RECORD_CHUNK_STEPS steps, one progress
+report each), with the inputs as a control sequence and the control law in the C
+callback; after every step it records MuJoCo's sensors of that step (RECORDED: the
+contact's force, position and relative velocity, the bodies' poses and velocities,
+the joints, the actuator forces on psi and beta, the kinetic energy), from which
+every signal and measure is computed afterwards with numpy.  mj_step evaluates the
+sensors of a step at its start state, with the step's controls, so the record of
+step n is the state after n steps: the samples are every nsub-th record (the last
+one from one mj_forward after the last step), and the per-step measures of an
+interval are its nsub records.
 
 Sampling: every ``sample_dt`` (which must be an integer multiple of the
-timestep, otherwise ``ValueError``) the state is recorded after
-``mj_forward``; t = 0 and t = t_end are included.  Time is counted in integer
-steps, so input discontinuities (e.g. a step at t = 5 s) happen at exactly the
-same step for every run.
+timestep, otherwise ``ValueError``); t = 0 and t = t_end are included.  Time is
+counted in integer steps, so input discontinuities (e.g. a step at t = 5 s) happen
+at exactly the same step for every run.
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
-from typing import Callable, Mapping
+from dataclasses import dataclass, replace
+from typing import Callable, Mapping, Sequence
 
 import mujoco
 import numpy as np
+from mujoco import rollout as mj_rollout
 
-from ...model import equations
-from ...model.scenarios import Scenario
+from ...model.scenarios import INPUT_NAMES, Scenario
 from ...model.trajectory import Trajectory
-from .kinematics import Indices, initial_keys, initialize, yoke_pitch_axis, yxz_angles, yxz_rates
-from .mjcf import CROSSCHECK_CONTACT, ContactSettings, RobotParameters, build_model, model_key
+from . import control
+from .kinematics import Indices, initialize, yxz_angles_of, yxz_rates_of, quat_to_mat
+from .mjcf import CROSSCHECK_CONTACT, ContactSettings, RobotParameters, build_spec, model_key
+
+#: the motor that carries the servo's gravity feed-forward (set by the control callback)
+FEEDFORWARD_ACTUATOR = "T_p_gravity"
+#: a chunk of the rollout has at least this many steps (fewer, more progress reports,
+#: cost Python per chunk; about 1 % of the run otherwise)
+RECORD_CHUNK_STEPS = 1000
+
+_G = mujoco.mjtObj
+_S = mujoco.mjtSensor
+#: the contact sensor's data fields (in MuJoCo's order of them) and their sizes: the
+#: contact force and the hull's velocity relative to the floor, both in the contact
+#: frame (normal first), and the contact point
+CONTACT_FIELDS = {"found": 1, "force": 3, "pos": 3, "linvel": 3}
+_CONTACT_AT = dict(zip(CONTACT_FIELDS, np.cumsum([0, *CONTACT_FIELDS.values()])))
+#: the sensors the runner records at every step: name -> (type, object type, object name)
+RECORDED = {
+    "contact": (_S.mjSENS_CONTACT, _G.mjOBJ_GEOM, "floor"),    # and the hull's geom (runner_model)
+    "centre": (_S.mjSENS_FRAMEPOS, _G.mjOBJ_XBODY, "hull"),
+    "centre_vel": (_S.mjSENS_FRAMELINVEL, _G.mjOBJ_XBODY, "hull"),
+    "hull_angvel": (_S.mjSENS_FRAMEANGVEL, _G.mjOBJ_XBODY, "hull"),
+    "hull_quat": (_S.mjSENS_FRAMEQUAT, _G.mjOBJ_XBODY, "hull"),
+    "yoke_quat": (_S.mjSENS_FRAMEQUAT, _G.mjOBJ_XBODY, "yoke"),
+    "yoke_angvel": (_S.mjSENS_FRAMEANGVEL, _G.mjOBJ_XBODY, "yoke"),
+    "pendulum_com": (_S.mjSENS_FRAMEPOS, _G.mjOBJ_BODY, "pendulum"),    # BODY: the inertial frame
+    "kinetic": (_S.mjSENS_E_KINETIC, _G.mjOBJ_UNKNOWN, ""),
+    "psi": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "psi"),
+    "beta": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "beta"),
+    "psi_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "psi"),
+    "beta_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "beta"),
+    "T_s_applied": (_S.mjSENS_JOINTACTFRC, _G.mjOBJ_JOINT, "psi"),
+    "T_p_applied": (_S.mjSENS_JOINTACTFRC, _G.mjOBJ_JOINT, "beta"),
+}
+#: the equivalent model's yoke angles are its joints
+RECORDED_LEVEL_YOKE = {
+    "phi": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "phi"),
+    "theta": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "theta"),
+    "phi_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "phi"),
+    "theta_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "theta"),
+}
 
 _OUTPUT_KEYS = ("phi", "theta", "psi", "beta", "X", "Z", "phi_dot", "theta_dot", "psi_dot",
                 "beta_dot", "X_dot", "Z_dot", "T_s_applied", "T_p_applied", "energy", "slip_speed",
                 "hull_psi", "Y", "energy_full", "normal_force", "tangential_force", "slip_speed_max",
                 "normal_force_min", "contact_lost_steps")
 _YOKE_PITCH_KEYS = ("alpha", "alpha_dot")      # the free-yoke model's
+_FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 
 
-def _zero_inputs(t: float) -> dict:
-    return {}
+# ---------------------------------------------------------------------------
+# the runner's model
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunnerModel:
+    """A model built for the runner, and where its recordings are."""
+    m: mujoco.MjModel
+    ix: Indices
+    feedforward: int                 # actuator id of T_p_gravity
+    sensors: dict                    # name -> slice of sensordata
+    numeric: slice                   # control.NUMERIC in numeric_data
+
+    def set_numeric(self, **values) -> None:
+        data = self.m.numeric_data[self.numeric]
+        for name, value in values.items():
+            data[control.NUMERIC.index(name)] = value
+
+
+def runner_model(params: RobotParameters, model: str, contact: ContactSettings, servo: bool) -> RunnerModel:
+    """build_spec's model with what the runner adds: the feed-forward motor, the
+    control callback's numeric and userdata, the recorded sensors."""
+    model = model_key(model)
+    level_yoke = model == "paper"
+    spec = build_spec(params, model, contact)
+    a = spec.add_actuator(name=FEEDFORWARD_ACTUATOR, target="beta", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    a.set_to_motor()
+    spec.nuserdata = len(control.USERDATA)
+    spec.add_numeric(name=control.NUMERIC_NAME, data=[0.0] * len(control.NUMERIC))
+    recorded = {**RECORDED, **(RECORDED_LEVEL_YOKE if level_yoke else {})}
+    for name, (kind, objtype, objname) in recorded.items():
+        s = spec.add_sensor(name=name, type=kind, objtype=objtype, objname=objname)
+        if kind == _S.mjSENS_CONTACT:
+            s.reftype, s.refname = _G.mjOBJ_GEOM, "hull"
+            fields = [int(getattr(mujoco.mjtConDataField, f"mjCONDATA_{f.upper()}")) for f in CONTACT_FIELDS]
+            s.intprm = [sum(1 << f for f in fields), 0, 1]       # (data fields, reduce: none, num: 1)
+    m = spec.compile()
+    ix = Indices(m, model)
+    sensors = {name: slice(int(m.sensor(name).adr[0]), int(m.sensor(name).adr[0] + m.sensor(name).dim[0]))
+               for name in recorded}
+    num = m.numeric(control.NUMERIC_NAME)
+    rm = RunnerModel(m, ix, m.actuator(FEEDFORWARD_ACTUATOR).id, sensors,
+                     slice(int(num.adr[0]), int(num.adr[0]) + len(control.NUMERIC)))
+    spring = not level_yoke and (params.k_alpha != 0.0 or params.d_alpha != 0.0)
+    rm.set_numeric(layout=control.LAYOUT_VERSION, enabled=0.0, servo=float(servo), pitch_spring=float(spring),
+                   k_alpha=params.k_alpha, d_alpha=params.d_alpha, pendulum=ix.pend,
+                   beta_joint=m.joint("beta").id, feedforward=rm.feedforward, yoke=ix.yoke)
+    return rm
+
+
+# ---------------------------------------------------------------------------
+# inputs
+# ---------------------------------------------------------------------------
+
+Schedule = Sequence[tuple[float, Mapping[str, float]]]
+
+
+def schedule_of(inputs: Schedule | Mapping[str, float] | None) -> tuple:
+    """The inputs as a schedule ((t_switch, {name: value}), ...) as Scenario.schedule:
+    a mapping is constant inputs from t = 0."""
+    if inputs is None:
+        return ()
+    if callable(inputs):
+        raise TypeError(f"inputs must be a schedule ((t_switch, {{input: value}}), ...) or a mapping of "
+                        f"constant inputs, not the function {inputs!r}: the runner sets them per step "
+                        "without calling Python")
+    pairs = ((0.0, inputs),) if isinstance(inputs, Mapping) else inputs
+    schedule = tuple((float(t), dict(change)) for t, change in pairs)
+    unknown = sorted({name for _, change in schedule for name in change} - set(INPUT_NAMES))
+    if unknown:
+        raise ValueError(f"unknown inputs {unknown}: the inputs are {INPUT_NAMES}")
+    return schedule
+
+
+def input_columns(schedule: tuple, t: np.ndarray) -> dict[str, np.ndarray]:
+    """Each input at the times t, as Scenario.inputs_at: 0 until a switch, a switch
+    applies from t >= t_switch - 1e-12 on, later entries over earlier ones."""
+    columns = {name: np.zeros(len(t)) for name in INPUT_NAMES}
+    for t_switch, change in schedule:
+        on = t >= t_switch - 1e-12
+        for name, value in change.items():
+            columns[name][on] = value
+    return columns
+
+
+def _controls(ix: Indices, nu: int, feedforward: int | None, schedule: tuple, servo: bool,
+              t: np.ndarray) -> np.ndarray:
+    """The control sequence of the steps starting at the times t: (len(t), nu). The
+    feed-forward motor's ctrl (a runner model's) is NaN: only the callback replaces it
+    (control.py)."""
+    u = input_columns(schedule, t)
+    ctrl = np.zeros((len(t), nu))
+    ctrl[:, ix.a_Ts] = u["T_s"]
+    ctrl[:, ix.a_Tp] = u["T_p"]
+    if servo:
+        ctrl[:, ix.a_psi] = u["psi_dot_ref"]
+        ctrl[:, ix.a_beta] = u["beta_ref"]
+    if feedforward is not None:
+        ctrl[:, feedforward] = np.nan
+    return ctrl
+
+
+# ---------------------------------------------------------------------------
+# signals from the recordings
+# ---------------------------------------------------------------------------
+
+def _contact(rm: RunnerModel, rows: np.ndarray, field: str) -> np.ndarray:
+    """A field of the contact sensor's records (n, its size); all 0 without contact."""
+    at = rm.sensors["contact"].start + _CONTACT_AT[field]
+    return rows[:, at:at + CONTACT_FIELDS[field]]
+
+
+def _step_measures(rm: RunnerModel, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per recorded step: the slip speed at the contact (its tangential relative
+    velocity; -1 without contact) and the normal force (0 without contact), what the
+    Python runner read from the contact's efc rows."""
+    found, v = _contact(rm, rows, "found")[:, 0], _contact(rm, rows, "linvel")
+    return np.where(found > 0.0, np.hypot(v[:, 1], v[:, 2]), -1.0), _contact(rm, rows, "force")[:, 0]
+
+
+def _interval_measures(rm: RunnerModel, rows: np.ndarray, nsub: int) -> tuple[np.ndarray, ...]:
+    """Of each interval's nsub records (the states at the start of its steps): max slip,
+    min normal force, steps without contact force."""
+    slip, fn = _step_measures(rm, rows)
+    slip, fn = slip.reshape(-1, nsub), fn.reshape(-1, nsub)
+    return (np.maximum(slip.max(axis=1), 0.0), fn.min(axis=1), np.count_nonzero(fn <= 0.0, axis=1))
+
+
+def _unwrap_to(x: np.ndarray, x0: float) -> np.ndarray:
+    """x made continuous, its first value within pi of x0."""
+    x = np.unwrap(x)
+    return x + 2.0 * math.pi * round((x0 - x[0]) / (2.0 * math.pi))
+
+
+def sample_signals(rm: RunnerModel, rows: np.ndarray, params: RobotParameters,
+                   initial: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """The signals at the samples from their records (one row a sample)."""
+    col = lambda name: rows[:, rm.sensors[name]]
+    out = {}
+    centre, v_c, w_h = col("centre"), col("centre_vel"), col("hull_angvel")
+    if rm.ix.level_yoke:
+        for name in ("phi", "theta", "phi_dot", "theta_dot"):
+            out[name] = col(name)[:, 0]
+    else:
+        R = quat_to_mat(col("yoke_quat"))
+        phi, out["theta"], alpha = yxz_angles_of(R)
+        out["phi"] = _unwrap_to(phi, float(initial.get("phi", 0.0)))
+        out["alpha"] = _unwrap_to(alpha, float(initial.get("alpha", 0.0)))
+        out["phi_dot"], out["theta_dot"], out["alpha_dot"] = yxz_rates_of(phi, out["theta"], col("yoke_angvel"))
+    for name in ("psi", "beta", "psi_dot", "beta_dot", "T_s_applied", "T_p_applied"):
+        out[name] = col(name)[:, 0]
+    out["X"], out["Y"], out["Z"] = centre.T
+    out["X_dot"], out["Z_dot"] = v_c[:, 0], v_c[:, 2]
+    hull_psi = yxz_angles_of(quat_to_mat(col("hull_quat")))[2]
+    out["hull_psi"] = _unwrap_to(hull_psi, out["psi"][0] + (out["alpha"][0] if "alpha" in out else 0.0))
+    g = params.g
+    K = col("kinetic")[:, 0]
+    V = params.m_P * g * (col("pendulum_com")[:, 1] - centre[:, 1])
+    out["energy"] = K + V
+    out["energy_full"] = K + V + params.m_total * g * (centre[:, 1] - params.R_s)
+    # slip at the contact point, or below the centre where there is none
+    found, force, pos = (_contact(rm, rows, "found")[:, 0] > 0.0, _contact(rm, rows, "force"),
+                         _contact(rm, rows, "pos"))
+    below = centre - np.array([0.0, params.R_s, 0.0])
+    arm = np.where(found[:, None], pos, below) - centre
+    out["slip_speed"] = np.linalg.norm(v_c + np.cross(w_h, arm), axis=1)
+    out["normal_force"] = force[:, 0]
+    out["tangential_force"] = np.hypot(force[:, 1], force[:, 2])
+    return out
+
+
+# ---------------------------------------------------------------------------
+# simulation
+# ---------------------------------------------------------------------------
+
+def _check_warnings(m, d, n0: int, dt: float, state: np.ndarray | None) -> None:
+    """rollout stops at MuJoCo's first warning (and a state it reset reads t = 0): raise
+    naming the warning and the time by which it came (n0: the chunk's first step)."""
+    raised = [i for i in range(int(mujoco.mjtWarning.mjNWARNING)) if d.warning[i].number]
+    if not raised:
+        return
+    steps = 0
+    if state is not None:      # the records repeat the last state from the warning on
+        t_expected = (n0 + 1 + np.arange(state.shape[0])) * dt
+        ok = np.abs(state[:, 0] - t_expected) <= 1e-9 * max(1.0, float(t_expected[-1]))
+        steps = int(np.argmin(ok)) if not ok.all() else state.shape[0]
+    when = (n0 + steps + 1) * dt
+    names = {mujoco.mjtWarning(i).name for i in raised}
+    if "mjWARN_BADQACC" in names:
+        raise RuntimeError(f"MuJoCo's simulation became unstable before t = {when:g} s (its accelerations "
+                           "were not finite and it reset the state)")
+    if "mjWARN_BADCTRL" in names:
+        raise RuntimeError(f"the MuJoCo control callback did not run (before t = {when:g} s the feed-forward "
+                           "motor kept its NaN control): another mjcb_control replaced it in this process")
+    raise RuntimeError(f"MuJoCo warned {sorted(names)} before t = {when:g} s, which stops the rollout")
 
 
 def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
-             inputs: Callable[[float], Mapping[str, float]] | None = None, *,
+             inputs: Schedule | Mapping[str, float] | None = None, *,
              servo: bool = True, initial: Mapping[str, float] | None = None,
              model: str = "paper", contact: ContactSettings | None = None,
              sample_dt: float = 0.01, progress: Callable[[float], None] | None = None,
@@ -78,9 +322,10 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     params   -- RobotParameters (masses, radii, g, servo gains, yoke-pitch spring
                 and damper); default RobotParameters()
     t_end    -- end time [s], an integer multiple of sample_dt
-    inputs   -- callable t -> mapping with any of ``T_s``, ``T_p``, ``psi_dot_ref``,
-                ``beta_ref`` (the FMU inputs; missing keys are 0), evaluated at the
-                start of every step (t = n * timestep); None = all zero
+    inputs   -- the FMU inputs ``T_s``, ``T_p``, ``psi_dot_ref``, ``beta_ref``:
+                a schedule ((t_switch, {input: value}), ...) as Scenario.schedule
+                (missing inputs are 0; a switch applies from the first step that
+                starts at t >= t_switch), or a mapping of constant inputs; None = all zero
     servo    -- True: the FMU's servo law (module docstring); False: T_s = T_s_in,
                 T_p = T_p_in (references ignored)
     initial  -- start values of the model's states (the FMU's names: phi, theta,
@@ -92,7 +337,8 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                 kinematics) or "free_yoke" / "free-yoke" (the physical MJCF)
     contact  -- ContactSettings; default CROSSCHECK_CONTACT[model] (the cross-check's)
     sample_dt-- output interval, an integer multiple of contact.timestep
-    progress -- optional callable(fraction in (0, 1]), called about 100 times
+    progress -- optional callable(fraction in (0, 1]), called once per chunk (about
+                100 times for a long run)
 
     Returned signals (length n+1, time = 0, sample_dt, ..., t_end):
       phi, theta, psi, beta, X, Z, phi_dot, theta_dot, psi_dot, beta_dot,
@@ -116,19 +362,19 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                                  step of the interval ending at the sample (the
                                  samples alone miss ~1 ms servo transients)
       contact_lost_steps       -- steps of that interval without contact force
-    Its ``info``: ``wall_time_s`` and ``steps`` (MuJoCo steps).
+    Its ``info``: ``wall_time_s`` (from the initial state to the signals, without
+    building the model) and ``steps`` (MuJoCo steps).
     """
     model = model_key(model)
     params = RobotParameters() if params is None else params
     contact = CROSSCHECK_CONTACT[model] if contact is None else contact
-    if inputs is None:
-        inputs = _zero_inputs
+    schedule = schedule_of(inputs)
+    initial = dict(initial or {})
     p = params if servo else replace(params, k_psi_dot=0.0, k_beta=0.0, d_beta=0.0)
-    m = build_model(p, model, contact)
+    control.install()          # first: it refuses another process-wide callback before anything runs under it
+    rm = runner_model(p, model, contact, servo)
+    m = rm.m
     d = mujoco.MjData(m)
-    ix = Indices(m, model)
-    level_yoke = ix.level_yoke
-    eq = equations.of(model)
 
     dt = m.opt.timestep
     nsub = int(round(sample_dt / dt))
@@ -138,188 +384,62 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     if abs(nsamp * sample_dt - t_end) > 1e-9 * max(1.0, t_end):
         raise ValueError(f"t_end={t_end} is not an integer multiple of sample_dt={sample_dt}")
 
-    initialize(m, d, params, model, initial)
-    keys = _OUTPUT_KEYS if level_yoke else _OUTPUT_KEYS + _YOKE_PITCH_KEYS
-    out = {k: np.zeros(nsamp + 1) for k in keys}
+    initialize(m, d, params, model, initial)        # the callback is off (enabled = 0) meanwhile
+    rm.set_numeric(enabled=1.0, alpha_ref=float(initial.get("alpha", 0.0)))
 
-    by_name = vars(params)  # the generated feed-forward reads m_P, g, R_p by name
-    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-    a_Ts, a_Tp, a_psi, a_beta = ix.a_Ts, ix.a_Tp, ix.a_psi, ix.a_beta
-    q_beta = ix.q_beta
-    if level_yoke:
-        q_theta = ix.q["theta"]
-    else:
-        qf, vf, q_psi, v_psi = ix.q_free, ix.v_free, ix.q_psi, ix.v_psi
-        k_alpha, d_alpha = params.k_alpha, params.d_alpha
-        spring = k_alpha != 0.0 or d_alpha != 0.0
-        yoke_torque = d.xfrc_applied[ix.yoke, 3:6]
-        R_hull = np.zeros(9)
-    sin, cos, asin, atan2 = math.sin, math.cos, math.asin, math.atan2
-    two_pi = 2.0 * math.pi
-    # the yoke pitch unwrapped from call to call (atan2 gives it in (-pi, pi]),
-    # so that the spring sees the FMU's continuous alpha
-    alpha_last = [float((initial or {}).get("alpha", 0.0))]
-
-    def yoke_angles():
-        """theta, alpha and the yoke's R02, R22 from qpos (MuJoCo's body frames
-        are those of the previous step until mj_step's own forward pass)."""
-        # yoke quaternion = hull quaternion * (rotation by -psi about z)
-        w0, x0, y0, z0 = qpos[qf + 3], qpos[qf + 4], qpos[qf + 5], qpos[qf + 6]
-        h = 0.5 * qpos[q_psi]
-        c, s = cos(h), -sin(h)
-        w = w0 * c - z0 * s
-        x = x0 * c + y0 * s
-        y = y0 * c - x0 * s
-        z = z0 * c + w0 * s
-        st = 2.0 * (w * x - y * z)          # sin(theta) = -R[1,2]
-        theta = asin(st if -1.0 < st < 1.0 else (1.0 if st > 0 else -1.0))
-        raw = atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
-        alpha = raw + two_pi * round((alpha_last[0] - raw) / two_pi)
-        alpha_last[0] = alpha
-        return theta, alpha, 2.0 * (x * z + w * y), 1.0 - 2.0 * (x * x + y * y)
-
-    def set_controls(t: float):
-        u = inputs(t)
-        Ts = float(u.get("T_s", 0.0))
-        Tp = float(u.get("T_p", 0.0))
-        if not level_yoke and (servo or spring):
-            theta, alpha, R02, R22 = yoke_angles()
-        if servo:
-            beta = qpos[q_beta]
-            # the exact gravity torque about the pendulum hinge (phi, psi do not enter)
-            if level_yoke:
-                Tp += eq.gravity_feedforward(by_name, (0.0, qpos[q_theta], 0.0, beta))
-            else:
-                Tp += eq.gravity_feedforward(by_name, (0.0, theta, alpha, 0.0, beta))
-            ctrl[a_psi] = float(u.get("psi_dot_ref", 0.0))
-            ctrl[a_beta] = float(u.get("beta_ref", 0.0))
-        ctrl[a_Ts] = Ts
-        ctrl[a_Tp] = Tp
-        if not level_yoke and spring:
-            # alpha_dot = n . omega_yoke, omega_yoke = R_hull (omega_hull_local - psi_dot e_z)
-            nx, _, nz = yoke_pitch_axis(R02, R22)
-            mujoco.mju_quat2Mat(R_hull, qpos[qf + 3:qf + 7])
-            wx, wy, wz = qvel[vf + 3], qvel[vf + 4], qvel[vf + 5] - qvel[v_psi]
-            alpha_dot = (nx * (R_hull[0] * wx + R_hull[1] * wy + R_hull[2] * wz)
-                         + nz * (R_hull[6] * wx + R_hull[7] * wy + R_hull[8] * wz))
-            tau = -k_alpha * alpha - d_alpha * alpha_dot
-            yoke_torque[0], yoke_torque[1], yoke_torque[2] = tau * nx, 0.0, tau * nz
-
-    omega = np.zeros(6)
-    K_tmp = np.zeros(m.nv)
-    R_s, g = params.R_s, params.g
-    m_tot = params.m_total
-
-    def record(k: int, t: float):
-        set_controls(t)
-        mujoco.mj_forward(m, d)
-        if level_yoke:
-            qa, va = ix.q, ix.v
-            phi, theta = qpos[qa["phi"]], qpos[qa["theta"]]
-            phid, thd = qvel[va["phi"]], qvel[va["theta"]]
-        else:
-            phi, theta, alpha = yxz_angles(d.xmat[ix.yoke].reshape(3, 3))
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, ix.yoke, omega, 0)
-            phid, thd, alphad = yxz_rates(phi, theta, omega[:3])
-            out["alpha"][k], out["alpha_dot"][k] = alpha, alphad
-        out["phi"][k], out["theta"][k] = phi, theta
-        out["phi_dot"][k], out["theta_dot"][k] = phid, thd
-        out["psi"][k] = qpos[ix.q_psi]
-        out["psi_dot"][k] = qvel[ix.v_psi]
-        out["beta"][k] = qpos[ix.q_beta]
-        out["beta_dot"][k] = qvel[ix.v_beta]
-        out["hull_psi"][k] = yxz_angles(d.xmat[ix.hull].reshape(3, 3))[2]
-        centre = d.xpos[ix.hull].copy()
-        out["X"][k], out["Y"][k], out["Z"][k] = centre
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, ix.hull, omega, 0)
-        w_h, v_c = omega[:3].copy(), omega[3:].copy()
-        out["X_dot"][k], out["Z_dot"][k] = v_c[0], v_c[2]
-        out["T_s_applied"][k] = d.qfrc_actuator[ix.v_psi]
-        out["T_p_applied"][k] = d.qfrc_actuator[ix.v_beta]
-        # energy
-        mujoco.mj_mulM(m, d, K_tmp, qvel)
-        K = 0.5 * float(np.dot(qvel, K_tmp))
-        V = params.m_P * g * (d.xipos[ix.pend][1] - centre[1])
-        out["energy"][k] = K + V
-        out["energy_full"][k] = K + V + m_tot * g * (centre[1] - R_s)
-        # slip at the contact point
-        pc = None
-        fn = ft = 0.0
-        for i in range(d.ncon):
-            con = d.contact[i]
-            if {con.geom1, con.geom2} == {ix.floor_geom, ix.hull_geom}:
-                pc = con.pos.copy()
-                f6 = np.zeros(6)
-                mujoco.mj_contactForce(m, d, i, f6)
-                fn = f6[0]
-                ft = math.hypot(f6[1], f6[2])
-                break
-        if pc is None:
-            pc = centre - np.array([0.0, R_s, 0.0])
-        out["slip_speed"][k] = float(np.linalg.norm(v_c + np.cross(w_h, pc - centre)))
-        out["normal_force"][k] = fn
-        out["tangential_force"][k] = ft
-
-    # per-step contact monitor.  The hull-floor contact is the only constraint of
-    # the models, so its rows are efc rows 0..: elliptic = (normal, t1, t2),
-    # pyramidal = 4 edges J_n +- mu J_t.  mj_step leaves efc_vel / efc_force of
-    # the state at the start of the step, i.e. every step's state is seen once.
-    elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
-    mu = float(m.geom_friction[ix.hull_geom, 0])
-    inv2mu = 1.0 / (2.0 * mu)
-    hypot = math.hypot
-
-    def monitor():
-        if d.nefc == 0:
-            return -1.0, 0.0
-        ev, ef = d.efc_vel, d.efc_force
-        if elliptic:
-            return hypot(ev[1], ev[2]), ef[0]
-        return hypot(ev[0] - ev[1], ev[2] - ev[3]) * inv2mu, ef[0] + ef[1] + ef[2] + ef[3]
-
-    bad_qacc = mujoco.mjtWarning.mjWARN_BADQACC
     t0 = time.perf_counter()
-    step = mujoco.mj_step
-    record(0, 0.0)
-    out["slip_speed_max"][0] = out["slip_speed"][0]
-    out["normal_force_min"][0] = out["normal_force"][0]
-    n = 0
-    report_every = max(1, nsamp // 100)
-    for k in range(1, nsamp + 1):
-        smax, fmin, lost = 0.0, math.inf, 0
-        for _ in range(nsub):
-            set_controls(n * dt)
-            step(m, d)
-            n += 1
-            sl, fn = monitor()
-            if sl < 0.0 or fn <= 0.0:
-                lost += 1
-            if sl > smax:
-                smax = sl
-            if fn < fmin:
-                fmin = fn
-        if d.warning[bad_qacc].number:
-            raise RuntimeError(f"MuJoCo's simulation became unstable before t = {n * dt:g} s (its "
-                               "accelerations were not finite and it reset the state)")
-        record(k, n * dt)
-        out["slip_speed_max"][k] = max(smax, out["slip_speed"][k])
-        out["normal_force_min"][k] = min(fmin, out["normal_force"][k])
-        out["contact_lost_steps"][k] = lost
-        if progress is not None and (k % report_every == 0 or k == nsamp):
-            progress(k / nsamp)
+    samples = np.empty((nsamp + 1, m.nsensordata))
+    # the interval measures; sample 0 ends no interval (its own values alone, as below)
+    smax, fmin, lost = np.zeros(nsamp + 1), np.full(nsamp + 1, math.inf), np.zeros(nsamp + 1)
+    # a chunk: whole sample intervals, about 1 % of the run, at least RECORD_CHUNK_STEPS steps
+    per_chunk = max(1, nsamp // 100, -(-RECORD_CHUNK_STEPS // nsub))
+    nstate = mujoco.mj_stateSize(m, _FULLPHYSICS)
+    state0 = np.empty((1, nstate))
+    mujoco.mj_getState(m, d, state0[0], _FULLPHYSICS)
+    warmstart = d.qacc_warmstart.copy()[None, :]
+    buffers = {}           # (state, records) of a chunk's length, reused chunk after chunk
+    k = 0
+    with mj_rollout.Rollout(nthread=0) as runner:
+        while k < nsamp:
+            n_int = min(per_chunk, nsamp - k)
+            n0, nstep = k * nsub, n_int * nsub
+            if nstep not in buffers:
+                buffers[nstep] = np.empty((1, nstep, nstate)), np.empty((1, nstep, m.nsensordata))
+            state, rows = buffers[nstep]
+            ctrl = _controls(rm.ix, m.nu, rm.feedforward, schedule, servo, np.arange(n0, n0 + nstep) * dt)[None]
+            # the arguments are built to rollout's layout here, so its checks are skipped
+            runner.rollout([m], [d], state0, ctrl, nstep=nstep, initial_warmstart=warmstart, state=state,
+                           sensordata=rows, skip_checks=True)
+            _check_warnings(m, d, n0, dt, state[0])
+            samples[k:k + n_int] = rows[0, ::nsub]
+            smax[k + 1:k + n_int + 1], fmin[k + 1:k + n_int + 1], lost[k + 1:k + n_int + 1] = \
+                _interval_measures(rm, rows[0], nsub)
+            # the next chunk goes on from this one's end: its state, warm start and the
+            # callback's last alpha (rollout clears userdata)
+            state0 = state[0, -1:].copy()
+            warmstart = d.qacc_warmstart.copy()[None, :]
+            if d.userdata[control.USERDATA.index("memory_set")]:
+                rm.set_numeric(alpha_ref=float(d.userdata[control.USERDATA.index("alpha_last")]))
+            k += n_int
+            if progress is not None:
+                progress(k / nsamp)
+    # the last sample: its record is what the next step's forward pass would compute
+    n = nsamp * nsub
+    d.ctrl[:] = _controls(rm.ix, m.nu, rm.feedforward, schedule, servo, np.array([n * dt]))[0]
+    mujoco.mj_forward(m, d)
+    _check_warnings(m, d, n, dt, None)
+    samples[nsamp] = d.sensordata
 
-    def unwrap_to(x: np.ndarray, x0: float) -> np.ndarray:   # continuous, x[0] near x0
-        x = np.unwrap(x)
-        return x + two_pi * round((x0 - x[0]) / two_pi)
-
-    alpha0 = 0.0
-    if not level_yoke:
-        out["phi"] = unwrap_to(out["phi"], float((initial or {}).get("phi", 0.0)))
-        out["alpha"] = unwrap_to(out["alpha"], float((initial or {}).get("alpha", 0.0)))
-        alpha0 = out["alpha"][0]
-    out["hull_psi"] = unwrap_to(out["hull_psi"], out["psi"][0] + alpha0)
+    out = sample_signals(rm, samples, params, initial)
+    # an interval's records are the states at the start of its steps; its end, the sample, is
+    # the next interval's first record: the sample's own values join the interval's, as the
+    # Python runner's did
+    out["slip_speed_max"] = np.maximum(smax, out["slip_speed"])
+    out["normal_force_min"] = np.minimum(fmin, out["normal_force"])
+    out["contact_lost_steps"] = lost
+    keys = _OUTPUT_KEYS if rm.ix.level_yoke else _OUTPUT_KEYS + _YOKE_PITCH_KEYS
     # k * sample_dt is the time of sample k up to rounding (it is k * nsub steps)
-    return Trajectory(np.arange(nsamp + 1) * sample_dt, out,
+    return Trajectory(np.arange(nsamp + 1) * sample_dt, {key: out[key] for key in keys},
                       {"wall_time_s": time.perf_counter() - t0, "steps": n})
 
 
@@ -329,5 +449,43 @@ def simulate_scenario(scenario: Scenario, params: Mapping | None = None, model: 
     scenario's with `params` over them); options: those of simulate()."""
     model = model_key(model)
     values = scenario.with_parameters(dict(params or {}), model=model)
-    return simulate(RobotParameters.from_values(values), scenario.t_end, scenario.inputs_at,
+    return simulate(RobotParameters.from_values(values), scenario.t_end, scenario.schedule,
                     servo=bool(values["servo"]), initial=scenario.initial, model=model, **options)
+
+
+def time_mj_step(scenario: Scenario, params: Mapping | None = None, model: str = "paper",
+                 contact: ContactSettings | None = None, *, runner: bool = False) -> tuple[float, int]:
+    """(seconds per step, steps) of mj_step alone on the scenario: the baseline of the
+    runner's time per step.  The model of build_model (runner=False: what the MJCF says,
+    no sensors, no callback) or the runner's (runner=True: its sensors and control
+    callback), from the runner's initial state, the inputs set in ctrl at each switch and
+    held by mujoco.mj_step(nstep) in C in between (without the runner, no feed-forward
+    and no yoke-pitch spring: the same steps, not the same motion)."""
+    model = model_key(model)
+    values = scenario.with_parameters(dict(params or {}), model=model)
+    params = RobotParameters.from_values(values)
+    servo = bool(values["servo"])
+    contact = CROSSCHECK_CONTACT[model] if contact is None else contact
+    p = params if servo else replace(params, k_psi_dot=0.0, k_beta=0.0, d_beta=0.0)
+    if runner:
+        control.install()
+        rm = runner_model(p, model, contact, servo)
+        m, ix, feedforward = rm.m, rm.ix, rm.feedforward
+    else:
+        m = build_spec(p, model, contact).compile()
+        ix, feedforward = Indices(m, model), None
+    d = mujoco.MjData(m)
+    initialize(m, d, params, model, scenario.initial)
+    if runner:
+        rm.set_numeric(enabled=1.0, alpha_ref=float(scenario.initial.get("alpha", 0.0)))
+    dt = m.opt.timestep
+    n = int(round(scenario.t_end / dt))
+    edges = sorted({0, n, *(int(round(t / dt)) for t in scenario.switch_times())})
+    ctrl = _controls(ix, m.nu, feedforward, schedule_of(scenario.schedule), servo, np.array(edges[:-1]) * dt)
+    t0 = time.perf_counter()
+    for row, a, b in zip(ctrl, edges[:-1], edges[1:]):
+        d.ctrl[:] = row
+        mujoco.mj_step(m, d, nstep=b - a)
+    wall = time.perf_counter() - t0
+    _check_warnings(m, d, n, dt, None)
+    return wall / n, n
