@@ -36,14 +36,15 @@ raises on MuJoCo's instability warning), k_alpha up to 2e5 N.m/rad runs.
 How it runs: ``mujoco.rollout`` steps in C, chunk after chunk of whole sample
 intervals (about 1 % of the run, at least RECORD_CHUNK_STEPS steps, one progress
 report each), with the inputs as a control sequence and the control law in the C
-callback; after every step it records MuJoCo's sensors of that step (RECORDED: the
-contact's force, position and relative velocity, the bodies' poses and velocities,
-the joints, the actuator forces on psi and beta, the kinetic energy), from which
-every signal and measure is computed afterwards with numpy.  mj_step evaluates the
-sensors of a step at its start state, with the step's controls, so the record of
-step n is the state after n steps: the samples are every nsub-th record (the last
-one from one mj_forward after the last step), and the per-step measures of an
-interval are its nsub records.
+callback; after every step it records the state and MuJoCo's sensors of that step
+(RECORDED: the contact's force, position and relative velocity, the bodies' poses and
+velocities, the actuator forces on psi and beta, the kinetic energy), from which every
+signal and measure is computed afterwards with numpy.  mj_step evaluates the sensors
+of a step at its start state, with the step's controls, so the sensors recorded after
+step n + 1 are those of the state after step n: a sample's are the first record of the
+interval it starts (the last sample's from one mj_forward after the last step), and an
+interval's per-step measures are its nsub records, what the Python runner read from
+the contact's efc rows after each mj_step.
 
 Sampling: every ``sample_dt`` (which must be an integer multiple of the
 timestep, otherwise ``ValueError``); t = 0 and t = t_end are included.  Time is
@@ -80,30 +81,24 @@ _S = mujoco.mjtSensor
 #: frame (normal first), and the contact point
 CONTACT_FIELDS = {"found": 1, "force": 3, "pos": 3, "linvel": 3}
 _CONTACT_AT = dict(zip(CONTACT_FIELDS, np.cumsum([0, *CONTACT_FIELDS.values()])))
-#: the sensors the runner records at every step: name -> (type, object type, object name)
+#: the sensors the runner records at every step: name -> (type, object type, object name).
+#: The joints' positions and velocities are in the recorded states instead (rollout keeps
+#: them anyway; a sensor costs MuJoCo ~0.1 us a step)
 RECORDED = {
     "contact": (_S.mjSENS_CONTACT, _G.mjOBJ_GEOM, "floor"),    # and the hull's geom (runner_model)
     "centre": (_S.mjSENS_FRAMEPOS, _G.mjOBJ_XBODY, "hull"),
     "centre_vel": (_S.mjSENS_FRAMELINVEL, _G.mjOBJ_XBODY, "hull"),
     "hull_angvel": (_S.mjSENS_FRAMEANGVEL, _G.mjOBJ_XBODY, "hull"),
     "hull_quat": (_S.mjSENS_FRAMEQUAT, _G.mjOBJ_XBODY, "hull"),
-    "yoke_quat": (_S.mjSENS_FRAMEQUAT, _G.mjOBJ_XBODY, "yoke"),
-    "yoke_angvel": (_S.mjSENS_FRAMEANGVEL, _G.mjOBJ_XBODY, "yoke"),
     "pendulum_com": (_S.mjSENS_FRAMEPOS, _G.mjOBJ_BODY, "pendulum"),    # BODY: the inertial frame
     "kinetic": (_S.mjSENS_E_KINETIC, _G.mjOBJ_UNKNOWN, ""),
-    "psi": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "psi"),
-    "beta": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "beta"),
-    "psi_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "psi"),
-    "beta_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "beta"),
     "T_s_applied": (_S.mjSENS_JOINTACTFRC, _G.mjOBJ_JOINT, "psi"),
     "T_p_applied": (_S.mjSENS_JOINTACTFRC, _G.mjOBJ_JOINT, "beta"),
 }
-#: the equivalent model's yoke angles are its joints
-RECORDED_LEVEL_YOKE = {
-    "phi": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "phi"),
-    "theta": (_S.mjSENS_JOINTPOS, _G.mjOBJ_JOINT, "theta"),
-    "phi_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "phi"),
-    "theta_dot": (_S.mjSENS_JOINTVEL, _G.mjOBJ_JOINT, "theta"),
+#: the free yoke's angles are its orientation's (the equivalent model's are joints)
+RECORDED_FREE_YOKE = {
+    "yoke_quat": (_S.mjSENS_FRAMEQUAT, _G.mjOBJ_XBODY, "yoke"),
+    "yoke_angvel": (_S.mjSENS_FRAMEANGVEL, _G.mjOBJ_XBODY, "yoke"),
 }
 
 _OUTPUT_KEYS = ("phi", "theta", "psi", "beta", "X", "Z", "phi_dot", "theta_dot", "psi_dot",
@@ -126,6 +121,8 @@ class RunnerModel:
     feedforward: int                 # actuator id of T_p_gravity
     sensors: dict                    # name -> slice of sensordata
     numeric: slice                   # control.NUMERIC in numeric_data
+    qpos: int                        # where qpos and qvel start in a mjSTATE_FULLPHYSICS state
+    qvel: int
 
     def set_numeric(self, **values) -> None:
         data = self.m.numeric_data[self.numeric]
@@ -143,7 +140,7 @@ def runner_model(params: RobotParameters, model: str, contact: ContactSettings, 
     a.set_to_motor()
     spec.nuserdata = len(control.USERDATA)
     spec.add_numeric(name=control.NUMERIC_NAME, data=[0.0] * len(control.NUMERIC))
-    recorded = {**RECORDED, **(RECORDED_LEVEL_YOKE if level_yoke else {})}
+    recorded = {**RECORDED, **({} if level_yoke else RECORDED_FREE_YOKE)}
     for name, (kind, objtype, objname) in recorded.items():
         s = spec.add_sensor(name=name, type=kind, objtype=objtype, objname=objname)
         if kind == _S.mjSENS_CONTACT:
@@ -155,8 +152,9 @@ def runner_model(params: RobotParameters, model: str, contact: ContactSettings, 
     sensors = {name: slice(int(m.sensor(name).adr[0]), int(m.sensor(name).adr[0] + m.sensor(name).dim[0]))
                for name in recorded}
     num = m.numeric(control.NUMERIC_NAME)
+    qpos = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_TIME.value)      # the state: time, qpos, qvel, ...
     rm = RunnerModel(m, ix, m.actuator(FEEDFORWARD_ACTUATOR).id, sensors,
-                     slice(int(num.adr[0]), int(num.adr[0]) + len(control.NUMERIC)))
+                     slice(int(num.adr[0]), int(num.adr[0]) + len(control.NUMERIC)), qpos, qpos + m.nq)
     spring = not level_yoke and (params.k_alpha != 0.0 or params.d_alpha != 0.0)
     rm.set_numeric(layout=control.LAYOUT_VERSION, enabled=0.0, servo=float(servo), pitch_spring=float(spring),
                    k_alpha=params.k_alpha, d_alpha=params.d_alpha, pendulum=ix.pend,
@@ -199,6 +197,21 @@ def input_columns(schedule: tuple, t: np.ndarray) -> dict[str, np.ndarray]:
     return columns
 
 
+def switch_steps(schedule: tuple, dt: float, n: int) -> list[int]:
+    """The steps in (0, n) at which an input switches: the first step n with n dt >=
+    t_switch - 1e-12 (input_columns' rule at the steps' start times)."""
+    out = set()
+    for t_switch, _ in schedule:
+        k = max(0, int(math.floor((t_switch - 1e-12) / dt)))
+        while k * dt < t_switch - 1e-12:
+            k += 1
+        while k > 0 and (k - 1) * dt >= t_switch - 1e-12:
+            k -= 1
+        if 0 < k < n:
+            out.add(k)
+    return sorted(out)
+
+
 def _controls(ix: Indices, nu: int, feedforward: int | None, schedule: tuple, servo: bool,
               t: np.ndarray) -> np.ndarray:
     """The control sequence of the steps starting at the times t: (len(t), nu). The
@@ -230,8 +243,10 @@ def _step_measures(rm: RunnerModel, rows: np.ndarray) -> tuple[np.ndarray, np.nd
     """Per recorded step: the slip speed at the contact (its tangential relative
     velocity; -1 without contact) and the normal force (0 without contact), what the
     Python runner read from the contact's efc rows."""
-    found, v = _contact(rm, rows, "found")[:, 0], _contact(rm, rows, "linvel")
-    return np.where(found > 0.0, np.hypot(v[:, 1], v[:, 2]), -1.0), _contact(rm, rows, "force")[:, 0]
+    v = _contact(rm, rows, "linvel")
+    slip = np.hypot(v[:, 1], v[:, 2])
+    slip[_contact(rm, rows, "found")[:, 0] <= 0.0] = -1.0
+    return slip, _contact(rm, rows, "force")[:, 0]
 
 
 def _interval_measures(rm: RunnerModel, rows: np.ndarray, nsub: int) -> tuple[np.ndarray, ...]:
@@ -248,22 +263,28 @@ def _unwrap_to(x: np.ndarray, x0: float) -> np.ndarray:
     return x + 2.0 * math.pi * round((x0 - x[0]) / (2.0 * math.pi))
 
 
-def sample_signals(rm: RunnerModel, rows: np.ndarray, params: RobotParameters,
+def sample_signals(rm: RunnerModel, states: np.ndarray, rows: np.ndarray, params: RobotParameters,
                    initial: Mapping[str, float]) -> dict[str, np.ndarray]:
-    """The signals at the samples from their records (one row a sample)."""
+    """The signals at the samples from their states (mjSTATE_FULLPHYSICS) and records,
+    one row a sample."""
     col = lambda name: rows[:, rm.sensors[name]]
+    qpos = lambda adr: states[:, rm.qpos + adr]
+    qvel = lambda adr: states[:, rm.qvel + adr]
+    ix = rm.ix
     out = {}
     centre, v_c, w_h = col("centre"), col("centre_vel"), col("hull_angvel")
-    if rm.ix.level_yoke:
-        for name in ("phi", "theta", "phi_dot", "theta_dot"):
-            out[name] = col(name)[:, 0]
+    if ix.level_yoke:
+        out["phi"], out["theta"] = qpos(ix.q["phi"]), qpos(ix.q["theta"])
+        out["phi_dot"], out["theta_dot"] = qvel(ix.v["phi"]), qvel(ix.v["theta"])
     else:
         R = quat_to_mat(col("yoke_quat"))
         phi, out["theta"], alpha = yxz_angles_of(R)
         out["phi"] = _unwrap_to(phi, float(initial.get("phi", 0.0)))
         out["alpha"] = _unwrap_to(alpha, float(initial.get("alpha", 0.0)))
         out["phi_dot"], out["theta_dot"], out["alpha_dot"] = yxz_rates_of(phi, out["theta"], col("yoke_angvel"))
-    for name in ("psi", "beta", "psi_dot", "beta_dot", "T_s_applied", "T_p_applied"):
+    out["psi"], out["psi_dot"] = qpos(ix.q_psi), qvel(ix.v_psi)
+    out["beta"], out["beta_dot"] = qpos(ix.q_beta), qvel(ix.v_beta)
+    for name in ("T_s_applied", "T_p_applied"):
         out[name] = col(name)[:, 0]
     out["X"], out["Y"], out["Z"] = centre.T
     out["X_dot"], out["Z_dot"] = v_c[:, 0], v_c[:, 2]
@@ -292,8 +313,8 @@ def sample_signals(rm: RunnerModel, rows: np.ndarray, params: RobotParameters,
 def _check_warnings(m, d, n0: int, dt: float, state: np.ndarray | None) -> None:
     """rollout stops at MuJoCo's first warning (and a state it reset reads t = 0): raise
     naming the warning and the time by which it came (n0: the chunk's first step)."""
-    raised = [i for i in range(int(mujoco.mjtWarning.mjNWARNING)) if d.warning[i].number]
-    if not raised:
+    raised = np.flatnonzero(d.warning.number)
+    if not len(raised):
         return
     steps = 0
     if state is not None:      # the records repeat the last state from the warning on
@@ -301,7 +322,7 @@ def _check_warnings(m, d, n0: int, dt: float, state: np.ndarray | None) -> None:
         ok = np.abs(state[:, 0] - t_expected) <= 1e-9 * max(1.0, float(t_expected[-1]))
         steps = int(np.argmin(ok)) if not ok.all() else state.shape[0]
     when = (n0 + steps + 1) * dt
-    names = {mujoco.mjtWarning(i).name for i in raised}
+    names = {mujoco.mjtWarning(int(i)).name for i in raised}
     if "mjWARN_BADQACC" in names:
         raise RuntimeError(f"MuJoCo's simulation became unstable before t = {when:g} s (its accelerations "
                            "were not finite and it reset the state)")
@@ -388,7 +409,8 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     rm.set_numeric(enabled=1.0, alpha_ref=float(initial.get("alpha", 0.0)))
 
     t0 = time.perf_counter()
-    samples = np.empty((nsamp + 1, m.nsensordata))
+    samples = np.empty((nsamp + 1, m.nsensordata))       # the records at the samples
+    sample_states = np.empty((nsamp + 1, mujoco.mj_stateSize(m, _FULLPHYSICS)))
     # the interval measures; sample 0 ends no interval (its own values alone, as below)
     smax, fmin, lost = np.zeros(nsamp + 1), np.full(nsamp + 1, math.inf), np.zeros(nsamp + 1)
     # a chunk: whole sample intervals, about 1 % of the run, at least RECORD_CHUNK_STEPS steps
@@ -396,9 +418,12 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     nstate = mujoco.mj_stateSize(m, _FULLPHYSICS)
     state0 = np.empty((1, nstate))
     mujoco.mj_getState(m, d, state0[0], _FULLPHYSICS)
+    sample_states[0] = state0[0]
     warmstart = d.qacc_warmstart.copy()[None, :]
     buffers = {}           # (state, records) of a chunk's length, reused chunk after chunk
     k = 0
+    # the inputs are constant between switches: a chunk's control sequence is its segments' rows repeated
+    switches = switch_steps(schedule, dt, nsamp * nsub)
     with mj_rollout.Rollout(nthread=0) as runner:
         while k < nsamp:
             n_int = min(per_chunk, nsamp - k)
@@ -406,12 +431,14 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
             if nstep not in buffers:
                 buffers[nstep] = np.empty((1, nstep, nstate)), np.empty((1, nstep, m.nsensordata))
             state, rows = buffers[nstep]
-            ctrl = _controls(rm.ix, m.nu, rm.feedforward, schedule, servo, np.arange(n0, n0 + nstep) * dt)[None]
-            # the arguments are built to rollout's layout here, so its checks are skipped
-            runner.rollout([m], [d], state0, ctrl, nstep=nstep, initial_warmstart=warmstart, state=state,
-                           sensordata=rows, skip_checks=True)
+            cuts = [n0, *(n for n in switches if n0 < n < n0 + nstep), n0 + nstep]
+            segments = _controls(rm.ix, m.nu, rm.feedforward, schedule, servo, np.array(cuts[:-1]) * dt)
+            ctrl = np.repeat(segments, np.diff(cuts), axis=0)[None]
+            runner.rollout(m, d, state0, ctrl, nstep=nstep, initial_warmstart=warmstart, state=state,
+                           sensordata=rows)
             _check_warnings(m, d, n0, dt, state[0])
             samples[k:k + n_int] = rows[0, ::nsub]
+            sample_states[k + 1:k + n_int + 1] = state[0, nsub - 1::nsub]      # the state after each interval
             smax[k + 1:k + n_int + 1], fmin[k + 1:k + n_int + 1], lost[k + 1:k + n_int + 1] = \
                 _interval_measures(rm, rows[0], nsub)
             # the next chunk goes on from this one's end: its state, warm start and the
@@ -430,7 +457,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
     _check_warnings(m, d, n, dt, None)
     samples[nsamp] = d.sensordata
 
-    out = sample_signals(rm, samples, params, initial)
+    out = sample_signals(rm, sample_states, samples, params, initial)
     # an interval's records are the states at the start of its steps; its end, the sample, is
     # the next interval's first record: the sample's own values join the interval's, as the
     # Python runner's did
