@@ -1,7 +1,10 @@
 """The MuJoCo cross-check: each model's FMU against its MJCF (the paper's against the
-equivalent model, the free-yoke FMU against the free-yoke model) meets the turning bar,
-every scenario runs and writes its report, a wrong parameter on one side fails, and
-each model's contact study picks the setting the cross-check runs."""
+equivalent model, the free-yoke FMU against the free-yoke model), MuJoCo extrapolated from
+its ladder of steps: the default robot passes every scenario at 0.1 deg and 1 cm, a
+pendulum 1 % heavier on one side fails, a reference that does not converge is
+inconclusive, the outputs hold the reference's error and the domain, and each model's
+contact study picks the step the ladder starts from. The ladder's arithmetic and the
+verdict logic on synthetic inputs: tests/test_ladder.py."""
 import dataclasses
 import json
 import math
@@ -11,9 +14,10 @@ import pytest
 from spherical_robot import cli, crosscheck
 from spherical_robot.model import scenarios
 from spherical_robot.codegen import variables
-from spherical_robot.crosscheck import contact_study, metrics
-from spherical_robot.crosscheck.run import run_engines
+from spherical_robot.cli.crosscheck import EXIT_STATUS
+from spherical_robot.crosscheck import contact_study, ladder, metrics, verdict
 from spherical_robot.engines import mujoco as mujoco_engine
+from spherical_robot.engines.mujoco import ContactSettings
 
 MODELS = list(variables.MODELS)      # every model's key, each against its own MJCF
 
@@ -25,69 +29,149 @@ def fmu3_of(all_fmus):
 
 
 @pytest.fixture(scope="module", params=MODELS)
+def straight(request, fmu3_of, tmp_path_factory):
+    """A short scenario's cross-check, for what it writes (fast: 5 s, three MuJoCo steps)."""
+    out = tmp_path_factory.mktemp(f"straight_{request.param}")
+    return request.param, out, crosscheck.crosscheck(fmu3_of[request.param], scenarios.STRAIGHT, out,
+                                                     progress=False)
+
+
+@pytest.fixture(scope="module", params=MODELS)
 def turning(request, fmu3_of, tmp_path_factory):
     out = tmp_path_factory.mktemp(f"turning_{request.param}")
     return request.param, out, crosscheck.crosscheck(fmu3_of[request.param], scenarios.TURNING, out,
                                                      progress=False)
 
 
-def test_each_model_meets_the_turning_bar(turning):
+@pytest.mark.slow
+def test_each_model_passes_turning_at_the_tolerances(turning):
+    """The default robot, 0.1 deg and 1 cm, against MuJoCo extrapolated from its ladder
+    (docs/crosscheck.md: 0.075 deg of wobble for the paper's model, the contact's part, and
+    0.0016 deg of heading for the free-yoke model)."""
     model, out, result = turning
     assert result["model"] == model
-    assert result["passed"] is True, result["max_abs_error"]
-    assert result["max_abs_error"]["phi"] <= math.radians(1.0)
-    assert result["max_abs_error"]["theta"] <= math.radians(0.3)
-    assert result["max_abs_error"]["X"] <= 0.02 and result["max_abs_error"]["Z"] <= 0.02
+    assert result["verdict"] == verdict.PASS and result["passed"] is True, (result["max_abs_error"],
+                                                                            result["verdict_reasons"])
+    for s in ("phi", "theta", "X", "Z") + (("alpha",) if model == "free_yoke" else ()):
+        tol = math.radians(0.1) if s in ("phi", "theta", "alpha") else 0.01
+        assert result["tolerances"][s] == pytest.approx(tol)
+        assert result["max_abs_error"][s] <= tol
+        assert result["reference"]["error_estimate"][s] <= ladder.REFERENCE_FRACTION * tol
+    steps = result["reference"]["timesteps"]
+    h = mujoco_engine.CROSSCHECK_CONTACT[model].timestep
+    assert steps[:3] == [h, h / 2, h / 4]
+    for s, p in result["reference"]["observed_order"].items():
+        # first order where the step error is above round-off (the free-yoke model: 1.00-1.02)
+        assert p is None or 0.8 < p < 1.7, (s, p)
     if model == "free_yoke":
-        assert result["tolerances"]["alpha"] == pytest.approx(math.radians(0.5))
-        assert result["max_abs_error"]["alpha"] <= math.radians(0.5)
+        assert result["domain"]["lift_off"] == [] and steps == [h, h / 2, h / 4]
+    else:
+        # the paper's model needs the floor to pull when the pendulum steps back at 20 s:
+        # MuJoCo's ball leaves it for about 1 ms (a pass: the discrepancy is within the tolerance)
+        assert result["domain"]["lift_off"] == [[pytest.approx(20.0), pytest.approx(20.01)]]
 
 
-def test_outputs_are_written(turning):
-    model, out, _ = turning
+def test_outputs_are_written(straight):
+    model, out, _ = straight
     written = json.loads((out / "metrics.json").read_text())
-    for key in ("max_abs_error", "rms_error", "max_slip_speed", "passed", "model", "mujoco_model"):
+    for key in ("max_abs_error", "rms_error", "max_slip_speed", "passed", "model", "mujoco_model",
+                "reference", "verdict", "domain", "error_budget", "tolerances"):
         assert key in written
     assert set(written["max_abs_error"]) == set(metrics.MODEL_SIGNALS[model])
     assert ("alpha" in written["max_abs_error"]) == (model == "free_yoke")
     assert written["mujoco_model"] == mujoco_engine.MODEL_FILES[model].name
     assert written["contact"] == json.loads(json.dumps(dataclasses.asdict(mujoco_engine.CROSSCHECK_CONTACT[model])))
-    for name in ("report.md", "eight_panels.png", "discrepancy.png", "crosscheck.rrd"):
+    for name in ("report.md", "eight_panels.png", "discrepancy.png", "convergence.png", "crosscheck.rrd"):
         assert (out / name).stat().st_size > 1000, name
     report = (out / "report.md").read_text()
-    assert "Verdict: PASS" in report and "| phi |" in report
+    assert "Verdict: PASS" in report and "| phi |" in report and "## Error budget" in report
     assert ("| alpha |" in report) == (model == "free_yoke")
 
 
+def test_metrics_hold_the_reference_and_the_domain(straight):
+    """reference: the method, the steps, each judged signal's observed order and error
+    estimate (SI); domain: MuJoCo's normal force (the FMU has no normal_force output yet)."""
+    model, out, result = straight
+    written = json.loads((out / "metrics.json").read_text())
+    ref = written["reference"]
+    h = mujoco_engine.CROSSCHECK_CONTACT[model].timestep
+    assert ref["timesteps"] == [h, h / 2, h / 4] and "Richardson" in ref["method"]
+    judged = set(metrics.MODEL_TOLERANCES[model])
+    assert set(ref["observed_order"]) == set(ref["error_estimate"]) == judged
+    # straight rolling: X's step error is first order (0.07 mm at h), the extrapolation
+    # leaves less than 1e-7 m of it
+    assert ref["observed_order"]["X"] == pytest.approx(1.0, abs=0.05)
+    assert ref["error_estimate"]["X"] < 1e-7
+    assert written["error_budget"]["signals"]["X"]["mujoco_step_error_at_h"] > 100 * ref["error_estimate"]["X"]
+    assert written["verdict"] == verdict.PASS and written["passed"] is True
+    assert written["verdict_reasons"] == []
+    dom = written["domain"]
+    assert dom["source"] == "mujoco" and dom["lift_off"] == [] and dom["normal_force_min"] > 19.0
+    assert 0 < dom["friction_ratio_max"] < 0.01
+    assert written["max_slip_speed"] == written["error_budget"]["contact"]["max_slip_speed"][-1]
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODELS)
-@pytest.mark.parametrize("name", ["straight", "free", "rocking"])
-def test_each_scenario_runs(fmu3_of, tmp_path, model, name):
+@pytest.mark.parametrize("name", ["free", "rocking"])
+def test_each_scenario_passes(fmu3_of, tmp_path, model, name):
     result = crosscheck.crosscheck(fmu3_of[model], scenarios.SCENARIOS[name], tmp_path, progress=False)
-    assert result["passed"] is True, result["max_abs_error"]
+    assert result["verdict"] == verdict.PASS, (result["max_abs_error"], result["verdict_reasons"])
     assert (tmp_path / "report.md").exists()
 
 
-def test_the_yoke_pitch_spring_and_damper_act_in_mujoco_too(fmu3_of):
+@pytest.mark.slow
+def test_the_yoke_pitch_spring_and_damper_act_in_mujoco_too(fmu3_of, tmp_path):
     """k_alpha and d_alpha on both sides: the check passes; on the MuJoCo side only it fails."""
     spring = {"k_alpha": 2.0, "d_alpha": 0.05}
-    for params, overrides, passes in ((spring, {}, True), ({}, spring, False)):
-        fmu, mj, _ = run_engines(fmu3_of["free_yoke"], scenarios.TURNING, params, progress=False,
-                                 mujoco_overrides=overrides)
-        m = metrics.measure(fmu, mj, "free_yoke")
-        assert m["passed"] is passes, (params, overrides, m["max_abs_error"])
-        if not passes:
-            assert m["max_abs_error"]["alpha"] > 10 * math.radians(0.5)
+    for params, overrides, expected in ((spring, {}, verdict.PASS), ({}, spring, verdict.FAIL)):
+        result = crosscheck.crosscheck(fmu3_of["free_yoke"], scenarios.TURNING, tmp_path, params,
+                                       progress=False, mujoco_overrides=overrides)
+        assert result["verdict"] == expected, (params, overrides, result["max_abs_error"])
+        if expected == verdict.FAIL:
+            assert result["max_abs_error"]["alpha"] > 10 * math.radians(0.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", [key.replace("_", "-") for key in MODELS])
-def test_a_wrong_parameter_on_one_side_fails_the_check(fmu3_of, tmp_path, model):
+def test_a_pendulum_one_percent_heavier_in_mujoco_fails_the_check(fmu3_of, tmp_path, model):
+    """MuJoCo's robot 1 % off the FMU's: a failure, on an accurate reference, before any lift-off."""
     code = cli.main(["crosscheck", "--model", model, "--scenario", "turning",
                      "--fmu", str(fmu3_of[model.replace("-", "_")]), "--out", str(tmp_path),
-                     "--mujoco-set", "m_P=1.1"])
-    assert code == 1
+                     "--mujoco-set", "m_P=1.01"])
     written = json.loads((tmp_path / "metrics.json").read_text())
-    assert written["passed"] is False
-    assert written["mujoco_overrides"] == {"m_P": 1.1}
+    assert code == EXIT_STATUS["fail"] == 1, written["verdict_reasons"]
+    assert written["verdict"] == verdict.FAIL and written["passed"] is False
+    assert written["mujoco_overrides"] == {"m_P": 1.01}
+    failing = [s for s, ok in written["checks"].items() if not ok]
+    assert failing and all(written["reference"]["trusted"][s] for s in failing)
+    assert "**Verdict: FAIL**" in (tmp_path / "report.md").read_text()
+
+
+# Two broken references, measured (docs/crosscheck.md): MuJoCo's default contact (pyramidal
+# cone, friction 1, solref 0.02, implicitfast), whose ladder does not converge (heading
+# 180, 58, 78, 52, 45 deg off from 1 ms to 1/16 ms), and the cross-check's contact made soft
+# (solref 0.02), whose ladder converges at first order to a robot that slides 1.4 cm over
+# the run and turns 42.6 deg less: an error that does not shrink with the step.
+BROKEN = {"does not converge": (ContactSettings.mujoco_default(timestep=1e-3), ladder.FINEST_DIVISOR),
+          "slides": (dataclasses.replace(mujoco_engine.CROSSCHECK_CONTACT["paper"], solref=(0.02, 1.0)), 4)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", sorted(BROKEN))
+def test_a_broken_reference_is_inconclusive(fmu3_of, tmp_path, case):
+    """Not a pass, not a fail: inconclusive, exit status 3. A ladder that does not converge
+    refines to its finest step; one that converges to a sliding robot stops at h/4 (a finer
+    step does not remove a slip that does not shrink with it)."""
+    contact, finest = BROKEN[case]
+    result = crosscheck.crosscheck(fmu3_of["paper"], scenarios.TURNING, tmp_path, contact=contact, progress=False)
+    assert result["verdict"] == verdict.INCONCLUSIVE and result["passed"] is False, result["verdict_reasons"]
+    assert result["reference"]["timesteps"][-1] == contact.timestep / finest
+    assert not any(result["reference"]["trusted"].values())
+    assert result["reference"]["compliance_slip"] > ladder.REFERENCE_FRACTION * 0.01
+    if case == "does not converge":
+        assert any("remaining error" in r for r in result["verdict_reasons"])
+    assert EXIT_STATUS[result["verdict"]] == 3
 
 
 def test_the_fmu_must_hold_the_model(fmu3_of, tmp_path):
@@ -153,7 +237,7 @@ def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(studies, mod
     assert study[coarsest]["contact"] == dataclasses.asdict(mujoco_engine.CROSSCHECK_CONTACT[model])
 
 
-def test_the_recording_agrees_with_the_summary_and_metrics(turning):
+def test_the_recording_agrees_with_the_summary_and_metrics(straight):
     """The slip maximum in the recording (per-interval maximum over every MuJoCo step),
     the summary and metrics.json are one number; the figures are images in the
     recording and its summary links to no file; the MuJoCo robot is drawn beside the FMU's."""
@@ -161,7 +245,7 @@ def test_the_recording_agrees_with_the_summary_and_metrics(turning):
     import numpy as np
     from rrd_reading import Recording
     from spherical_robot.crosscheck import SEPARATION_RADII
-    model, out, _ = turning
+    model, out, _ = straight
     written = json.loads((out / "metrics.json").read_text())
     rec = Recording(out / "crosscheck.rrd")
     _, interval_max = rec.column("/mujoco/slip_speed/interval_max", "Scalars:scalars")
@@ -173,8 +257,9 @@ def test_the_recording_agrees_with_the_summary_and_metrics(turning):
     assert f"max {written['max_slip_speed']:.3e} m/s" in (out / "report.md").read_text()
     assert not re.search(r"!\[[^\]]*\]\((?![a-z]+:)", text)           # no relative image link
     assert "![eight_panels](eight_panels.png)" in (out / "report.md").read_text()
-    for name in ("eight_panels", "discrepancy"):
+    for name in ("eight_panels", "discrepancy", "convergence"):
         assert rec.static[f"/figures/{name}"]["EncodedImage:media_type"] == ["image/png"]
+    assert "## Error budget" in text
     R_s = written["parameters"]["R_s"]
     np.testing.assert_allclose(rec.static["/world/mujoco"]["Transform3D:translation"],
                                [[0, 0, SEPARATION_RADII * R_s]])
@@ -184,23 +269,25 @@ def test_the_recording_agrees_with_the_summary_and_metrics(turning):
         assert upper[0] == pytest.approx(tol * (180 / math.pi if s in ("phi", "theta", "alpha") else 1))
 
 
-def test_the_report_reads_well(turning):
-    model, out, _ = turning
+def test_the_report_reads_well(straight):
+    model, out, _ = straight
     report = (out / "report.md").read_text()
     assert "RODASP" in report and "RODAS " not in report
     assert "{'timestep'" not in report and "integrator discrete, step " in report
     step = mujoco_engine.CROSSCHECK_CONTACT[model].timestep * 1e3
     assert f"step {step:g} ms" in report
+    assert f"steps {step:g} ms, {step / 2:g} ms, {step / 4:g} ms" in report
 
 
+@pytest.mark.slow
 def test_the_study_row_of_the_crosscheck_setting_is_the_crosscheck(turning, fmu3_of):
     """The contact study's row of the cross-check's setting runs exactly what the
-    cross-check runs: the same numbers, to the last bit."""
+    cross-check's first level runs: the same numbers, to the last bit."""
     model, _, result = turning
     label = contact_study.crosscheck_case(model)
     (row,) = contact_study.run(fmu3_of[model], settings={label: mujoco_engine.CROSSCHECK_CONTACT[model]})
-    assert row["max_abs_error"] == result["max_abs_error"]
-    assert row["max_slip_speed"] == result["max_slip_speed"]
+    assert row["max_abs_error"] == {s: d[0] for s, d in result["reference"]["discrepancy_per_level"].items()}
+    assert row["max_slip_speed"] == result["error_budget"]["contact"]["max_slip_speed"][0]
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -8,6 +8,30 @@ from pathlib import Path
 
 from .common import fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets, scenario_and_parameters
 
+# The exit status of each verdict (crosscheck.verdict.VERDICTS): 2 is the CLI's own, bad input.
+# A report of several runs exits with its worst verdict's (verdict.worst: fail, inconclusive,
+# outside_domain, pass).
+EXIT_STATUS = {"pass": 0, "fail": 1, "inconclusive": 3, "outside_domain": 4}
+WHY = {"fail": "a discrepancy exceeds its tolerance",
+       "inconclusive": "MuJoCo's reference is not accurate enough to decide (see report.md)",
+       "outside_domain": "the run leaves the FMU's domain: the ball lifts off the floor"}
+
+
+def _status_text() -> str:
+    return ("Exit status: " + ", ".join(f"{code} {v}" for v, code in EXIT_STATUS.items())
+            + ", 2 bad input (docs/crosscheck.md, the verdicts).")
+
+
+def _workers(text: str) -> int:
+    import argparse
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number of processes >= 1")
+    return n
+
 
 def cmd_crosscheck(args) -> int:
     from .. import crosscheck
@@ -16,13 +40,14 @@ def cmd_crosscheck(args) -> int:
     scenario, params = scenario_and_parameters(args.scenario, args.set, model)
     fmu = fmu_or_build(args, out, model=model)
     mujoco_only = parse_sets(args.mujoco_set, model)
-    result = crosscheck.crosscheck(fmu, scenario, out, params, mujoco_overrides=mujoco_only)
+    result = crosscheck.crosscheck(fmu, scenario, out, params, mujoco_overrides=mujoco_only,
+                                   workers=args.workers)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, figures and {out / 'crosscheck.rrd'}")
-    if result["passed"] is False:
-        print("cross-check FAILED: a discrepancy exceeds its tolerance", file=sys.stderr)
-        return 1
-    return 0
+    v = result["verdict"]
+    if v != "pass":
+        print(f"cross-check {v.upper().replace('_', ' ')}: {WHY[v]}", file=sys.stderr)
+    return EXIT_STATUS[v]
 
 
 def cmd_report(args) -> int:
@@ -35,15 +60,15 @@ def cmd_report(args) -> int:
     scenarios = [SCENARIOS[name] for name in dict.fromkeys(args.scenario or SCENARIOS)]   # each once
     # every chosen model must have the parameter (a MuJoCo-only one of one model is refused)
     mujoco_only = [parse_sets(args.mujoco_set, m) for m in models][0]
-    result = overview.report(fmus, out, models, scenarios, mujoco_overrides=mujoco_only)
+    result = overview.report(fmus, out, models, scenarios, mujoco_overrides=mujoco_only, workers=args.workers)
     print(result["table"])
     paths = result["paths"]
     print(f"wrote {paths['index']}, {paths['page']}, {paths['recording']} and a folder per run under {out}")
     if not result["passed"]:
-        failed = [f"{r['scenario']} ({model_option(r['model'])})" for r in result["runs"] if not r["passed"]]
-        print(f"report: FAILED: {', '.join(failed)}", file=sys.stderr)
-        return 1
-    return 0
+        named = [f"{r['scenario']} ({model_option(r['model'])}): {r['verdict']}" for r in result["runs"]
+                 if r["verdict"] != "pass"]
+        print(f"report: {result['verdict'].upper().replace('_', ' ')}: {', '.join(named)}", file=sys.stderr)
+    return EXIT_STATUS[result["verdict"]]
 
 
 def cmd_contact_study(args) -> int:
@@ -72,7 +97,8 @@ def cmd_view(args) -> int:
 
 def add_parsers(sub) -> None:
     from ..model.scenarios import SCENARIOS
-    p = sub.add_parser("crosscheck", help="run a scenario through the FMU and MuJoCo; report the discrepancies")
+    p = sub.add_parser("crosscheck", help="run a scenario through the FMU and MuJoCo; report the discrepancies",
+                       epilog=_status_text())
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
     p.add_argument("--out", default="out/crosscheck")
     p.add_argument("--model", choices=model_options(),
@@ -84,11 +110,15 @@ def add_parsers(sub) -> None:
                    help="parameter or start value, applied to both engines")
     p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
                    help="parameter given to MuJoCo only: shows how the check reacts to a wrong model")
+    p.add_argument("--workers", type=_workers, default=1, metavar="N",
+                   help="processes for MuJoCo's ladder of steps (default 1: one run after the other)")
     p.set_defaults(func=cmd_crosscheck)
 
     p = sub.add_parser("report", help="every scenario of the cross-check for the chosen models: one verdict "
                                       "table (OUT/index.md, OUT/index.html) and one recording (OUT/validation.rrd); "
-                                      "exit status 1 if any run fails")
+                                      "exit status that of its worst verdict",
+                       epilog=_status_text() + " A report exits with its worst run's: fail, inconclusive, "
+                                               "outside_domain, pass.")
     p.add_argument("--out", default="out/report", help="the report's folder (default out/report)")
     p.add_argument("--model", choices=[*model_options(), "all"], default="all",
                    help="the models to check, each against its MuJoCo model (default: all)")
@@ -98,6 +128,8 @@ def add_parsers(sub) -> None:
                                      "(default: build them under OUT/fmus)")
     p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
                    help="parameter given to MuJoCo only, in every run: shows how the report reacts to a wrong model")
+    p.add_argument("--workers", type=_workers, default=1, metavar="N",
+                   help="processes for each run's ladder of MuJoCo steps (default 1)")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("contact-study", help="MuJoCo contact settings vs discrepancy to the FMU (turning)")

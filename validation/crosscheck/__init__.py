@@ -1,60 +1,114 @@
 """The MuJoCo cross-check: a scenario through the FMU and through MuJoCo on the
-same parameters and inputs (`run`), the discrepancies and the verdict
-(`metrics`), the summary (`report`), the figures (`figures`) and a Rerun
-recording (`rerun_log`), all written by crosscheck(); and the study that chose
-MuJoCo's contact settings (`contact_study`)."""
+same parameters and inputs (`run`), MuJoCo at a ladder of steps and extrapolated to a
+zero step, with the error that remains (`ladder`), the discrepancies (`metrics`), the
+error budget (`budget`), the verdict and the domain (`verdict`), the summary (`report`),
+the figures (`figures`) and a Rerun recording (`rerun_log`), all written by
+crosscheck(); and the study that chose MuJoCo's contact settings (`contact_study`)."""
 from __future__ import annotations
 
 import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
+
 from ..engines import fmu as fmu_engine
 from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, MODEL_FILES, ContactSettings
 from ..model.scenarios import Scenario
-from . import figures, metrics, report, rerun_log
-from .run import FMU_RTOL, run_engines
+from ..model.trajectory import Trajectory
+from . import budget, figures, ladder, metrics, report, rerun_log, verdict
+from .run import FMU_RTOL, SAMPLE_DT, ProgressBar, run_fmu
 
 # how far the recording draws the MuJoCo robot from the FMU's, in hull radii (along world Z)
 SEPARATION_RADII = 3.0
+# the FMU's rtol and the finer one its own solver error is measured against
+FMU_RTOLS = (FMU_RTOL, FMU_RTOL / ladder.FMU_RTOL_FACTOR)
+
+
+def head(run: Trajectory, n: int) -> Trajectory:
+    """The first n samples of a run."""
+    return Trajectory(run.time[:n], {k: v[:n] for k, v in run.signals.items()}, run.info)
+
+
+def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str,
+           rtols=FMU_RTOLS) -> dict:
+    """The FMU (at rtols[0]; fmu_fine at rtols[1]) against the ladder's reference: the
+    metrics (metrics.measure's, with the error arrays), `reference`, `domain`,
+    `error_budget`, `verdict`, `verdict_reasons`, and `passed` (True for a pass only)."""
+    est = lad.estimate
+    m = metrics.measure(fmu, est.reference, model)
+    dom = verdict.domain(fmu, lad.levels[-1], est.steps[-1])
+    trusted = {s: est.signal_trusted(s) for s, e in est.signals.items() if e.tolerance is not None}
+    # MuJoCo's lift-off is believed where its contact is: not where it slides whatever the
+    # step (a soft contact bounces off the floor at every servo kick); the FMU's always
+    lift_off = verdict.domain_left(dom, believe_mujoco=not est.compliance_reasons)
+    before = None
+    if lift_off:
+        # the samples up to the first lift-off: a run that fails there fails in the domain
+        n = int(np.searchsorted(fmu.time, lift_off[0][0], side="right"))
+        if n >= 2:
+            pre = ladder.estimate([head(r, n) for r in lad.levels], est.steps, model)
+            m_pre = metrics.measure(head(fmu, n), pre.reference, model)
+            before = (m_pre["checks"], {s: pre.signal_trusted(s) for s, e in pre.signals.items()
+                                        if e.tolerance is not None})
+    v = verdict.decide(m["checks"], trusted, bool(lift_off), before)
+    reasons = verdict.reasons(v, m, est, lift_off)
+    reference = est.summary()
+    reference["discrepancy_per_level"] = {
+        s: [float(np.max(np.abs(ladder.difference(r[s], fmu[s], s)))) for r in lad.levels]
+        for s in est.signals}
+    reference["mujoco_wall_s"] = list(lad.walls)
+    m.update(reference=reference, domain=dom, verdict=v, verdict_reasons=reasons, passed=v == verdict.PASS,
+             error_budget=budget.error_budget(lad, m, fmu, fmu_fine, rtols, dom))
+    return m
 
 
 def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
                contact: ContactSettings | None = None,
-               progress=True, mujoco_overrides: dict | None = None) -> dict:
+               progress=True, mujoco_overrides: dict | None = None, workers: int = 1) -> dict:
     """Run, judge and report into out_dir: report.md, metrics.json, the figures
     and crosscheck.rrd; returns the metrics (without the error arrays).
     The arguments are check()'s."""
-    return check(fmu_path, scenario, out_dir, params, contact, progress, mujoco_overrides)[0]
+    return check(fmu_path, scenario, out_dir, params, contact, progress, mujoco_overrides, workers)[0]
 
 
 def check(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
           contact: ContactSettings | None = None,
-          progress=True, mujoco_overrides: dict | None = None) -> tuple[dict, rerun_log.RunRecording]:
+          progress=True, mujoco_overrides: dict | None = None,
+          workers: int = 1) -> tuple[dict, rerun_log.RunRecording]:
     """crosscheck(), which returns the metrics; this returns them and the run as
     the recording shows it too (the validation report logs it again, with every
     other run, into its own recording).
 
     The FMU's model picks MuJoCo's: the paper's model runs against the
     equivalent MJCF, the free-yoke model against the free-yoke MJCF; contact:
-    default the cross-check's setting for that model (CROSSCHECK_CONTACT).
+    default the cross-check's setting for that model (CROSSCHECK_CONTACT), whose
+    step h is the ladder's first (crosscheck.ladder: h, h/2, h/4 and finer while needed).
 
     mujoco_overrides: parameters given to MuJoCo only, to see that (and how much)
     the check fails when the two sides do not describe the same robot.
-    progress: True (a bar on stderr), False or a function of MuJoCo's fraction done."""
+    progress: True (a bar on stderr), False or a function of MuJoCo's fraction done.
+    workers: processes for the ladder's first levels (1: in this process, one after
+    the other; what a campaign's worker wants)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
     model = fmu_engine.model_of(fmu_path)
     contact = contact or CROSSCHECK_CONTACT[model]
-    fmu, mj, walls = run_engines(fmu_path, scenario, params, contact=contact,
-                                 progress=progress, mujoco_overrides=mujoco_overrides)
-    m = metrics.measure(fmu, mj, model)
+    (fmu, fmu_fine), fmu_walls = run_fmu(fmu_path, scenario, params, FMU_RTOLS)
+    bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress is True else (progress or None)
+    lad = ladder.run(scenario, {**params, **(mujoco_overrides or {})}, model, contact, SAMPLE_DT,
+                     workers=workers, progress=bar)
+    walls = {"fmu_wall_s": fmu_walls[0], "fmu_fine_wall_s": fmu_walls[1],
+             "mujoco_wall_s": float(sum(lad.walls))}
+    m = assess(fmu, fmu_fine, lad, model)
+    mj = lad.estimate.reference
     p = {**scenario.with_parameters(params, model=model), "rtol": FMU_RTOL}
-    pictures = [out / "eight_panels.png", out / "discrepancy.png"]
-    figures.eight_panels({"FMU": fmu, f"MuJoCo ({MJCF_NAMES[model]})": mj}, pictures[0],
+    pictures = [out / "eight_panels.png", out / "discrepancy.png", out / "convergence.png"]
+    figures.eight_panels({"FMU": fmu, f"MuJoCo ({MJCF_NAMES[model]}, extrapolated)": mj}, pictures[0],
                          title=f"{scenario.name}: FMU and MuJoCo")
     figures.discrepancy(m, mj, pictures[1])
+    figures.convergence(m, pictures[2], title=f"{scenario.name}: MuJoCo's step error")
     summary = report.markdown(scenario, model, p, contact, m, walls, pictures, mujoco_overrides, mj)
     (out / "report.md").write_text(summary)
     result = {k: v for k, v in m.items() if k != "errors"}

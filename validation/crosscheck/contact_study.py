@@ -1,11 +1,12 @@
 """The contact study: the turning manoeuvre at MuJoCo contact settings from
 MuJoCo's defaults to stiff contact and small steps, each setting's discrepancy
-to the FMU, and the coarsest setting that meets the bar, which is the one the
-cross-check runs (engines.mujoco.CROSSCHECK_CONTACT). Each model has its own
+to the FMU, and the coarsest setting that meets the bar (BASE_STEP_BAR), which is
+the one the cross-check's ladder starts from (engines.mujoco.CROSSCHECK_CONTACT). Each model has its own
 study: the FMU decides which (the free-yoke FMU against the free-yoke MJCF)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from ..model import scenarios
 from ..engines import fmu as fmu_engine
@@ -56,9 +57,18 @@ def file_name(model: str = "paper") -> str:
     return "contact_study.md" if model == "paper" else f"contact_study_{model}.md"
 
 
+# The bar a single run must meet to be the cross-check's setting: the step h its ladder
+# starts from (crosscheck.ladder), not a tolerance (the verdict is the ladder's, against
+# metrics.MODEL_TOLERANCES). It is the bar the cross-check judged single runs by before
+# the ladder; the steps it picks (1 ms, 0.5 ms) are in the ladder's asymptotic range
+# (observed orders 0.97-1.6 from h, docs/crosscheck.md) and the cheapest that are.
+_BASE = {"phi": math.radians(1.0), "theta": math.radians(0.3), "X": 0.02, "Z": 0.02}
+BASE_STEP_BAR = {"paper": _BASE, "free_yoke": {**_BASE, "alpha": math.radians(0.5)}}
+
+
 def judged_signals(model: str) -> list[str]:
-    """The signals with a tolerance, in the order the tables show them."""
-    return [s for s in metrics.MODEL_SIGNALS[model] if s in metrics.MODEL_TOLERANCES[model]]
+    """The signals with a bar, in the order the tables show them."""
+    return [s for s in metrics.MODEL_SIGNALS[model] if s in BASE_STEP_BAR[model]]
 
 
 def run(fmu_path, params: dict | None = None, settings: dict | None = None, progress=False) -> list[dict]:
@@ -69,7 +79,7 @@ def run(fmu_path, params: dict | None = None, settings: dict | None = None, prog
     for label, contact in (cases(model) if settings is None else settings).items():
         fmu, mj, walls = run_engines(fmu_path, scenarios.TURNING, dict(params or {}),
                                      contact=contact, progress=progress)
-        m = metrics.measure(fmu, mj, model)
+        m = metrics.measure(fmu, mj, model, tolerances=BASE_STEP_BAR[model])
         rows.append({"label": label, "model": model, "contact": dataclasses.asdict(contact),
                      "max_abs_error": m["max_abs_error"], "max_slip_speed": m["max_slip_speed"],
                      "rms_slip_speed": m["rms_slip_speed"], "passed": m["passed"],
@@ -102,7 +112,7 @@ def table(rows: list[dict]) -> str:
 def document(rows: list[dict]) -> str:
     """The study in Markdown, as docs/ holds it (file_name(model))."""
     model = rows[0]["model"]
-    tolerances = metrics.MODEL_TOLERANCES[model]
+    tolerances = BASE_STEP_BAR[model]
     bar = ", ".join(f"{metrics.display(tolerances[s], s, 'g')} {s}" for s in judged_signals(model))
     return (f"# MuJoCo contact convergence study (turning manoeuvre, {MJCF_NAMES[model]} model)\n\n"
             f"Discrepancy MuJoCo - FMU over the {scenarios.TURNING.t_end:g} s, bar: {bar}.\n\n"

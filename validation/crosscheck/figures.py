@@ -110,3 +110,50 @@ def discrepancy(m: dict, mj, path) -> None:
     for ax in axes.flat[:len(signals) + 1]:
         ax.set_xlabel("t [s]")
     _save(fig, path)
+
+
+def convergence(m: dict, path, title: str = "") -> None:
+    """MuJoCo's step error, one panel per judged signal, log axes against the step: the
+    discrepancy of each level to the FMU, the difference between successive levels (at
+    the coarser one's step) with its fitted slope (the observed order), and as lines the
+    discrepancy of the extrapolated reference, its error estimate, the tolerance and the
+    fraction of it the reference's error is held to. m: the cross-check's metrics."""
+    from .ladder import REFERENCE_FRACTION, fitted_order
+    ref = m["reference"]
+    signals = [s for s in m["tolerances"] if s in ref["level_differences"]]
+    steps_ms = np.array(ref["timesteps"]) * 1e3
+    cols = 2
+    rows = (len(signals) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(11, 3.4 * rows), constrained_layout=True, squeeze=False)
+    for ax, s in zip(axes.flat, signals):
+        unit, scale, _ = metrics.DISPLAY[metrics.UNITS[s]]
+
+        def positive(x, y):
+            x, y = np.asarray(x, float), np.asarray(y, float) * scale
+            keep = y > 0
+            return x[keep], y[keep]
+        ax.loglog(*positive(steps_ms, ref["discrepancy_per_level"][s]), "o-", label="MuJoCo(h) - FMU")
+        diffs = ref["level_differences"][s]
+        x, y = positive(steps_ms[:len(diffs)], diffs)
+        ax.loglog(x, y, "s", label="MuJoCo(h) - MuJoCo(h/2)")
+        p = fitted_order(ref["timesteps"][:len(diffs)], diffs)
+        if p is not None and len(x) >= 2:
+            c = np.exp(np.mean(np.log(y) - p * np.log(x)))
+            xs = np.array([x.min(), x.max()])
+            ax.loglog(xs, c * xs ** p, "--", color="C1", lw=0.8, label=f"fitted slope {p:.2f}")
+        for value, style, label in ((m["max_abs_error"][s], dict(color="C2"), "extrapolated - FMU"),
+                                    (ref["error_estimate"][s], dict(color="C2", ls=":"), "reference error estimate"),
+                                    (m["tolerances"][s], dict(color="r", ls="--", lw=0.8), "tolerance"),
+                                    (REFERENCE_FRACTION * m["tolerances"][s], dict(color="r", ls=":", lw=0.8),
+                                     f"{REFERENCE_FRACTION:g} x tolerance")):
+            if value and value > 0:
+                ax.axhline(value * scale, label=label, **style)
+        order = ref["observed_order"][s]
+        ax.set_title(f"{s}: observed order {'n/a' if order is None else f'{order:.2f}'}")
+        ax.set_xlabel("MuJoCo step [ms]")
+        ax.set_ylabel(f"max abs [{unit}]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes.flat[len(signals):]:
+        ax.axis("off")
+    _save(fig, path, title)

@@ -14,11 +14,13 @@ SIGNALS = ("phi", "theta", "psi_dot", "beta", "X", "Z")
 YOKE_PITCH = "alpha"
 MODEL_SIGNALS = {"paper": SIGNALS, "free_yoke": ("phi", "theta", YOKE_PITCH, "psi_dot", "beta", "X", "Z")}
 UNITS = {s: variables.FREE_YOKE.by_name[s].unit for s in MODEL_SIGNALS["free_yoke"]}
-# The bar (the issue's, for the default robot's turning manoeuvre; the other
-# scenarios are held to the same bar), the paper's model's and the free-yoke
-# model's, which adds the yoke pitch. Signals without an entry are reported, not judged.
-TOLERANCES = {"phi": math.radians(1.0), "theta": math.radians(0.3), "X": 0.02, "Z": 0.02}
-MODEL_TOLERANCES = {"paper": TOLERANCES, "free_yoke": {**TOLERANCES, "alpha": math.radians(0.5)}}
+# The tolerances (issue 19): 0.1 deg of heading, wobble and yoke pitch, 1 cm of position,
+# both models, every scenario, judged against MuJoCo extrapolated to a zero step
+# (crosscheck.ladder; the reference's own error is held to a fraction of these). The
+# paper's model's and the free-yoke model's, which adds the yoke pitch. Signals without
+# an entry are reported, not judged.
+TOLERANCES = {"phi": math.radians(0.1), "theta": math.radians(0.1), "X": 0.01, "Z": 0.01}
+MODEL_TOLERANCES = {"paper": TOLERANCES, "free_yoke": {**TOLERANCES, "alpha": math.radians(0.1)}}
 # How the report and the figures show a discrepancy in each SI unit: (unit, factor, format)
 DISPLAY = {"rad": ("deg", 180.0 / math.pi, ".4f"), "rad/s": ("rad/s", 1.0, ".3e"), "m": ("cm", 100.0, ".3f")}
 
@@ -35,10 +37,12 @@ def angle_difference(a, b):
     return (a - b + np.pi) % (2 * np.pi) - np.pi
 
 
-def measure(fmu: Trajectory, mj: Trajectory, model: str = "paper") -> dict:
+def measure(fmu: Trajectory, mj: Trajectory, model: str = "paper", tolerances: dict | None = None) -> dict:
     """Errors of the model's signals, their maxima and RMS, MuJoCo's slip, both
-    engines' energy balance, the checks against the model's tolerances and the
-    verdict. model: the FMU's (interface key)."""
+    engines' energy balance, the checks against the model's tolerances (or those
+    given) and whether every check holds (`passed`: of these discrepancies alone; the
+    cross-check's verdict weighs the reference's error too, crosscheck.verdict).
+    model: the FMU's (interface key). mj: a MuJoCo run, or the ladder's reference."""
     errors = {s: angle_difference(mj[s], fmu[s]) if UNITS[s] == "rad" else mj[s] - fmu[s]
               for s in MODEL_SIGNALS[model]}
     max_abs = {s: float(np.max(np.abs(e))) for s, e in errors.items()}
@@ -48,7 +52,7 @@ def measure(fmu: Trajectory, mj: Trajectory, model: str = "paper") -> dict:
     power = mj["T_s_applied"] * mj["psi_dot"] + mj["T_p_applied"] * mj["beta_dot"]
     work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(mj.time))])
     balance = mj["energy"] - mj["energy"][0] - work
-    tolerances = MODEL_TOLERANCES[model]
+    tolerances = MODEL_TOLERANCES[model] if tolerances is None else tolerances
     checks = {s: max_abs[s] <= tol for s, tol in tolerances.items()}
     return {
         "errors": errors,

@@ -13,12 +13,12 @@ from ..codegen.variables import name_of as model_folder
 from ..codegen import variables
 from ..engines.mujoco import mujoco
 from ..model.scenarios import SCENARIOS, Scenario
-from . import check, metrics, rerun_log
+from . import check, metrics, rerun_log, verdict
 from ..report import document as html
 from .run import ProgressBar
 
 INDEX, PAGE, RECORDING = "index.md", "index.html", "validation.rrd"
-FIGURES = ("eight_panels.png", "discrepancy.png")     # what check() draws into each run's folder
+FIGURES = ("eight_panels.png", "discrepancy.png", "convergence.png")     # what check() draws into each run's folder
 RUN_FILES = ("report.md", "metrics.json", "crosscheck.rrd")
 
 
@@ -46,55 +46,80 @@ def judged_signals(entries) -> list[str]:
 
 
 def cell(result: dict, signal: str) -> str:
-    """A discrepancy against its tolerance: "0.1646 deg <= 1.0000 deg", bold and FAIL when over it."""
+    """A discrepancy against its tolerance and the reference's error: "0.0646 deg <= 0.1000 deg
+    (ref 0.0028 deg)", bold and FAIL when over it, the reference's error marked untrusted
+    where it is too large to decide."""
     if signal not in result["tolerances"]:
         return "n/a"
     error, tol = result["max_abs_error"][signal], result["tolerances"][signal]
+    ref = result["reference"]
+    u = ref["error_estimate"][signal]
+    ref_txt = f" (ref {'n/a' if u is None else metrics.display(u, signal)}" + (
+        "" if ref["trusted"][signal] else " untrusted") + ")"
     if result["checks"][signal]:
-        return f"{metrics.display(error, signal)} <= {metrics.display(tol, signal)}"
-    return f"**{metrics.display(error, signal)} > {metrics.display(tol, signal)} FAIL**"
+        return f"{metrics.display(error, signal)} <= {metrics.display(tol, signal)}{ref_txt}"
+    return f"**{metrics.display(error, signal)} > {metrics.display(tol, signal)} FAIL**{ref_txt}"
 
 
 def table(entries, anchors: bool = True) -> list[str]:
     """The verdict table; anchors: each scenario links to its run's section."""
     signals = judged_signals(entries)
     # the verdict first: a wide table scrolls (in the viewer too)
-    lines = ["| scenario | model | verdict | " + " | ".join(f"{s} (max abs, tolerance)" for s in signals)
-             + " | MuJoCo slip speed max [m/s] | energy balance drift MuJoCo / FMU [J] |",
-             "|" + "---|" * (len(signals) + 5)]
+    lines = ["| scenario | model | verdict | " + " | ".join(f"{s} (max abs, tolerance, reference error)" for s in signals)
+             + " | MuJoCo steps [ms] | lift-off [s] | MuJoCo slip speed max [m/s] "
+               "| energy balance drift MuJoCo / FMU [J] |",
+             "|" + "---|" * (len(signals) + 7)]
     for e in entries:
         r = e.result
         name = f"[{e.scenario.name}](#{html.slug(e.heading)})" if anchors else e.scenario.name
-        lines.append(f"| {name} | {model_folder(e.model)} | {'PASS' if r['passed'] else '**FAIL**'} | "
+        steps = ", ".join(f"{h * 1e3:g}" for h in r["reference"]["timesteps"])
+        lift = ", ".join(f"{a:g}-{b:g}" for a, b in r["domain"]["lift_off"]) or "none"
+        lines.append(f"| {name} | {model_folder(e.model)} | {verdict.LABELS[r['verdict']]} | "
                      + " | ".join(cell(r, s) for s in signals)
-                     + f" | {r['max_slip_speed']:.3e} | {r['mujoco_energy_drift']:.3e} / {r['fmu_energy_drift']:.3e} |")
+                     + f" | {steps} | {lift} | {r['max_slip_speed']:.3e} | "
+                       f"{r['mujoco_energy_drift']:.3e} / {r['fmu_energy_drift']:.3e} |")
     return lines
+
+
+def counts(entries) -> str:
+    """"4 runs: 2 pass, 1 fail (...), 1 inconclusive (...)": every verdict that occurs."""
+    parts = []
+    for v in verdict.VERDICTS:
+        named = [e.heading for e in entries if e.result["verdict"] == v]
+        if named:
+            parts.append(f"{len(named)} {v.replace('_', ' ')}"
+                         + ("" if v == verdict.PASS else f" ({', '.join(named)})"))
+    return f"{len(entries)} runs: " + ", ".join(parts)
 
 
 def markdown(entries, viewer: bool = False) -> str:
     """The report's page. viewer: the text the recording opens on, where each run is a
     tab and a link to a file beside the report would not resolve (no links, no images)."""
-    failed = [e for e in entries if not e.result["passed"]]
     lines = ["# Validation: the FMUs against MuJoCo", "",
-             f"{len(entries)} runs, {len(entries) - len(failed)} pass, {len(failed)} fail"
-             + (f" ({', '.join(e.heading for e in failed)})" if failed else "")
+             counts(entries)
              + f". spherical-robot {__version__}, MuJoCo {mujoco.__version__}; each run as "
              "`spherical-robot crosscheck --model MODEL --scenario SCENARIO` runs it.", "",
              "## Verdicts", "",
              *table(entries, anchors=not viewer), "",
-             "Each discrepancy is the largest |MuJoCo - FMU| over the run against its tolerance "
-             "(a run passes when every one is within); the slip is MuJoCo's, the maximum over every "
-             "MuJoCo step; the energy balance drift is max |E - E0 - actuator work| of each engine "
-             "(MuJoCo's work integrated from the 10 ms samples: with torques acting, an upper bound).", ""]
+             "Each discrepancy is the largest |MuJoCo - FMU| over the run against its tolerance, MuJoCo "
+             "extrapolated to a zero step from its ladder of steps; the reference error is what the "
+             "extrapolation leaves (a run passes when every discrepancy is within its tolerance and every "
+             "reference error within a quarter of it; an untrusted reference at the finest step makes the "
+             "run inconclusive, a failure or an inconclusive run where the ball lifts off is outside the "
+             "domain). The slip is MuJoCo's, the maximum over every step of its finest level; the energy "
+             "balance drift is max |E - E0 - actuator work| of each engine (MuJoCo's work integrated from "
+             "the 10 ms samples: with torques acting, an upper bound).", ""]
     if viewer:
         lines += ["Each run is a tab beside this one (named model / scenario): its 3D view, signals, "
                   "discrepancies, summary and figures.", ""]
         return "\n".join(lines)
     for e in entries:
         r = e.result
+        why = [f"- {x}" for x in r["verdict_reasons"]]
         lines += [f"## {e.heading}", "",
-                  f"{e.scenario.description}. **Verdict: {'PASS' if r['passed'] else 'FAIL'}** "
+                  f"{e.scenario.description}. **Verdict: {verdict.LABELS[r['verdict']].strip('*')}** "
                   f"({variables.model(e.model).identifier} FMU against the MuJoCo model `{r['mujoco_model']}`).", "",
+                  *(why + [""] if why else []),
                   "Files: " + ", ".join(f"[{name}]({e.folder}/{name})" for name in RUN_FILES)
                   + f" (the recording: `spherical-robot view {e.folder}/crosscheck.rrd`)", "",
                   *[f"![{e.heading}: {Path(f).stem}]({e.folder}/{f})" for f in FIGURES], ""]
@@ -102,11 +127,12 @@ def markdown(entries, viewer: bool = False) -> str:
 
 
 def report(fmus: dict, out_dir, models=None, scenarios=None, progress: bool = True,
-           mujoco_overrides: dict | None = None) -> dict:
+           mujoco_overrides: dict | None = None, workers: int = 1) -> dict:
     """Run every scenario (default SCENARIOS) for every model (keys; default those
     of fmus, {model key: FMU path}) into out_dir and write the report; returns
-    {"passed": all passed, "runs": [metrics of each run], "paths": {...}}.
-    mujoco_overrides: parameters given to MuJoCo only, in every run (shows a failing report)."""
+    {"passed": all passed, "verdict": the worst run's, "runs": [metrics of each run], "paths": {...}}.
+    mujoco_overrides: parameters given to MuJoCo only, in every run (shows a failing report);
+    workers: processes for each run's ladder (crosscheck.check)."""
     out = Path(out_dir)
     models = list(models or fmus)
     scenarios = list(scenarios or SCENARIOS.values())
@@ -128,7 +154,8 @@ def report(fmus: dict, out_dir, models=None, scenarios=None, progress: bool = Tr
         step(0.0)
         entry = Entry(model, scenario, {})
         entry.result, recordings[entry.folder + "/"] = check(
-            fmus[model], scenario, out / entry.folder, progress=step, mujoco_overrides=mujoco_overrides)
+            fmus[model], scenario, out / entry.folder, progress=step, mujoco_overrides=mujoco_overrides,
+            workers=workers)
         entries.append(entry)
         done += scenario.t_end
     if bar:
@@ -138,6 +165,7 @@ def report(fmus: dict, out_dir, models=None, scenarios=None, progress: bool = Tr
     (out / PAGE).write_text(html.page(text, out, title="Validation: the FMUs against MuJoCo"))
     rerun_log.write(out / RECORDING, recordings, title="validation", cover=markdown(entries, viewer=True))
     passed = all(e.result["passed"] for e in entries)
-    return {"passed": passed, "runs": [e.result for e in entries],
+    return {"passed": passed, "verdict": verdict.worst(e.result["verdict"] for e in entries),
+            "runs": [e.result for e in entries],
             "paths": {"index": out / INDEX, "page": out / PAGE, "recording": out / RECORDING},
             "table": "\n".join(table(entries))}

@@ -50,3 +50,13 @@ def run_engines(fmu_path, scenario: Scenario, params: dict, *,
     if not mj.on_grid_of(fmu):
         raise RuntimeError("the two engines did not report on the same time grid")
     return fmu, mj, {"fmu_wall_s": fmu_wall, "mujoco_wall_s": mj_wall}
+
+
+def run_fmu(fmu_path, scenario: Scenario, params: dict, rtols=(FMU_RTOL,)):
+    """The FMU at each rtol on the cross-check's grid: ([trajectory per rtol], [wall per rtol])."""
+    runs, walls = [], []
+    for rtol in rtols:
+        t0 = time.perf_counter()
+        runs.append(fmu_engine.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=rtol))
+        walls.append(time.perf_counter() - t0)
+    return runs, walls

@@ -1,0 +1,164 @@
+"""The cross-check's verdict and the domain it holds in.
+
+Four verdicts (VERDICTS):
+
+- ``pass``: every judged signal's reference is accurate enough (crosscheck.ladder: its
+  remaining error within REFERENCE_FRACTION of the tolerance, its order as expected) and
+  every discrepancy FMU - reference is within its tolerance;
+- ``fail``: a discrepancy over its tolerance on a signal whose reference is accurate
+  enough: a model error, as far as the reference can tell;
+- ``inconclusive``: no such failure, but a judged signal's reference is not accurate
+  enough even at the ladder's finest step: MuJoCo cannot decide the run;
+- ``outside_domain``: a run that would fail or be inconclusive while the floor lets go of
+  the ball (lift-off: the FMU's normal force negative, or MuJoCo's contact without force),
+  unless it already fails or is inconclusive before the first lift-off. The FMU's rolling
+  constraint is bilateral, a contact is not: neither a pass nor a model error. MuJoCo's
+  lift-off counts only where its contact is believed: a reference that slides whatever the
+  step (the ladder's compliance check) bounces off the floor at every servo kick, and is
+  inconclusive instead.
+
+The domain (`domain`) comes from the FMU's `normal_force` and `friction_ratio` outputs
+where its trajectory has them, else from MuJoCo's contact (its normal force and the steps
+without contact force, of the finest level); MuJoCo's lift-off counts in either case
+(where its contact is believed, domain_left).
+What a verdict does to an exit status is the CLI's business (cli/crosscheck.py)."""
+from __future__ import annotations
+
+import numpy as np
+
+PASS, FAIL, INCONCLUSIVE, OUTSIDE_DOMAIN = "pass", "fail", "inconclusive", "outside_domain"
+VERDICTS = (PASS, FAIL, INCONCLUSIVE, OUTSIDE_DOMAIN)
+#: how the reports write each verdict (a non-pass in bold)
+LABELS = {PASS: "PASS", FAIL: "**FAIL**", INCONCLUSIVE: "**INCONCLUSIVE**", OUTSIDE_DOMAIN: "**OUTSIDE DOMAIN**"}
+#: the order the reports rank a set of runs by, worst first
+SEVERITY = (FAIL, INCONCLUSIVE, OUTSIDE_DOMAIN, PASS)
+
+
+def decide(checks: dict, trusted: dict, lift_off: bool = False, before: tuple | None = None) -> str:
+    """checks: {signal: discrepancy within its tolerance}; trusted: {signal: its
+    reference accurate enough}; lift_off: the run left the FMU's domain somewhere;
+    before: (checks, trusted) over the samples before the first lift-off, or None (no
+    lift-off, or none before it).
+
+    A failure where the reference is accurate enough is a fail, else an untrusted
+    reference is inconclusive, else a pass. With a lift-off, a run that is not a pass is
+    outside the domain, unless it already fails (or is inconclusive) before the first
+    lift-off: a model error in the domain is a model error whatever follows."""
+    failed_trusted = [s for s, ok in checks.items() if not ok and trusted.get(s, False)]
+    if failed_trusted:
+        verdict = FAIL
+    elif not all(trusted.get(s, False) for s in checks):
+        verdict = INCONCLUSIVE
+    else:
+        verdict = PASS
+    if verdict == PASS or not lift_off:
+        return verdict
+    if before is not None:
+        in_domain = decide(*before)
+        if in_domain != PASS:
+            return in_domain
+    return OUTSIDE_DOMAIN
+
+
+def domain_left(dom: dict, believe_mujoco: bool = True) -> list[list[float]]:
+    """The merged [start, end] of the lift-offs that take the run out of the FMU's domain:
+    the FMU's (its floor pulls), and MuJoCo's where its contact is believed (believe_mujoco:
+    not where the reference slides whatever the step, crosscheck.ladder's compliance)."""
+    return _merge([d for d in dom["lift_off_detail"] if d["by"] == "fmu" or believe_mujoco])
+
+
+def reasons(verdict: str, m: dict, estimate, lift_off: list) -> list[str]:
+    """Why: the signals over their tolerance (with the reference's error), the untrusted
+    references, the lift-off intervals; for a pass, none."""
+    from . import metrics
+    out = []
+    if verdict == PASS:
+        return out
+    for s, ok in m["checks"].items():
+        if not ok:
+            e = estimate.signals[s]
+            ref = "untrusted" if not estimate.signal_trusted(s) else metrics.display(e.remaining, s)
+            out.append(f"{s}: discrepancy {metrics.display(m['max_abs_error'][s], s)} > tolerance "
+                       f"{metrics.display(m['tolerances'][s], s)} (reference error {ref})")
+    out += estimate.reasons
+    if verdict == OUTSIDE_DOMAIN:
+        out += [f"lift-off {a:g}-{b:g} s: the FMU's rolling constraint holds the ball on the floor, "
+                "a contact lets it go" for a, b in lift_off]
+    return out
+
+
+def worst(verdicts) -> str:
+    """The verdict of a set of runs: its worst (SEVERITY), PASS for none."""
+    found = set(verdicts)
+    return next((v for v in SEVERITY if v in found), PASS)
+
+
+def intervals(mask, time) -> list[tuple[int, int]]:
+    """Index ranges (first, last) of the runs of True in mask."""
+    mask = np.asarray(mask, bool)
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1))
+
+
+def _merge(spans: list[dict]) -> list[list[float]]:
+    out: list[list[float]] = []
+    for span in sorted(spans, key=lambda d: d["start"]):
+        if out and span["start"] <= out[-1][1] + 1e-12:
+            out[-1][1] = max(out[-1][1], span["end"])
+        else:
+            out.append([span["start"], span["end"]])
+    return out
+
+
+def fmu_lift_off(fmu) -> list[dict]:
+    """Where the FMU's floor pulls (normal_force < 0 at a sample): from the sample before
+    to the sample after (the sign changes in between), with the pull impulse, the integral
+    of the negative normal force (trapezoid over the samples, N.s, given positive)."""
+    t, n = fmu.time, np.asarray(fmu["normal_force"], float)
+    pull = np.maximum(-n, 0.0)
+    out = []
+    for i, j in intervals(n < 0.0, t):
+        a, b = max(i - 1, 0), min(j + 1, len(t) - 1)
+        out.append({"start": float(t[a]), "end": float(t[b]), "by": "fmu",
+                    "pull_impulse": float(np.trapezoid(pull[a:b + 1], t[a:b + 1])),
+                    "normal_force_min": float(np.min(n[i:j + 1]))})
+    return out
+
+
+def mujoco_lift_off(mj, timestep: float) -> list[dict]:
+    """Where MuJoCo's contact has no force in a step: each sample interval holding such
+    steps (merged when successive), with the time without contact force (steps x step).
+    No pull impulse: a contact cannot pull."""
+    t, lost = mj.time, np.asarray(mj["contact_lost_steps"], float)
+    out = []
+    for i, j in intervals(lost > 0, t):
+        out.append({"start": float(t[max(i - 1, 0)]), "end": float(t[j]), "by": "mujoco",
+                    "no_contact_s": float(np.sum(lost[i:j + 1]) * timestep), "pull_impulse": None})
+    return out
+
+
+def domain(fmu, mj, timestep: float) -> dict:
+    """metrics.json's `domain`. fmu: the FMU's trajectory; mj: MuJoCo's finest level, run at
+    `timestep`. source: whose normal force and friction ratio the minimum and maximum are
+    ("fmu": its outputs, at the samples; "mujoco": the minimum over every step, the ratio at
+    the samples). lift_off: the merged [start, end] of both engines' lift-off [s];
+    lift_off_detail: each engine's intervals."""
+    spans = mujoco_lift_off(mj, timestep)
+    if "normal_force" in fmu:
+        source = "fmu"
+        normal_min = float(np.min(fmu["normal_force"]))
+        spans = fmu_lift_off(fmu) + spans
+    else:
+        source = "mujoco"
+        normal_min = float(np.min(mj["normal_force_min"]))
+    if "friction_ratio" in fmu:
+        ratio = float(np.max(np.abs(fmu["friction_ratio"])))
+        ratio_source = "fmu"
+    else:
+        n, f = np.asarray(mj["normal_force"], float), np.asarray(mj["tangential_force"], float)
+        touching = n > 0.0
+        ratio = float(np.max(f[touching] / n[touching])) if np.any(touching) else float("inf")
+        ratio_source = "mujoco"
+    return {"source": source, "normal_force_min": normal_min, "friction_ratio_max": ratio,
+            "friction_ratio_source": ratio_source, "lift_off": _merge(spans),
+            "lift_off_detail": sorted(spans, key=lambda d: (d["start"], d["by"]))}
