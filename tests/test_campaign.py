@@ -167,7 +167,7 @@ def test_campaign_command_writes_its_files(fmu3_of, tmp_path, capsys):
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert len(rows) == 4 and rows[0]["m_H"] == population.draw(7, 0)["m_H"]
     text = (out / "report.md").read_text()
-    assert "| paper | straight | 2 | 2 | 0 | 0 | 100.0 % |" in text
+    assert "| paper | straight | 2 | 2 | 0 | 0 | 0 | 0 | 100.0 % |" in text
     assert "spherical-robot crosscheck --model" in text and "histogram_phi.png" in text
     assert "<table>" in (out / "report.html").read_text()
     for name in ("campaign.rrd", "histogram_phi.png", "histogram_alpha.png", "against_parameters.png"):

@@ -18,6 +18,7 @@ from ..model import population
 from ..codegen.variables import name_of
 from ..crosscheck import metrics
 
+VERDICTS = ("pass", "fail", "inconclusive", "outside_domain")
 WORST = 5                 # runs listed as the worst
 ERRORS = 10               # failed runs listed with their error
 BINS = 20
@@ -38,17 +39,21 @@ def ratio(row: dict, signal: str):
 
 
 def summary(rows) -> list[dict]:
-    """Per model and scenario: runs, passed, over the bar, failed to run."""
+    """Per model and scenario: runs, and how many of them passed, failed (a discrepancy over
+    its tolerance), were inconclusive (MuJoCo's reference not accurate enough), left the model's
+    domain (lift-off) or failed to run."""
     out = []
     for model in dict.fromkeys(r["model"] for r in rows):
         for scenario in dict.fromkeys(r["scenario"] for r in rows):
             group = [r for r in rows if r["model"] == model and r["scenario"] == scenario]
             if not group:
                 continue
-            ok = sum(r["passed"] is True for r in group)
-            over = sum(r["passed"] is False for r in group)
-            out.append({"model": model, "scenario": scenario, "runs": len(group), "passed": ok, "over_the_bar": over,
-                        "errors": len(group) - ok - over, "pass_rate": ok / len(group)})
+            count = {v: sum(r["verdict"] == v for r in group) for v in VERDICTS}
+            out.append({"model": model, "scenario": scenario, "runs": len(group), "passed": count["pass"],
+                        "over_the_bar": count["fail"], "inconclusive": count["inconclusive"],
+                        "outside_domain": count["outside_domain"],
+                        "errors": sum(r["error"] is not None for r in group),
+                        "pass_rate": count["pass"] / len(group)})
     return out
 
 
@@ -142,15 +147,31 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
                  + (f", resumed with {meta['resumed']} runs already finished. " if meta.get("resumed") else ". ")
                  + "Each run is the cross-check (FMU against MuJoCo at the validated settings); a run passes "
                  "when every discrepancy is within its model's tolerance."),
+           ("h2", "Pass rate"),
+           ("p", "Each run's verdict is the cross-check's: MuJoCo at a ladder of steps extrapolated to a zero "
+                 "step; inconclusive where MuJoCo's reference cannot be made accurate enough, outside the "
+                 "domain where the robot lifts off (docs/crosscheck.md). An inconclusive run counts against "
+                 "the pass rate."),
+           ("table", ("model", "scenario", "runs", "passed", "over the bar", "inconclusive", "outside the domain",
+                      "failed to run", "pass rate"),
+            [(name_of(s["model"]), s["scenario"], s["runs"], s["passed"], s["over_the_bar"], s["inconclusive"],
+              s["outside_domain"], s["errors"], f"{100 * s['pass_rate']:.1f} %") for s in summary(rows)]),
            ("h2", "Robots drawn"),
            ("p", "Uniform in each range, robot i from the generator seeded (seed, i); the servo gains are the "
                  "defaults scaled by the robot's inertias (docs/campaigns.md)."),
            ("table", ("parameter", "low", "high", "unit", "what"),
-            [(k, f"{r.low:g}", f"{r.high:g}", r.unit, r.description) for k, r in population.RANGES.items()]),
-           ("h2", "Pass rate"),
-           ("table", ("model", "scenario", "runs", "passed", "over the bar", "failed to run", "pass rate"),
-            [(name_of(s["model"]), s["scenario"], s["runs"], s["passed"], s["over_the_bar"], s["errors"],
-              f"{100 * s['pass_rate']:.1f} %") for s in summary(rows)])]
+            [(k, f"{r.low:g}", f"{r.high:g}", r.unit, r.description) for k, r in population.RANGES.items()])]
+    outside = [r for r in rows if r["verdict"] == "outside_domain"]
+    if outside:
+        out.append(("h2", "Outside the model's domain"))
+        out.append(("table", ("run", "model", "scenario", "robot", "lift-off at [s]", "smallest normal force [N]"),
+                    [(r["run"], name_of(r["model"]), r["scenario"], r["robot"], _fmt(r["lift_off_start"]),
+                      _fmt(r["normal_force_min"])) for r in outside]))
+    inconclusive = [r for r in rows if r["verdict"] == "inconclusive"]
+    if inconclusive:
+        out.append(("h2", "Inconclusive runs"))
+        out += [("p", f"run {r['run']} ({name_of(r['model'])}, {r['scenario']}, robot {r['robot']}): "
+                      f"{r['verdict_reason']}") for r in inconclusive]
     out.append(("h2", f"The {WORST} worst runs (largest max |discrepancy| / tolerance)"))
     for r in worst(rows):
         signals = metrics.MODEL_SIGNALS[r["model"]]

@@ -20,19 +20,22 @@ from . import cluster, table
 from .table import Table
 from ..model import population
 from ..crosscheck import metrics
-from ..crosscheck.run import run_engines
+from ..crosscheck import judge
 from ..engines.mujoco import CROSSCHECK_CONTACT
 from ..model.scenarios import SCENARIOS
 
 SIGNALS = metrics.MODEL_SIGNALS["free_yoke"]          # every model's signals are among these
 KEY_COLUMNS = ("run", "seed", "robot", "model", "scenario")
 RESULT_COLUMNS = (tuple(f"max_{s}" for s in SIGNALS) + tuple(f"rms_{s}" for s in SIGNALS)
+                  + tuple(f"reference_error_{s}" for s in SIGNALS)
                   + ("max_slip_speed", "rms_slip_speed", "mujoco_energy_drift", "fmu_energy_drift",
-                     "worst_signal", "worst_ratio", "passed", "error"))
+                     "worst_signal", "worst_ratio", "verdict", "verdict_reason", "finest_step",
+                     "fmu_normal_force_min", "normal_force_min", "lift_off_start", "passed", "error"))
 WALL_COLUMNS = ("fmu_wall_s", "mujoco_wall_s", "load_s", "run_wall_s", "worker")
 COLUMNS = KEY_COLUMNS + population.PARAMETERS + RESULT_COLUMNS + WALL_COLUMNS
 TABLE = Table(COLUMNS, {"run": "int64", "seed": "int64", "robot": "int64", "model": "string", "scenario": "string",
-                        "worst_signal": "string", "passed": "bool_", "error": "string", "worker": "string"},
+                        "worst_signal": "string", "verdict": "string", "verdict_reason": "string",
+                        "passed": "bool_", "error": "string", "worker": "string"},
               WALL_COLUMNS)
 
 
@@ -80,16 +83,24 @@ def run_one(shipped: dict, spec: Run) -> dict:
         fmu = cluster.fmu(shipped, spec.model)
         row["load_s"] = time.perf_counter() - t0 if cluster.loads() > loads else 0.0
         params = {k: row[k] for k in population.PARAMETERS}
-        fmu_run, mj, walls = run_engines(fmu, SCENARIOS[spec.scenario], params, progress=False)
-        m = metrics.measure(fmu_run, mj, spec.model)
+        # the cross-check itself: MuJoCo's ladder, the extrapolated reference, the verdict
+        _, lad, m, walls = judge(fmu, SCENARIOS[spec.scenario], params)
         for s in metrics.MODEL_SIGNALS[spec.model]:
             row[f"max_{s}"], row[f"rms_{s}"] = m["max_abs_error"][s], m["rms_error"][s]
-        for k in ("max_slip_speed", "rms_slip_speed", "mujoco_energy_drift", "fmu_energy_drift", "passed"):
+            row[f"reference_error_{s}"] = m["reference"]["error_estimate"].get(s)
+        for k in ("max_slip_speed", "rms_slip_speed", "mujoco_energy_drift", "fmu_energy_drift", "passed",
+                  "verdict"):
             row[k] = m[k]
+        row["verdict_reason"] = "; ".join(m["verdict_reasons"]) or None
+        row["finest_step"] = float(m["reference"]["timesteps"][-1])
+        dom = m["domain"]
+        row["normal_force_min"] = dom["normal_force_min"]
+        row["fmu_normal_force_min"] = dom["normal_force_min"] if dom["source"] == "fmu" else None
+        row["lift_off_start"] = dom["lift_off"][0][0] if dom["lift_off"] else None
         ratios = {s: m["max_abs_error"][s] / tol for s, tol in m["tolerances"].items()}
         row["worst_signal"] = max(ratios, key=ratios.get)
         row["worst_ratio"] = ratios[row["worst_signal"]]
-        row.update(walls)
+        row["fmu_wall_s"], row["mujoco_wall_s"] = walls["fmu_wall_s"], walls["mujoco_wall_s"]
     except Exception as e:
         row["error"] = cluster.failure(e)
     row["run_wall_s"] = time.perf_counter() - t0

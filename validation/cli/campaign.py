@@ -119,7 +119,8 @@ def cmd_campaign(args) -> int:
     result = campaign_report.write(rows, out, meta)
     for s in result["summary"]:
         print(f"{model_option(s['model'])} {s['scenario']}: {s['passed']}/{s['runs']} passed "
-              f"({100 * s['pass_rate']:.1f} %), {s['over_the_bar']} over the bar, {s['errors']} failed to run")
+              f"({100 * s['pass_rate']:.1f} %), {s['over_the_bar']} over the bar, {s['inconclusive']} inconclusive, "
+              f"{s['outside_domain']} outside the domain, {s['errors']} failed to run")
     if result["worst"]:
         w = result["worst"][0]
         print(f"worst: run {w['run']} ({model_option(w['model'])}, {w['scenario']}): {w['worst_signal']} at "

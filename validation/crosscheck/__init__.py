@@ -65,6 +65,22 @@ def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str
     return m
 
 
+def judge(fmu_path, scenario: Scenario, params: dict | None = None, contact: ContactSettings | None = None,
+          progress=False, mujoco_overrides: dict | None = None, workers: int = 1):
+    """The cross-check without its files: (FMU run, ladder, metrics (assess()'s), wall times);
+    what check() reports and what a campaign's run records. Arguments as check()'s."""
+    params = dict(params or {})
+    model = fmu_engine.model_of(fmu_path)
+    contact = contact or CROSSCHECK_CONTACT[model]
+    (fmu, fmu_fine), fmu_walls = run_fmu(fmu_path, scenario, params, FMU_RTOLS)
+    bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress is True else (progress or None)
+    lad = ladder.run(scenario, {**params, **(mujoco_overrides or {})}, model, contact, SAMPLE_DT,
+                     workers=workers, progress=bar)
+    walls = {"fmu_wall_s": fmu_walls[0], "fmu_fine_wall_s": fmu_walls[1],
+             "mujoco_wall_s": float(sum(lad.walls))}
+    return fmu, lad, assess(fmu, fmu_fine, lad, model), walls
+
+
 def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
                contact: ContactSettings | None = None,
                progress=True, mujoco_overrides: dict | None = None, workers: int = 1) -> dict:
@@ -97,13 +113,7 @@ def check(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
     params = dict(params or {})
     model = fmu_engine.model_of(fmu_path)
     contact = contact or CROSSCHECK_CONTACT[model]
-    (fmu, fmu_fine), fmu_walls = run_fmu(fmu_path, scenario, params, FMU_RTOLS)
-    bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress is True else (progress or None)
-    lad = ladder.run(scenario, {**params, **(mujoco_overrides or {})}, model, contact, SAMPLE_DT,
-                     workers=workers, progress=bar)
-    walls = {"fmu_wall_s": fmu_walls[0], "fmu_fine_wall_s": fmu_walls[1],
-             "mujoco_wall_s": float(sum(lad.walls))}
-    m = assess(fmu, fmu_fine, lad, model)
+    fmu, lad, m, walls = judge(fmu_path, scenario, params, contact, progress, mujoco_overrides, workers)
     mj = lad.estimate.reference
     p = {**scenario.with_parameters(params, model=model), "rtol": FMU_RTOL}
     pictures = [out / "eight_panels.png", out / "discrepancy.png", out / "convergence.png"]
