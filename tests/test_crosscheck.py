@@ -174,6 +174,26 @@ def test_a_broken_reference_is_inconclusive(fmu3_of, tmp_path, case):
     assert EXIT_STATUS[result["verdict"]] == 3
 
 
+@pytest.mark.slow
+def test_the_ladder_in_processes_is_the_serial_ladder():
+    """workers > 1 runs the first levels in spawned processes: the same runs, to the bit."""
+    contact = mujoco_engine.CROSSCHECK_CONTACT["paper"]
+    serial = ladder.run(scenarios.FREE, {}, "paper", contact, 0.01)
+    parallel = ladder.run(scenarios.FREE, {}, "paper", contact, 0.01, workers=3)
+    assert parallel.steps == serial.steps
+    for a, b in zip(serial.levels, parallel.levels):
+        assert set(a.signals) == set(b.signals)
+        for name in a.signals:
+            assert (a[name] == b[name]).all(), name
+
+
+def test_a_number_of_workers_below_one_is_refused(tmp_path):
+    for command in ("crosscheck", "report"):
+        with pytest.raises(SystemExit) as e:
+            cli.main([command, "--workers", "0", "--out", str(tmp_path)])
+        assert e.value.code == 2
+
+
 def test_the_fmu_must_hold_the_model(fmu3_of, tmp_path):
     with pytest.raises(SystemExit, match="holds the model paper"):
         cli.main(["crosscheck", "--model", "free-yoke", "--fmu", str(fmu3_of["paper"]), "--out", str(tmp_path)])

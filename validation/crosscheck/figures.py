@@ -132,28 +132,45 @@ def convergence(m: dict, path, title: str = "") -> None:
             x, y = np.asarray(x, float), np.asarray(y, float) * scale
             keep = y > 0
             return x[keep], y[keep]
-        ax.loglog(*positive(steps_ms, ref["discrepancy_per_level"][s]), "o-", label="MuJoCo(h) - FMU")
+        shown = []           # every value drawn, for the y range (log axes need a span)
+        x, y = positive(steps_ms, ref["discrepancy_per_level"][s])
+        ax.loglog(x, y, "o-", label="MuJoCo(h) - FMU")
+        shown += list(y)
         diffs = ref["level_differences"][s]
         x, y = positive(steps_ms[:len(diffs)], diffs)
+        shown += list(y)
         ax.loglog(x, y, "s", label="MuJoCo(h) - MuJoCo(h/2)")
         p = fitted_order(ref["timesteps"][:len(diffs)], diffs)
         if p is not None and len(x) >= 2:
             c = np.exp(np.mean(np.log(y) - p * np.log(x)))
             xs = np.array([x.min(), x.max()])
-            ax.loglog(xs, c * xs ** p, "--", color="C1", lw=0.8, label=f"fitted slope {p:.2f}")
-        for value, style, label in ((m["max_abs_error"][s], dict(color="C2"), "extrapolated - FMU"),
-                                    (ref["error_estimate"][s], dict(color="C2", ls=":"), "reference error estimate"),
-                                    (m["tolerances"][s], dict(color="r", ls="--", lw=0.8), "tolerance"),
-                                    (REFERENCE_FRACTION * m["tolerances"][s], dict(color="r", ls=":", lw=0.8),
-                                     f"{REFERENCE_FRACTION:g} x tolerance")):
-            if value and value > 0:
-                ax.axhline(value * scale, label=label, **style)
+            ax.loglog(xs, c * xs ** p, "--", color="C1", lw=0.8, label="fitted slope (in the title)")
+        lines = [(value * scale, style, label) for value, style, label in (
+            (m["max_abs_error"][s], dict(color="C2"), "extrapolated - FMU"),
+            (ref["error_estimate"][s], dict(color="C2", ls=":"), "reference error estimate"),
+            (m["tolerances"][s], dict(color="r", ls="--", lw=0.8), "tolerance"),
+            (REFERENCE_FRACTION * m["tolerances"][s], dict(color="r", ls=":", lw=0.8),
+             f"{REFERENCE_FRACTION:g} x tolerance")) if value and value > 0]
+        shown += [v for v, _, _ in lines]
+        # the range first: a horizontal line alone would make the log axis singular
+        ax.set_ylim(min(shown) / 3, max(shown) * 3)
+        ax.set_autoscaley_on(False)
+        for value, style, label in lines:
+            ax.axhline(value, label=label, **style)
         order = ref["observed_order"][s]
-        ax.set_title(f"{s}: observed order {'n/a' if order is None else f'{order:.2f}'}")
+        ax.set_title(f"{s}: observed order {'n/a' if order is None else f'{order:.2f}'}"
+                     + ("" if p is None or len(x) < 2 else f", fitted slope {p:.2f}"))
         ax.set_xlabel("MuJoCo step [ms]")
+        ax.set_xticks(steps_ms, [f"{h:g}" for h in steps_ms])
+        ax.minorticks_off()
         ax.set_ylabel(f"max abs [{unit}]")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
+    # one legend for every panel, below them (a legend inside would cover the points)
+    legend = {}
+    for ax in axes.flat[:len(signals)]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(label, handle)
+    fig.legend(list(legend.values()), list(legend), loc="outside lower center", ncol=4, fontsize=8)
     for ax in axes.flat[len(signals):]:
         ax.axis("off")
     _save(fig, path, title)
