@@ -2,7 +2,7 @@
 benchmark the engines, fuzz the FMI interface.
 
 The only place that knows argparse, option spellings, exit statuses and printing: one module
-per command group (build, simulate, crosscheck, analysis, campaign, bench, fuzz), each adding
+per command group (build, simulate, crosscheck, analysis, identify, campaign, bench, fuzz), each adding
 its commands to the parser and calling the library; the library raises exceptions that name
 its parameters (spherical_robot.errors), which main() turns into the option's name and exit
 status 2. Nothing in the package imports this one."""
@@ -12,9 +12,9 @@ import argparse
 import sys
 
 from ..errors import InvalidValue, MissingDependency
-from . import analysis, bench, build, campaign, crosscheck, fuzz, simulate
+from . import analysis, bench, build, campaign, crosscheck, fuzz, identify, simulate
 
-GROUPS = (build, simulate, crosscheck, bench, analysis, campaign, fuzz)
+GROUPS = (build, simulate, crosscheck, bench, analysis, identify, campaign, fuzz)
 # a library parameter whose option is not --NAME (with - for _)
 OPTIONS = {"beta_ref": "--beta", "psi_dot_ref": "--psi-dot"}
 BAD_INPUT = 2       # the command's input is wrong or missing (1: a check failed)
