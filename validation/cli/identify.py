@@ -59,7 +59,7 @@ def cmd_identify(args) -> int:
     print(f"{model_option(model)}: {result.iterations} iterations, {result.simulations} runs, {result.wall_s:.1f} s")
     width = max(len(n) for n in result.names)
     for u, x, s in zip(result.unknowns, result.estimate, result.std):
-        rel = f"{100 * s / abs(x):.3g} %" if x and math.isfinite(s) else "-"
+        rel = f"{100 * identify.relative(s, x, u):.3g} %" if math.isfinite(s) else "-"
         why = result.reasons.get(u.name)
         print(f"  {u.name:<{width}} = {x:.6g} +- {s:.3g} {u.unit} ({rel}; initial {u.initial:g})"
               + (f"  NOT IDENTIFIABLE: {why}" if why else ""))

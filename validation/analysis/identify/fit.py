@@ -75,6 +75,12 @@ class Unknown:
         return abs(self.initial) or 1.0
 
 
+def relative(std: float, x: float, u: Unknown) -> float:
+    """A standard error relative to the estimate; to the initial value (or 1 in SI) where the
+    estimate is 0, so that a value known to be near 0 is not taken for an unknown one."""
+    return float(std) / (abs(float(x)) if x else u.scale)
+
+
 def range_text(v: variables.Var) -> str:
     """The variable table's range of a variable, as a condition: `m_H > 0 kg`, `rtol in (0, 1) 1`."""
     lo, hi = v.min, v.max
@@ -199,7 +205,7 @@ class Fit:
         return {
             "model": variables.name_of(self.model),
             "parameters": {u.name: {"estimate": float(x), "std": float(s), "initial": u.initial, "unit": u.unit,
-                                    "kind": u.kind, "relative_std": float(s / abs(x)) if x else None,
+                                    "kind": u.kind, "relative_std": _number(relative(s, x, u)),
                                     "identifiable": u.name not in self.reasons,
                                     **({"reason": self.reasons[u.name]} if u.name in self.reasons else {})}
                            for u, x, s in zip(self.unknowns, self.estimate, self.std)},
@@ -373,7 +379,10 @@ def fit(sim: Simulator, record: Record, signals: list, unknown: list[Unknown], m
         x = start + res.x * step
         s2 = 2 * res.cost / max(1, len(res.fun) - p)
         std = statistics(res.jac / step, s2, x, unknown)[0]
-        step = np.where(np.isfinite(std) & (std > 0), std, step)
+        # the next stage's unit move: these standard errors, at most a move by the scale (a
+        # value the data hardly see has a huge one)
+        scale = np.array([u.scale for u in unknown])
+        step = np.where(np.isfinite(std) & (std > 0), np.minimum(std, scale), step)
         iterations += int(res.njev)
         stages.append(Stage(float(horizon), problem.n, int(res.njev), int(res.nfev), float(res.cost), reweighted))
 
@@ -419,7 +428,7 @@ def statistics(J: np.ndarray, s2: float, x: np.ndarray, unknown: list[Unknown]):
     """(standard errors, correlation matrix, singular values of the relative-scaled Jacobian,
     {name: why it is not identifiable}) at x, J the Jacobian of the weighted residuals and s2
     the residual variance."""
-    scale = np.array([abs(v) if v else u.scale for v, u in zip(x, unknown)])
+    scale = np.array([relative(1.0, v, u) ** -1 for v, u in zip(x, unknown)])     # what `relative` divides by
     Js = J * scale                       # d r / d (relative change)
     _, sv, Vt = np.linalg.svd(Js, full_matrices=False)
     keep = sv > TINY_SINGULAR_VALUE * sv[0] if sv[0] > 0 else np.zeros(len(sv), bool)
@@ -441,11 +450,16 @@ def statistics(J: np.ndarray, s2: float, x: np.ndarray, unknown: list[Unknown]):
         d = np.sqrt(np.diag(cov))
         corr = cov / np.outer(d, d)
     corr[~np.isfinite(corr)] = np.nan
+    # a value in a singular direction has no correlation: the pseudo-inverse left that direction
+    # out, and what remains of its row says nothing
+    for i in np.flatnonzero(~np.isfinite(var)):
+        corr[i, :] = corr[:, i] = np.nan
+        corr[i, i] = 1.0
     for i in range(len(names)):
         for j in range(len(names)):
             if i != j and abs(corr[i, j]) > MAX_CORRELATION:
                 reasons[names[i]].append(f"correlation {corr[i, j]:+.4f} with {names[j]} (|r| > {MAX_CORRELATION:g})")
-        rel = std[i] / abs(x[i]) if x[i] else math.inf
+        rel = relative(std[i], x[i], unknown[i])
         if not rel <= MAX_RELATIVE_STD:
             reasons[names[i]].append(f"relative standard error {100 * rel:.3g} % (> {100 * MAX_RELATIVE_STD:g} %)"
                                      if math.isfinite(rel) else "no finite relative standard error")

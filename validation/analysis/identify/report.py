@@ -12,7 +12,7 @@ import numpy as np
 
 from ...codegen import variables
 from ...report import document, figures
-from .fit import Fit
+from .fit import Fit, relative
 
 APP = "spherical_robot_identify"
 TIMELINE = "time"
@@ -87,7 +87,7 @@ def parts(fit: Fit, meta: dict, pictures: dict) -> list:
     model = variables.name_of(fit.model)
     rows = []
     for u, x, s in zip(fit.unknowns, fit.estimate, fit.std):
-        rel = s / abs(x) if x else math.inf
+        rel = relative(s, x, u)
         why = fit.reasons.get(u.name)
         rows.append([u.name, u.kind, u.unit, _g(u.initial), _g(float(x)), _g(float(s)),
                      f"{100 * rel:.3g} %" if math.isfinite(rel) else "-",
