@@ -32,6 +32,7 @@ import numpy as np
 
 from ..fmu import build
 from . import campaign as campaign_bench
+from . import identify as identify_bench
 from ..model import scenarios
 from ..codegen import variables
 from ..crosscheck import contact_study, metrics
@@ -339,6 +340,8 @@ def format_table(r: dict) -> str:
             for d in mr["instance_scaling"]))
     if "campaign" in r:
         lines += [""] + campaign_bench.lines(r["campaign"])
+    if r.get("identify"):
+        lines += [""] + identify_bench.lines(r["identify"])
     lines.append("")
     lines += _target_lines(r)
     return "\n".join(lines)
@@ -369,6 +372,8 @@ def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=pr
         campaign = campaign_bench.measure({key: fmus[key][3] for key in config.models}, config.models,
                                           robots=config.campaign_robots, scenario=config.campaign_scenario,
                                           workers=config.campaign_workers, progress=progress)
+        identify = identify_bench.measure({key: fmus[key][3] for key in config.models}, config.models,
+                                          t_end=config.t_end, progress=progress) if config.engines else None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
         if out_dir is None:
@@ -377,6 +382,8 @@ def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=pr
     result = {"scenario": scenarios.TURNING.name, "t_end_s": config.t_end,
               "rtol": next(iter(models.values()))["rtol"] if models else None, "machine": machine(), "models": models,
               "campaign": campaign}
+    if identify:
+        result["identify"] = identify
     result["targets"] = targets(result)
     return result
 

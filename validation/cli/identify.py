@@ -63,11 +63,14 @@ def cmd_identify(args) -> int:
         why = result.reasons.get(u.name)
         print(f"  {u.name:<{width}} = {x:.6g} +- {s:.3g} {u.unit} ({rel}; initial {u.initial:g})"
               + (f"  NOT IDENTIFIABLE: {why}" if why else ""))
-    for s in result.signals:
-        print(f"  residual RMS {s}: {result.residual_rms[s]:.4g} (SI), {result.residual_rms[s] / result.noise[s]:.3g} "
-              "x the data's noise" if result.noise[s] else f"  residual RMS {s}: {result.residual_rms[s]:.4g} (SI)")
-    print(f"wrote {out / 'fit.json'}, {out / 'report.md'}, {out / 'report.html'}, figures and {out / 'identify.rrd'}",
-          file=sys.stdout)
+    for s, ratio in result.residual_over_noise().items():
+        print(f"  residual RMS {s}: {result.residual_rms[s]:.4g} (SI)"
+              + ("" if ratio is None else f", {ratio:.3g} x the data's noise"))
+    if result.unexplained():
+        print(f"spherical-robot identify: the residuals of {', '.join(result.unexplained())} stay above "
+              f"{identify.NOISE_REACHED:g} times the data's noise: the fit has not explained the data (a local "
+              "minimum, or a model that does not describe them)", file=sys.stderr)
+    print(f"wrote {out / 'fit.json'}, {out / 'report.md'}, {out / 'report.html'}, figures and {out / 'identify.rrd'}")
     return 0
 
 

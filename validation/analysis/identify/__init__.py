@@ -13,10 +13,10 @@ from pathlib import Path
 from ...errors import InvalidValue
 from ...model.scenarios import INPUT_NAMES, parameter_defaults, state_names
 from . import data, fit as fitting, report
-from .fit import Fit, fittable, relative
+from .fit import NOISE_REACHED, Fit, fittable, relative
 from .simulation import INTERFACES, Simulator
 
-__all__ = ["identify", "prepare", "run", "Setup", "Fit", "fittable", "relative", "INTERFACES"]
+__all__ = ["identify", "prepare", "run", "Setup", "Fit", "fittable", "relative", "INTERFACES", "NOISE_REACHED"]
 
 
 @dataclass

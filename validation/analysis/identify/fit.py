@@ -52,6 +52,8 @@ STAGE_XTOL, FINAL_XTOL = 1e-2, 1e-4     # a stage ends at a step this small agai
 STAGE_FTOL, FINAL_FTOL = 1e-4, 1e-8     # or a cost this little lower (relative)
 REWEIGHT_TOLERANCE = 0.1    # refit while an estimated sigma moves by more than this fraction
 MAX_REWEIGHTS = 3
+NOISE_REACHED = 1.5         # a residual RMS above this many times the data's noise: the fit has not
+                            # explained the data (a local minimum, or a model that does not describe them)
 MAX_CORRELATION = 0.99
 MAX_RELATIVE_STD = 0.5
 TINY_SINGULAR_VALUE = 1e-8  # of the relative-scaled Jacobian, against its largest: numerically singular
@@ -197,6 +199,15 @@ class Fit:
     def names(self) -> list[str]:
         return [u.name for u in self.unknowns]
 
+    def residual_over_noise(self) -> dict:
+        """{signal: residual RMS / the noise estimated from the data alone}: near 1 where the model
+        explains the data down to their noise (None where the data show no noise)."""
+        return {s: _number(self.residual_rms[s] / self.noise[s]) if self.noise[s] else None for s in self.signals}
+
+    def unexplained(self) -> list[str]:
+        """The signals whose residuals stay above NOISE_REACHED times their noise."""
+        return [s for s, v in self.residual_over_noise().items() if v is not None and v > NOISE_REACHED]
+
     def values(self) -> dict:
         return dict(zip(self.names, map(float, self.estimate)))
 
@@ -218,10 +229,8 @@ class Fit:
             "simulations": self.simulations,
             "wall_s": self.wall_s,
             "sigma": {s: {"value": float(v), "source": src} for s, (v, src) in self.sigma.items()},
-            # near 1 where the model explains the data down to their noise (estimated from the
-            # data alone); well above, a local minimum or a model that does not describe them
-            "residual_over_noise": {s: _number(self.residual_rms[s] / self.noise[s]) if self.noise[s] else None
-                                    for s in self.signals},
+            "residual_over_noise": self.residual_over_noise(),
+            "unexplained": self.unexplained(),
             "chi2_per_dof": self.chi2_per_dof,
             "singular_values": [float(v) for v in self.singular_values],
             "samples": int(len(self.time)), "signals": list(self.signals),

@@ -12,6 +12,7 @@ import numpy as np
 
 from ...codegen import variables
 from ...report import document, figures
+from . import fit as fitting
 from .fit import Fit, relative
 
 APP = "spherical_robot_identify"
@@ -93,13 +94,11 @@ def parts(fit: Fit, meta: dict, pictures: dict) -> list:
                      f"{100 * rel:.3g} %" if math.isfinite(rel) else "-",
                      "yes" if why is None else f"**no**: {why}"])
     signal_rows = []
-    for j, s in enumerate(fit.signals):
+    for s, ratio in fit.residual_over_noise().items():
         name, k = display(_unit_of(fit, s))
         value, source = fit.sigma[s]
-        noise = fit.noise[s]
-        ratio = fit.residual_rms[s] / noise if noise else math.inf
-        signal_rows.append([s, name, f"{k * value:.4g} ({source})", f"{k * noise:.4g}",
-                            f"{k * fit.residual_rms[s]:.4g}", f"{ratio:.3g}" if math.isfinite(ratio) else "-"])
+        signal_rows.append([s, name, f"{k * value:.4g} ({source})", f"{k * fit.noise[s]:.4g}",
+                            f"{k * fit.residual_rms[s]:.4g}", "-" if ratio is None else f"{ratio:.3g}"])
     stage_rows = [[i + 1, f"{st.horizon - fit.time[0]:.3g}", st.samples, st.iterations, st.evaluations,
                    f"{st.cost:.6g}", "yes" if st.reweighted else ""] for i, st in enumerate(fit.stages)]
     out = [("h1", f"Identification: {model}"),
@@ -110,15 +109,20 @@ def parts(fit: Fit, meta: dict, pictures: dict) -> list:
            ("h2", "Estimates"),
            ("table", ["name", "kind", "unit", "initial", "estimate", "standard error", "relative", "identifiable"],
             rows),
-           ("p", "Standard errors from the Jacobian at the optimum scaled by the residual variance "
-                 f"({fit.chi2_per_dof:.4g} per degree of freedom in the weights used). Not identifiable: a "
+           ("p", "Standard errors from the Jacobian at the optimum scaled by the residual variance (the "
+                 f"weighted residuals' is {fit.chi2_per_dof:.4g} per degree of freedom: 1 where the weights are "
+                 "estimated from the residuals). Not identifiable: a "
                  "parameter in the direction of a tiny singular value, correlated beyond |r| = 0.99 with "
                  "another, or with a relative standard error above 50 %."),
            ("h2", "Signals"),
            ("table", ["signal", "unit", "sigma (weight)", "noise in the data", "residual RMS", "RMS / noise"],
             signal_rows),
            ("p", "The noise in the data is estimated from each signal alone (its 4th differences); a residual "
-                 "RMS near it means the fitted model explains the data down to their noise."),
+                 "RMS near it means the fitted model explains the data down to their noise."
+                 + ("" if not fit.unexplained() else
+                    f" **The residuals of {', '.join(fit.unexplained())} stay above {fitting.NOISE_REACHED:g} times "
+                    "the noise: the fit has not explained the data (a local minimum, or a model that does not "
+                    "describe them); its estimates and standard errors do not hold.**")),
            ("img", "measured, initial and fitted", pictures["trajectories"]),
            ("h2", "Correlation"),
            ("img", "correlation matrix", pictures["correlation"]),
