@@ -138,11 +138,12 @@ def test_the_reported_command_reruns_the_row(serial_rows, fmu3_of, tmp_path):
     assert argv[:2] == ["spherical-robot", "crosscheck"]
     assert cli.main(argv[1:] + ["--fmu", str(fmu3_of["free_yoke"])]) == 0
     again = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
-    # the row is one MuJoCo run at the step h, the cross-check's first level of its ladder
-    for s, per_level in again["reference"]["discrepancy_per_level"].items():
-        assert per_level[0] == row[f"max_{s}"], s
-    assert again["error_budget"]["contact"]["max_slip_speed"][0] == row["max_slip_speed"]
-    assert again["passed"] == row["passed"]
+    # the row is the cross-check itself: the same ladder, reference and verdict, bit for bit
+    for s, value in again["max_abs_error"].items():
+        assert value == row[f"max_{s}"], s
+        assert again["reference"]["error_estimate"].get(s) == row[f"reference_error_{s}"], s
+    assert again["max_slip_speed"] == row["max_slip_speed"]
+    assert (again["verdict"], again["passed"]) == (row["verdict"], row["passed"])
 
 
 def test_a_run_the_fmu_rejects_is_a_row_with_its_error(fmu3_of, monkeypatch):
