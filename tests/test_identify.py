@@ -242,11 +242,19 @@ BAD_VALUES = [
 
 @pytest.mark.parametrize("options, name, message", BAD_VALUES, ids=[f"{n}-{m}" for _, n, m in BAD_VALUES])
 def test_bad_values_are_refused_naming_them(options, name, message, tmp_path):
-    path = _csv(tmp_path / "good.csv", ["time", "theta", "beta_ref"], [[0.01 * k, 0, 0] for k in range(10)])
+    noise = np.random.default_rng(SEED).normal(0, 1e-3, 10)
+    path = _csv(tmp_path / "good.csv", ["time", "theta", "beta_ref"], [[0.01 * k, noise[k], 0] for k in range(10)])
     options = {"fit": ["m_P"], **options}
     with pytest.raises(InvalidValue) as e:
         identify.prepare("paper", path, options.pop("fit"), **options)
     assert e.value.name == name and message in e.value.expected, e.value.expected
+
+
+def test_a_constant_signal_without_noise_needs_its_sigma(tmp_path):
+    path = _csv(tmp_path / "still.csv", ["time", "theta"], [[0.01 * k, 0] for k in range(10)])
+    with pytest.raises(InvalidValue, match="constant and show no noise"):
+        identify.prepare("paper", path, ["m_P"])
+    assert identify.prepare("paper", path, ["m_P"], sigma={"theta": 0.01}).sigma == {"theta": 0.01}
 
 
 def test_bad_input_fails_before_any_build_with_status_2(tmp_path, capsys, monkeypatch):

@@ -63,6 +63,7 @@ def prepare(model: str, data_path, fit, *, signals=None, sigma: dict | None = No
     if record.samples * len(signals) <= p:
         raise InvalidValue("data", str(data_path), f"more measured values than fitted unknowns ({p}); the record "
                                                    f"has {record.samples} samples of {len(signals)} signal(s)")
+    fitting.check_weights(record, signals, sigma)
     return Setup(model, record, unknown, signals, sigma, sets, str(data_path))
 
 

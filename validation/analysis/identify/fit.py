@@ -215,7 +215,7 @@ class Fit:
         n = self.names
         return {
             "model": variables.name_of(self.model),
-            "parameters": {u.name: {"estimate": float(x), "std": float(s), "initial": u.initial, "unit": u.unit,
+            "parameters": {u.name: {"estimate": float(x), "std": _number(s), "initial": u.initial, "unit": u.unit,
                                     "kind": u.kind, "relative_std": _number(relative(s, x, u)),
                                     "identifiable": u.name not in self.reasons,
                                     **({"reason": self.reasons[u.name]} if u.name in self.reasons else {})}
@@ -334,6 +334,17 @@ def _named(values: dict) -> str:
     return ", ".join(f"{k} = {v:.6g}" for k, v in values.items())
 
 
+def check_weights(record: Record, signals, sigma_given: dict) -> dict:
+    """{signal: its noise estimated from the data alone}, or an InvalidValue for a signal whose
+    weight neither --sigma nor the data can give (constant and without noise)."""
+    noise_of = {s: noise(record.measured[s]) for s in signals}
+    for s in signals:
+        if s not in sigma_given and not noise_of[s] and not np.ptp(record.measured[s]):
+            raise InvalidValue("sigma", s, f"a value for {s}: its data are constant and show no noise, so nothing "
+                                           "in them says how much a residual weighs")
+    return noise_of
+
+
 def _floor(sigma: float, values) -> float:
     """A noise of 0 (exact data) would weigh the signal infinitely: at least 1e-9 of its range."""
     return max(sigma, 1e-9 * float(np.ptp(values)), 1e-300)
@@ -347,7 +358,7 @@ def fit(sim: Simulator, record: Record, signals: list, unknown: list[Unknown], m
     sigma_given = dict(sigma_given or {})
     p, time = len(unknown), record.time
     t0, t_end = float(time[0]), float(time[-1])
-    noise_of = {s: noise(record.measured[s]) for s in signals}
+    noise_of = check_weights(record, signals, sigma_given)
     sigma = {s: (float(sigma_given[s]), "given") if s in sigma_given else
              (_floor(noise_of[s], record.measured[s]), "estimated") for s in signals}
     problem = Problem(sim, record, signals, [sigma[s][0] for s in signals], unknown, model)

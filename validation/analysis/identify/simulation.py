@@ -17,6 +17,8 @@ from ctypes import c_double, c_uint32
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ...codegen import variables
+from ...errors import InvalidValue
 from ...fmu import fmi
 from ...model.scenarios import INPUT_NAMES, state_names
 
@@ -46,7 +48,8 @@ class Simulator:
         self.fmu = fmi.FMU(fmu_path)
         if interface == "me" and self.fmu.version != 3:
             self.fmu.close()
-            raise ValueError(f"{fmu_path}: Model Exchange here needs an FMI 3.0 FMU (its directional derivatives)")
+            raise InvalidValue("interface", interface, f"an FMI 3.0 FMU for Model Exchange (Radau takes its directional "
+                                                       f"derivatives); {fmu_path} is FMI {self.fmu.version}.0")
         self.messages: list[str] = []
         self.inst = fmi.Instance(self.fmu, interface, name=f"identify-{next(_instances)}", logger=self._log)
         self.runs = 0
@@ -82,10 +85,16 @@ class Simulator:
         self.runs += 1
         try:
             self._start(values)
-            return self._cs(n) if self.interface == "cs" else self._me(n)
+            rows = self._cs(n) if self.interface == "cs" else self._me(n)
         except (fmi.FMICallError, ArithmeticError, ValueError) as e:
             why = self.messages[-1] if self.messages else str(e)
             raise SimulationFailed(f"the FMU refused the run at {_named(values)}: {why}") from None
+        bad = ~np.isfinite(rows)
+        if bad.any():       # an output the FMU returned without complaint, but not a number
+            k, j = map(int, np.argwhere(bad)[0])
+            raise SimulationFailed(f"the FMU returned {self.outputs[j]} = {rows[k, j]} at t = {self.time[k]:g} s "
+                                   f"with {_named(values)}")
+        return rows
 
     def _cs(self, n: int) -> np.ndarray:
         loop = self.inst.step_loop(INPUT_NAMES, self.outputs)
@@ -174,7 +183,6 @@ class _ModelExchange:
 
 
 def _model_of(inst: fmi.Instance) -> str:
-    from ...codegen import variables
     return variables.model_of_fmu(inst.fmu.md.modelName).key
 
 
