@@ -267,3 +267,41 @@ def test_bad_input_fails_before_any_build_with_status_2(tmp_path, capsys, monkey
                           (["--data", str(path), "--fit", "m_P", "--set", "m_H=-1"], "--set m_H=-1: expected m_H > 0 kg")):
         assert cli.main(["identify", "--model", "paper", *argv, "--out", str(tmp_path / "out")]) == 2
         assert message in capsys.readouterr().err
+
+
+# --- crosscheck --explain ------------------------------------------------------------------------
+
+def test_explain_finds_the_parameter_the_reference_was_made_with(fmus):
+    """A reference made by the FMU itself with m_P = 1.1 kg (MuJoCo's role): --explain m_P finds
+    it and brings the discrepancies within the tolerances; k_beta cannot."""
+    from spherical_robot.analysis.identify import explain
+    from spherical_robot.crosscheck import metrics
+    scenario = scenarios.STRAIGHT
+    reference = fmu_engine.simulate_cs(fmus[3], scenario, {"m_P": 1.1})
+    tolerances = metrics.MODEL_TOLERANCES["paper"]
+    e = explain.explain(fmus[3], "paper", scenario, {}, reference, ["m_P"], tolerances)
+    assert e.fit.estimate[0] == pytest.approx(1.1, rel=1e-6) and e.explained
+    assert e.before["X"] > tolerances["X"] >= e.after["X"]
+    e = explain.explain(fmus[3], "paper", scenario, {}, reference, ["k_psi_dot"], tolerances)
+    assert not e.explained     # the servo is off in this scenario: its gain changes nothing
+    assert "k_psi_dot" in e.fit.reasons
+
+
+def test_crosscheck_refuses_a_bad_explain_before_any_build(tmp_path, capsys, monkeypatch):
+    from spherical_robot.fmu import build
+    monkeypatch.setattr(build, "build", lambda *a, **k: pytest.fail("built FMUs for a bad input"))
+    assert cli.main(["crosscheck", "--explain", "m_Q", "--out", str(tmp_path)]) == 2
+    assert "--explain m_Q: expected a parameter or start value" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_crosscheck_explains_a_wrong_mujoco_parameter(fmus, tmp_path, capsys):
+    """`crosscheck --mujoco-set m_P=1.1 --explain m_P` on the straight run: the check fails, the
+    explanation finds MuJoCo's m_P."""
+    out = tmp_path / "xc"
+    status = cli.main(["crosscheck", "--scenario", "straight", "--fmu", str(fmus[3]), "--mujoco-set", "m_P=1.1",
+                       "--explain", "m_P", "--out", str(out)])
+    assert status == 1
+    assert "every judged discrepancy within its tolerance" in capsys.readouterr().out
+    d = json.loads((out / "explain" / "fit.json").read_text())
+    assert d["parameters"]["m_P"]["estimate"] == pytest.approx(1.1, rel=1e-4) and d["explained"] is True

@@ -38,16 +38,53 @@ def cmd_crosscheck(args) -> int:
     out = Path(args.out)
     model = model_of_args(args)
     scenario, params = scenario_and_parameters(args.scenario, args.set, model)
+    explain = _explain_names(args, model)
     fmu = fmu_or_build(args, out, model=model)
     mujoco_only = parse_sets(args.mujoco_set, model)
-    result = crosscheck.crosscheck(fmu, scenario, out, params, mujoco_overrides=mujoco_only,
-                                   workers=args.workers)
+    result, recording = crosscheck.check(fmu, scenario, out, params, mujoco_overrides=mujoco_only,
+                                         workers=args.workers)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, figures and {out / 'crosscheck.rrd'}")
+    if explain:
+        _explain(fmu, model, scenario, params, recording.runs["mujoco"], explain, result["tolerances"],
+                 out / "explain")
     v = result["verdict"]
     if v != "pass":
         print(f"cross-check {v.upper().replace('_', ' ')}: {WHY[v]}", file=sys.stderr)
     return EXIT_STATUS[v]
+
+
+def _explain_names(args, model: str) -> list[str]:
+    """--explain's names, checked before anything is built."""
+    if not args.explain:
+        return []
+    from ..analysis.identify import explain
+    names = [n.strip() for n in args.explain.split(",") if n.strip()]
+    explain.check_names(model, names)
+    return names
+
+
+def _explain(fmu, model, scenario, params, reference, names, tolerances, out: Path) -> None:
+    """The FMU's named values fitted to MuJoCo's reference, printed; its files under out."""
+    from ..analysis.identify import explain
+    from ..analysis.identify.report import display
+    from ..codegen import variables
+    from ..report.progress import ProgressBar
+    e = explain.explain(fmu, model, scenario, params, reference, names, tolerances, out=out,
+                        progress=ProgressBar("explain"))
+    f = e.fit
+    print(f"explain: {', '.join(names)} fitted to MuJoCo's reference ({f.iterations} iterations, {f.wall_s:.1f} s):")
+    for u, x, s in zip(f.unknowns, f.estimate, f.std):
+        why = f.reasons.get(u.name)
+        print(f"  {u.name} = {x:.6g} +- {s:.3g} {u.unit} (the FMU ran with {u.initial:g})"
+              + (f", not identifiable: {why}" if why else ""))
+    for signal, tol in e.tolerances.items():
+        name, k = display(variables.model(model).by_name[signal].unit)
+        print(f"  max |FMU - MuJoCo| of {signal}: {k * e.before[signal]:.4g} -> {k * e.after[signal]:.4g} {name} "
+              f"(tolerance {k * tol:.4g} {name})")
+    print("explain: the fitted values bring every judged discrepancy within its tolerance" if e.explained else
+          "explain: no values of these bring every judged discrepancy within its tolerance")
+    print(f"wrote {out / 'fit.json'}, {out / 'report.md'}, {out / 'report.html'} and {out / 'identify.rrd'}")
 
 
 def cmd_report(args) -> int:
@@ -112,6 +149,9 @@ def add_parsers(sub) -> None:
                    help="parameter given to MuJoCo only: shows how the check reacts to a wrong model")
     p.add_argument("--workers", type=_workers, default=1, metavar="N",
                    help="processes for MuJoCo's ladder of steps (default 1: one run after the other)")
+    p.add_argument("--explain", metavar="NAME[,NAME...]",
+                   help="then fit these parameters or start values of the FMU to MuJoCo's reference: which "
+                        "values would explain the discrepancy (OUT/explain/, as identify writes it)")
     p.set_defaults(func=cmd_crosscheck)
 
     p = sub.add_parser("report", help="every scenario of the cross-check for the chosen models: one verdict "

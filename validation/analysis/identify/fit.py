@@ -199,6 +199,14 @@ class Fit:
     def names(self) -> list[str]:
         return [u.name for u in self.unknowns]
 
+    def difference(self, run: np.ndarray) -> np.ndarray:
+        """run - measured, angles wrapped (run: rows of the signals at the samples)."""
+        table = variables.model(self.model).by_name
+        d = np.asarray(run, float) - self.measured[:len(run)]
+        angle = [j for j, s in enumerate(self.signals) if table[s].unit == "rad"]
+        d[:, angle] = _wrap(d[:, angle])
+        return d
+
     def residual_over_noise(self) -> dict:
         """{signal: residual RMS / the noise estimated from the data alone}: near 1 where the model
         explains the data down to their noise (None where the data show no noise)."""
@@ -462,8 +470,9 @@ def statistics(J: np.ndarray, s2: float, x: np.ndarray, unknown: list[Unknown]):
         members = [i for i in range(len(v)) if abs(v[i]) >= IN_DIRECTION]
         what = " ".join(f"{v[i]:+.2f} {names[i]}" for i in members)
         for i in members:
-            reasons[names[i]].append(f"a singular value {sv[k] / sv[0]:.1e} of the largest, direction {what} "
-                                     "(relative changes): the data cannot separate them")
+            reasons[names[i]].append(
+                f"a singular value {sv[k] / sv[0]:.1e} of the largest, direction {what} (relative changes): the "
+                "data cannot separate them" if sv[0] > 0 else "the data do not depend on it (a zero Jacobian)")
             var[i] = math.inf
     std = np.sqrt(np.maximum(var, 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
