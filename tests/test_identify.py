@@ -122,7 +122,7 @@ def test_the_fit_writes_its_files(fitted):
     rec = Recording(str(out / "identify.rrd"))
     for s in NOISE:
         assert {f"/signals/{s}/measured", f"/signals/{s}/fitted", f"/residuals/{s}/residual"} <= rec.entities()
-    times, values = rec.column(f"/signals/theta/fitted", "Scalars:scalars", timeline="time")
+    times, values = rec.column("/signals/theta/fitted", "Scalars:scalars", timeline="time")
     assert len(times) == len(result.time) and times[-1] == round(RECORD_S * 1e9)
 
 

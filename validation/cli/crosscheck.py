@@ -70,8 +70,13 @@ def _explain(fmu, model, scenario, params, reference, names, tolerances, out: Pa
     from ..analysis.identify.report import display
     from ..codegen import variables
     from ..report.progress import ProgressBar
-    e = explain.explain(fmu, model, scenario, params, reference, names, tolerances, out=out,
-                        progress=ProgressBar("explain"))
+    from ..analysis.identify import SimulationFailed
+    try:
+        e = explain.explain(fmu, model, scenario, params, reference, names, tolerances, out=out,
+                            progress=ProgressBar("explain"))
+    except SimulationFailed as error:     # the cross-check's verdict stands; the explanation could not go on
+        print(f"\nexplain: {error}", file=sys.stderr)
+        return
     f = e.fit
     print(f"explain: {', '.join(names)} fitted to MuJoCo's reference ({f.iterations} iterations, {f.wall_s:.1f} s):")
     for u, x, s in zip(f.unknowns, f.estimate, f.std):

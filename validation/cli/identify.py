@@ -55,7 +55,11 @@ def cmd_identify(args) -> int:
                              sets=_sets(args.set))
     out = Path(args.out)
     fmu = fmu_or_build(args, out, args.fmi_version, model)
-    result = identify.run(setup, fmu, interface=args.interface, out=out, progress=ProgressBar("identify"))
+    try:
+        result = identify.run(setup, fmu, interface=args.interface, out=out, progress=ProgressBar("identify"))
+    except identify.SimulationFailed as e:     # at an estimate the fit reached: the fit cannot go on
+        print(f"\nspherical-robot identify: {e}", file=sys.stderr)
+        return 1
     print(f"{model_option(model)}: {result.iterations} iterations, {result.simulations} runs, {result.wall_s:.1f} s")
     width = max(len(n) for n in result.names)
     for u, x, s in zip(result.unknowns, result.estimate, result.std):

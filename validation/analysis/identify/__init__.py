@@ -14,9 +14,10 @@ from ...errors import InvalidValue
 from ...model.scenarios import INPUT_NAMES, parameter_defaults, state_names
 from . import data, fit as fitting, report
 from .fit import NOISE_REACHED, Fit, fittable, relative
-from .simulation import INTERFACES, Simulator
+from .simulation import INTERFACES, SimulationFailed, Simulator
 
-__all__ = ["identify", "prepare", "run", "Setup", "Fit", "fittable", "relative", "INTERFACES", "NOISE_REACHED"]
+__all__ = ["identify", "prepare", "run", "Setup", "Fit", "fittable", "relative", "INTERFACES", "NOISE_REACHED",
+           "SimulationFailed"]
 
 
 @dataclass

@@ -3,8 +3,8 @@ extracted FMU and one instance for the whole fit, reset between runs (fmiReset),
 read at the record's sample times.
 
 Co-Simulation (the default): our master loop, one DoStep from sample to sample, the inputs of a
-sample held over its step and set only where they change (a call per step costs as much as the
-FMU's own step). Model Exchange (FMI 3.0): scipy's Radau on the FMU's derivatives, its
+sample held over its step and set only where they change (computing and setting them at every
+step doubled a run: 0.59 s against 0.29 s for 30 s of the free yoke, docs/identify.md). Model Exchange (FMI 3.0): scipy's Radau on the FMU's derivatives, its
 Jacobian from the FMU's directional derivatives, restarted where an input changes.
 
 A run the FMU refuses (a parameter it rejects, a step it discards) raises SimulationFailed with
@@ -31,17 +31,17 @@ class SimulationFailed(RuntimeError):
 
 
 class Simulator:
-    """fmu: an FMU archive of the record's model; record: the data.Record; outputs: the
-    variables to read at the samples; base: every parameter and start value to set (the
-    model's defaults with the user's values over them); inputs: (samples, 4) in INPUT_NAMES
-    order. run(values, n) -> (n, outputs) at the first n samples, values over base."""
+    """fmu_path: an FMU archive of the record's model; time: the sample times; inputs: (samples,
+    4) in INPUT_NAMES order; outputs: the variables to read at the samples; base: every
+    parameter and start value to set (the model's defaults with the user's values over them).
+    run(values, n) -> (n, outputs) at the first n samples, values over base."""
 
     def __init__(self, fmu_path, time, inputs, outputs, base: dict, interface: str = "cs"):
         if interface not in INTERFACES:
             raise ValueError(f"interface = {interface!r}: expected one of {', '.join(INTERFACES)}")
         self.time, self.inputs, self.outputs = np.asarray(time, float), np.asarray(inputs, float), list(outputs)
         self.base, self.interface = dict(base), interface
-        # Model Exchange: scipy's Radau at the FMU's own tolerance (its rtol parameter)
+        # Model Exchange: scipy's Radau at the FMU's own tolerance (its rtol parameter, atol = rtol)
         self.rtol = float(self.base["rtol"])
         # the samples where the inputs change: only there does the master set them
         self.changes = np.flatnonzero(np.r_[True, np.any(np.diff(self.inputs, axis=0) != 0, axis=1)])
