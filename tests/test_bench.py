@@ -13,11 +13,9 @@ from spherical_robot.codegen import variables
 # the quick run builds the FMUs itself (about 15 s) and runs both models: 25 s here
 pytestmark = pytest.mark.slow
 
-# every model's engines; MuJoCo's equivalent MJCF is the paper's model
-ENGINES = {"paper": ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms", "fmu_me_fmpy", "mujoco",
-                     "scipy_radau"),
-           "free_yoke": ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms", "fmu_me_fmpy",
-                         "scipy_radau")}
+# every model's engines, MuJoCo on each model's MJCF
+ENGINES = {key: ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms", "fmu_me_fmpy", "mujoco",
+                 "scipy_radau") for key in ("paper", "free_yoke")}
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +66,26 @@ def test_growth_and_work_precision_tables(quick, model):
         assert all(math.isfinite(w["max_error_phi_rad"]) and w["wall_s"] > 0 for w in rows)
 
 
+@pytest.mark.parametrize("model", ENGINES)
+def test_the_mujoco_runner_against_mj_step_alone(quick, model):
+    """The runner's time per step and mj_step's on the same model (each the best of the
+    interleaved repeats), their ratio printed and a target."""
+    m = quick["models"][model]
+    r = m["mujoco_runner"]
+    assert r["steps"] == round(quick["t_end_s"] / r["timestep_s"])
+    assert len(r["repeats_us_per_step"]) == bench.QUICK.slow_repeats
+    for i, key in enumerate(("runner_us_per_step", "mj_step_us_per_step", "mj_step_runner_model_us_per_step")):
+        assert math.isfinite(r[key]) and r[key] == min(row[i] for row in r["repeats_us_per_step"]) > 0.0
+    assert r["ratio"] == pytest.approx(r["runner_us_per_step"] / r["mj_step_us_per_step"])
+    target = {t["target"]: t for t in quick["targets"]}[f"{model}: MuJoCo runner time per step / mj_step alone <= 1.5"]
+    assert target["measured"] == r["ratio"]
+    assert f"{model}: runner {r['runner_us_per_step']:.2f} us, mj_step {r['mj_step_us_per_step']:.2f} us " \
+           f"(ratio {r['ratio']:.2f})" in bench.format_table(quick)
+
+
 def test_targets_and_table(quick):
     targets = {t["target"]: t for t in quick["targets"]}
-    assert len(targets) == 10 and all(isinstance(t["met"], bool) for t in targets.values())
+    assert len(targets) == 12 and all(isinstance(t["met"], bool) for t in targets.values())
     # the issue's target for the free yoke, with its heading error printed beside it
     free = targets["free_yoke: fmu_native realtime factor >= 1000"]
     native = quick["models"]["free_yoke"]["engines"]["fmu_native"]
@@ -92,6 +107,7 @@ def test_one_model_only(tmp_path):
     assert list(r["models"]) == ["free_yoke"]
     assert [t["target"] for t in r["targets"]] == [
         "free_yoke: fmu_native realtime factor >= 1000",
+        "free_yoke: MuJoCo runner time per step / mj_step alone <= 1.5",
         f"campaign parallel efficiency on {r['campaign']['workers']} workers >= 0.8",
         "campaign overhead / runs' time < 0.05"]
     assert r["campaign"]["models"] == ["free_yoke"]

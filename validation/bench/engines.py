@@ -4,14 +4,18 @@ process and one sitting, so that ratios between engines are fair on a shared,
 noisy machine. Every speed figure comes with its accuracy against a tight
 reference of the same model (a work-precision table).
 
-Engines (the names are the JSON keys, under models/<model key>/engines):
+Engines (the names are the JSON keys, under models/<model key>/engines; each a row of
+Bench.rows: an engine of engines.ENGINES with its options, run through the one contract):
   fmu_native       C master (fmu_src/drivers/sr_drive.c) calling fmi3DoStep, 10 ms steps
   fmu_native_1ms   the same at 1 ms steps
   fmu_cs_fmpy      FMI 3.0 Co-Simulation through FMPy, our Python master loop, 10 ms
   fmu_cs_fmpy_1ms  the same at 1 ms
   fmu_me_fmpy      FMI 3.0 Model Exchange through FMPy's CVODE
-  mujoco           the equivalent MJCF at the cross-check's contact settings (the paper's model only)
+  mujoco           the model's MJCF at the contact settings of its own cross-check
   scipy_radau      solve_ivp(Radau) on the Python form of the generated equations
+
+and, under models/<model key>/mujoco_runner, the MuJoCo runner's time per step against
+mj_step alone on the same model (the ratio);
 
 and the campaign (campaign_bench): the cross-check of drawn robots serial and on a local
 Dask cluster, its parallel efficiency and overhead.
@@ -36,16 +40,14 @@ from . import identify as identify_bench
 from ..model import scenarios
 from ..codegen import variables
 from ..crosscheck import contact_study, metrics
-from ..engines import fmu, mujoco, native, reference
+from ..engines import ENGINES, mujoco, native
+from ..engines.contract import Target
 from ..model.trajectory import Trajectory
 
 SAMPLE_DT = 0.01           # accuracy is compared on this grid
 REFERENCE_RTOL = 1e-11     # the model's FMU, native, at this rtol is its reference...
 CHECK_RTOL = 1e-10         # ...checked against scipy Radau at this one
 RECORD = ("phi", "theta")
-# MuJoCo's equivalent MJCF is the paper's model; the free-yoke MJCF needs the
-# contact settings of its own cross-check, not this benchmark's
-MUJOCO_MODEL = variables.PAPER.key
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,6 +98,16 @@ def _errors(run: Trajectory, ref: Trajectory) -> dict:
             "max_error_theta_rad": _angle_error(g["theta"], ref["theta"])}
 
 
+@dataclasses.dataclass(frozen=True)
+class Row:
+    """One row of the engines table: an engine of the registry with its options."""
+    name: str                 # the JSON key
+    engine: str               # engines.ENGINES' key
+    options: dict             # its options (engines.contract)
+    slow: bool = False        # repeated config.slow_repeats times, else config.repeats
+    settings: dict = dataclasses.field(default_factory=dict)      # reported beside the figures
+
+
 class Bench:
     """One model's benchmark: its FMU and drivers in a CMake build folder."""
 
@@ -103,6 +115,7 @@ class Bench:
                  model: str = "paper", tmp: Path):
         self.build_dir, self.fmu3, self.c = Path(build_dir), Path(fmu3), config
         self.model = variables.model(model).key
+        self.target = Target(self.model, fmu=self.fmu3, build_dir=self.build_dir)
         self.say = lambda text: progress(f"{self.model}: {text}")
         self.scenario = dataclasses.replace(scenarios.TURNING, t_end=config.t_end)
         default_rtol = scenarios.parameter_defaults(self.model)["rtol"]
@@ -110,60 +123,81 @@ class Bench:
         self.params = {"rtol": self.rtol}
         self.tmp = Path(tmp) / variables.model(model).identifier
 
+    def run_engine(self, engine: str, params: dict | None = None, scenario=None, **options) -> Trajectory:
+        """One run of an engine of the registry on this model's Target, on the comparison grid."""
+        return ENGINES[engine](self.target, scenario or self.scenario, params, sample_dt=SAMPLE_DT, **options)
+
     # -- engines ---------------------------------------------------------
-    def native_run(self, step: float, params: dict, repeats: int, record=True, t_end=None):
-        """sr_drive's JSON and (record) the trajectory of RECORD."""
-        scenario = self.scenario if t_end is None else dataclasses.replace(self.scenario, t_end=t_end)
-        return native.simulate(self.build_dir, scenario, params, step=step, repeats=repeats,
-                               outputs=RECORD if record else (), model=self.model)
+    def rows(self) -> list[Row]:
+        """The engines table: each engine of the registry at the settings compared."""
+        unzip = self.tmp / "fmu3"
+        if not unzip.exists():
+            from fmpy import extract
+            extract(str(self.fmu3), str(unzip))
+        fmu_cs = dict(outputs=list(RECORD), unzip_dir=str(unzip))
+        contact = mujoco.CROSSCHECK_CONTACT[self.model]
+        return [
+            Row("fmu_native", "native", dict(step=0.01, outputs=RECORD), settings={"step_s": 0.01, "rtol": self.rtol}),
+            Row("fmu_native_1ms", "native", dict(step=0.001, outputs=RECORD),
+                settings={"step_s": 0.001, "rtol": self.rtol}),
+            Row("fmu_cs_fmpy", "fmu_cs", dict(step=0.01, **fmu_cs), settings={"step_s": 0.01, "rtol": self.rtol}),
+            Row("fmu_cs_fmpy_1ms", "fmu_cs", dict(step=0.001, **fmu_cs), settings={"step_s": 0.001, "rtol": self.rtol}),
+            Row("fmu_me_fmpy", "fmu_me", dict(rtol=self.rtol, outputs=list(RECORD)), slow=True,
+                settings={"solver": "CVODE (FMPy)", "rtol": self.rtol}),
+            # each model's MJCF at the contact of its own cross-check
+            Row("mujoco", "mujoco", dict(contact=contact), slow=True,
+                settings={"settings": contact_study.crosscheck_case(self.model)}),
+            # the FMU's tolerances: atol = rtol on every state
+            Row("scipy_radau", "reference", dict(rtol=self.rtol, atol=self.rtol), slow=True,
+                settings={"rtol": self.rtol, "atol": self.rtol}),
+        ]
+
+    def measure(self, row: Row) -> dict:
+        """The row's wall time (median of its repeats; native: of sr_drive's own repeats,
+        which time the run without the process start) and its last run."""
+        repeats = self.c.slow_repeats if row.slow else self.c.repeats
+        params = self.params if row.engine != "mujoco" else None      # rtol is the FMU's solver's
+        if row.engine == "native":
+            run = self.run_engine("native", params, repeats=repeats, **row.options)
+            e = {"wall_s": statistics.median(run.info["wall_s"]), "walls_s": run.info["wall_s"],
+                 "solver": run.info["solver"]}
+        else:
+            wall, walls, run = _median_wall(lambda: self.run_engine(row.engine, params, **row.options), repeats)
+            e = {"wall_s": wall, "walls_s": walls}
+            if row.engine == "reference":
+                e["rhs_evaluations"] = int(run.info["rhs_evaluations"])
+        return {**e, **row.settings, "_run": run}
 
     def reference(self) -> tuple[Trajectory, dict]:
         self.say(f"reference: FMU native at rtol {REFERENCE_RTOL:g}")
-        r, ref = self.native_run(SAMPLE_DT, {"rtol": REFERENCE_RTOL}, 1)
-        info = {"engine": "fmu_native", "rtol": REFERENCE_RTOL, "wall_s": r["wall_s"][0]}
+        ref = self.run_engine("native", {"rtol": REFERENCE_RTOL}, outputs=RECORD)
+        info = {"engine": "fmu_native", "rtol": REFERENCE_RTOL, "wall_s": ref.info["wall_s"][0]}
         if self.c.check_reference:
             self.say(f"reference check: scipy Radau at rtol {CHECK_RTOL:g}")
-            rad = reference.simulate(self.scenario, rtol=CHECK_RTOL, atol=CHECK_RTOL * 1e-2, model=self.model)
+            rad = self.run_engine("reference", rtol=CHECK_RTOL, atol=CHECK_RTOL * 1e-2)
             info["scipy_radau_rtol"] = CHECK_RTOL
             info["agreement_phi_rad"] = _angle_error(rad["phi"], ref["phi"])
             info["agreement_theta_rad"] = _angle_error(rad["theta"], ref["theta"])
         return ref, info
 
-    def fmu_native(self, step: float) -> dict:
-        r, run = self.native_run(step, self.params, self.c.repeats)
-        return {"wall_s": statistics.median(r["wall_s"]), "walls_s": r["wall_s"], "step_s": step,
-                "rtol": self.rtol, "solver": r["solver"], "_run": run}
-
-    def fmu_cs_fmpy(self, step: float) -> dict:
-        unzip = self.tmp / "fmu3"
-        if not unzip.exists():
-            from fmpy import extract
-            extract(str(self.fmu3), str(unzip))
-        wall, walls, run = _median_wall(
-            lambda: fmu.simulate_cs(self.fmu3, self.scenario, self.params, step=step,
-                                    outputs=list(RECORD), unzip_dir=str(unzip)),
-            self.c.repeats)
-        return {"wall_s": wall, "walls_s": walls, "step_s": step, "rtol": self.rtol, "_run": run}
-
-    def fmu_me_fmpy(self) -> dict:
-        wall, walls, run = _median_wall(
-            lambda: fmu.simulate_me(self.fmu3, self.scenario, self.params, output_interval=SAMPLE_DT,
-                                    rtol=self.rtol, outputs=list(RECORD)),
-            self.c.slow_repeats)
-        return {"wall_s": wall, "walls_s": walls, "solver": "CVODE (FMPy)", "rtol": self.rtol, "_run": run}
-
-    def mujoco(self) -> dict:
-        wall, walls, run = _median_wall(
-            lambda: mujoco.simulate_scenario(self.scenario, sample_dt=SAMPLE_DT), self.c.slow_repeats)
-        return {"wall_s": wall, "walls_s": walls, "settings": contact_study.CROSSCHECK_CASE, "_run": run}
-
-    def scipy_radau(self) -> dict:
-        # the FMU's tolerances: atol = rtol on every state
-        wall, walls, run = _median_wall(
-            lambda: reference.simulate(self.scenario, rtol=self.rtol, atol=self.rtol, model=self.model),
-            self.c.slow_repeats)
-        return {"wall_s": wall, "walls_s": walls, "rtol": self.rtol, "atol": self.rtol,
-                "rhs_evaluations": int(run.info["rhs_evaluations"]), "_run": run}
+    def mujoco_runner(self) -> dict:
+        """The MuJoCo runner's time per step against mj_step alone on the same model and
+        scenario (stepping.time_mj_step: without and with the runner's sensors and
+        callback), interleaved run by run.  Each time is the best of the repeats: on a
+        shared machine the least disturbed run is the one that measures the code (the
+        medians of single 30 s runs moved the ratio between 0.9 and 1.7 at load 7)."""
+        contact = mujoco.CROSSCHECK_CONTACT[self.model]
+        rows = []
+        for _ in range(self.c.slow_repeats):
+            run = self.run_engine("mujoco", contact=contact)
+            plain, steps = mujoco.stepping.time_mj_step(self.scenario, model=self.model, contact=contact)
+            with_runner, _ = mujoco.stepping.time_mj_step(self.scenario, model=self.model, contact=contact,
+                                                         runner=True)
+            rows.append((run.info["wall_time_s"] / run.info["steps"], plain, with_runner))
+        runner, plain, with_runner = (min(column) for column in zip(*rows))
+        return {"steps": steps, "timestep_s": contact.timestep, "runner_us_per_step": 1e6 * runner,
+                "mj_step_us_per_step": 1e6 * plain, "mj_step_runner_model_us_per_step": 1e6 * with_runner,
+                "ratio": runner / plain, "repeats_us_per_step": [[1e6 * t for t in row] for row in rows]}
 
     # -- work-precision ----------------------------------------------------
     def work_precision(self, ref: dict) -> list[dict]:
@@ -171,11 +205,10 @@ class Bench:
         hide that the engines reach different accuracies with it."""
         rows = []
         for rtol in self.c.precision_rtols:
-            r, run = self.native_run(SAMPLE_DT, {"rtol": rtol}, self.c.repeats)
-            rows.append({"engine": "fmu_native", "rtol": rtol, "wall_s": statistics.median(r["wall_s"]),
+            run = self.run_engine("native", {"rtol": rtol}, outputs=RECORD, repeats=self.c.repeats)
+            rows.append({"engine": "fmu_native", "rtol": rtol, "wall_s": statistics.median(run.info["wall_s"]),
                          **_errors(run, ref)})
-            wall, _, run = _median_wall(
-                lambda: reference.simulate(self.scenario, rtol=rtol, atol=rtol, model=self.model), 1)
+            wall, _, run = _median_wall(lambda: self.run_engine("reference", rtol=rtol, atol=rtol), 1)
             rows.append({"engine": "scipy_radau", "rtol": rtol, "wall_s": wall, **_errors(run, ref)})
         return rows
 
@@ -183,7 +216,9 @@ class Bench:
     def duration_scaling(self) -> list[dict]:
         rows = []
         for t_end in self.c.durations:
-            r, _ = self.native_run(SAMPLE_DT, self.params, self.c.repeats, record=False, t_end=t_end)
+            # native.simulate itself: without outputs sr_drive keeps no rows (the contract records)
+            r, _ = native.simulate(self.build_dir, dataclasses.replace(self.scenario, t_end=t_end), self.params,
+                                   step=SAMPLE_DT, repeats=self.c.repeats, model=self.model)
             wall = statistics.median(r["wall_s"])
             rows.append({"t_end_s": t_end, "wall_s": wall, "wall_per_simulated_s": wall / t_end,
                          "solver_steps": r["solver"]["steps"]})
@@ -208,21 +243,19 @@ class Bench:
         """This model's part of the figures: reference, engines, rhs cost,
         work-precision, growth."""
         ref, ref_info = self.reference()
-        plan = [("fmu_native", lambda: self.fmu_native(0.01)),
-                ("fmu_native_1ms", lambda: self.fmu_native(0.001)),
-                ("fmu_cs_fmpy", lambda: self.fmu_cs_fmpy(0.01)),
-                ("fmu_cs_fmpy_1ms", lambda: self.fmu_cs_fmpy(0.001)),
-                ("fmu_me_fmpy", self.fmu_me_fmpy),
-                *([("mujoco", self.mujoco)] if self.model == MUJOCO_MODEL else []),
-                ("scipy_radau", self.scipy_radau)]
+        # the MuJoCo runner compiles its C control callback at its first run in a process:
+        # here, not inside a timing
+        mujoco.control.callback()
         engines = {}
-        for name, fn in plan:
-            self.say(f"{name} ...")
-            e = fn()
+        for row in self.rows():
+            self.say(f"{row.name} ...")
+            e = self.measure(row)
             run = e.pop("_run")
             e.update(_errors(run, ref))
             e["realtime_factor"] = self.c.t_end / e["wall_s"]
-            engines[name] = e
+            engines[row.name] = e
+        self.say("MuJoCo runner against mj_step alone ...")
+        runner = self.mujoco_runner()
         self.say("right-hand-side cost ...")
         rhs = native.rhs_cost(self.build_dir, self.c.rhs_calls, model=self.model)
         rhs.pop("stderr", None)
@@ -230,7 +263,7 @@ class Bench:
         precision = self.work_precision(ref)
         self.say("growth with duration and instances ...")
         return {"identifier": variables.model(self.model).identifier, "rtol": self.rtol,
-                "reference": ref_info, "engines": engines, "rhs_cost": rhs, "work_precision": precision,
+                "reference": ref_info, "engines": engines, "mujoco_runner": runner, "rhs_cost": rhs, "work_precision": precision,
                 "duration_scaling": self.duration_scaling(), "instance_scaling": self.instance_scaling()}
 
 
@@ -252,9 +285,10 @@ def machine() -> dict:
 
 
 def targets(r: dict) -> list[dict]:
-    """The issue's targets, as figures measured in this run, for the models run:
+    """The issues' targets, as figures measured in this run, for the models run:
     native >= 1000x real time for each (with its heading error against the
-    converged run beside it), and the paper's model's comparisons of the engines."""
+    converged run beside it), the MuJoCo runner within 1.5x of mj_step alone for
+    each, and the paper's model's comparisons of the engines."""
     rows = []
     for key, m in r["models"].items():
         e = m["engines"]
@@ -262,6 +296,9 @@ def targets(r: dict) -> list[dict]:
         rows.append((f"{key}: fmu_native realtime factor", nat["realtime_factor"], ">=", 1000.0,
                      f"max heading error against the converged run at rtol {m['reference']['rtol']:g}: "
                      f"{nat['max_error_phi_rad']:.2e} rad"))
+        mr = m["mujoco_runner"]
+        rows.append((f"{key}: MuJoCo runner time per step / mj_step alone", mr["ratio"], "<=", 1.5,
+                     f"{mr['runner_us_per_step']:.1f} us against {mr['mj_step_us_per_step']:.1f} us per step"))
         if key != variables.PAPER.key:
             continue
         cs = e["fmu_cs_fmpy"]
@@ -314,6 +351,14 @@ def format_table(r: dict) -> str:
         s = mr["engines"]["fmu_native"]["solver"]
         lines.append(f"  {key}: {s['steps']:.0f} steps, {s['rejected']:.0f} rejected, "
                      f"{s['rhs_evaluations']:.0f} rhs evaluations, {s['jacobians']:.0f} Jacobians")
+    lines.append("MuJoCo runner, time per step against mj_step alone on the same model (best of "
+                 "interleaved repeats):")
+    for key, m in models.items():
+        mr = m["mujoco_runner"]
+        lines.append(f"  {key}: runner {mr['runner_us_per_step']:.2f} us, mj_step {mr['mj_step_us_per_step']:.2f} us "
+                     f"(ratio {mr['ratio']:.2f}); mj_step with the runner's sensors and callback "
+                     f"{mr['mj_step_runner_model_us_per_step']:.2f} us; {mr['steps']} steps of "
+                     f"{1e3 * mr['timestep_s']:g} ms")
     lines.append("one rhs evaluation:")
     for key, mr in models.items():
         c = mr["rhs_cost"]

@@ -5,4 +5,17 @@
 - `native`: the FMU's FMI 3.0 binary under the C master sr_drive
 - `reference`: the generated equations in Python, under scipy's solve_ivp
 - `mujoco`: MuJoCo, an independent physics engine, on the MJCF models
+
+One contract (`contract`): `ENGINES[name](target, scenario, params=None, *, sample_dt,
+**options) -> Trajectory`, with `Target` naming what is run (the model, its FMU archive,
+its CMake build folder); `ENGINES` is in `registry`, loaded here on first use.
 """
+
+
+def __getattr__(name):
+    # lazy: the registry imports every engine's libraries (MuJoCo, SciPy, FMPy), which
+    # `from spherical_robot.engines import fmu` should not load
+    if name == "ENGINES":
+        from .registry import ENGINES
+        return ENGINES
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

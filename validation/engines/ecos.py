@@ -24,7 +24,8 @@ import numpy as np
 from ..fmu import ssp
 from ..model.scenarios import Scenario
 from ..model.trajectory import Trajectory, steps
-from .fmu import model_of, output_names
+from .contract import Target, on_samples, step_of
+from .fmu import model_of, output_names, target_fmu
 
 INSTANCE = "robot"
 # the Debian package of the runtime that ecos's library links to (libtbb.so.12)
@@ -134,6 +135,14 @@ def simulate(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0
         structure.free()
     return trajectory
 
+
+def run_scenario(target: Target, scenario: Scenario, params: dict | None = None, *, sample_dt: float,
+                 step: float | None = None, **options) -> Trajectory:
+    """The engine contract (engines.contract) of simulate: the Target's FMU in ecos at the
+    communication step `step` (default sample_dt; it must divide sample_dt), on the
+    sample grid. options: simulate's outputs."""
+    step = step_of(step, sample_dt)
+    return on_samples(simulate(target_fmu(target, "ecos"), scenario, params, step=step, **options), step, sample_dt)
 
 
 def simulate_ssp(ssp_path, *, step: float, stop_time: float | None = None,

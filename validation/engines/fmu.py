@@ -10,10 +10,7 @@ from ..fmu import fmi
 from ..codegen import variables
 from ..model.scenarios import INPUT_NAMES, Scenario
 from ..model.trajectory import Trajectory
-
-def output_names(model: str = "paper") -> list[str]:
-    """Every output of a model, in the variable table's order."""
-    return [v.name for v in variables.model(model).variables if v.causality == "output"]
+from .contract import Target, on_samples, output_names, step_of
 
 
 def model_of(fmu_path) -> str:
@@ -61,6 +58,32 @@ def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, ste
     finally:
         inst.free()
     return Trajectory.from_rows(np.arange(n + 1) * step, outputs, rows)
+
+
+def target_fmu(target: Target, engine: str):
+    """The Target's FMU archive, checked to hold the Target's model."""
+    path = target.need("fmu", engine)
+    held = model_of(path)
+    if held != target.model:
+        raise ValueError(f"{path} holds the {held} model, the Target the {target.model} model")
+    return path
+
+
+def run_scenario_cs(target: Target, scenario: Scenario, params: dict | None = None, *, sample_dt: float,
+                    step: float | None = None, **options) -> Trajectory:
+    """The engine contract (engines.contract) of simulate_cs: the Target's FMU at the
+    communication step `step` (default sample_dt; it must divide sample_dt), returned
+    on the sample grid. options: simulate_cs's rtol, outputs, unzip_dir."""
+    step = step_of(step, sample_dt)
+    return on_samples(simulate_cs(target_fmu(target, "fmu_cs"), scenario, params, step=step, **options),
+                      step, sample_dt)
+
+
+def run_scenario_me(target: Target, scenario: Scenario, params: dict | None = None, *, sample_dt: float,
+                    **options) -> Trajectory:
+    """The engine contract of simulate_me: the Target's FMU under CVODE, output every
+    sample_dt. options: simulate_me's rtol, outputs."""
+    return simulate_me(target_fmu(target, "fmu_me"), scenario, params, output_interval=sample_dt, **options)
 
 
 def input_table(scenario: Scenario) -> np.ndarray:

@@ -14,6 +14,7 @@ from pathlib import Path
 from ..codegen import variables
 from ..model.scenarios import Scenario
 from ..model.trajectory import Trajectory
+from .contract import Target, on_samples, output_names, step_of
 
 
 class DriverError(RuntimeError):
@@ -69,6 +70,24 @@ def simulate(build_dir: Path, scenario: Scenario, params: dict | None = None, *,
         csv = Path(tmp) / "trajectory.csv"
         result = run(build_dir, "run", args + ["--record", ",".join(outputs), "--out", str(csv)], model=model)
         return result, Trajectory.read_csv(csv)
+
+
+def run_scenario(target: Target, scenario: Scenario, params: dict | None = None, *, sample_dt: float,
+                 step: float | None = None, outputs=None, repeats: int = 1) -> Trajectory:
+    """The engine contract (engines.contract) of simulate: the Target's build folder's
+    sr_drive at the communication step `step` (default sample_dt; it must divide
+    sample_dt), recording `outputs` (default every output of the model), on the sample
+    grid; its info holds sr_drive's JSON (wall_s of each repeat, solver work)."""
+    step = step_of(step, sample_dt)
+    build_dir = target.need("build_dir", "native")
+    outputs = output_names(target.model) if outputs is None else list(outputs)
+    if not outputs:
+        raise ValueError("outputs = (): the native engine returns a trajectory of at least one output "
+                         "(native.simulate runs without recording)")
+    result, run = simulate(build_dir, scenario, params, step=step, outputs=outputs, repeats=repeats,
+                           model=target.model)
+    run = on_samples(run, step, sample_dt)
+    return Trajectory(run.time, run.signals, {**run.info, **result})
 
 
 def rhs_cost(build_dir: Path, calls: int = 2_000_000, model: str = "paper") -> dict:

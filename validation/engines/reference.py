@@ -11,7 +11,8 @@ from scipy.integrate import solve_ivp
 from ..model import equations
 from ..codegen import variables
 from ..model.scenarios import Scenario
-from ..model.trajectory import Trajectory
+from ..model.trajectory import Trajectory, steps
+from .contract import Target
 
 
 class Equations:
@@ -88,3 +89,11 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
     signals["energy"] = np.array([eqs.energy(X[:, k], p) for k in range(X.shape[1])])
     return Trajectory(np.concatenate(ts), signals, {"rhs_evaluations": nfev})
 
+
+
+def run_scenario(target: Target, scenario: Scenario, params: dict | None = None, *, sample_dt: float,
+                 **options) -> Trajectory:
+    """The engine contract (engines.contract) of simulate: the Target's model's generated
+    equations, evaluated on the sample grid. options: simulate's rtol, atol, method."""
+    t_eval = np.arange(steps(0.0, scenario.t_end, sample_dt) + 1) * sample_dt
+    return simulate(scenario, params, t_eval=t_eval, model=target.model, **options)

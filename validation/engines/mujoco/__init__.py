@@ -33,13 +33,16 @@ The parts:
   ContactSettings (and why the cross-check's are what they are), CROSSCHECK_CONTACT
 - ``kinematics``: the FMU's coordinates from MuJoCo's (YXZ angles and rates, the
   yoke-pitch axis) and the initial state
-- ``stepping``: the runner -- simulate, simulate_scenario, the servo's
-  implementation
+- ``stepping``: the runner -- simulate, simulate_scenario (and run_scenario, the
+  engines' contract), the servo's implementation, time_mj_step (its baseline)
+- ``control``: the runner's control law, MuJoCo's control callback in C
 """
 import mujoco        # the library, which crosscheck.report and crosscheck.overview take from here
+
+from . import control, kinematics, mjcf, stepping
 
 from .kinematics import (Indices, initial_keys, initialize, yoke_pitch_axis, yxz_angles, yxz_rate_axes,
                          yxz_rates)
 from .mjcf import (CONES, CROSSCHECK_CONTACT, INTEGRATORS, MJCF_NAMES, MODEL_FILES, PENDULUM_AXIAL_INERTIA_EPS,
                    ContactSettings, RobotParameters, build_model, build_spec, model_key)
-from .stepping import simulate, simulate_scenario
+from .stepping import run_scenario, simulate, simulate_scenario

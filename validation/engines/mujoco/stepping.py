@@ -64,6 +64,7 @@ from mujoco import rollout as mj_rollout
 
 from ...model.scenarios import INPUT_NAMES, Scenario
 from ...model.trajectory import Trajectory
+from ..contract import Target
 from . import control
 from .kinematics import Indices, initialize, yxz_angles_of, yxz_rates_of, quat_to_mat
 from .mjcf import CROSSCHECK_CONTACT, ContactSettings, RobotParameters, build_spec, model_key
@@ -478,6 +479,13 @@ def simulate_scenario(scenario: Scenario, params: Mapping | None = None, model: 
     values = scenario.with_parameters(dict(params or {}), model=model)
     return simulate(RobotParameters.from_values(values), scenario.t_end, scenario.schedule,
                     servo=bool(values["servo"]), initial=scenario.initial, model=model, **options)
+
+
+def run_scenario(target: Target, scenario: Scenario, params: dict | None = None, *, sample_dt: float,
+                 **options) -> Trajectory:
+    """The engine contract (engines.contract) of simulate_scenario: the MJCF of the
+    Target's model. options: simulate's contact, progress."""
+    return simulate_scenario(scenario, params, model=target.model, sample_dt=sample_dt, **options)
 
 
 def time_mj_step(scenario: Scenario, params: Mapping | None = None, model: str = "paper",
