@@ -77,7 +77,7 @@ def judge(fmu_path, scenario: Scenario, params: dict | None = None, contact: Con
     lad = ladder.run(scenario, {**params, **(mujoco_overrides or {})}, model, contact, SAMPLE_DT,
                      workers=workers, progress=bar)
     walls = {"fmu_wall_s": fmu_walls[0], "fmu_fine_wall_s": fmu_walls[1],
-             "mujoco_wall_s": float(sum(lad.walls))}
+             "mujoco_wall_s": lad.wall_s}
     return fmu, lad, assess(fmu, fmu_fine, lad, model), walls
 
 

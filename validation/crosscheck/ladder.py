@@ -279,10 +279,12 @@ def _pool(workers: int):
 
 @dataclass
 class Ladder:
-    """The runs of a ladder and its estimate. walls: MuJoCo's wall time per level [s]."""
+    """The runs of a ladder and its estimate. walls: MuJoCo's wall time per level [s] (in
+    processes they overlap); wall_s: the ladder's, from its first run's start to its last's end."""
     levels: list[Trajectory]
     walls: list[float]
     estimate: Estimate
+    wall_s: float | None = None
 
     @property
     def steps(self) -> list[float]:
@@ -300,6 +302,7 @@ def run(scenario: Scenario, params: dict, model: str, contact, sample_dt: float,
     wants); a refinement is one run, decided by the levels before it. progress: a function
     of the fraction of the MuJoCo steps planned so far that are done (a refinement adds to
     the plan, so the fraction can step back), or None."""
+    t0 = time.perf_counter()
     h = contact.timestep
     divisors = list(first)
     if len(divisors) < 2 or any(b != 2 * a for a, b in zip(divisors, divisors[1:])):
@@ -338,4 +341,4 @@ def run(scenario: Scenario, params: dict, model: str, contact, sample_dt: float,
         est = estimate(levels, [h / k for k in divisors], model, tolerances)
     if progress:
         progress(1.0)
-    return Ladder(levels, walls, est)
+    return Ladder(levels, walls, est, time.perf_counter() - t0)

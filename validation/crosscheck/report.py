@@ -53,7 +53,7 @@ def markdown(scenario, model, params, contact, m, walls, figures, mujoco_overrid
              f"against a run at rtol = {rtol_fine:g} (wall {walls['fmu_fine_wall_s']:.2f} s)",
              f"- MuJoCo {mujoco.__version__}: {mjcf}, {contact_line(contact)}",
              f"- MuJoCo's ladder: steps {', '.join(step_text(h) for h in steps)} (wall "
-             + ", ".join(f"{w:.2f}" for w in ref["mujoco_wall_s"]) + f" s, {walls['mujoco_wall_s']:.2f} s in all); "
+             + ", ".join(f"{w:.2f}" for w in ref["mujoco_wall_s"]) + f" s; the ladder {walls['mujoco_wall_s']:.2f} s); "
              f"the reference is {ref['method']}",
              "- parameters (both engines): " + ", ".join(f"{k} = {v}" for k, v in params.items()),
              *([f"- **MuJoCo only, deliberately different**: {mujoco_overrides}"] if mujoco_overrides else []),
