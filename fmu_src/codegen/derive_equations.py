@@ -26,6 +26,11 @@ G_R_Y R_Z(psi) and the pendulum G_R_Y R_X(beta), and rolling without slip is
 X_dot = -R_s w_z, Z_dot = R_s w_x with w the hull's angular velocity in the
 world frame.
 
+The floor's force on the robot, which the rolling needs (its normal force and
+the friction; the FMU's outputs normal_force and friction_ratio), follows from
+the linear momentum balance of hull, yoke and pendulum: F = dp/dt + m g e_Y,
+with p linear in u, so F = G(q) u_dot + h(q, u) (Robot.contact_force).
+
 Parameters and inputs are the variable table's (variables.py): the generated
 code reads them by the table's names, so no second list of them exists.
 
@@ -207,6 +212,25 @@ class Robot:
         return M, f
 
     @functools.cached_property
+    def contact_force(self):
+        """(G, h), 3 x n and 3, with the floor's force on the robot F = (F_x, N, F_z) =
+        G(q) u_dot + h(q, u) in the world frame (Y up; N, the normal force, positive pushing
+        up). The floor is the only body that touches the robot, so its force and gravity
+        change the robot's linear momentum p = (m_H + m_Y) v_centre + m_P v_P (the hull's and
+        the yoke's centres of mass are the hull centre, at height R_s; the pendulum's is
+        r_P_rel from it): F = dp/dt + (m_H + m_Y + m_P) g e_Y. p = G u is linear in the rates,
+        with G a function of the angles alone, so dp/dt = G u_dot + (dG/dt) u."""
+        v = self.rolling_velocity
+        v_centre = sp.Matrix([v[0], 0, v[2]])
+        v_P = v_centre + self.r_P_rel.applyfunc(self.time_derivative)
+        momentum = (self.m_H + self.m_Y) * v_centre + self.m_P * v_P
+        rates = sp.Matrix(self.U)
+        G = momentum.jacobian(rates).applyfunc(sp.expand)
+        weight = (self.m_H + self.m_Y + self.m_P) * self.g
+        h = (G.applyfunc(self.time_derivative) * rates).applyfunc(sp.expand) + sp.Matrix([0, weight, 0])
+        return G, h
+
+    @functools.cached_property
     def reduced_energy(self):
         K, V = self.energies
         S = self.velocity_map
@@ -271,6 +295,9 @@ class Robot:
         rolling = [v[0], v[2]]
         d_rolling = [[r.diff(s) for s in A + U] for r in rolling]
         dE = [E.diff(s) for s in A + U]
+        G, h = self.contact_force
+        dG = [G.diff(a) for a in A]
+        d_h = [[h_i.diff(s) for s in A + U] for h_i in h]
         T = self.servo_torques
         T_eval = [t.doit() for t in T]
         dT_dx = [t.diff(s) for t in T_eval for s in A + U]
@@ -291,6 +318,13 @@ class Robot:
             "sr_eq_energy": Block("E = (K, V), potential datum at the sphere centre.",
                                   [("E", [K, V])]),
             "sr_eq_energy_gradient": Block("dE_dx[k] = d(K + V)/d(q, u)_k.", [("dE_dx", dE)]),
+            "sr_eq_contact": Block(
+                f"The floor's force on the robot F = G u_dot + h = (F_x, N, F_z), world frame, Y up "
+                f"(N: the normal force): G: 3x{n} row-major, h: 3.", [("G", list(G)), ("h", list(h))]),
+            "sr_eq_contact_jacobian": Block(
+                f"dG_dq[k*{3 * n} + i*{n} + j] = dG_ij/dq_k, dh_dx[i*{2 * n} + k] = dh_i/d(q, u)_k "
+                "(G depends on q alone).",
+                [("dG_dq", [e for m in dG for e in m]), ("dh_dx", [e for row in d_h for e in row])]),
             "sr_eq_servo": Block(
                 "Motor torques T = (T_s, T_p) with servo = true: the inputs plus the paper's inner "
                 "loops (speed loop on T_s; PD and gravity feed-forward on T_p). With servo = false "

@@ -53,6 +53,13 @@ class Equations:
         dx[self.work] = T[0] * u[self.torque_rows[0]] + T[1] * u[self.torque_rows[1]]
         return dx
 
+    def contact_force(self, x, p: dict, inputs: dict) -> np.ndarray:
+        """The floor's force on the robot (F_x, N, F_z) [N] at x with the inputs held: the
+        generated G u_dot + h (the FMU's normal_force is N), u_dot from the dynamics."""
+        G, h = self.eq.contact(p, x[self.q], x[self.u])
+        u_dot = self.derivatives(x, p, inputs)[self.u]
+        return np.reshape(np.asarray(G, dtype=float), (3, self.n)) @ u_dot + np.asarray(h, dtype=float)
+
     def energy(self, x, p: dict) -> float:
         E = self.eq.energy(p, x[self.q], x[self.u])
         return E[0] + E[1]
