@@ -110,7 +110,7 @@ def test_a_leak_in_the_fmu_is_found(sanitizer_build):
     r = _python_under_sanitizers(f"""
         from pathlib import Path
         from fmpy import fmi3
-        from spherical_robot import fmi
+        from spherical_robot.fmu import fmi
         from spherical_robot.fuzz import runner, sanitizers
         fmu = fmi.FMU(Path({str(sanitizer_build['fmus'][3])!r}))
         f = runner.Fuzzer({{3: fmu}}, 0)
