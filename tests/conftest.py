@@ -1,6 +1,12 @@
+import fcntl
+import hashlib
+import json
 import os
+import shutil
 import sys
+from pathlib import Path
 
+import fmpy
 import pytest
 
 from spherical_robot.fmu import build
@@ -24,7 +30,9 @@ def _runtimes_preloaded() -> bool:
 
 def pytest_configure(config):
     if not config.getoption("--sanitize") or _runtimes_preloaded():
-        return
+        return      # an xdist worker (-n) inherits the re-executed controller's environment
+    if hasattr(config, "workerinput"):
+        raise pytest.UsageError("--sanitize: an xdist worker started without the sanitizer runtimes preloaded")
     # the captured file descriptors would swallow the new process's output
     capture = config.pluginmanager.getplugin("capturemanager")
     if capture is not None:
@@ -61,23 +69,62 @@ def sanitized(request) -> bool:
     return bool(request.config.getoption("--sanitize"))
 
 
+def _sources_key(**options) -> str:
+    """A digest of what a build reads: every file of fmu_src/ (path and bytes; no bytecode),
+    the FMI headers and the build's options."""
+    digest = hashlib.sha256(json.dumps(options, sort_keys=True).encode())
+    for root in (build.FMU_SRC, build.fmi_headers_dir()):
+        for path in sorted(p for p in Path(root).rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+            digest.update(f"{path.relative_to(root)}\0".encode())
+            digest.update(path.read_bytes())
+    digest.update(fmpy.__version__.encode())
+    return digest.hexdigest()[:16]
+
+
+def _shared_root(tmp_path_factory) -> Path:
+    """Where this test session keeps what its xdist workers share: the session's base
+    temporary folder (a worker's own is a folder inside it), or SR_BUILD_CACHE where .ci/run
+    sets it (then its two passes share one sanitizer build)."""
+    if os.environ.get("SR_BUILD_CACHE"):
+        root = Path(os.environ["SR_BUILD_CACHE"])
+        root.mkdir(parents=True, exist_ok=True)
+        return root
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+def shared_build(tmp_path_factory, name: str, **options) -> tuple[Path, dict]:
+    """build.build(DIR, **options) once per test session, whichever worker asks first:
+    DIR is <shared root>/<name>-<digest of the sources and options>; the others wait on its
+    lock and reuse it. Returns (DIR, {model key: {version: FMU path}})."""
+    out = _shared_root(tmp_path_factory) / f"{name}-{_sources_key(**options)}"
+    done = out / "built.json"
+    with open(out.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)        # released when the file closes
+        if not done.is_file():                  # first, or after a failed build: from scratch
+            shutil.rmtree(out, ignore_errors=True)
+            fmus = build.build(out, **options)
+            done.write_text(json.dumps({k: {str(v): str(p) for v, p in f.items()} for k, f in fmus.items()}))
+    fmus = {k: {int(v): Path(p) for v, p in f.items()} for k, f in json.loads(done.read_text()).items()}
+    return out, fmus
+
+
 @pytest.fixture(scope="session")
 def sanitizer_build(tmp_path_factory):
     """Both FMUs and the C drivers compiled with -fsanitize=address,undefined, built once
-    per session for every test that needs them."""
-    out = tmp_path_factory.mktemp("sanitized")
-    fmus = build.build(out, sanitize=True)
+    per session (shared by its xdist workers) for every test that needs them."""
+    out, fmus = shared_build(tmp_path_factory, "sanitized", sanitize=True)
     return {"fmus": fmus["paper"], "all": fmus, "dir": out, "cmake": out / "cmake-build"}
 
 
 @pytest.fixture(scope="session")
 def all_fmus(request, sanitized, tmp_path_factory):
     """Every model's FMI 2.0 and 3.0 FMUs, {model key: {version: path}}, from one build per
-    test session of the sources in fmu_src/ (the sanitizer build under --sanitize); the
-    per-model fixtures below are views of it."""
+    test session of the sources in fmu_src/ (shared by its xdist workers; the sanitizer
+    build under --sanitize); the per-model fixtures below are views of it."""
     if sanitized:
         return request.getfixturevalue("sanitizer_build")["all"]
-    return build.build(tmp_path_factory.mktemp("fmus"))
+    return shared_build(tmp_path_factory, "fmus")[1]
 
 
 @pytest.fixture(scope="session")
@@ -167,3 +214,18 @@ def fmu3(fmus):
 def cmake_build(all_fmus):
     """The CMake folder of the session's build: every model's libraries and C drivers."""
     return all_fmus["paper"][3].parent.parent / "cmake-build"
+
+
+# The validation report over every scenario and model (`spherical-robot report`): the one run
+# of each cross-check that tests/test_crosscheck.py (each model's turning bar, every scenario,
+# the outputs, the recording) and tests/test_report.py (the whole report passes) look at. Its
+# tests are the xdist group "validation-report", so that one worker runs it, once.
+@pytest.fixture(scope="session")
+def validation_report(fmu_dir, tmp_path_factory):
+    """(exit status, folder) of `spherical-robot report --out DIR --fmu-dir FMU_DIR`: every
+    scenario for every robot model, each run by crosscheck.check() into DIR/<model>/<scenario>/
+    (what `crosscheck --scenario S --out DIR/<model>/<scenario>` writes), then the verdict
+    table and validation.rrd."""
+    from spherical_robot import cli
+    out = tmp_path_factory.mktemp("validation_report")
+    return cli.main(["report", "--out", str(out), "--fmu-dir", str(fmu_dir)]), out

@@ -12,6 +12,8 @@ from spherical_robot.codegen import variables
 
 # the quick run builds the FMUs itself (about 15 s) and runs both models: 25 s here
 pytestmark = pytest.mark.slow
+# the tests of the quick benchmark's JSON: one xdist worker runs them (the benchmark once)
+BENCH_GROUP = pytest.mark.xdist_group("bench-quick")
 
 # every model's engines, MuJoCo on each model's MJCF
 ENGINES = {key: ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms", "fmu_me_fmpy", "mujoco",
@@ -25,6 +27,7 @@ def quick(tmp_path_factory):
     return json.loads(path.read_text())
 
 
+@BENCH_GROUP
 def test_every_model_is_benchmarked(quick):
     assert list(quick["models"]) == list(variables.MODELS) == list(ENGINES)
     for key, m in quick["models"].items():
@@ -32,6 +35,7 @@ def test_every_model_is_benchmarked(quick):
 
 
 @pytest.mark.parametrize("model", ENGINES)
+@BENCH_GROUP
 def test_every_engine_reports_speed_and_accuracy(quick, model):
     engines = quick["models"][model]["engines"]
     assert list(engines) == list(ENGINES[model])
@@ -45,6 +49,7 @@ def test_every_engine_reports_speed_and_accuracy(quick, model):
 
 
 @pytest.mark.parametrize("model", ENGINES)
+@BENCH_GROUP
 def test_solver_work_and_rhs_cost_are_reported(quick, model):
     m = quick["models"][model]
     solver = m["engines"]["fmu_native"]["solver"]
@@ -55,6 +60,7 @@ def test_solver_work_and_rhs_cost_are_reported(quick, model):
 
 
 @pytest.mark.parametrize("model", ENGINES)
+@BENCH_GROUP
 def test_growth_and_work_precision_tables(quick, model):
     m = quick["models"][model]
     assert [d["t_end_s"] for d in m["duration_scaling"]] == list(bench.QUICK.durations)
@@ -67,6 +73,7 @@ def test_growth_and_work_precision_tables(quick, model):
 
 
 @pytest.mark.parametrize("model", ENGINES)
+@BENCH_GROUP
 def test_the_mujoco_runner_against_mj_step_alone(quick, model):
     """The runner's time per step and mj_step's on the same model (each the best of the
     interleaved repeats), their ratio printed and a target."""
@@ -83,6 +90,7 @@ def test_the_mujoco_runner_against_mj_step_alone(quick, model):
            f"(ratio {r['ratio']:.2f})" in bench.format_table(quick)
 
 
+@BENCH_GROUP
 def test_targets_and_table(quick):
     targets = {t["target"]: t for t in quick["targets"]}
     assert len(targets) == 12 and all(isinstance(t["met"], bool) for t in targets.values())
@@ -113,6 +121,7 @@ def test_one_model_only(tmp_path):
     assert r["campaign"]["models"] == ["free_yoke"]
 
 
+@BENCH_GROUP
 def test_the_campaign_is_benchmarked(quick):
     c = quick["campaign"]
     assert c["runs"] == bench.QUICK.campaign_robots * len(variables.MODELS) and c["failed"] == 0

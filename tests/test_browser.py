@@ -23,7 +23,8 @@ import browser
 from spherical_robot import cli
 from spherical_robot.crosscheck import rerun_log
 
-pytestmark = pytest.mark.slow
+# one xdist worker runs this file: the report and Chromium once
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("browser")]
 
 SHORT = "straight"
 LOOPBACK = "127.0.0.1"

@@ -24,6 +24,8 @@ from spherical_robot.model.scenarios import parameter_defaults
 MODELS = list(variables.MODELS)
 SCENARIOS = ["straight"]          # 5 s: the machinery, not the physics, is under test here
 N = 3
+# the tests of the serial rows: one xdist worker runs them (the rows once)
+SERIAL_ROWS = pytest.mark.xdist_group("campaign-serial-rows")
 
 
 @pytest.fixture(scope="session")
@@ -106,6 +108,7 @@ def test_bad_ranges_are_refused(text, message):
         parse_range(text, "--beta")
 
 
+@SERIAL_ROWS
 def test_serial_rows_are_complete(serial_rows):
     assert [r["run"] for r in serial_rows] == list(range(N * len(MODELS)))
     for r in serial_rows:
@@ -116,6 +119,7 @@ def test_serial_rows_are_complete(serial_rows):
 
 
 @pytest.mark.slow
+@SERIAL_ROWS
 def test_local_cluster_gives_the_serial_rows_and_loads_each_fmu_once_per_worker(fmu3_of, serial_rows):
     with cluster.client(workers=2) as client:
         rows = campaign.run(N, 7, MODELS, SCENARIOS, fmu3_of, client=client, progress=False)
@@ -132,6 +136,7 @@ def test_local_cluster_gives_the_serial_rows_and_loads_each_fmu_once_per_worker(
     assert sum(ran.values()) == len(rows) > sum(loads.values())
 
 
+@SERIAL_ROWS
 def test_the_reported_command_reruns_the_row(serial_rows, fmu3_of, tmp_path):
     row = max((r for r in serial_rows if r["model"] == "free_yoke"), key=lambda r: r["worst_ratio"])
     argv = shlex.split(campaign.command(row, out=str(tmp_path / "rerun")))

@@ -12,21 +12,45 @@ from spherical_robot.codegen import interface, variables
 P, F = d.PAPER, d.FREE_YOKE
 
 
-# the SymPy derivation takes about 30 s: run once, shared by both tests, and only in full runs
-GENERATORS = pytest.mark.parametrize("generator", [interface, pytest.param(d, marks=pytest.mark.slow)],
-                                     ids=["interface", "derive_equations"])
+# The SymPy derivation: each model's Robot caches its steps, so each model is derived once
+# per process and the tests that use it share it. Under pytest-xdist (.ci/run) the tests of
+# one model's derivation stay on one worker (their xdist group) and the two models' run on
+# two: the paper's takes about 30 s, the free-yoke model's minutes.
+SYMPY_PAPER = pytest.mark.xdist_group("sympy-paper")
+SYMPY_FREE_YOKE = pytest.mark.xdist_group("sympy-free_yoke")
+
+# derive_equations regenerates each model's files (generate([robot])); together they are
+# everything `python -m spherical_robot.codegen.derive_equations` writes. Only in full runs.
+GENERATORS = pytest.mark.parametrize("generator", [
+    pytest.param(interface, id="interface"),
+    pytest.param(P, id="derive_equations-paper", marks=[pytest.mark.slow, SYMPY_PAPER]),
+    pytest.param(F, id="derive_equations-free_yoke", marks=[pytest.mark.slow, SYMPY_FREE_YOKE]),
+])
+
+
+def test_the_generators_split_covers_every_robot():
+    assert list(d.ROBOTS.values()) == [P, F]
 
 
 @pytest.fixture(scope="module")
 def generated():
     cache = {}
-    return lambda generator: cache.setdefault(generator, generator.generate())
+
+    def files(generator):
+        if generator not in cache:
+            cache[generator] = generator.generate() if generator is interface else d.generate([generator])
+        return cache[generator]
+    return files
+
+
+def _module(generator) -> str:
+    return generator.__name__ if generator is interface else d.__name__
 
 
 @GENERATORS
 def test_regenerating_gives_the_committed_files(generator, generated):
     for path, text in generated(generator).items():
-        assert path.read_text() == text, f"{path} is stale: run python -m {generator.__name__}"
+        assert path.read_text() == text, f"{path} is stale: run python -m {_module(generator)}"
 
 
 @GENERATORS
@@ -46,6 +70,7 @@ def _same(a, b):
     return sp.simplify(sp.expand_trig(a - b)) == 0
 
 
+@SYMPY_PAPER
 def test_angular_velocities_match_paper_eqs_1_to_3():
     c, s = sp.cos, sp.sin
     phi_dot, theta_dot, psi_dot, beta_dot = P.U
@@ -61,6 +86,7 @@ def test_angular_velocities_match_paper_eqs_1_to_3():
             assert _same(a, b), (a, b)
 
 
+@SYMPY_PAPER
 def test_rolling_constraints_match_paper():
     c, s = sp.cos, sp.sin
     phi, theta = P.phi, P.theta
@@ -78,6 +104,7 @@ def test_rolling_constraints_match_paper():
             assert _same(a, b), (a, b)
 
 
+@SYMPY_PAPER
 def test_mass_matrix_is_symmetric_and_positive_at_rest():
     M, _ = P.reduced_dynamics
     assert sp.simplify(M - M.T) == sp.zeros(4, 4)
@@ -87,6 +114,7 @@ def test_mass_matrix_is_symmetric_and_positive_at_rest():
     assert all(ev > 0 for ev in Mn.eigenvals(multiple=True))
 
 
+@SYMPY_PAPER
 def test_parameters_and_inputs_are_the_tables():
     """The derivation's parameters and inputs are the variable table's, and the
     generated C reads them by the table's names only (no positional list)."""
@@ -99,6 +127,7 @@ def test_parameters_and_inputs_are_the_tables():
     assert {n for a, n in reads if a == "in"} == set(P.INPUT)
 
 
+@SYMPY_PAPER
 def test_state_layout_is_checked(monkeypatch):
     """The C passes &x[SR_X_phi] and &x[SR_X_phi_dot] as q and u; a table whose
     states broke those runs is refused when regenerating."""
@@ -112,6 +141,7 @@ def test_state_layout_is_checked(monkeypatch):
         P.check_state_layout()
 
 
+@SYMPY_PAPER
 def test_gravity_feedforward_is_derived_from_the_potential():
     c, s = sp.cos, sp.sin
     tau_g = P.gravity_feedforward()
@@ -122,6 +152,7 @@ def test_gravity_feedforward_is_derived_from_the_potential():
     assert _same(f[3].subs(at_rest) + tau_g, 0)
 
 
+@SYMPY_PAPER
 def test_gravity_feedforward_of_a_pitching_yoke():
     """The same derivation gives the next model's feed-forward: a yoke pitched by
     alpha about its z axis, G_R_P = R_Y(phi) R_X(theta) R_Z(alpha) R_X(beta)."""
@@ -134,6 +165,7 @@ def test_gravity_feedforward_of_a_pitching_yoke():
     assert _same(tau_g.subs(alpha, 0), P.gravity_feedforward())
 
 
+@SYMPY_PAPER
 def test_servo_law_is_the_papers():
     T_s, T_p = (t.doit() for t in P.servo_torques)
     assert _same(T_s, P.T_s_in + P.k_psi_dot * (P.psi_dot_ref - P.psi_dot))
@@ -189,6 +221,7 @@ def test_generated_gravity_feedforward_is_the_servos():
 # with the regeneration test above and run in full runs only.
 
 @pytest.mark.slow
+@SYMPY_FREE_YOKE
 def test_free_yoke_constraints_at_a_level_yoke_are_the_papers():
     """At alpha = 0 and alpha_dot = 0 the derived rolling constraints of the free-yoke model
     are the paper's, symbol for symbol (X_dot = -R_s w_z, Z_dot = R_s w_x in both)."""
@@ -206,6 +239,7 @@ def test_free_yoke_constraints_at_a_level_yoke_are_the_papers():
 
 
 @pytest.mark.slow
+@SYMPY_FREE_YOKE
 def test_free_yoke_gravity_feedforward_is_the_hinge_torque():
     c, s = sp.cos, sp.sin
     expected = F.m_P * F.g * F.R_p * (s(F.theta) * c(F.beta) + c(F.alpha) * c(F.theta) * s(F.beta))
@@ -213,6 +247,7 @@ def test_free_yoke_gravity_feedforward_is_the_hinge_torque():
 
 
 @pytest.mark.slow
+@SYMPY_FREE_YOKE
 def test_free_yoke_coordinates_are_singular_where_the_margin_says():
     """The margin cos(theta) is zero exactly where M loses rank: at theta = 90 deg the
     (phi, alpha) block turns about one axis."""

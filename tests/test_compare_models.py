@@ -14,6 +14,9 @@ from spherical_robot.codegen import variables
 from spherical_robot.engines import fmu as fmu_engine
 from rrd_reading import Recording, matrix_from_quaternion, rx, ry, rz
 
+# one xdist worker runs this file: the comparison and the verdicts once
+pytestmark = pytest.mark.xdist_group("compare-models")
+
 pytest.importorskip("rerun")
 
 

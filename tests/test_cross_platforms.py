@@ -30,6 +30,8 @@ WINDOWS_DLLS = re.compile(r"(kernel32|msvcrt|ucrtbase|api-ms-win-crt-[a-z0-9-]+)
 RUNNER_PACKAGE = {WINDOWS: "wine64", AARCH64: "qemu-user"}
 # the archive checks take every FMU; the manoeuvre runs (sr_run) are the robots' (MODELS)
 EVERY_FMU = tuple(variables.FMUS.values())
+# the tests of the cross build: one xdist worker runs them (the build and the wine prefix once)
+CROSS_BUILD = pytest.mark.xdist_group("cross-build")
 
 
 def _declared_functions(version):
@@ -78,6 +80,7 @@ def _dll_exports_and_imports(dll: Path):
 @pytest.mark.slow
 @pytest.mark.parametrize("model", EVERY_FMU, ids=[m.key for m in EVERY_FMU])
 @pytest.mark.parametrize("version", [2, 3])
+@CROSS_BUILD
 def test_dll_exports_exactly_the_version_s_functions_and_imports_only_windows_dlls(
         cross_build, model, version, tmp_path):
     _require(WINDOWS)
@@ -94,6 +97,7 @@ def test_dll_exports_exactly_the_version_s_functions_and_imports_only_windows_dl
 
 @pytest.mark.slow
 @pytest.mark.parametrize("model", EVERY_FMU, ids=[m.key for m in EVERY_FMU])
+@CROSS_BUILD
 def test_aarch64_library_exports_the_fmi3_functions_and_needs_only_libc(cross_build, model, tmp_path):
     _require(AARCH64)
     so = _extract(cross_build["fmus"][model.key][3], AARCH64, 3, model, tmp_path)
@@ -110,6 +114,7 @@ def test_aarch64_library_exports_the_fmi3_functions_and_needs_only_libc(cross_bu
 @pytest.mark.slow
 @pytest.mark.parametrize("model", EVERY_FMU, ids=[m.key for m in EVERY_FMU])
 @pytest.mark.parametrize("version", [2, 3])
+@CROSS_BUILD
 def test_fmpy_validate_passes_on_the_multi_platform_archives(cross_build, model, version):
     fmu = cross_build["fmus"][model.key][version]
     with zipfile.ZipFile(fmu) as z:
@@ -157,6 +162,7 @@ def _run_master(platform, cross_build, model, binary, wine_env):
 @pytest.mark.slow
 @pytest.mark.parametrize("model", MODELS, ids=[m.key for m in MODELS])
 @pytest.mark.parametrize("platform", CROSS)
+@CROSS_BUILD
 def test_the_binary_runs_the_turning_manoeuvre_like_x86_64_linux(cross_build, wine_env, model, platform,
                                                                  tmp_path):
     _require(platform)

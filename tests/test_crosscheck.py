@@ -36,14 +36,29 @@ def straight(request, fmu3_of, tmp_path_factory):
                                                      progress=False)
 
 
-@pytest.fixture(scope="module", params=MODELS)
-def turning(request, fmu3_of, tmp_path_factory):
-    out = tmp_path_factory.mktemp(f"turning_{request.param}")
-    return request.param, out, crosscheck.crosscheck(fmu3_of[request.param], scenarios.TURNING, out,
-                                                     progress=False)
+# Every scenario of every model is cross-checked once per session, by the validation report
+# (conftest.validation_report: crosscheck.check(), what crosscheck() runs and writes, into a
+# folder per run); the tests here read its runs. Under pytest-xdist they stay on the report's
+# worker (test_report.py's whole-report test is in the group too).
+REPORT = pytest.mark.xdist_group("validation-report")
+
+
+def report_run(validation_report, model, scenario):
+    """The folder of one run of the validation report and its metrics (crosscheck()'s result,
+    as metrics.json holds it)."""
+    _, folder = validation_report
+    out = folder / variables.name_of(model) / scenario
+    return out, json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture(params=MODELS)
+def turning(request, validation_report):
+    """Each model's turning run of the validation report: (model, folder, metrics)."""
+    return request.param, *report_run(validation_report, request.param, scenarios.TURNING.name)
 
 
 @pytest.mark.slow
+@REPORT
 def test_each_model_passes_turning_at_the_tolerances(turning):
     """The default robot, 0.1 deg and 1 cm, against MuJoCo extrapolated from its ladder
     (docs/crosscheck.md: 0.075 deg of wobble for the paper's model, the contact's part, and
@@ -112,12 +127,14 @@ def test_metrics_hold_the_reference_and_the_domain(straight):
 
 
 @pytest.mark.slow
+@REPORT
 @pytest.mark.parametrize("model", MODELS)
-@pytest.mark.parametrize("name", ["free", "rocking"])
-def test_each_scenario_passes(fmu3_of, tmp_path, model, name):
-    result = crosscheck.crosscheck(fmu3_of[model], scenarios.SCENARIOS[name], tmp_path, progress=False)
+@pytest.mark.parametrize("name", [name for name in scenarios.SCENARIOS if name != scenarios.TURNING.name])
+def test_each_scenario_passes(validation_report, model, name):
+    out, result = report_run(validation_report, model, name)
+    assert result["scenario"] == name and result["model"] == model
     assert result["verdict"] == verdict.PASS, (result["max_abs_error"], result["verdict_reasons"])
-    assert (tmp_path / "report.md").exists()
+    assert (out / "report.md").exists()
 
 
 @pytest.mark.slow
@@ -201,9 +218,26 @@ def test_the_fmu_must_hold_the_model(fmu3_of, tmp_path):
         cli.main(["crosscheck", "--fmu", str(fmu3_of["paper"]), "--out", str(tmp_path), "--set", "k_alpha=1"])
 
 
+class Studies(dict):
+    """{model: {label: row}}: each model's contact study, run when a test first asks for it.
+    The tests of one model's study are one xdist group (STUDY[model]): under pytest-xdist the
+    two models' studies run once each, on two workers."""
+
+    def __init__(self, fmus):
+        super().__init__()
+        self.fmus = fmus
+
+    def __missing__(self, model):
+        self[model] = {r["label"]: r for r in contact_study.run(self.fmus[model])}
+        return self[model]
+
+
+STUDY = {model: pytest.mark.xdist_group(f"contact-study-{model}") for model in MODELS}
+
+
 @pytest.fixture(scope="module")
 def studies(fmu3_of):
-    return {model: {r["label"]: r for r in contact_study.run(fmu)} for model, fmu in fmu3_of.items()}
+    return Studies(fmu3_of)
 
 
 def _err(study, labels, signal):
@@ -215,6 +249,7 @@ STIFFNESS = ["MuJoCo default contact, dt 0.2 ms", "elliptic, mu 100, solref 0.02
 
 
 @pytest.mark.slow
+@STUDY["paper"]
 def test_contact_study_converges_towards_the_fmu(studies):
     study = studies["paper"]
     steps = ["discrete, solref 1e-6, dt 1 ms", "discrete, solref 1e-6, dt 0.5 ms",
@@ -233,6 +268,7 @@ def test_contact_study_converges_towards_the_fmu(studies):
 
 
 @pytest.mark.slow
+@STUDY["free_yoke"]
 def test_free_yoke_contact_study_converges_at_first_order(studies):
     """Stiffer contact shrinks every discrepancy; at the stiffest contact every
     discrepancy is proportional to the step (the free body hardly slips: what is left
@@ -249,7 +285,7 @@ def test_free_yoke_contact_study_converges_at_first_order(studies):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model", [pytest.param(m, marks=STUDY[m]) for m in MODELS])
 def test_crosscheck_runs_at_the_coarsest_setting_that_meets_the_bar(studies, model):
     study = studies[model]
     coarsest = contact_study.coarsest_passing(list(study.values()))
@@ -300,6 +336,7 @@ def test_the_report_reads_well(straight):
 
 
 @pytest.mark.slow
+@REPORT
 def test_the_study_row_of_the_crosscheck_setting_is_the_crosscheck(turning, fmu3_of):
     """The contact study's row of the cross-check's setting runs exactly what the
     cross-check's first level runs: the same numbers, to the last bit."""

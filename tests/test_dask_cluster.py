@@ -17,7 +17,8 @@ from spherical_robot.codegen import variables
 
 import dask_faults
 
-pytestmark = pytest.mark.slow
+# one xdist worker runs this file, in order: one cluster, and its worker killed by the last test
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("dask-cluster")]
 MODELS = list(variables.MODELS)
 N, SEED, SCENARIOS = 2, 11, ["straight"]
 BETAS, SPEEDS = [0.0, 10.0], [1.0]
@@ -88,6 +89,12 @@ def _fmus(fmu_dir):
     return {k: fmu_dir / "fmi3" / f"{m.identifier}.fmu" for k, m in variables.MODELS.items()}
 
 
+@pytest.fixture(scope="module")
+def serial(fmu_dir):
+    """The campaign's rows run serially, in this process: what the cluster's must match."""
+    return campaign.run(N, SEED, MODELS, SCENARIOS, _fmus(fmu_dir), progress=False)
+
+
 def test_campaign_and_map_on_the_cluster_give_the_serial_and_local_rows(scheduler, fmu_dir, tmp_path):
     address = scheduler["address"]
     on_cluster = _campaign(fmu_dir, tmp_path / "cluster", "--scheduler", address)
@@ -107,9 +114,8 @@ def _addresses(scheduler):
         return list(c.scheduler_info()["workers"])
 
 
-def test_a_task_that_raises_on_one_worker_is_a_failed_row(scheduler, fmu_dir):
+def test_a_task_that_raises_on_one_worker_is_a_failed_row(scheduler, fmu_dir, serial):
     fmus = _fmus(fmu_dir)
-    serial = campaign.run(N, SEED, MODELS, SCENARIOS, fmus, progress=False)
     from dask.distributed import Client
     with Client(scheduler["address"]) as c:
         rows = campaign.run(N, SEED, MODELS, SCENARIOS, fmus, client=c, progress=False, task=dask_faults.raises_on_two)
@@ -124,9 +130,8 @@ def test_a_task_that_raises_on_one_worker_is_a_failed_row(scheduler, fmu_dir):
             assert campaign.comparable(r) == campaign.comparable(s)
 
 
-def test_a_worker_killed_during_a_campaign_has_its_runs_retried(scheduler, fmu_dir):
+def test_a_worker_killed_during_a_campaign_has_its_runs_retried(scheduler, fmu_dir, serial):
     fmus = _fmus(fmu_dir)
-    serial = campaign.run(N, SEED, MODELS, SCENARIOS, fmus, progress=False)
     from dask.distributed import Client
     with Client(scheduler["address"]) as c:
         rows = campaign.run(N, SEED, MODELS, SCENARIOS, fmus, client=c, progress=False, task=dask_faults.kills_worker_one_once)

@@ -418,6 +418,10 @@ def normal_force_needed(run, k):
     return P.m_total * P.g + P.m_P * P.R_p * (math.cos(a) * a_dot**2 + math.sin(a) * a_ddot)
 
 
+# the tests of the turning runs: one xdist worker runs them (the runs once)
+TURNING_RUNS = pytest.mark.xdist_group("mujoco-turning")
+
+
 @pytest.fixture(scope="module")
 def turning(fmu3):
     ideal = paper_model(fmu3, scenarios.TURNING)
@@ -428,6 +432,7 @@ def turning(fmu3):
 
 
 @pytest.mark.slow
+@TURNING_RUNS
 def test_turning_manoeuvre(turning):
     ideal, r, mjd, free = turning
     idx = [int(round(t / 0.01)) for t in (5, 10, 20, 30)]
@@ -465,6 +470,7 @@ def test_turning_manoeuvre(turning):
 
 
 @pytest.mark.slow
+@TURNING_RUNS
 def test_servo_law_reproduced(turning):
     """MuJoCo's motor torques are each FMU's servo law (the generated equations), the
     free-yoke model's with its exact gravity feed-forward, which the paper's

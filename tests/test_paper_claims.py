@@ -13,6 +13,9 @@ from spherical_robot.model import scenarios
 from spherical_robot.engines import fmu as fmu_engine
 from spherical_robot.model.trajectory import Trajectory
 
+# one xdist worker runs this file: the manoeuvre once
+pytestmark = pytest.mark.xdist_group("paper-claims")
+
 
 @pytest.fixture(scope="module")
 def turn(fmu3):

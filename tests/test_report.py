@@ -25,6 +25,8 @@ SHORT = "straight"
 HEAVY = {"m_P": 1.05}   # MuJoCo's pendulum in the free-yoke model's run: the failing run
 # display units of the table, stated here rather than taken from the module
 TO_SI = {"deg": math.pi / 180, "cm": 0.01, "rad/s": 1.0}
+# the tests of the failing report: one xdist worker runs them (the report once)
+FAILING_REPORT = pytest.mark.xdist_group("failing-report")
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +58,7 @@ def parse_value(text: str) -> tuple[float, float]:
     return float(number) * TO_SI[unit], 0.5 * 10 ** -decimals * TO_SI[unit]
 
 
+@FAILING_REPORT
 def test_a_failing_run_fails_the_report(failing_report):
     code, out = failing_report
     assert code == EXIT_STATUS["fail"] == 1
@@ -66,6 +69,7 @@ def test_a_failing_run_fails_the_report(failing_report):
     assert written["reference"]["trusted"]["X"] is True and written["mujoco_overrides"] == HEAVY
 
 
+@FAILING_REPORT
 def test_the_table_matches_each_runs_metrics(failing_report):
     _, out = failing_report
     header, rows = table_rows((out / "index.md").read_text())
@@ -103,6 +107,7 @@ def test_the_table_matches_each_runs_metrics(failing_report):
         assert verdict == {"pass": "PASS", "fail": "**FAIL**"}[written["verdict"]]
 
 
+@FAILING_REPORT
 def test_each_run_has_its_section_figures_and_files(failing_report):
     _, out = failing_report
     index = (out / "index.md").read_text()
@@ -114,6 +119,7 @@ def test_each_run_has_its_section_figures_and_files(failing_report):
             assert (out / model / SHORT / name).stat().st_size > 500
 
 
+@FAILING_REPORT
 def test_the_html_page_is_self_contained(failing_report):
     _, out = failing_report
     page = (out / "index.html").read_text()
@@ -127,6 +133,7 @@ def test_the_html_page_is_self_contained(failing_report):
     assert f'id="{SHORT}-free-yoke"' in page and f'href="#{SHORT}-free-yoke"' in page
 
 
+@FAILING_REPORT
 def test_one_recording_holds_every_run_and_opens_on_the_verdicts(failing_report):
     _, out = failing_report
     rec = Recording(out / "validation.rrd")
@@ -166,9 +173,11 @@ def test_html_refuses_markdown_it_does_not_render(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_whole_report_passes(fmu_dir, tmp_path):
+@pytest.mark.xdist_group("validation-report")      # test_crosscheck.py reads its runs
+def test_the_whole_report_passes(validation_report):
     """Every scenario for every model: the cross-check's bar holds in each run."""
-    assert cli.main(["report", "--out", str(tmp_path), "--fmu-dir", str(fmu_dir)]) == 0
-    _, rows = table_rows((tmp_path / "index.md").read_text())
+    code, out = validation_report
+    assert code == 0
+    _, rows = table_rows((out / "index.md").read_text())
     assert len(rows) == len(SCENARIOS) * len(variables.MODELS)
     assert all(r[2] == "PASS" for r in rows), [r[:3] for r in rows]

@@ -15,6 +15,8 @@ import pytest
 from spherical_robot.codegen import variables
 
 REPO = Path(__file__).resolve().parent.parent
+# one xdist worker runs this file: the sdist and the wheel are built once
+pytestmark = pytest.mark.xdist_group("wheel")
 # the user's top-level folders and where the package puts them
 PACKAGE_FOLDERS = {"fmu_src": "spherical_robot/fmu_src", "mujoco_model": "spherical_robot/mujoco_model",
                    "fmu_src/codegen": "spherical_robot/codegen", "validation": "spherical_robot"}
