@@ -29,6 +29,20 @@ include(generated/sr_sources.cmake)
 
 set(SR_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes -Werror)
 
+# The glibc baseline of the Linux FMU binaries is 2.17 (manylinux2014): where the target's C
+# library is glibc, toolchains/glibc-2.17.h binds the math functions that glibc versioned anew
+# after 2.17 (pow@GLIBC_2.29, ...) to their 2.17 versions. validation/fmu/glibc_baseline.py
+# checks every binary the build makes (readelf); SR_GLIBC_BASELINE=OFF shows what it catches.
+option(SR_GLIBC_BASELINE "bind the FMU binaries to the symbol versions of glibc 2.17" ON)
+set(SR_GLIBC_PIN "")
+if(SR_GLIBC_BASELINE AND CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  include(CheckSymbolExists)
+  check_symbol_exists(__GLIBC__ "stdio.h" SR_TARGET_GLIBC)
+  if(SR_TARGET_GLIBC)
+    set(SR_GLIBC_PIN "SHELL:-include \"${CMAKE_CURRENT_SOURCE_DIR}/toolchains/glibc-2.17.h\"")
+  endif()
+endif()
+
 function(sr_sanitize target)
   if(SR_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
@@ -44,7 +58,7 @@ function(sr_fmu_binary model version)
   target_include_directories(${target} PRIVATE model generated/${model})
   # the standard headers are not ours to fix: no warnings from them
   target_include_directories(${target} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
-  target_compile_options(${target} PRIVATE ${SR_WARNINGS} -fvisibility=hidden)
+  target_compile_options(${target} PRIVATE ${SR_WARNINGS} -fvisibility=hidden ${SR_GLIBC_PIN})
   if(NOT WIN32)
     target_link_libraries(${target} PRIVATE m)
   endif()

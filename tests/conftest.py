@@ -1,5 +1,7 @@
 import os
+import shutil
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -78,6 +80,32 @@ def all_fmus(request, sanitized, tmp_path_factory):
     if sanitized:
         return request.getfixturevalue("sanitizer_build")["all"]
     return build.build(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def cross_build(tmp_path_factory):
+    """Every model's FMUs with every platform whose cross compiler is installed, built once
+    (tests/test_cross_platforms.py, tests/test_glibc_baseline.py): {"out": the build folder,
+    "fmus": {model key: {version: path}}}."""
+    available = [p for p in build.PLATFORMS if not build.missing_toolchain(p)]
+    if available == [build.HOST]:
+        missing_tool("; ".join(build.missing_toolchain(p) for p in build.PLATFORMS if p != build.HOST))
+    out = tmp_path_factory.mktemp("cross")
+    return {"out": out, "fmus": build.build(out, platforms=tuple(available))}
+
+
+@pytest.fixture(scope="session")
+def zig() -> list[str]:
+    """The command of zig's C compiler driver (`zig cc`, from the ziglang wheel of the test
+    extra), or a skip (a failure under .ci/run) saying what to install."""
+    try:
+        import ziglang
+    except ImportError:
+        exe = shutil.which("zig")
+        if exe is None:
+            missing_tool("the test needs zig: pip install ziglang (part of the test extra)")
+        return [exe, "cc"]
+    return [str(Path(ziglang.__file__).parent / "zig"), "cc"]
 
 
 @pytest.fixture(scope="session")

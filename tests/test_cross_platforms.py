@@ -43,14 +43,7 @@ def _require(platform):
         missing_tool(why)
 
 
-@pytest.fixture(scope="session")
-def cross_build(tmp_path_factory):
-    """Every model's FMUs with every platform whose cross compiler is installed, built once."""
-    available = [p for p in build.PLATFORMS if not build.missing_toolchain(p)]
-    if available == [build.HOST]:
-        missing_tool("; ".join(build.missing_toolchain(p) for p in CROSS))
-    out = tmp_path_factory.mktemp("cross")
-    return {"out": out, "fmus": build.build(out, platforms=tuple(available))}
+# cross_build: the session's build with every platform (conftest.py)
 
 
 def _extract(fmu, platform, version, model, tmp_path) -> Path:

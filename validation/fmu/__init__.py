@@ -1,2 +1,2 @@
-"""The FMU itself from Python: building the archives (build, icon, resources), loading and
-calling a binary (fmi), and SSP packages (ssp)."""
+"""The FMU itself from Python: building the archives (build, glibc_baseline, icon, resources),
+loading and calling a binary (fmi), and SSP packages (ssp)."""

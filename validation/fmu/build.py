@@ -22,7 +22,7 @@ from pathlib import Path
 
 import fmpy
 
-from . import icon, resources
+from . import glibc_baseline, icon, resources
 from ..codegen import variables  # the variable table: one source of truth
 
 FMU_SRC = resources.fmu_src()
@@ -180,7 +180,8 @@ def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = Fals
     """Build every model's FMUs into out_dir/fmi2/<model>.fmu and out_dir/fmi3/<model>.fmu,
     with the binaries of `platforms` (names of PLATFORMS, or "host", "all", a comma-separated
     list; the host's always); cross builds go to out_dir/cmake-build-<platform>. A missing
-    cross compiler raises MissingToolchain before anything is built.
+    cross compiler raises MissingToolchain before anything is built; a Linux binary that would
+    not load on glibc 2.17 (glibc_baseline.py) raises GlibcBaselineError before any archive.
     Returns {model key: {version: fmu path}}."""
     out_dir = Path(out_dir)
     names = parse_platforms(platforms) if isinstance(platforms, str) else parse_platforms(",".join(platforms))
@@ -193,6 +194,9 @@ def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = Fals
     binaries = {HOST: build_binaries(build_dir, sanitize=sanitize, quiet=quiet)}
     for name in names[1:]:
         binaries[name] = build_cross(name, out_dir / f"cmake-build-{name}", quiet=quiet)
+    if not sanitize:    # the sanitizer build links its runtimes: for this machine only
+        glibc_baseline.check(lib for n, b in binaries.items() if PLATFORMS[n].suffix == ".so"
+                             for libs in b.values() for lib in libs.values())
     return {m.key: {v: package(m, v, {n: b[m.key][v] for n, b in binaries.items() if v in b[m.key]},
                                out_dir / f"fmi{v}" / f"{m.identifier}.fmu")
                     for v in (2, 3)}
