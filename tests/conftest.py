@@ -128,6 +128,32 @@ def all_fmus(request, sanitized, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def cross_build(tmp_path_factory):
+    """Every model's FMUs with every platform whose cross compiler is installed, built once
+    (tests/test_cross_platforms.py, tests/test_glibc_baseline.py): {"out": the build folder,
+    "fmus": {model key: {version: path}}}."""
+    available = [p for p in build.PLATFORMS if not build.missing_toolchain(p)]
+    if available == [build.HOST]:
+        missing_tool("; ".join(build.missing_toolchain(p) for p in build.PLATFORMS if p != build.HOST))
+    out = tmp_path_factory.mktemp("cross")
+    return {"out": out, "fmus": build.build(out, platforms=tuple(available))}
+
+
+@pytest.fixture(scope="session")
+def zig() -> list[str]:
+    """The command of zig's C compiler driver (`zig cc`, from the ziglang wheel of the test
+    extra), or a skip (a failure under .ci/run) saying what to install."""
+    try:
+        import ziglang
+    except ImportError:
+        exe = shutil.which("zig")
+        if exe is None:
+            missing_tool("the test needs zig: pip install ziglang (part of the test extra)")
+        return [exe, "cc"]
+    return [str(Path(ziglang.__file__).parent / "zig"), "cc"]
+
+
+@pytest.fixture(scope="session")
 def fmu_dir(all_fmus):
     """The session build's folder, as `build --out DIR` writes it (what --fmu-dir takes)."""
     return all_fmus["paper"][3].parent.parent
