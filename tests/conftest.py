@@ -131,12 +131,12 @@ def all_fmus(request, sanitized, tmp_path_factory):
 def cross_build(tmp_path_factory):
     """Every model's FMUs with every platform whose cross compiler is installed, built once
     (tests/test_cross_platforms.py, tests/test_glibc_baseline.py): {"out": the build folder,
-    "fmus": {model key: {version: path}}}."""
+    "fmus": {model key: {version: path}}}; shared by the xdist workers."""
     available = [p for p in build.PLATFORMS if not build.missing_toolchain(p)]
     if available == [build.HOST]:
         missing_tool("; ".join(build.missing_toolchain(p) for p in build.PLATFORMS if p != build.HOST))
-    out = tmp_path_factory.mktemp("cross")
-    return {"out": out, "fmus": build.build(out, platforms=tuple(available))}
+    out, fmus = shared_build(tmp_path_factory, "cross", platforms=tuple(available))
+    return {"out": out, "fmus": fmus}
 
 
 @pytest.fixture(scope="session")
