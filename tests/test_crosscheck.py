@@ -105,7 +105,9 @@ def test_outputs_are_written(straight):
 
 def test_metrics_hold_the_reference_and_the_domain(straight):
     """reference: the method, the steps, each judged signal's observed order and error
-    estimate (SI); domain: MuJoCo's normal force (the FMU has no normal_force output yet)."""
+    estimate (SI); domain: the FMU's normal_force and friction_ratio outputs (straight rolling
+    on a torque: the floor carries the weight, 19.62 N, friction ratio at most 0.0057 paper,
+    0.0068 free yoke, at t = 0)."""
     model, out, result = straight
     written = json.loads((out / "metrics.json").read_text())
     ref = written["reference"]
@@ -121,7 +123,8 @@ def test_metrics_hold_the_reference_and_the_domain(straight):
     assert written["verdict"] == verdict.PASS and written["passed"] is True
     assert written["verdict_reasons"] == []
     dom = written["domain"]
-    assert dom["source"] == "mujoco" and dom["lift_off"] == [] and dom["normal_force_min"] > 19.0
+    assert dom["source"] == dom["friction_ratio_source"] == "fmu"
+    assert dom["lift_off"] == [] and dom["normal_force_min"] > 19.0
     assert 0 < dom["friction_ratio_max"] < 0.01
     assert written["max_slip_speed"] == written["error_budget"]["contact"]["max_slip_speed"][-1]
 

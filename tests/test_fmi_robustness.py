@@ -63,11 +63,12 @@ NON_NEGATIVE = r">= ?0\b|\[0, inf\]"
 ALLOWED_RANGE = {"m_H": POSITIVE, "m_Y": POSITIVE, "m_P": POSITIVE, "R_s": POSITIVE, "R_p": POSITIVE,
                  "g": NON_NEGATIVE, "k_psi_dot": NON_NEGATIVE, "k_beta": NON_NEGATIVE,
                  "d_beta": NON_NEGATIVE, "rtol": r"\(0, 1\)", "k_alpha": NON_NEGATIVE,
-                 "d_alpha": NON_NEGATIVE}
+                 "d_alpha": NON_NEGATIVE, "mu": NON_NEGATIVE}
 OUT_OF_RANGE = {**{n: (0.0, -1.0) for n in ("m_H", "m_Y", "m_P", "R_s", "R_p")}, "g": (-9.81,),
-                **{n: (-1.0,) for n in ("k_psi_dot", "k_beta", "d_beta", "k_alpha", "d_alpha")},
+                **{n: (-1.0,) for n in ("k_psi_dot", "k_beta", "d_beta", "k_alpha", "d_alpha", "mu")},
                 "rtol": (0.0, 1.0, 1.5, -1.0)}
-IN_RANGE = {"k_psi_dot": 10.0, "k_beta": 0.0, "d_beta": 5.0, "rtol": 1e-8, "k_alpha": 2.0, "d_alpha": 0.1}
+IN_RANGE = {"k_psi_dot": 10.0, "k_beta": 0.0, "d_beta": 5.0, "rtol": 1e-8, "k_alpha": 2.0, "d_alpha": 0.1,
+            "mu": 0.5}
 
 # A running instance: servo on, moving, so that every state and output matters
 # (the free-yoke model's yoke pitch too).

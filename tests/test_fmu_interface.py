@@ -46,12 +46,12 @@ def test_every_function_of_the_version_is_exported(every_fmus, tmp_path, version
 # variable table, which the test checks): the paper's, and what the free-yoke model adds.
 UNITS = {"m_H": "kg", "m_Y": "kg", "m_P": "kg", "R_s": "m", "R_p": "m", "g": "m/s2", "T_s": "N.m",
          "T_p": "N.m", "psi_dot_ref": "rad/s", "beta_ref": "rad", "energy": "J", "actuator_work": "J",
-         "X_dot": "m/s", "Z_dot": "m/s"}
+         "X_dot": "m/s", "Z_dot": "m/s", "normal_force": "N", "friction_ratio": None, "mu": None}
 ANGLES = ["phi", "theta", "psi", "beta", "beta_ref"]
 STATES = ["phi", "theta", "psi", "beta", "X", "Z", "phi_dot", "theta_dot", "psi_dot", "beta_dot",
           "actuator_work"]
-TUNABLE = ["k_psi_dot", "k_beta", "d_beta", "rtol"]
-STARTS = {"m_H": 0.6, "m_Y": 0.4, "m_P": 1.0, "R_s": 0.15, "R_p": 0.09, "g": 9.81}
+TUNABLE = ["k_psi_dot", "k_beta", "d_beta", "rtol", "mu"]
+STARTS = {"m_H": 0.6, "m_Y": 0.4, "m_P": 1.0, "R_s": 0.15, "R_p": 0.09, "g": 9.81, "mu": 0.0}
 ADDED = {"paper": {},
          "free_yoke": dict(units={"alpha": "rad", "alpha_dot": "rad/s", "k_alpha": "N.m/rad",
                                   "d_alpha": "N.m.s/rad"},
@@ -71,7 +71,8 @@ def test_interface_names_units_and_kinds(model_fmus, model, version):
     for name in ("T_s", "T_p", "psi_dot_ref", "beta_ref"):
         assert v[name].causality == "input"
     states = STATES + added.get("states", [])
-    for name in states + ["X_dot", "Z_dot", "energy", "T_s_applied", "T_p_applied"]:
+    for name in states + ["X_dot", "Z_dot", "energy", "T_s_applied", "T_p_applied", "normal_force",
+                          "friction_ratio"]:
         assert v[name].causality == "output", name
     for name in states:     # settable start values
         assert v[name].initial == "exact" and float(v[name].start) == 0.0, name

@@ -68,6 +68,7 @@ UNITS = [
     Unit("m", {"m": 1}),
     Unit("m/s", {"m": 1, "s": -1}),
     Unit("m/s2", {"m": 1, "s": -2}),
+    Unit("N", {"kg": 1, "m": 1, "s": -2}),
     Unit("rad", {"rad": 1}, ("deg", 180.0 / math.pi)),
     Unit("rad/s", {"rad": 1, "s": -1}, ("deg/s", 180.0 / math.pi)),
     Unit("rad/s2", {"rad": 1, "s": -2}, ("deg/s2", 180.0 / math.pi)),
@@ -152,6 +153,14 @@ PARAMETERS = [
     _p("rtol", 11, "1", 1e-6, "relative tolerance of the embedded Co-Simulation solver",
        variability="tunable", min=0.0, max=1.0, open_bounds=True),
 ]
+# The floor's friction coefficient, for the slip warning only (every robot; after the yoke-pitch
+# parameters, so that the free-yoke model's earlier rows keep their places).
+FRICTION_PARAMETERS = [
+    _p("mu", 14, "1", 0.0, "the floor's friction coefficient, for a warning only: with mu > 0 the "
+       "FMU logs a warning (logStatusWarning) where friction_ratio exceeds mu, the real robot "
+       "would slip; 0: no such warning. The model always rolls without slipping",
+       variability="tunable", min=0.0),
+]
 YOKE_PITCH_PARAMETERS = [
     _p("k_alpha", 12, "N.m/rad", 0.0, "yoke-pitch spring about the drive axis: torque -k_alpha alpha "
        "on the yoke (large k_alpha tends to the paper's level yoke)", variability="tunable", min=0.0),
@@ -177,6 +186,14 @@ INPUTS_AND_OUTPUTS = [
         "hull motor torque applied (input plus servo)", initial="calculated"),
     Var("T_p_applied", 74, "output", "continuous", "output", "N.m", None,
         "pendulum motor torque applied (input plus servo)", initial="calculated"),
+    Var("normal_force", 75, "output", "continuous", "output", "N", None,
+        "the floor's vertical reaction that rolling on the floor needs, positive pushing up: "
+        "the weight plus the rate of the vertical momentum; below 0 the real robot would lift off "
+        "(the FMU logs a warning)", initial="calculated"),
+    Var("friction_ratio", 76, "output", "continuous", "output", "1", None,
+        "the floor's tangential (friction) reaction over normal_force, the friction coefficient "
+        "rolling without slip needs; 1e6 where normal_force <= 0 or the ratio would exceed 1e6 "
+        "(no friction holds the contact)", initial="calculated"),
 ]
 LOG_CATEGORIES = [
     ("logEvents", "lifecycle: instantiation, initialization, termination, state get/set"),
@@ -257,7 +274,7 @@ class Model:
 PAPER = Model(
     "paper", "SphericalRobot",
     "Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and pendulum, "
-    "YXZ Euler angles, rolling without slip", _variables(PARAMETERS, PAPER_STATES),
+    "YXZ Euler angles, rolling without slip", _variables(PARAMETERS + FRICTION_PARAMETERS, PAPER_STATES),
     about=(
         "The model of the paper: a spherical hull of radius R_s rolls without slipping on level "
         "ground; inside it a yoke hangs on the drive axle (the yoke z axis) and a pendulum hangs "
@@ -280,7 +297,7 @@ FREE_YOKE = Model(
     "free_yoke", "SphericalRobotFreeYoke",
     "Pendulum-actuated spherical robot (Singhal et al.) with a yoke that may pitch about "
     "the drive axis: rolling hull, pitching yoke and pendulum, rolling without slip",
-    _variables(PARAMETERS + YOKE_PITCH_PARAMETERS, FREE_YOKE_STATES),
+    _variables(PARAMETERS + YOKE_PITCH_PARAMETERS + FRICTION_PARAMETERS, FREE_YOKE_STATES),
     about=(
         "The physical robot: the paper's model (a spherical hull of radius R_s rolling without "
         "slipping, a yoke on the drive axle, a pendulum whose centre of mass is R_p from the "

@@ -88,6 +88,11 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
     return 0;
 }
 
+void sr_model_accepted(SR_Data *d, SR_Warnings *warnings)
+{
+    (void)d; (void)warnings;    /* nothing to watch: the law holds everywhere */
+}
+
 int sr_model_check(const double p[SR_P_COUNT], char *why, size_t size)
 {
     (void)p; (void)why; (void)size;     /* beta_min < 0 < beta_max: the table's ranges */

@@ -30,13 +30,26 @@ typedef struct {
     SR_ModelMemory memory;      /* the model's own, between calls */
 } SR_Data;
 
+/* What a hook hands back to warn of: what the model sees at a point of the
+   trajectory (the robots: where the real robot would lift off or slip). The
+   core hands it over empty and logs each text as a Warning (logStatusWarning)
+   while the FMI call's status stays what it is; a hook with more to say than
+   SR_MAX_WARNINGS texts counts the rest in dropped. */
+#define SR_MAX_WARNINGS 4
+typedef struct {
+    int count;                  /* texts in text */
+    int dropped;                /* warnings left out */
+    char text[SR_MAX_WARNINGS][512];
+} SR_Warnings;
+
 /* What a step hands back for the core to log: why it failed, or a note on a
-   step that succeeded. A note is asked for only while debug logging is on, so
-   that a run without it formats nothing. */
+   step that succeeded, and what it warns of. A note is asked for only while
+   debug logging is on, so that a run without it formats nothing. */
 typedef struct {
     int note_wanted;            /* in: the core would log a note */
     SR_LogCategory category;    /* out: the note's category */
     char text[1024];            /* out: the reason or the note (the core hands it over empty) */
+    SR_Warnings warnings;       /* out: of the step's own points (logged once the step is taken) */
 } SR_StepReport;
 
 /* dx and y at (time, parameters, inputs, x, memory); the core keeps d->dirty.
@@ -54,6 +67,14 @@ void sr_model_start(SR_Data *d);
    asks for it (SR_MODEL_UPDATE_AFTER_STEP), brings it up to date at the end
    of the step, discarding a step whose end state cannot be evaluated. */
 int sr_model_step(SR_Data *next, double h, SR_StepReport *report);
+/* d, up to date, is a point of the trajectory the importer has accepted: the
+   start state at ExitInitializationMode; Model Exchange: each
+   EnterContinuousTimeMode, where integration restarts, and each
+   CompletedIntegratorStep; Co-Simulation: the end of each step where the
+   header asks for the update after it (the step's inner points are the
+   step's to watch, into report->warnings). The model may keep in d->memory
+   what it saw and hand back warnings. */
+void sr_model_accepted(SR_Data *d, SR_Warnings *warnings);
 /* The parameters against each other (each one's range is the table's): 0,
    else -1 with the reason in why. */
 int sr_model_check(const double p[SR_ARRAY_LENGTH(SR_P_COUNT)], char *why, size_t size);

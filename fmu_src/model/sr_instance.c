@@ -189,6 +189,35 @@ static SR_ModelStatus update(SR_Data *d)
     return st;
 }
 
+/* What a hook handed back to warn of (logStatusWarning, while logging is on): the call's
+   status stays what it is, the values are the model's. */
+static void log_warnings(const SR_Instance *inst, const SR_Warnings *w)
+{
+    for (int i = 0; i < w->count && i < SR_MAX_WARNINGS; i++) sr_report(&inst->log, SR_STATUS_WARNING, "%s", w->text[i]);
+    if (w->dropped > 0) {
+        sr_report(&inst->log, SR_STATUS_WARNING, "%d more warnings in this call were not logged (at most %d)",
+                  w->dropped, SR_MAX_WARNINGS);
+    }
+}
+
+static void clear_warnings(SR_Warnings *w)
+{
+    w->count = 0;
+    w->dropped = 0;
+}
+
+/* The instance's data as a point of the trajectory the importer accepted, where it can be
+   evaluated (one that cannot is reported where its values are asked for): the model's to
+   watch (sr_model_accepted), what it warns of logged. */
+static void watch(SR_Instance *inst)
+{
+    if (update(&inst->d) != SR_OK) return;
+    SR_Warnings w;
+    clear_warnings(&w);
+    sr_model_accepted(&inst->d, &w);
+    log_warnings(inst, &w);
+}
+
 SR_Status sr_evaluate(SR_Instance *inst)
 {
     const SR_ModelStatus st = update(&inst->d);
@@ -249,6 +278,7 @@ SR_Status sr_exit_initialization_mode(SR_Instance *inst)
     }
     start.phase = inst->interface_type == SR_CO_SIMULATION ? SR_PHASE_STEP : SR_PHASE_EVENT;
     memcpy(&inst->d, &start, sizeof(start));
+    watch(inst);        /* the start state, up to date */
     char summary[256];
     sr_model_summary(&inst->d, summary, sizeof(summary));
     sr_debug(&inst->log, SR_LOG_logEvents, "initialized: %s", summary);
@@ -278,6 +308,9 @@ SR_Status sr_enter_event_mode(SR_Instance *inst)
 SR_Status sr_enter_continuous_time_mode(SR_Instance *inst)
 {
     inst->d.phase = SR_PHASE_CONTINUOUS_TIME;
+    /* where the importer's integration (re)starts, after an event its inputs set: a point
+       for the model to watch, as CompletedIntegratorStep's */
+    watch(inst);
     return SR_STATUS_OK;
 }
 
@@ -306,6 +339,7 @@ SR_Status sr_evaluate_discrete_states(SR_Instance *inst)
 SR_Status sr_completed_integrator_step(SR_Instance *inst, void *enter_event_mode, void *terminate_simulation)
 {
     if (!enter_event_mode || !terminate_simulation) return sr_error(&inst->log, "NULL output argument");
+    watch(inst);        /* the point the importer's integrator accepted */
     sr_write_boolean(inst, enter_event_mode, 0, 0);
     sr_write_boolean(inst, terminate_simulation, 0, 0);
     return SR_STATUS_OK;
@@ -426,6 +460,7 @@ static SR_Status step(SR_Instance *inst, double current_time, double h)
     report.note_wanted = inst->log.debug_on;
     report.category = SR_LOG_logEvents;
     report.text[0] = '\0';
+    clear_warnings(&report.warnings);
     if (sr_model_step(&next, h, &report) != 0) return discard_step(inst, current_time, h, report.text);
     next.dirty = 1;
     if (SR_MODEL_UPDATE_AFTER_STEP) {
@@ -436,7 +471,10 @@ static SR_Status step(SR_Instance *inst, double current_time, double h)
             snprintf(report.text, sizeof(report.text), "the model could not be evaluated: %s", model);
             return discard_step(inst, current_time, h, report.text);
         }
+        sr_model_accepted(&next, &report.warnings);     /* the step's end, up to date */
     }
+    /* what the step warns of, once it is taken (a discarded one is dropped with its memory) */
+    log_warnings(inst, &report.warnings);
     if (report.text[0]) sr_debug(&inst->log, report.category, "%s", report.text);
     memcpy(d, &next, sizeof(next));
     return SR_STATUS_OK;

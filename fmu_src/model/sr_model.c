@@ -169,6 +169,25 @@ double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX])
     return E[0] + E[1];
 }
 
+void sr_contact_force(const double p[SR_P_COUNT], const double x[SR_NX],
+                      const double u_dot[SR_NQ], double F[3])
+{
+    double G[3 * SR_NQ], h[3];
+    sr_eq_contact(p, &x[SR_X_phi], &x[SR_X_phi_dot], G, h);
+    for (int i = 0; i < 3; i++) {
+        double s = h[i];
+        for (int j = 0; j < SR_NQ; j++) s += G[i * SR_NQ + j] * u_dot[j];
+        F[i] = s;
+    }
+}
+
+double sr_friction_ratio(const double F[3])
+{
+    const double tangential = hypot(F[0], F[2]);
+    /* false for N <= 0 (and for a NaN): the cap */
+    return tangential < SR_FRICTION_RATIO_MAX * F[1] ? tangential / F[1] : SR_FRICTION_RATIO_MAX;
+}
+
 void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval *ev,
                 double y[SR_NY])
 {
@@ -177,11 +196,63 @@ void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval
     y[SR_Y_energy] = sr_energy(p, x);
     y[SR_Y_T_s_applied] = ev->T_applied[0];
     y[SR_Y_T_p_applied] = ev->T_applied[1];
+    double F[3];
+    sr_contact_force(p, x, ev->u_dot, F);
+    y[SR_Y_normal_force] = F[1];
+    y[SR_Y_friction_ratio] = sr_friction_ratio(F);
+}
+
+/* dF[i*SR_NX + k] = dF_i/dx_k and dFu[i*SR_NU + k] = dF_i/din_k of the contact force
+   F = G(q) u_dot + h(q, u): dG/dq u_dot + G du_dot/dx + dh/dx, and G du_dot/din. */
+static void contact_force_jacobian(const double p[SR_P_COUNT], const double x[SR_NX],
+                                   const double u_dot[SR_NQ], const double J[SR_NX * SR_NX],
+                                   const double Ju[SR_NX * SR_NU], double F[3],
+                                   double dF[3 * SR_NX], double dFu[3 * SR_NU])
+{
+    enum { NQ = SR_NQ };
+    double G[3 * NQ], h[3], dG_dq[NQ * 3 * NQ], dh_dx[3 * 2 * NQ];
+    const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
+    sr_eq_contact(p, q, u, G, h);
+    sr_eq_contact_jacobian(p, q, u, dG_dq, dh_dx);
+    sr_contact_force(p, x, u_dot, F);
+    for (int i = 0; i < 3; i++) {
+        const double *Gi = &G[i * NQ];
+        for (int k = 0; k < SR_NX; k++) {
+            double s = 0.0;
+            for (int j = 0; j < NQ; j++) s += Gi[j] * J[(SR_X_phi_dot + j) * SR_NX + k];
+            dF[i * SR_NX + k] = s;
+        }
+        for (int k = 0; k < NQ; k++) {
+            double s = dh_dx[i * 2 * NQ + k];
+            for (int j = 0; j < NQ; j++) s += dG_dq[k * 3 * NQ + i * NQ + j] * u_dot[j];
+            dF[i * SR_NX + SR_X_phi + k] += s;
+            dF[i * SR_NX + SR_X_phi_dot + k] += dh_dx[i * 2 * NQ + NQ + k];
+        }
+        for (int k = 0; k < SR_NU; k++) {
+            double s = 0.0;
+            for (int j = 0; j < NQ; j++) s += Gi[j] * Ju[(SR_X_phi_dot + j) * SR_NU + k];
+            dFu[i * SR_NU + k] = s;
+        }
+    }
+}
+
+/* d friction_ratio from dF (n columns): d(F_t / N) = (F_x dF_x + F_z dF_z) / (F_t N) - F_t dN / N^2,
+   0 where the ratio is capped or F_t = 0 (sr_model.h). */
+static void friction_ratio_derivative(const double F[3], const double *dF, int n, double *out)
+{
+    const double tangential = hypot(F[0], F[2]), N = F[1];
+    const int smooth = tangential > 0.0 && tangential < SR_FRICTION_RATIO_MAX * N;
+    for (int k = 0; k < n; k++) {
+        out[k] = smooth ? (F[0] * dF[k] + F[2] * dF[2 * n + k]) / (tangential * N)
+                              - tangential * dF[n + k] / (N * N)
+                        : 0.0;
+    }
 }
 
 void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
-                        const double x[SR_NX], double Yx[SR_NY * SR_NX],
-                        double Yu[SR_NY * SR_NU])
+                        const double x[SR_NX], const double u_dot[SR_NQ],
+                        const double J[SR_NX * SR_NX], const double Ju[SR_NX * SR_NU],
+                        double Yx[SR_NY * SR_NX], double Yu[SR_NY * SR_NU])
 {
     enum { NQ = SR_NQ };
     double dv[2 * 2 * NQ], dE[2 * NQ], dT[2 * SR_NX], dTu[2 * SR_NU];
@@ -202,6 +273,12 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
         for (int k = 0; k < SR_NX; k++) Yx[(SR_Y_T_s_applied + j) * SR_NX + k] = dT[j * SR_NX + k];
         for (int k = 0; k < SR_NU; k++) Yu[(SR_Y_T_s_applied + j) * SR_NU + k] = dTu[j * SR_NU + k];
     }
+    double F[3], dF[3 * SR_NX], dFu[3 * SR_NU];
+    contact_force_jacobian(p, x, u_dot, J, Ju, F, dF, dFu);
+    memcpy(&Yx[SR_Y_normal_force * SR_NX], &dF[SR_NX], SR_NX * sizeof(double));
+    memcpy(&Yu[SR_Y_normal_force * SR_NU], &dFu[SR_NU], SR_NU * sizeof(double));
+    friction_ratio_derivative(F, dF, SR_NX, &Yx[SR_Y_friction_ratio * SR_NX]);
+    friction_ratio_derivative(F, dFu, SR_NU, &Yu[SR_Y_friction_ratio * SR_NU]);
 }
 
 int sr_check_physical(const double p[SR_P_COUNT], char *why, size_t why_size)

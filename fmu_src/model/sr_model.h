@@ -34,14 +34,32 @@ SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU]
 SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                            const double x[SR_NX], double J[SR_NX * SR_NX], double *Ju);
 
-/* Outputs X_dot, Z_dot, energy, T_s_applied, T_p_applied. */
+/* Outputs X_dot, Z_dot, energy, T_s_applied, T_p_applied, normal_force, friction_ratio. */
 void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval *ev,
                 double y[SR_NY]);
 
-/* dy/dx and dy/din for the outputs above: Yx[i*SR_NX + k], Yu[i*SR_NU + k]. */
+/* The floor's force on the robot F = (F_x, N, F_z) [N], world frame, Y up, at the state x
+   with the accelerations u_dot (dx at x from SR_X_phi_dot on): the weight plus the rate of
+   the bodies' linear momentum, which rolling on the floor needs (the generated
+   sr_eq_contact). N is the output normal_force. */
+void sr_contact_force(const double p[SR_P_COUNT], const double x[SR_NX],
+                      const double u_dot[SR_NQ], double F[3]);
+
+/* friction_ratio from the contact force: |(F_x, F_z)| / N, capped at SR_FRICTION_RATIO_MAX,
+   which it is also where N <= 0 (no friction coefficient holds a contact that would have
+   to pull): finite, and continuous but where both forces vanish. */
+#define SR_FRICTION_RATIO_MAX 1e6
+double sr_friction_ratio(const double F[3]);
+
+/* dy/dx and dy/din for the outputs above: Yx[i*SR_NX + k], Yu[i*SR_NU + k]. u_dot, J and Ju
+   at (p, in, x): the accelerations (dx from SR_X_phi_dot on) and their Jacobians as
+   sr_derivatives and sr_jacobian give them (the contact force depends on u_dot). Where the
+   tangential force is 0, friction_ratio's derivative is taken as 0 (|F_t| has a kink there;
+   central differences give 0 too); where the ratio is capped, 0. */
 void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
-                        const double x[SR_NX], double Yx[SR_NY * SR_NX],
-                        double Yu[SR_NY * SR_NU]);
+                        const double x[SR_NX], const double u_dot[SR_NQ],
+                        const double J[SR_NX * SR_NX], const double Ju[SR_NX * SR_NU],
+                        double Yx[SR_NY * SR_NX], double Yu[SR_NY * SR_NU]);
 
 /* Kinetic plus potential energy at x. */
 double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX]);

@@ -34,19 +34,83 @@ SR_ModelStatus sr_model_update(SR_Data *d)
 void sr_model_start(SR_Data *d)
 {
     memset(&d->memory.solver, 0, sizeof(d->memory.solver));
+    d->memory.lifting_off = 0.0;
+    d->memory.slipping = 0.0;
 }
+
+/* The next free text of w, or NULL where it is full (the warning then counted as dropped). */
+static char *next_warning(SR_Warnings *w)
+{
+    if (w->count >= SR_MAX_WARNINGS) {
+        w->dropped += 1;
+        return NULL;
+    }
+    return w->text[w->count++];
+}
+
+/* Where the model holds: it keeps the hull on the floor and rolling without slip whatever
+   force that takes. At each point watched (sr_model_accepted's, and in a Co-Simulation step
+   each point the embedded solver accepts) a warning when the normal force the rolling needs
+   turns negative (the floor would have to pull: the real robot lifts off) and, with mu > 0
+   and the hull pressed on the floor, when the friction ratio turns above mu (the real
+   robot slips). Once per excursion: at its first point, with the time and the value, handed
+   back for the core to log (sr_hooks.h: the call's status stays OK, the values are the
+   model's, valid as such). */
+static void watch_contact(SR_Warnings *w, SR_ModelMemory *m, const double p[SR_P_COUNT], double t,
+                          double normal_force, double friction_ratio)
+{
+    const int lifting_off = normal_force < 0.0;
+    char *text;
+    if (lifting_off && m->lifting_off == 0.0 && (text = next_warning(w)) != NULL) {
+        snprintf(text, sizeof(w->text[0]), "at t = %.9g s normal_force = %.6g N < 0: rolling on the floor "
+                 "needs the floor to pull the hull down; the real robot would lift off here (the model "
+                 "keeps it on the floor)", t, normal_force);
+    }
+    const double mu = p[SR_P_mu];
+    const int slipping = mu > 0.0 && !lifting_off && friction_ratio > mu;
+    if (slipping && m->slipping == 0.0 && (text = next_warning(w)) != NULL) {
+        snprintf(text, sizeof(w->text[0]), "at t = %.9g s friction_ratio = %.6g > mu = %g: rolling "
+                 "without slip needs more friction than the floor's; the real robot would slip here "
+                 "(the model keeps it rolling)", t, friction_ratio, mu);
+    }
+    m->lifting_off = lifting_off ? 1.0 : 0.0;
+    m->slipping = slipping ? 1.0 : 0.0;
+}
+
+void sr_model_accepted(SR_Data *d, SR_Warnings *warnings)
+{
+    watch_contact(warnings, &d->memory, d->parameter, d->time, d->y[SR_Y_normal_force],
+                  d->y[SR_Y_friction_ratio]);
+}
+
+/* What the solver's callbacks see of a Co-Simulation step. */
+typedef struct {
+    SR_Data *d;             /* at the step's start time, the inputs held */
+    SR_Warnings *warnings;  /* the step report's */
+} StepContext;
 
 static SR_ModelStatus rhs_cb(void *ctx, const double x[SR_NX], double dx[SR_NX])
 {
-    const SR_Data *d = ctx;
+    const SR_Data *d = ((const StepContext *)ctx)->d;
     SR_Eval ev;
     return sr_derivatives(d->parameter, d->input, x, dx, &ev);
 }
 
 static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX])
 {
-    const SR_Data *d = ctx;
+    const SR_Data *d = ((const StepContext *)ctx)->d;
     return sr_jacobian(d->parameter, d->input, x, J, NULL);
+}
+
+/* Each point the solver passes through and has evaluated (the span's start, with the step's
+   inputs, and the end of each accepted step but the last, which the core shows
+   sr_model_accepted once it is up to date). */
+static void observe_cb(void *ctx, double t, const double x[SR_NX], const double dx[SR_NX])
+{
+    const StepContext *c = ctx;
+    double F[3];
+    sr_contact_force(c->d->parameter, x, &dx[SR_X_phi_dot], F);
+    watch_contact(c->warnings, &c->d->memory, c->d->parameter, c->d->time + t, F[1], sr_friction_ratio(F));
 }
 
 int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
@@ -66,8 +130,9 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
     }
     SR_ModelStatus mst;
     const double steps_before = m->solver.n_steps;
-    const SR_SolverStatus st = sr_rosenbrock_integrate(rhs_cb, jac_cb, next, next->x, h, &settings,
-                                                       &m->solver, &mst);
+    StepContext ctx = {next, &report->warnings};
+    const SR_SolverStatus st = sr_rosenbrock_integrate(rhs_cb, jac_cb, observe_cb, &ctx, next->x, h,
+                                                       &settings, &m->solver, &mst);
     if (st != SR_SOLVER_OK) {
         const char *why =
             st == SR_SOLVER_MAX_STEPS ? "the embedded solver exceeded its work limit" :
@@ -117,6 +182,10 @@ SR_ModelStatus sr_model_jacobians(const SR_Data *d, double J[SR_NX * SR_NX], dou
 {
     const SR_ModelStatus st = sr_jacobian(d->parameter, d->input, d->x, J, Ju);
     if (st != SR_OK) return st;
-    sr_output_jacobian(d->parameter, d->input, d->x, Yx, Yu);
+    double dx[SR_NX];
+    SR_Eval ev;
+    const SR_ModelStatus evaluated = sr_derivatives(d->parameter, d->input, d->x, dx, &ev);
+    if (evaluated != SR_OK) return evaluated;
+    sr_output_jacobian(d->parameter, d->input, d->x, ev.u_dot, J, Ju, Yx, Yu);
     return SR_OK;
 }

@@ -11,6 +11,10 @@
 typedef struct {
     double step_input[SR_NU];   /* inputs of the last DoStep: a change is a discontinuity */
     SR_SolverMemory solver;
+    /* where the model holds (sr_robot.c): 1 while the points watched are in an excursion
+       (warned once, at its first point), else 0; double: stable layout */
+    double lifting_off;         /* normal_force < 0 */
+    double slipping;            /* friction_ratio > mu > 0 (in contact) */
 } SR_ModelMemory;
 
 /* Around sr_model_step (sr_hooks.h). Before: nothing, the solver evaluates what it

@@ -91,7 +91,7 @@ static double rodas_step(SR_RhsFn rhs, void *ctx, const double x[SR_NX], const d
     return err;
 }
 
-SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, void *ctx,
+SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, SR_ObserveFn observe, void *ctx,
                                         double x_io[SR_NX], double span,
                                         const SR_SolverSettings *s,
                                         SR_SolverMemory *mem,
@@ -116,6 +116,7 @@ SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, void *ctx,
             mem->n_rhs += 1;
             if (st != SR_OK) { *model_status = st; return SR_SOLVER_MODEL_FAILURE; }
             have_f0 = 1;
+            if (observe) observe(ctx, t, x, f0);
         }
         if (!have_jac) {
             SR_ModelStatus st = jac(ctx, x, w.J);

@@ -12,6 +12,10 @@
 
 typedef SR_ModelStatus (*SR_RhsFn)(void *ctx, const double x[SR_NX], double dx[SR_NX]);
 typedef SR_ModelStatus (*SR_JacFn)(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX]);
+/* Told of each point the solution passes through that the solver has evaluated: the start
+   of the span and the end of each accepted step but the last (the caller has the end
+   point), t from the start of the span, dx = rhs(x). It cannot change the solution. */
+typedef void (*SR_ObserveFn)(void *ctx, double t, const double x[SR_NX], const double dx[SR_NX]);
 
 typedef struct {
     double rtol;
@@ -35,8 +39,8 @@ typedef enum {
 
 /* Integrate the autonomous x' = rhs(x) over [0, span]. x is updated only on
    SR_SOLVER_OK; on failure it is left as given. *model_status reports the
-   last model failure met, if any. */
-SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, void *ctx,
+   last model failure met, if any. observe: NULL, or told of the points above. */
+SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, SR_ObserveFn observe, void *ctx,
                                         double x[SR_NX], double span,
                                         const SR_SolverSettings *settings,
                                         SR_SolverMemory *memory,

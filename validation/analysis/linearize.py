@@ -9,7 +9,10 @@ too but kept: it is the heading a controller steers, an integrator of phi_dot (o
 eigenvalue, the heading mode). In a turn its reference moves, phi(t) = phi_dot* t, and
 the linear model holds for the deviation from it (x_dot0 says so: it is nonzero for phi
 only). The outputs are the kept states and the outputs that are neither cyclic nor in
-the world frame: X_dot and Z_dot, which rotate with phi, are left out.
+the world frame: X_dot and Z_dot, which rotate with phi, are left out; so is friction_ratio,
+a magnitude over the normal force, whose derivative does not exist at rest (the tangential
+force is 0 there) and holds only for tiny deviations at a turn (the tangential force, 0.05 N at
+the default trim, changes by 0.3 N with 1e-4 rad of beta).
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from ..model.scenarios import INPUT_NAMES, state_names
 HEADING = "phi"
 DROPPED_STATES = tuple(n for n in trim_module.CYCLIC if n != HEADING)
 WORLD_FRAME_OUTPUTS = ("X_dot", "Z_dot")
+NOT_LINEARIZED = ("friction_ratio",)
 
 
 def x_names(model: str) -> list[str]:
@@ -36,7 +40,7 @@ def x_names(model: str) -> list[str]:
 
 def y_names(model: str) -> list[str]:
     others = [n for n in fmu_engine.output_names(model) if n not in state_names(model)
-              and n not in WORLD_FRAME_OUTPUTS]
+              and n not in WORLD_FRAME_OUTPUTS + NOT_LINEARIZED]
     return x_names(model) + others
 
 

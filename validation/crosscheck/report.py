@@ -108,7 +108,7 @@ def markdown(scenario, model, params, contact, m, walls, figures, mujoco_overrid
               "integrated over the samples (the ~1 ms slip peaks at the servo kicks fall between them; the "
               "maximum is over every step).", ""]
     source = {"fmu": "the FMU's normal_force output, at the samples",
-              "mujoco": "MuJoCo's contact (the FMU has no normal_force output), the minimum over every step"}
+              "mujoco": "MuJoCo's contact (the FMU's trajectory has no normal_force), the minimum over every step"}
     lines += ["### Domain: the floor's normal force", "",
               f"- normal force min {dom['normal_force_min']:.3f} N, from {source[dom['source']]}",
               f"- friction ratio max {dom['friction_ratio_max']:.3g}, from "

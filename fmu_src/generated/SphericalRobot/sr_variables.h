@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobot"
-#define SR_INSTANTIATION_TOKEN "{220632e7-80a6-aaa9-4e14-aa8e3cf42091}"
+#define SR_INSTANTIATION_TOKEN "{c8d77ff9-06d2-0e4b-0789-7d34c553b915}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_robot.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
@@ -23,7 +23,8 @@ enum {
     SR_P_k_beta = 8,
     SR_P_d_beta = 9,
     SR_P_rtol = 10,
-    SR_P_COUNT = 11
+    SR_P_mu = 11,
+    SR_P_COUNT = 12
 };
 
 enum {
@@ -55,7 +56,9 @@ enum {
     SR_Y_energy = 2,
     SR_Y_T_s_applied = 3,
     SR_Y_T_p_applied = 4,
-    SR_Y_COUNT = 5
+    SR_Y_normal_force = 5,
+    SR_Y_friction_ratio = 6,
+    SR_Y_COUNT = 7
 };
 
 #define SR_NX SR_X_COUNT
@@ -77,6 +80,7 @@ enum {
     SR_VR_k_beta = 9,
     SR_VR_d_beta = 10,
     SR_VR_rtol = 11,
+    SR_VR_mu = 14,
     SR_VR_phi = 20,
     SR_VR_theta = 21,
     SR_VR_psi = 22,
@@ -108,7 +112,9 @@ enum {
     SR_VR_energy = 72,
     SR_VR_T_s_applied = 73,
     SR_VR_T_p_applied = 74,
-    SR_VR_MAX = 74
+    SR_VR_normal_force = 75,
+    SR_VR_friction_ratio = 76,
+    SR_VR_MAX = 76
 };
 
 /* The log categories modelDescription.xml declares, in its order. */

@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobotFreeYoke"
-#define SR_INSTANTIATION_TOKEN "{c1a3d5f2-4a70-e35e-926c-a2d7dff52e1a}"
+#define SR_INSTANTIATION_TOKEN "{1cbfa374-df0d-84f5-c7f1-db62bf89c2e5}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_robot.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
@@ -25,7 +25,8 @@ enum {
     SR_P_rtol = 10,
     SR_P_k_alpha = 11,
     SR_P_d_alpha = 12,
-    SR_P_COUNT = 13
+    SR_P_mu = 13,
+    SR_P_COUNT = 14
 };
 
 enum {
@@ -59,7 +60,9 @@ enum {
     SR_Y_energy = 2,
     SR_Y_T_s_applied = 3,
     SR_Y_T_p_applied = 4,
-    SR_Y_COUNT = 5
+    SR_Y_normal_force = 5,
+    SR_Y_friction_ratio = 6,
+    SR_Y_COUNT = 7
 };
 
 #define SR_NX SR_X_COUNT
@@ -83,6 +86,7 @@ enum {
     SR_VR_rtol = 11,
     SR_VR_k_alpha = 12,
     SR_VR_d_alpha = 13,
+    SR_VR_mu = 14,
     SR_VR_phi = 20,
     SR_VR_theta = 21,
     SR_VR_alpha = 31,
@@ -118,7 +122,9 @@ enum {
     SR_VR_energy = 72,
     SR_VR_T_s_applied = 73,
     SR_VR_T_p_applied = 74,
-    SR_VR_MAX = 74
+    SR_VR_normal_force = 75,
+    SR_VR_friction_ratio = 76,
+    SR_VR_MAX = 76
 };
 
 /* The log categories modelDescription.xml declares, in its order. */
