@@ -282,6 +282,12 @@ class Robot:
                 raise ValueError(f"the table's states {names} do not hold {block} in one run")
 
     # -------------------------------------------------------- code output ---
+    @functools.cached_property
+    def blocks(self):
+        """name -> (Block, its common subexpressions as _cse gives them): what emit_c and
+        emit_python print, derived once for both."""
+        return {name: (block, _cse(block)) for name, block in self.generated_blocks().items()}
+
     def generated_blocks(self):
         """Every generated function: name -> Block."""
         M, f = self.reduced_dynamics
@@ -444,7 +450,7 @@ def _printers(block):
 
 
 def emit_c(robot):
-    blocks = {n: b for n, b in robot.generated_blocks().items() if b.c}
+    blocks = {n: b for n, b in robot.blocks.items() if b[0].c}
     header_note = _header_text()
     n = len(robot.ANGLES)
     q_names = ", ".join(str(a) for a in robot.ANGLES)
@@ -458,11 +464,10 @@ def emit_c(robot):
     h += ["/* 1: the coordinates have a singularity, sr_eq_coordinate_margin says how far it is */",
           f"#define SR_EQ_HAS_COORDINATE_SINGULARITY {int(robot.coordinate_margin() is not None)}", ""]
     c = [f"/* {header_note} */", '#include <math.h>', '#include "sr_equations.h"', ""]
-    for name, block in blocks.items():
+    for name, (block, (repl, reduced)) in blocks.items():
         printer = _printers(block)[0]
         sig = _signature_c(name, block)
         h += [f"/* {block.doc} */", sig + ";", ""]
-        repl, reduced = _cse(block)
         all_exprs = [e for _, e in repl] + reduced
         c += [sig, "{"]
         unused = []
@@ -485,7 +490,6 @@ def emit_c(robot):
 
 
 def emit_python(robot):
-    blocks = robot.generated_blocks()
     q_names = ", ".join(str(a) for a in robot.ANGLES)
     u_names = ", ".join(str(w) for w in robot.U)
     c_path = f"fmu_src/{robot.model.generated_dir}/sr_equations.c"
@@ -498,10 +502,9 @@ def emit_python(robot):
              '"""', "from numpy import cos, sin", "",
              f"ANGLES = {tuple(str(a) for a in robot.ANGLES)!r}",
              f"RATES = {tuple(str(w) for w in robot.U)!r}", ""]
-    for name, block in blocks.items():
+    for name, (block, (repl, reduced)) in robot.blocks.items():
         printer = _printers(block)[1]
         pyname = name.replace("sr_eq_", "")
-        repl, reduced = _cse(block)
         all_exprs = [e for _, e in repl] + reduced
         lines += ["", f"def {pyname}({', '.join(PY_ARG[a] for a in block.args)}):",
                   f'    """{block.doc}"""']
