@@ -133,6 +133,33 @@ def test_the_ladder_refines_while_untrusted_and_stops_at_its_finest_step(monkeyp
         ladder.run(None, {"c2": 1e3}, MODEL, contact, 0.01, first=(1, 3))
 
 
+def test_a_ball_that_leaves_the_floor_at_every_level_refines_to_h_over_8_only(monkeypatch):
+    """A lift-off at every level: the untrusted ladder stops at h / LIFT_OFF_FINEST_DIVISOR;
+    where one level keeps the contact, it refines to h / FINEST_DIVISOR as before."""
+    ran = []
+
+    def fake(scenario, params, model, contact, timestep, sample_dt, progress=None):
+        ran.append(timestep)
+        r = run_at(timestep, c1=30.0, c2=1e7)
+        lost = np.zeros_like(T)
+        if timestep >= params["lost_from"]:
+            lost[len(T) // 2] = 3          # three steps without contact force in one interval
+        r.signals["contact_lost_steps"] = lost
+        return r, 0.0
+
+    monkeypatch.setattr(ladder, "_simulate", fake)
+    contact = type("C", (), {"timestep": H})()
+    lad = ladder.run(None, {"lost_from": 0.0}, MODEL, contact, 0.01)
+    assert ran == [H / k for k in (1, 2, 4, 8)] and not lad.estimate.trusted
+    assert ladder.LIFT_OFF_FINEST_DIVISOR == 8 < ladder.FINEST_DIVISOR
+    assert all(map(ladder.leaves_the_floor, lad.levels))
+    ran.clear()
+    # h / 2 keeps the ball on the floor: not a lift-off at every level, the full ladder
+    lad = ladder.run(None, {"lost_from": H}, MODEL, contact, 0.01)
+    assert ran == [H / k for k in (1, 2, 4, 8, 16)]
+    assert ladder.leaves_the_floor(lad.levels[0]) and not ladder.leaves_the_floor(lad.levels[1])
+
+
 def test_a_contact_that_slides_whatever_the_step_is_untrusted_and_not_refined(monkeypatch):
     """A slip that does not shrink with the step (1 mm/s over 5 s: 5 mm, against a quarter of
     1 cm) is the contact's compliance: every signal untrusted, no finer level run for it."""

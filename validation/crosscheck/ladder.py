@@ -21,8 +21,10 @@ that the ladder is not in its asymptotic range, where no extrapolation is right.
 observed order is the check instead: where the step error matters (the finest pair's
 difference above REFERENCE_FRACTION of the tolerance) an order outside ORDER_RANGE makes
 the signal's reference untrusted, as does u above REFERENCE_FRACTION of the tolerance.
-An untrusted signal makes the ladder refine (one more level, up to h / FINEST_DIVISOR);
-at the finest level it makes the verdict inconclusive (crosscheck.verdict).
+An untrusted signal makes the ladder refine (one more level, up to h / FINEST_DIVISOR,
+or h / LIFT_OFF_FINEST_DIVISOR where every level's ball leaves the floor somewhere); at
+the finest level it makes the verdict inconclusive, or outside the domain where the ball
+left the floor (crosscheck.verdict).
 
 What the ladder cannot see is an error that does not shrink with the step. The contact's
 compliance is one (a soft contact converges, at first order, to a robot that slides: with
@@ -57,6 +59,11 @@ EXPECTED_ORDER = 1.0
 FIRST_DIVISORS = (1, 2, 4)
 #: the ladder halves the step again while a signal's reference is untrusted, down to h / 16
 FINEST_DIVISOR = 16
+#: ... but only down to h / 8 where MuJoCo's ball leaves the floor at every level run: a
+#: finer step does not keep on the floor a ball that jumps off it (a robot outside the
+#: FMU's domain), while a short bounce that converges (the paper's robot at 20 s) has
+#: converged by h / 8 on every robot measured (docs/crosscheck.md)
+LIFT_OFF_FINEST_DIVISOR = 8
 #: the reference is accurate enough where its remaining error is within this fraction of the
 #: tolerance (so that it can neither pass nor fail a run on its own)
 REFERENCE_FRACTION = 0.25
@@ -224,6 +231,7 @@ class Estimate:
             "level_errors": {s: e.level_errors for s, e in judged.items()},
             "fraction": REFERENCE_FRACTION,
             "finest_divisor": FINEST_DIVISOR,
+            "lift_off_finest_divisor": LIFT_OFF_FINEST_DIVISOR,
             "trusted": {s: self.signal_trusted(s) for s in judged},
             "slip_distance": self.slip_distances,
             "compliance_slip": self.compliance_slip,
@@ -261,6 +269,11 @@ def estimate(levels: list[Trajectory], steps: list[float], model: str,
 
 
 # --------------------------------------------------------------------------- running
+
+def leaves_the_floor(level: Trajectory) -> bool:
+    """Whether MuJoCo's contact has no force in some step of this level's run."""
+    return "contact_lost_steps" in level.signals and bool(np.any(np.asarray(level["contact_lost_steps"]) > 0))
+
 
 def _simulate(scenario: Scenario, params: dict, model: str, contact, timestep: float,
               sample_dt: float, progress=None) -> tuple[Trajectory, float]:
@@ -331,8 +344,9 @@ def run(scenario: Scenario, params: dict, model: str, contact, sample_dt: float,
             level_done(*_simulate(scenario, params, model, contact, h / k, sample_dt,
                                   lambda f, _k=k: report(f, _k)), k)
     est = estimate(levels, [h / k for k in divisors], model, tolerances)
-    # a finer step removes step error, not the contact's compliance
-    while not est.step_trusted and 2 * divisors[-1] <= finest:
+    # a finer step removes step error, not the contact's compliance, nor a lift-off
+    while not est.step_trusted and 2 * divisors[-1] <= (
+            min(finest, LIFT_OFF_FINEST_DIVISOR) if all(map(leaves_the_floor, levels)) else finest):
         k = 2 * divisors[-1]
         divisors.append(k)
         planned += k
