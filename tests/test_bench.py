@@ -110,7 +110,8 @@ def test_targets_and_table(quick):
 
 def test_one_model_only(tmp_path):
     path = tmp_path / "bench.json"
-    assert cli.main(["bench", "--quick", "--model", "free-yoke", "--repeats", "1", "--json", str(path)]) == 0
+    assert cli.main(["bench", "--quick", "--model", "free-yoke", "--repeats", "1", "--campaign-robots", "1",
+                     "--json", str(path)]) == 0
     r = json.loads(path.read_text())
     assert list(r["models"]) == ["free_yoke"]
     assert [t["target"] for t in r["targets"]] == [
