@@ -17,6 +17,7 @@ from . import runs as campaign
 from ..model import population
 from ..codegen.variables import name_of
 from ..crosscheck import metrics
+from ..crosscheck.run import SAMPLE_DT
 
 VERDICTS = ("pass", "fail", "inconclusive", "outside_domain")
 WORST = 5                 # runs listed as the worst
@@ -164,7 +165,13 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
     outside = [r for r in rows if r["verdict"] == "outside_domain"]
     if outside:
         out.append(("h2", "Outside the model's domain"))
-        out.append(("table", ("run", "model", "scenario", "robot", "lift-off at [s]", "smallest normal force [N]"),
+        out.append(("p", "The lift-off is where MuJoCo's ball leaves the floor (or the FMU's normal force is "
+                         "negative at a sample). The FMU logs its own (logStatusWarning, at the solver step "
+                         "where its normal force turns negative), but a pull of about a millisecond falls "
+                         f"between its samples every {SAMPLE_DT * 1e3:g} ms, so the smallest normal force "
+                         "at the samples can be positive for a robot that lifts off."))
+        out.append(("table", ("run", "model", "scenario", "robot", "lift-off at [s]",
+                              f"FMU's smallest normal force at the {SAMPLE_DT * 1e3:g} ms samples [N]"),
                     [(r["run"], name_of(r["model"]), r["scenario"], r["robot"], _fmt(r["lift_off_start"]),
                       _fmt(r["normal_force_min"])) for r in outside]))
     inconclusive = [r for r in rows if r["verdict"] == "inconclusive"]
