@@ -173,7 +173,9 @@ def test_a_pendulum_one_percent_heavier_in_mujoco_fails_the_check(fmu3_of, tmp_p
 # 180, 58, 78, 52, 45 deg off from 1 ms to 1/16 ms), and the cross-check's contact made soft
 # (solref 0.02), whose ladder converges at first order to a robot that slides 1.4 cm over
 # the run and turns 42.6 deg less: an error that does not shrink with the step.
-BROKEN = {"does not converge": (ContactSettings.mujoco_default(timestep=1e-3), ladder.FINEST_DIVISOR),
+# The default contact's ball also leaves the floor at every level (it bounces at the servo's
+# kicks), so its ladder stops at h/8 (LIFT_OFF_FINEST_DIVISOR), still inconclusive.
+BROKEN = {"does not converge": (ContactSettings.mujoco_default(timestep=1e-3), ladder.LIFT_OFF_FINEST_DIVISOR),
           "slides": (dataclasses.replace(mujoco_engine.CROSSCHECK_CONTACT["paper"], solref=(0.02, 1.0)), 4)}
 
 
@@ -181,8 +183,9 @@ BROKEN = {"does not converge": (ContactSettings.mujoco_default(timestep=1e-3), l
 @pytest.mark.parametrize("case", sorted(BROKEN))
 def test_a_broken_reference_is_inconclusive(fmu3_of, tmp_path, case):
     """Not a pass, not a fail: inconclusive, exit status 3. A ladder that does not converge
-    refines to its finest step; one that converges to a sliding robot stops at h/4 (a finer
-    step does not remove a slip that does not shrink with it)."""
+    refines to its finest step (h/8 where the ball leaves the floor at every level); one that
+    converges to a sliding robot stops at h/4 (a finer step does not remove a slip that does
+    not shrink with it)."""
     contact, finest = BROKEN[case]
     result = crosscheck.crosscheck(fmu3_of["paper"], scenarios.TURNING, tmp_path, contact=contact, progress=False)
     assert result["verdict"] == verdict.INCONCLUSIVE and result["passed"] is False, result["verdict_reasons"]
@@ -191,6 +194,7 @@ def test_a_broken_reference_is_inconclusive(fmu3_of, tmp_path, case):
     assert result["reference"]["compliance_slip"] > ladder.REFERENCE_FRACTION * 0.01
     if case == "does not converge":
         assert any("remaining error" in r for r in result["verdict_reasons"])
+        assert any(d["by"] == "mujoco" for d in result["domain"]["lift_off_detail"])
     assert EXIT_STATUS[result["verdict"]] == 3
 
 

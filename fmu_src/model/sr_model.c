@@ -181,9 +181,17 @@ void sr_contact_force(const double p[SR_P_COUNT], const double x[SR_NX],
     }
 }
 
+/* sqrt, not hypot: sqrt is correctly rounded everywhere, while the hypot of the glibc 2.17
+   baseline (toolchains/glibc-2.17.h) rounds differently on x86_64 and aarch64, and the
+   binaries give the same bits on both */
+static double tangential_of(const double F[3])
+{
+    return sqrt(F[0] * F[0] + F[2] * F[2]);
+}
+
 double sr_friction_ratio(const double F[3])
 {
-    const double tangential = hypot(F[0], F[2]);
+    const double tangential = tangential_of(F);
     /* false for N <= 0 (and for a NaN): the cap */
     return tangential < SR_FRICTION_RATIO_MAX * F[1] ? tangential / F[1] : SR_FRICTION_RATIO_MAX;
 }
@@ -240,7 +248,7 @@ static void contact_force_jacobian(const double p[SR_P_COUNT], const double x[SR
    0 where the ratio is capped or F_t = 0 (sr_model.h). */
 static void friction_ratio_derivative(const double F[3], const double *dF, int n, double *out)
 {
-    const double tangential = hypot(F[0], F[2]), N = F[1];
+    const double tangential = tangential_of(F), N = F[1];
     const int smooth = tangential > 0.0 && tangential < SR_FRICTION_RATIO_MAX * N;
     for (int k = 0; k < n; k++) {
         out[k] = smooth ? (F[0] * dF[k] + F[2] * dF[2 * n + k]) / (tangential * N)
