@@ -34,5 +34,10 @@ class Table:
 
 
 def read(path) -> list[dict]:
+    """The rows of a Parquet file, read through one open file: a campaign replaces its
+    checkpoint while it runs (campaign.runs.write_checkpoint), and a reader that opened the
+    path more than once (for the footer, then the pages) could meet the old file's footer
+    and the new file's pages."""
     import pyarrow.parquet as pq
-    return pq.read_table(path).to_pylist()
+    with open(path, "rb") as f:
+        return pq.read_table(f).to_pylist()
