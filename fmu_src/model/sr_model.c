@@ -169,16 +169,23 @@ double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX])
     return E[0] + E[1];
 }
 
-void sr_contact_force(const double p[SR_P_COUNT], const double x[SR_NX],
-                      const double u_dot[SR_NQ], double F[3])
+/* F = G u_dot + h, from sr_eq_contact's G and h */
+static void contact_force_of(const double G[3 * SR_NQ], const double h[3], const double u_dot[SR_NQ],
+                             double F[3])
 {
-    double G[3 * SR_NQ], h[3];
-    sr_eq_contact(p, &x[SR_X_phi], &x[SR_X_phi_dot], G, h);
     for (int i = 0; i < 3; i++) {
         double s = h[i];
         for (int j = 0; j < SR_NQ; j++) s += G[i * SR_NQ + j] * u_dot[j];
         F[i] = s;
     }
+}
+
+void sr_contact_force(const double p[SR_P_COUNT], const double x[SR_NX],
+                      const double u_dot[SR_NQ], double F[3])
+{
+    double G[3 * SR_NQ], h[3];
+    sr_eq_contact(p, &x[SR_X_phi], &x[SR_X_phi_dot], G, h);
+    contact_force_of(G, h, u_dot, F);
 }
 
 /* sqrt, not hypot: sqrt is correctly rounded everywhere, while the hypot of the glibc 2.17
@@ -222,7 +229,7 @@ static void contact_force_jacobian(const double p[SR_P_COUNT], const double x[SR
     const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
     sr_eq_contact(p, q, u, G, h);
     sr_eq_contact_jacobian(p, q, u, dG_dq, dh_dx);
-    sr_contact_force(p, x, u_dot, F);
+    contact_force_of(G, h, u_dot, F);
     for (int i = 0; i < 3; i++) {
         const double *Gi = &G[i * NQ];
         for (int k = 0; k < SR_NX; k++) {
