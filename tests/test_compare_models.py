@@ -9,7 +9,7 @@ import pytest
 from spherical_robot.crosscheck import rerun_log
 from spherical_robot.analysis import claims, comparison
 from spherical_robot import cli
-from spherical_robot.model import scenarios
+from spherical_robot.model import motors as motor_sets, scenarios
 from spherical_robot.codegen import variables
 from spherical_robot.engines import fmu as fmu_engine
 from rrd_reading import Recording, matrix_from_quaternion, rx, ry, rz
@@ -144,3 +144,38 @@ def test_a_folder_without_the_fmus_is_refused(tmp_path, capsys):
     assert cli.main(["compare-models", "--out", str(tmp_path / "out"), "--fmu-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "SphericalRobotFreeYoke.fmu" in err and "spherical-robot build" in err
+
+
+@pytest.fixture(scope="module")
+def compared_with_limits(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare") / "limits"
+    assert cli.main(["compare-models", "--scenario", "turning", "--out", str(out), "--fmu-dir", str(fmu_dir),
+                     "--limits", "plausible"]) == 0
+    return out
+
+
+def test_with_a_motor_set_the_lift_off_at_20_s_goes(compared_with_limits):
+    """The plausible motor set (issue 22): the claims judged with it, both robots also run with
+    ideal motors; the paper's robot, whose ideal servo makes the floor pull at 20 s (the FMU's
+    warning, at the solver's own points), needs no pull with the limits."""
+    result = json.loads((compared_with_limits / "comparison.json").read_text())
+    motors, limits = result["motor_limits"], motor_sets.PLAUSIBLE
+    paper = motors[variables.PAPER.key]
+    assert paper["lift_offs"]["ideal"] and 19.99 < paper["lift_offs"]["ideal"][0]["t_s"] < 20.01
+    assert paper["lift_offs"]["ideal"][0]["normal_force_N"] < 0
+    for key, row in motors.items():
+        assert row["lift_offs"]["limited"] == [], key
+        assert row["peak_T_s_N_m"]["limited"] <= limits["T_s_max"] * (1 + 1e-12) < row["peak_T_s_N_m"]["ideal"]
+        assert row["peak_T_p_N_m"]["limited"] <= limits["T_p_max"] * (1 + 1e-12) < row["peak_T_p_N_m"]["ideal"]
+        assert row["saturated_s"]["T_s"] > 0 and row["saturated_s"]["T_p"] > 0
+        assert result["parameters"][key]["T_s_max"] == limits["T_s_max"]
+    report = (compared_with_limits / "report.md").read_text()
+    assert "## The motors' limits" in report and "the lift-off goes with the limits" in report
+
+
+def test_a_motor_set_that_is_not_one_is_refused_by_name(tmp_path, capsys):
+    bad = tmp_path / "motors.json"
+    bad.write_text('{"T_s_max": 1.0, "T_max": 2.0}')
+    assert cli.main(["compare-models", "--out", str(tmp_path / "out"), "--limits", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"--limits {bad}" in err and "'T_max'" in err, err

@@ -63,12 +63,14 @@ NON_NEGATIVE = r">= ?0\b|\[0, inf\]"
 ALLOWED_RANGE = {"m_H": POSITIVE, "m_Y": POSITIVE, "m_P": POSITIVE, "R_s": POSITIVE, "R_p": POSITIVE,
                  "g": NON_NEGATIVE, "k_psi_dot": NON_NEGATIVE, "k_beta": NON_NEGATIVE,
                  "d_beta": NON_NEGATIVE, "rtol": r"\(0, 1\)", "k_alpha": NON_NEGATIVE,
-                 "d_alpha": NON_NEGATIVE, "mu": NON_NEGATIVE}
+                 "d_alpha": NON_NEGATIVE, "mu": NON_NEGATIVE, "T_s_max": NON_NEGATIVE,
+                 "T_p_max": NON_NEGATIVE, "psi_dot_max": NON_NEGATIVE, "beta_dot_ref_max": NON_NEGATIVE}
 OUT_OF_RANGE = {**{n: (0.0, -1.0) for n in ("m_H", "m_Y", "m_P", "R_s", "R_p")}, "g": (-9.81,),
-                **{n: (-1.0,) for n in ("k_psi_dot", "k_beta", "d_beta", "k_alpha", "d_alpha", "mu")},
+                **{n: (-1.0,) for n in ("k_psi_dot", "k_beta", "d_beta", "k_alpha", "d_alpha", "mu", "T_s_max",
+                                        "T_p_max", "psi_dot_max", "beta_dot_ref_max")},
                 "rtol": (0.0, 1.0, 1.5, -1.0)}
 IN_RANGE = {"k_psi_dot": 10.0, "k_beta": 0.0, "d_beta": 5.0, "rtol": 1e-8, "k_alpha": 2.0, "d_alpha": 0.1,
-            "mu": 0.5}
+            "mu": 0.5, "T_s_max": 2.0, "T_p_max": 1.5, "psi_dot_max": 30.0, "beta_dot_ref_max": 3.0}
 
 # A running instance: servo on, moving, so that every state and output matters
 # (the free-yoke model's yoke pitch too).
@@ -490,6 +492,36 @@ def test_pendulum_outside_the_hull_is_rejected_at_exit_initialization(make, vers
     assert_ok(robot, robot.enter_init(), "EnterInitializationMode")
     robot.take_log()
     assert_reported(robot.exit_init(), robot.take_log(), ERROR, names_value("R_p", r_p), r"R_p < R_s")
+
+
+# motor sets without meaning (issue 22): each limit in range alone, refused together
+MEANINGLESS_MOTOR_SETS = {
+    "psi_dot_max without T_s_max": ({"psi_dot_max": 10.0}, names_value("psi_dot_max", 10.0) + r".*needs T_s_max > 0"),
+    "beta_dot_ref_max without d_beta": ({"beta_dot_ref_max": 2.0, "d_beta": 0.0},
+                                        names_value("beta_dot_ref_max", 2.0) + r".*needs d_beta > 0"),
+}
+
+
+@versions
+@pytest.mark.parametrize("case", list(MEANINGLESS_MOTOR_SETS))
+def test_a_meaningless_motor_set_is_rejected_at_exit_initialization(make, version, case):
+    values, why = MEANINGLESS_MOTOR_SETS[case]
+    robot = make(version)
+    assert_ok(robot, robot.set(**values), "Set")
+    assert_ok(robot, robot.enter_init(), "EnterInitializationMode")
+    robot.take_log()
+    assert_reported(robot.exit_init(), robot.take_log(), ERROR, why)
+
+
+@versions
+@pytest.mark.parametrize("case", list(MEANINGLESS_MOTOR_SETS))
+def test_a_meaningless_motor_set_is_rejected_in_step_mode_and_not_stored(make, version, case):
+    values, why = MEANINGLESS_MOTOR_SETS[case]
+    robot = running(make(version))
+    before = {n: robot.value(n) for n in values}
+    robot.take_log()
+    assert_reported(robot.set(**values), robot.take_log(), ERROR, why, "the value was not changed")
+    assert {n: robot.value(n) for n in values} == before
 
 
 @versions

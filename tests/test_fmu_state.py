@@ -61,13 +61,25 @@ X0 = {"phi": 0.3, "theta": 0.2, "alpha": 0.15, "psi": 1.0, "beta": -0.3, "X": 0.
       "actuator_work": 0.0}
 
 
+# The motors' limits at X0 (issue 22): none; every one in force (the hull motor on its speed
+# line, asked 40 N.m where the line gives 0.88; the pendulum's slew limit and torque limit); the
+# slew limit alone (the torque limits far above what is asked). Each well away from a kink.
+LIMITS = {
+    "unlimited": ({}, 1.0),
+    "saturated": ({"T_s_max": 1.0, "psi_dot_max": 10.0, "T_p_max": 0.5, "beta_dot_ref_max": 2.0}, 2.0),
+    "slewed": ({"T_s_max": 100.0, "psi_dot_max": 50.0, "T_p_max": 100.0, "beta_dot_ref_max": 2.0}, 1.0),
+}
+
+
+@pytest.mark.parametrize("limits", list(LIMITS))
 @pytest.mark.parametrize("version", [2, 3])
-def test_directional_derivatives_match_finite_differences(model_fmus, model, version):
-    me = MEInstance(model_fmus[version], {"servo": True}, model)
+def test_directional_derivatives_match_finite_differences(model_fmus, model, version, limits):
+    motor_set, psi_dot_ref = LIMITS[limits]
+    me = MEInstance(model_fmus[version], {"servo": True, **motor_set}, model)
     rng = np.random.default_rng(3)
     x0 = np.array([X0[n] for n in me.state_names])
     nx = len(x0)
-    u0 = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": 1.0, "beta_ref": 0.2}
+    u0 = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": psi_dot_ref, "beta_ref": 0.2}
     me.set(u0)
     # the outputs that are not states, and one that is
     outputs = [v.name for v in model.slot_members("output")] + ["theta"]

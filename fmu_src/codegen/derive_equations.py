@@ -110,6 +110,7 @@ class Robot:
         self.phi, self.theta, self.psi, self.beta = a["phi"], a["theta"], a["psi"], a["beta"]
         u = dict(zip(angles, self.U))
         self.psi_dot, self.beta_dot = u["psi"], u["beta"]
+        self.T_RAW = sp.symbols("T_s_raw T_p_raw", real=True)   # the torques asked of the motors
         self.alpha = a.get("alpha")
         self.alpha_dot = u.get("alpha")
 
@@ -266,6 +267,54 @@ class Robot:
         T_p = sp.Add(self.T_p_in, sp.UnevaluatedExpr(loop), evaluate=False)
         return T_s, T_p
 
+    # ------------------------------------------------------ the motors' limits ---
+    @functools.cached_property
+    def slewed_servo_torques(self):
+        """(T_s, T_p) of the servo with the pendulum loop's slew limit (beta_dot_ref_max > 0):
+
+            T_p = T_p_in + tau_g + clamp(k_beta (beta_ref - beta), +-d_beta beta_dot_ref_max)
+                  - d_beta beta_dot
+
+        Clamped, the loop is a speed loop d_beta (+-beta_dot_ref_max - beta_dot): it drives the
+        pendulum toward its reference at beta_dot_ref_max, where the PD alone would ask for
+        k_beta/d_beta times the error (10 rad/s per radian with the default gains). A limit on
+        the loop, not a filter on the reference: no state is added. T_s is the servo's."""
+        v_max = self.PARAMETER["beta_dot_ref_max"]
+        stiffness = self.k_beta * (self.beta_ref - self.beta)
+        bound = self.d_beta * v_max
+        clamped = sp.Piecewise((stiffness, v_max <= 0), (bound, stiffness > bound),
+                               (-bound, stiffness < -bound), (stiffness, True))
+        T_p = self.T_p_in + self.gravity_feedforward() + clamped - self.d_beta * self.beta_dot
+        return self.servo_torques[0].doit(), T_p
+
+    @functools.cached_property
+    def motor_limits(self):
+        """(T, saturated): the torques the motors give, T_raw = (T_s_raw, T_p_raw) asked for
+        (input plus servo), within their limits, and 1 where a motor gives less than asked.
+
+        The hull motor has a torque-speed line: in the direction of its speed psi_dot it gives
+        at most T_s_max (1 - |psi_dot| / psi_dot_max), nothing beyond the no-load speed, and
+        braking (against its speed) the full T_s_max; the pendulum motor +-T_p_max. A limit of
+        0 is none (T = T_raw exactly)."""
+        P = self.PARAMETER
+        T_s_max, T_p_max, w_0 = P["T_s_max"], P["T_p_max"], P["psi_dot_max"]
+
+        def driving_fraction(speed):
+            """The fraction of T_s_max the hull motor gives in the direction of `speed`."""
+            return sp.Piecewise((1, w_0 <= 0), (1, speed <= 0), (0, speed >= w_0), (1 - speed / w_0, True))
+
+        def clamp(T_raw, T_max, upper, lower):
+            limited = sp.Piecewise((T_raw, T_max <= 0), (upper, T_raw > upper), (lower, T_raw < lower),
+                                   (T_raw, True))
+            saturated = sp.Piecewise((0, T_max <= 0), (1, T_raw > upper), (1, T_raw < lower), (0, True))
+            return limited, saturated
+
+        w = self.psi_dot
+        T_s, sat_s = clamp(self.T_RAW[0], T_s_max, T_s_max * driving_fraction(w),
+                           -T_s_max * driving_fraction(-w))
+        T_p, sat_p = clamp(self.T_RAW[1], T_p_max, T_p_max, -T_p_max)
+        return [T_s, T_p], [sat_s, sat_p]
+
     def coordinate_margin(self):
         """With the yoke pitch, the coordinates are singular at theta = +-90 deg: R_X(theta)
         turns the yoke's z axis onto the vertical, so phi and alpha turn about one axis.
@@ -308,6 +357,12 @@ class Robot:
         T_eval = [t.doit() for t in T]
         dT_dx = [t.diff(s) for t in T_eval for s in A + U]
         dT_din = [t.diff(s) for t in T_eval for s in self.INPUT.values()]
+        T_slewed = self.slewed_servo_torques
+        dT_slewed_dx = [t.diff(s) for t in T_slewed for s in A + U]
+        dT_slewed_din = [t.diff(s) for t in T_slewed for s in self.INPUT.values()]
+        T_limited, saturated = self.motor_limits
+        dT_limited_dT_raw = [t.diff(s) for t in T_limited for s in self.T_RAW]
+        dT_limited_du = [t.diff(s) for t in T_limited for s in U]
         q_names = ", ".join(str(a) for a in A)
         blocks = {
             "sr_eq_dynamics": Block(
@@ -340,6 +395,24 @@ class Robot:
                 f"dT_dx[j*{2 * n} + k] = dT_j/d(q, u)_k, dT_din[j*4 + k] = dT_j/din_k (inputs in "
                 "the table's order) of the servo torques.",
                 [("dT_dx", dT_dx), ("dT_din", dT_din)], args=("p", "in", "q", "u")),
+            "sr_eq_servo_slewed": Block(
+                "Motor torques T = (T_s, T_p) of the servo with the pendulum loop's slew limit "
+                "(beta_dot_ref_max > 0; 0 is sr_eq_servo's law): its stiffness term clamped to "
+                "+-d_beta beta_dot_ref_max.", [("T", list(T_slewed))], args=("p", "in", "q", "u")),
+            "sr_eq_servo_slewed_jacobian": Block(
+                f"dT_dx[j*{2 * n} + k] = dT_j/d(q, u)_k, dT_din[j*4 + k] = dT_j/din_k of "
+                "sr_eq_servo_slewed.", [("dT_dx", dT_slewed_dx), ("dT_din", dT_slewed_din)],
+                args=("p", "in", "q", "u")),
+            "sr_eq_motor_limits": Block(
+                "The torques the motors give, T = (T_s, T_p), for T_raw asked of them (input plus "
+                "servo): clamped to +-T_p_max, and T_s to T_s_max along the hull motor's torque-speed "
+                "line (psi_dot_max); saturated[j] = 1 where motor j gives less than asked. A limit "
+                "of 0 is none: T = T_raw.", [("T", T_limited), ("saturated", saturated)],
+                args=("p", "T_raw", "u")),
+            "sr_eq_motor_limits_jacobian": Block(
+                f"dT_dT_raw[j*2 + k] = dT_j/dT_raw_k, dT_du[j*{n} + k] = dT_j/du_k of "
+                "sr_eq_motor_limits (the speed line's slope; 0 off the limits).",
+                [("dT_dT_raw", dT_limited_dT_raw), ("dT_du", dT_limited_du)], args=("p", "T_raw", "u")),
             "sr_eq_gravity_feedforward": Block(
                 "tau_g = dV/dbeta, the gravity feed-forward in the servo's T_p, alone.",
                 [("tau_g", self.gravity_feedforward())], args=("p", "q"), c=False),
@@ -404,13 +477,13 @@ def _arg_symbols(robot, arg):
     if arg == "in":
         return [(s, f"in[SR_IN_{interface._c_ident(n)}]", f'inputs["{n}"]')
                 for n, s in robot.INPUT.items()]
-    syms = robot.ANGLES if arg == "q" else robot.U
+    syms = {"q": robot.ANGLES, "u": robot.U, "T_raw": robot.T_RAW}[arg]
     return [(s, f"{arg}[{i}]", None) for i, s in enumerate(syms)]
 
 
 C_ARG = {"p": "const double p[SR_P_COUNT]", "in": "const double in[SR_IN_COUNT]",
-         "q": "const double q[SR_NQ]", "u": "const double u[SR_NQ]"}
-PY_ARG = {"p": "p", "in": "inputs", "q": "q", "u": "u"}
+         "q": "const double q[SR_NQ]", "u": "const double u[SR_NQ]", "T_raw": "const double T_raw[2]"}
+PY_ARG = {"p": "p", "in": "inputs", "q": "q", "u": "u", "T_raw": "T_raw"}
 
 
 def _signature_c(name, block):
@@ -435,18 +508,45 @@ class _SumsAsWritten:
         return super()._print_Add(expr, order="none")
 
 
+class _PythonPrinter(NumPyPrinter):
+    """NumPy's printer, but a Piecewise (the motors' limits) prints as Python's conditional
+    expression and a comparison as Python's operator, as the generated functions take
+    scalars: the C's ternaries, line for line."""
+
+    def _print_Piecewise(self, expr):
+        *branches, (last, cond) = expr.args
+        if cond != sp.true:
+            raise ValueError(f"a generated Piecewise needs a last branch for True: {expr}")
+        text = self._print(last)
+        for value, cond in reversed(branches):
+            text = f"({self._print(value)} if {self._print(cond)} else {text})"
+        return text
+
+    def _print_Relational(self, expr):
+        return f"({self._print(expr.lhs)} {expr.rel_op} {self._print(expr.rhs)})"
+
+    def _print_Or(self, expr):
+        return "(" + " or ".join(self._print(a) for a in expr.args) + ")"
+
+    def _print_And(self, expr):
+        return "(" + " and ".join(self._print(a) for a in expr.args) + ")"
+
+    def _print_Not(self, expr):
+        return f"(not {self._print(expr.args[0])})"
+
+
 class _CAsWritten(_SumsAsWritten, C99CodePrinter):
     pass
 
 
-class _PythonAsWritten(_SumsAsWritten, NumPyPrinter):
+class _PythonAsWritten(_SumsAsWritten, _PythonPrinter):
     pass
 
 
 def _printers(block):
     if block.as_written:
         return _CAsWritten(), _PythonAsWritten({"fully_qualified_modules": False})
-    return C99CodePrinter(), NumPyPrinter({"fully_qualified_modules": False})
+    return C99CodePrinter(), _PythonPrinter({"fully_qualified_modules": False})
 
 
 def emit_c(robot):
@@ -510,7 +610,7 @@ def emit_python(robot):
                   f'    """{block.doc}"""']
         for arg in block.args:
             values = _arg_symbols(robot, arg)
-            if arg in ("q", "u"):
+            if arg in ("q", "u", "T_raw"):
                 lines.append(f"    {', '.join(str(s) for s, _, _ in values)} = {arg}")
                 continue
             used = [(s, el) for s, _, el in values if _used(all_exprs, [s])]

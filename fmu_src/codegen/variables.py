@@ -161,6 +161,22 @@ FRICTION_PARAMETERS = [
        "would slip; 0: no such warning. The model always rolls without slipping",
        variability="tunable", min=0.0),
 ]
+# The motors as they are: torque and speed limits (every robot; after mu). 0 is no limit: the
+# paper's ideal motors, the FMU's results bitwise as without these rows' law.
+MOTOR_LIMIT_PARAMETERS = [
+    _p("T_s_max", 15, "N.m", 0.0, "hull motor's torque limit: the total torque on psi (input plus "
+       "servo) is clamped to +-T_s_max, the side that drives the motion falling with its speed "
+       "(psi_dot_max); 0: no limit", variability="tunable", min=0.0),
+    _p("T_p_max", 16, "N.m", 0.0, "pendulum motor's torque limit: the total torque on beta (input "
+       "plus servo) is clamped to +-T_p_max; 0: no limit", variability="tunable", min=0.0),
+    _p("psi_dot_max", 17, "rad/s", 0.0, "hull motor's no-load speed: the torque it can give in the "
+       "direction of its motion falls linearly from T_s_max at rest to 0 at |psi_dot| = psi_dot_max "
+       "(braking keeps T_s_max); needs T_s_max > 0; 0: no speed limit", variability="tunable", min=0.0),
+    _p("beta_dot_ref_max", 18, "rad/s", 0.0, "slew limit of the pendulum servo: its stiffness term "
+       "k_beta (beta_ref - beta) is clamped to +-d_beta beta_dot_ref_max, so that it drives the "
+       "pendulum toward its reference at most at this speed; needs d_beta > 0; 0: no limit",
+       variability="tunable", min=0.0),
+]
 YOKE_PITCH_PARAMETERS = [
     _p("k_alpha", 12, "N.m/rad", 0.0, "yoke-pitch spring about the drive axis: torque -k_alpha alpha "
        "on the yoke (large k_alpha tends to the paper's level yoke)", variability="tunable", min=0.0),
@@ -183,9 +199,9 @@ INPUTS_AND_OUTPUTS = [
     Var("energy", 72, "output", "continuous", "output", "J", None,
         "kinetic plus potential energy, potential datum at the sphere centre", initial="calculated"),
     Var("T_s_applied", 73, "output", "continuous", "output", "N.m", None,
-        "hull motor torque applied (input plus servo)", initial="calculated"),
+        "hull motor torque applied (input plus servo, within the motor's limits)", initial="calculated"),
     Var("T_p_applied", 74, "output", "continuous", "output", "N.m", None,
-        "pendulum motor torque applied (input plus servo)", initial="calculated"),
+        "pendulum motor torque applied (input plus servo, within the motor's limits)", initial="calculated"),
     Var("normal_force", 75, "output", "continuous", "output", "N", None,
         "the floor's vertical reaction that rolling on the floor needs, positive pushing up: "
         "the weight plus the rate of the vertical momentum; below 0 the real robot would lift off "
@@ -194,6 +210,12 @@ INPUTS_AND_OUTPUTS = [
         "the floor's tangential (friction) reaction over normal_force, the friction coefficient "
         "rolling without slip needs; 1e6 where normal_force <= 0 or the ratio would exceed 1e6 "
         "(no friction holds the contact)", initial="calculated"),
+    Var("T_s_saturated", 77, "output", "continuous", "output", "1", None,
+        "1 where the hull motor gives less torque than its law asks (at T_s_max or its speed line), "
+        "else 0", initial="calculated"),
+    Var("T_p_saturated", 78, "output", "continuous", "output", "1", None,
+        "1 where the pendulum motor gives less torque than its law asks (at T_p_max), else 0",
+        initial="calculated"),
 ]
 LOG_CATEGORIES = [
     ("logEvents", "lifecycle: instantiation, initialization, termination, state get/set"),
@@ -274,7 +296,7 @@ class Model:
 PAPER = Model(
     "paper", "SphericalRobot",
     "Pendulum-actuated spherical robot (Singhal et al.): rolling hull, yoke and pendulum, "
-    "YXZ Euler angles, rolling without slip", _variables(PARAMETERS + FRICTION_PARAMETERS, PAPER_STATES),
+    "YXZ Euler angles, rolling without slip", _variables(PARAMETERS + FRICTION_PARAMETERS + MOTOR_LIMIT_PARAMETERS, PAPER_STATES),
     about=(
         "The model of the paper: a spherical hull of radius R_s rolls without slipping on level "
         "ground; inside it a yoke hangs on the drive axle (the yoke z axis) and a pendulum hangs "
@@ -297,7 +319,8 @@ FREE_YOKE = Model(
     "free_yoke", "SphericalRobotFreeYoke",
     "Pendulum-actuated spherical robot (Singhal et al.) with a yoke that may pitch about "
     "the drive axis: rolling hull, pitching yoke and pendulum, rolling without slip",
-    _variables(PARAMETERS + YOKE_PITCH_PARAMETERS + FRICTION_PARAMETERS, FREE_YOKE_STATES),
+    _variables(PARAMETERS + YOKE_PITCH_PARAMETERS + FRICTION_PARAMETERS + MOTOR_LIMIT_PARAMETERS,
+               FREE_YOKE_STATES),
     about=(
         "The physical robot: the paper's model (a spherical hull of radius R_s rolling without "
         "slipping, a yoke on the drive axle, a pendulum whose centre of mass is R_p from the "

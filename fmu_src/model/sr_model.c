@@ -12,23 +12,48 @@
 
 static int servo_on(const double p[SR_P_COUNT]) { return p[SR_P_servo] != 0.0; }
 
-/* The torques the motors apply: with servo = false the inputs alone, else the
-   inputs plus the paper's inner loops (the generated sr_eq_servo). */
-static void motor_torques(const double p[SR_P_COUNT], const double in[SR_NU],
+/* 0 is no limit: the paper's ideal motors, whose torques are the law's bit for bit */
+static int slew_limited(const double p[SR_P_COUNT]) { return p[SR_P_beta_dot_ref_max] > 0.0; }
+static int torque_limited(const double p[SR_P_COUNT])
+{
+    return p[SR_P_T_s_max] > 0.0 || p[SR_P_T_p_max] > 0.0;
+}
+
+/* The torques asked of the motors: with servo = false the inputs alone, else the inputs
+   plus the paper's inner loops (the generated sr_eq_servo, or sr_eq_servo_slewed with the
+   pendulum loop's slew limit). */
+static void asked_torques(const double p[SR_P_COUNT], const double in[SR_NU],
                           const double x[SR_NX], double T[2])
 {
-    if (servo_on(p)) {
-        sr_eq_servo(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], T);
-    } else {
+    if (!servo_on(p)) {
         T[0] = in[SR_IN_T_s];
         T[1] = in[SR_IN_T_p];
+    } else if (slew_limited(p)) {
+        sr_eq_servo_slewed(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], T);
+    } else {
+        sr_eq_servo(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], T);
     }
 }
 
-/* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k of
-   motor_torques: the generated sr_eq_servo_jacobian, whose columns are
-   (q, u), spread over the state. */
-static void motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+/* The torques the motors give: those asked, within the motors' limits (the generated
+   sr_eq_motor_limits); saturated[j] = 1 where motor j gives less than asked. */
+static void motor_torques(const double p[SR_P_COUNT], const double in[SR_NU],
+                          const double x[SR_NX], double T[2], double saturated[2])
+{
+    double asked[2];
+    asked_torques(p, in, x, asked);
+    if (torque_limited(p)) {
+        sr_eq_motor_limits(p, asked, &x[SR_X_phi_dot], T, saturated);
+    } else {
+        T[0] = asked[0];
+        T[1] = asked[1];
+        saturated[0] = saturated[1] = 0.0;
+    }
+}
+
+/* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k of asked_torques: the
+   generated servo Jacobian, whose columns are (q, u), spread over the state. */
+static void asked_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                                   const double x[SR_NX], double dT[2 * SR_NX],
                                   double dTu[2 * SR_NU])
 {
@@ -40,11 +65,39 @@ static void motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR
         return;
     }
     double dT_dx[2 * 2 * SR_NQ];
-    sr_eq_servo_jacobian(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], dT_dx, dTu);
+    if (slew_limited(p)) {
+        sr_eq_servo_slewed_jacobian(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], dT_dx, dTu);
+    } else {
+        sr_eq_servo_jacobian(p, in, &x[SR_X_phi], &x[SR_X_phi_dot], dT_dx, dTu);
+    }
     for (int j = 0; j < 2; j++) {
         for (int k = 0; k < SR_NQ; k++) {
             dT[j * SR_NX + SR_X_phi + k] = dT_dx[j * 2 * SR_NQ + k];
             dT[j * SR_NX + SR_X_phi_dot + k] = dT_dx[j * 2 * SR_NQ + SR_NQ + k];
+        }
+    }
+}
+
+/* The same of motor_torques: the chain rule through sr_eq_motor_limits_jacobian, whose
+   speed line adds a term in the rates. */
+static void motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                                  const double x[SR_NX], double dT[2 * SR_NX],
+                                  double dTu[2 * SR_NU])
+{
+    asked_torque_jacobian(p, in, x, dT, dTu);
+    if (!torque_limited(p)) return;
+    double asked[2], dA[2 * SR_NX], dAu[2 * SR_NU], dT_dT_raw[4], dT_du[2 * SR_NQ];
+    asked_torques(p, in, x, asked);
+    memcpy(dA, dT, sizeof(dA));
+    memcpy(dAu, dTu, sizeof(dAu));
+    sr_eq_motor_limits_jacobian(p, asked, &x[SR_X_phi_dot], dT_dT_raw, dT_du);
+    for (int j = 0; j < 2; j++) {
+        for (int k = 0; k < SR_NX; k++) {
+            dT[j * SR_NX + k] = dT_dT_raw[j * 2] * dA[k] + dT_dT_raw[j * 2 + 1] * dA[SR_NX + k];
+        }
+        for (int k = 0; k < SR_NQ; k++) dT[j * SR_NX + SR_X_phi_dot + k] += dT_du[j * SR_NQ + k];
+        for (int k = 0; k < SR_NU; k++) {
+            dTu[j * SR_NU + k] = dT_dT_raw[j * 2] * dAu[k] + dT_dT_raw[j * 2 + 1] * dAu[SR_NU + k];
         }
     }
 }
@@ -81,7 +134,7 @@ SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU]
     if (at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
     sr_eq_dynamics(p, q, u, ev->M, ev->f);
     sr_eq_rolling(p, q, u, ev->v_rolling);
-    motor_torques(p, in, x, ev->T_applied);
+    motor_torques(p, in, x, ev->T_applied, ev->saturated);
     double rhs[SR_NQ];
     for (int i = 0; i < SR_NQ; i++) rhs[i] = ev->f[i];
     rhs[SR_Q_psi] = ev->f[SR_Q_psi] + ev->T_applied[0];
@@ -215,6 +268,8 @@ void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval
     sr_contact_force(p, x, ev->u_dot, F);
     y[SR_Y_normal_force] = F[1];
     y[SR_Y_friction_ratio] = sr_friction_ratio(F);
+    y[SR_Y_T_s_saturated] = ev->saturated[0];
+    y[SR_Y_T_p_saturated] = ev->saturated[1];
 }
 
 /* dF[i*SR_NX + k] = dF_i/dx_k and dFu[i*SR_NU + k] = dF_i/din_k of the contact force
@@ -301,6 +356,20 @@ int sr_check_physical(const double p[SR_P_COUNT], char *why, size_t why_size)
     if (!(p[SR_P_R_p] < p[SR_P_R_s])) {
         snprintf(why, why_size, "R_p = %g m is invalid: expected R_p < R_s = %g m "
                  "(the pendulum must fit inside the hull)", p[SR_P_R_p], p[SR_P_R_s]);
+        return -1;
+    }
+    if (p[SR_P_psi_dot_max] > 0.0 && !(p[SR_P_T_s_max] > 0.0)) {
+        snprintf(why, why_size, "psi_dot_max = %g rad/s is invalid with T_s_max = %g N.m: the hull "
+                 "motor's torque-speed line runs from T_s_max at rest to 0 at psi_dot_max, so it "
+                 "needs T_s_max > 0 (or psi_dot_max = 0, no speed limit)", p[SR_P_psi_dot_max],
+                 p[SR_P_T_s_max]);
+        return -1;
+    }
+    if (p[SR_P_beta_dot_ref_max] > 0.0 && !(p[SR_P_d_beta] > 0.0)) {
+        snprintf(why, why_size, "beta_dot_ref_max = %g rad/s is invalid with d_beta = %g N.m.s/rad: "
+                 "the slew limit clamps the pendulum servo's stiffness term to +-d_beta "
+                 "beta_dot_ref_max, so it needs d_beta > 0 (or beta_dot_ref_max = 0, no limit)",
+                 p[SR_P_beta_dot_ref_max], p[SR_P_d_beta]);
         return -1;
     }
     return 0;

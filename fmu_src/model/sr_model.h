@@ -17,7 +17,8 @@ typedef struct {
     double M[SR_NQ * SR_NQ];   /* reduced mass matrix */
     double f[SR_NQ];           /* M u_dot = f + B (T_s, T_p): T_s on psi, T_p on beta */
     double u_dot[SR_NQ];
-    double T_applied[2];   /* (T_s, T_p) after the servo law */
+    double T_applied[2];   /* (T_s, T_p) after the servo law and the motors' limits */
+    double saturated[2];   /* 1 where the motor gives less than the law asks */
     double v_rolling[2];   /* (X_dot, Z_dot) */
 } SR_Eval;
 
@@ -34,7 +35,8 @@ SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU]
 SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                            const double x[SR_NX], double J[SR_NX * SR_NX], double *Ju);
 
-/* Outputs X_dot, Z_dot, energy, T_s_applied, T_p_applied, normal_force, friction_ratio. */
+/* Outputs X_dot, Z_dot, energy, T_s_applied, T_p_applied, normal_force, friction_ratio,
+   T_s_saturated, T_p_saturated. */
 void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval *ev,
                 double y[SR_NY]);
 
@@ -64,7 +66,8 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
 /* Kinetic plus potential energy at x. */
 double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX]);
 
-/* Whether the parameters describe a robot that can be built (R_p < R_s):
+/* Whether the parameters describe a robot that can be built (R_p < R_s) and a motor set
+   that means something (psi_dot_max needs T_s_max, beta_dot_ref_max needs d_beta):
    0, else -1 with the reason written to why. The range of each parameter on
    its own is the variable table's, checked by the instance. */
 int sr_check_physical(const double p[SR_P_COUNT], char *why, size_t why_size);

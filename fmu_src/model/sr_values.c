@@ -215,10 +215,22 @@ static SR_Status set_values(SR_Instance *inst, const unsigned vr[], size_t n_vr,
             return reject_value(inst, v, value, "the value was not changed");
         }
     }
+    /* once running, the parameters together must still mean something (a motor set, the
+       pendulum inside the hull): the values are stored, checked and, refused, taken back */
+    SR_Data *d = &inst->d;
+    double parameter[SR_ARRAY_LENGTH(SR_P_COUNT)], input[SR_ARRAY_LENGTH(SR_NU)];
+    memcpy(parameter, d->parameter, sizeof(parameter));
+    memcpy(input, d->input, sizeof(input));
     for (size_t i = 0; i < n_vr; i++) {
-        *slot_ptr(&inst->d, sr_variable(vr[i])) = value_at(inst, type, values, i);
+        *slot_ptr(d, sr_variable(vr[i])) = value_at(inst, type, values, i);
     }
-    if (n_vr > 0) inst->d.dirty = 1;
+    char why[256];
+    if (check_range && sr_model_check(d->parameter, why, sizeof(why)) != 0) {
+        memcpy(d->parameter, parameter, sizeof(parameter));
+        memcpy(d->input, input, sizeof(input));
+        return sr_error(&inst->log, "%s; the value was not changed", why);
+    }
+    if (n_vr > 0) d->dirty = 1;
     return SR_STATUS_OK;
 }
 

@@ -9,6 +9,7 @@ wobble, yoke pitch)."""
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -35,23 +36,38 @@ def _phases(scenario: Scenario):
         return None
 
 
-def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None) -> dict:
+#: the communication step with a motor set: the servo's transients, which the limits are about
+#: (the floor's pull at 20 s lasts about a millisecond), need the outputs at 1 ms
+LIMITS_STEP = 0.001
+
+
+def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None,
+            limits: dict | None = None) -> dict:
     """Run both models (fmus: {model key: FMI 3.0 FMU}) and write the report,
     comparison.json, the figures and comparison.rrd into out_dir; returns the
-    figures of comparison.json."""
+    figures of comparison.json. limits: a motor set (model.motors), under which the
+    claims are judged, each robot also run without it for the section on the motors."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
-    runs, walls = {}, {}
+    step = LIMITS_STEP if limits else SAMPLE_DT
+    runs, walls, ideal = {}, {}, {}
+    warned = {key: {"ideal": [], "limited": []} for key in variables.MODELS}
     for key in variables.MODELS:
         t0 = time.perf_counter()
-        runs[key] = fmu_engine.simulate_cs(fmus[key], scenario, params, step=SAMPLE_DT, rtol=FMU_RTOL)
+        runs[key] = fmu_engine.simulate_cs(fmus[key], scenario, {**params, **(limits or {})}, step=step,
+                                           rtol=FMU_RTOL, warnings=warned[key]["limited"] if limits else None)
         walls[key] = time.perf_counter() - t0
+        if limits:
+            ideal[key] = fmu_engine.simulate_cs(fmus[key], scenario, params, step=step, rtol=FMU_RTOL,
+                                                warnings=warned[key]["ideal"])
+    motors = _motors(runs, ideal, limits, warned) if limits else None
     phases = _phases(scenario)
     verdicts = {key: claims.evaluate(run, scenario) for key, run in runs.items()} if phases else {}
     robots = _robots(runs, scenario)
-    p = {key: {**scenario.with_parameters(params, model=key), "rtol": FMU_RTOL} for key in runs}
-    result = {"scenario": scenario.name, "communication_step_s": SAMPLE_DT, "rtol": FMU_RTOL,
+    p = {key: {**scenario.with_parameters({**params, **(limits or {})}, model=key), "rtol": FMU_RTOL}
+         for key in runs}
+    result = {"scenario": scenario.name, "communication_step_s": step, "rtol": FMU_RTOL, "motor_limits": motors,
               "fmus": {key: str(path) for key, path in fmus.items()}, "wall_s": walls, "parameters": p,
               "claims": {key: [c.as_dict() for c in v.values()] for key, v in verdicts.items()},
               "robots": robots}
@@ -67,7 +83,7 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
                  for key, run in runs.items()} if phases else None)
     figures.models(by_label, pictures[1], title=f"{scenario.name}: heading, wobble, yoke pitch",
                    averages=averages)
-    summary = markdown(scenario, labels, p, verdicts, robots, walls, pictures)
+    summary = markdown(scenario, labels, p, verdicts, robots, walls, pictures, step, motors)
     (out / "report.md").write_text(summary)
     base = runs[BASE]
     # plain differences: phi is a continuous state, a wrapped difference would hide whole turns
@@ -76,6 +92,79 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None)
                              title=f"compare-models {scenario.name}", signals=SIGNALS, difference=DIFFERENCE,
                              figures={f.stem: f for f in pictures})
     return result
+
+
+#: the FMU's lift-off warning (sr_robot.c's watch_contact): its time and value
+LIFT_OFF_WARNING = re.compile(r"at t = (\S+) s normal_force = (\S+) N < 0")
+
+
+def lift_offs(warnings: list[str]) -> list[dict]:
+    """The excursions below zero normal force the FMU warned of: the first point of each,
+    {"t_s", "normal_force_N"} (the embedded solver's own points, which the communication
+    points miss: the 20 s pull lasts well under a millisecond)."""
+    return [{"t_s": float(m.group(1)), "normal_force_N": float(m.group(2))}
+            for m in map(LIFT_OFF_WARNING.search, warnings) if m]
+
+
+def _motors(runs: dict, ideal: dict, limits: dict, warned: dict) -> dict:
+    """What the motor set changes, per robot: the peak torques and the smallest normal force
+    with the limits and without (ideal), the lift-offs the FMU warned of, and how long each
+    motor is saturated."""
+    dt = float(next(iter(runs.values())).time[1] - next(iter(runs.values())).time[0])
+    rows = {}
+    for key, run in runs.items():
+        rows[key] = {
+            "limits": dict(limits),
+            "peak_T_s_N_m": {"ideal": float(np.max(np.abs(ideal[key]["T_s_applied"]))),
+                             "limited": float(np.max(np.abs(run["T_s_applied"])))},
+            "peak_T_p_N_m": {"ideal": float(np.max(np.abs(ideal[key]["T_p_applied"]))),
+                             "limited": float(np.max(np.abs(run["T_p_applied"])))},
+            "saturated_s": {m: float(np.sum(run[f"{m}_saturated"]) * dt) for m in ("T_s", "T_p")},
+            "min_normal_force_N": {"ideal": float(np.min(ideal[key]["normal_force"])),
+                                   "limited": float(np.min(run["normal_force"]))},
+            "min_normal_force_at_s": {"ideal": float(ideal[key].time[np.argmin(ideal[key]["normal_force"])]),
+                                      "limited": float(run.time[np.argmin(run["normal_force"])])},
+            "lift_offs": {case: lift_offs(texts) for case, texts in warned[key].items()},
+        }
+    return rows
+
+
+def _motors_section(labels: dict, motors: dict) -> list[str]:
+    keys = list(labels)
+    limits = next(iter(motors.values()))["limits"]
+    head = "| | " + " | ".join(f"`{labels[k]}`" for k in keys) + " |"
+    lines = ["## The motors' limits", "",
+             "The claims above are judged with the motor set " + ", ".join(f"{k} = {v:g}" for k, v in limits.items())
+             + "; each robot is also run without limits (the paper's ideal motors, `ideal`). Outputs at every "
+             f"communication point ({LIMITS_STEP * 1e3:g} ms).", "",
+             head.replace("| |", "| figure |", 1), "|---|" + "---|" * len(keys)]
+
+    def cell(k, field, fmt):
+        return f"{fmt.format(motors[k][field]['ideal'])} ideal, {fmt.format(motors[k][field]['limited'])} limited"
+    lines.append("| peak hull torque abs(T_s) | " + " | ".join(cell(k, "peak_T_s_N_m", "{:.3g} N.m") for k in keys) + " |")
+    lines.append("| peak pendulum torque abs(T_p) | " + " | ".join(cell(k, "peak_T_p_N_m", "{:.3g} N.m") for k in keys) + " |")
+    lines.append("| time saturated (T_s, T_p) | " + " | ".join(
+        "{:.3f} s, {:.3f} s".format(motors[k]["saturated_s"]["T_s"], motors[k]["saturated_s"]["T_p"]) for k in keys) + " |")
+    lines.append("| smallest normal force at the communication points (at) | " + " | ".join(
+        "{:.3g} N ({:.3f} s) ideal, {:.3g} N ({:.3f} s) limited".format(
+            motors[k]["min_normal_force_N"]["ideal"], motors[k]["min_normal_force_at_s"]["ideal"],
+            motors[k]["min_normal_force_N"]["limited"], motors[k]["min_normal_force_at_s"]["limited"]) for k in keys) + " |")
+
+    def warned(found):
+        return ("none" if not found else ", ".join(f"{w['normal_force_N']:.3g} N at {w['t_s']:.6f} s" for w in found))
+    lines.append("| lift-offs the FMU warned of (first point of each) | " + " | ".join(
+        f"{warned(motors[k]['lift_offs']['ideal'])} ideal; {warned(motors[k]['lift_offs']['limited'])} limited"
+        for k in keys) + " |")
+    for k in keys:
+        lifts = motors[k]["lift_offs"]
+        lines.append("")
+        lines.append(f"`{labels[k]}`: " + (
+            "with ideal motors the floor would have to pull (the FMU warns of a normal force below 0: the real "
+            "robot would lift off); with these it need not: the lift-off goes with the limits."
+            if lifts["ideal"] and not lifts["limited"] else
+            "the floor would have to pull even with these limits: the robot would still lift off."
+            if lifts["limited"] else "the floor never has to pull, with ideal motors or these."))
+    return lines + [""]
 
 
 def _sample(run, t: float) -> int:
@@ -144,14 +233,14 @@ def _claims_section(labels, verdicts) -> list[str]:
     return lines + [""]
 
 
-def markdown(scenario, labels, params, verdicts, robots, walls, pictures) -> str:
+def markdown(scenario, labels, params, verdicts, robots, walls, pictures, step=SAMPLE_DT, motors=None) -> str:
     keys = list(labels)
     head = "| | " + " | ".join(f"`{labels[k]}`" for k in keys) + " |"
     rule = "|---|" + "---|" * len(keys)
     lines = [f"# The paper's model and the free yoke: {scenario.name}", "", scenario.description, "",
              "## Settings", "",
              f"- both FMUs (FMI 3.0): Co-Simulation, embedded RODASP at rtol = {FMU_RTOL:g}, communication "
-             f"step {SAMPLE_DT} s, the same inputs (wall " + ", ".join(f"{labels[k]} {walls[k]:.2f} s" for k in keys) + ")",
+             f"step {step:g} s, the same inputs (wall " + ", ".join(f"{labels[k]} {walls[k]:.2f} s" for k in keys) + ")",
              "- parameters (both models): " + ", ".join(f"{k} = {v}" for k, v in params[BASE].items())]
     for key in keys:
         extra = {k: v for k, v in params[key].items() if k not in params[BASE]}
@@ -163,6 +252,8 @@ def markdown(scenario, labels, params, verdicts, robots, walls, pictures) -> str
     else:
         lines += ["## The paper's claims", "", f"The paper's claims are about the turning manoeuvre; "
                   f"`{scenario.name}` has none to judge.", ""]
+    if motors:
+        lines += _motors_section(labels, motors)
     lines += ["## How the two robots move", "", head.replace("| |", "| figure |", 1), rule]
     times = list(robots[BASE]["phi_deg_at"])
     for t in times:

@@ -11,8 +11,10 @@ def cmd_compare_models(args) -> int:
     from ..analysis import comparison
     from ..model.scenarios import SCENARIOS
     out = Path(args.out)
+    from ..model import motors
+    limits = motors.load(args.limits) if args.limits else None      # before a minute of building
     fmus = fmus_for(args, out)
-    comparison.compare(fmus, SCENARIOS[args.scenario], out)
+    comparison.compare(fmus, SCENARIOS[args.scenario], out, limits=limits)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'report.md'}, {out / 'comparison.json'}, figures and {out / 'comparison.rrd'}")
     return 0
@@ -179,6 +181,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--out", default="out/compare-models")
     p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
                                      "(default: build them under OUT/fmus)")
+    p.add_argument("--limits", metavar="SET", help="judge the claims with a motor set: 'plausible' (the set "
+                   "docs/model.md argues) or a JSON file of T_s_max, T_p_max, psi_dot_max, beta_dot_ref_max; "
+                   "each robot is also run without it, for the peak torques and the smallest normal force")
     p.set_defaults(func=cmd_compare_models)
 
     p = sub.add_parser("controller-design", help="the heading controller's gains from the paper's robot FMU's "

@@ -20,10 +20,12 @@ def model_of(fmu_path) -> str:
 
 
 def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,
-                rtol=None, outputs=None, unzip_dir=None) -> Trajectory:
+                rtol=None, outputs=None, unzip_dir=None, warnings: list | None = None) -> Trajectory:
     """Co-Simulation at a fixed communication step; switch times must lie on the grid.
     fmu_path: an archive, or an fmi.FMU already extracted (kept open: what a campaign's
-    worker reuses). outputs: default every output of the FMU's model."""
+    worker reuses). outputs: default every output of the FMU's model. warnings: a list
+    that receives the text of each warning the FMU logs (logStatusWarning: where its model
+    leaves its domain, at the solver's own points), with logging on; None: logging off."""
     model = model_of(fmu_path)
     outputs = output_names(model) if outputs is None else outputs
     p = scenario.with_parameters(params or {}, model=model)
@@ -31,8 +33,13 @@ def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, ste
         p["rtol"] = rtol
     n = int(round(scenario.t_end / step))
     scenario.check_grid(step)
+    def collect(status, category, text):
+        if category == "logStatusWarning":
+            warnings.append(text)
+
     inst = fmi.Instance(fmi.FMU(fmu_path, unzip_dir) if unzip_dir and not isinstance(fmu_path, fmi.FMU)
-                        else fmu_path)
+                        else fmu_path, logging_on=warnings is not None,
+                        logger=collect if warnings is not None else None)
     try:
         inst.set(p)
         inst.set(scenario.initial)

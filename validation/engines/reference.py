@@ -33,11 +33,22 @@ class Equations:
         # B: T_s acts on psi, T_p on beta
         self.torque_rows = [self.eq.ANGLES.index("psi"), self.eq.ANGLES.index("beta")]
 
+    def asked_torques(self, p: dict, inputs: dict, q, u) -> tuple[float, float]:
+        """The inputs alone, or with servo = true the generated inner loops on top of them
+        (with the pendulum loop's slew limit where beta_dot_ref_max > 0), as the C's."""
+        if not p["servo"]:
+            return inputs["T_s"], inputs["T_p"]
+        if p["beta_dot_ref_max"] > 0.0:
+            return tuple(self.eq.servo_slewed(p, inputs, q, u))
+        return tuple(self.eq.servo(p, inputs, q, u))
+
     def motor_torques(self, p: dict, inputs: dict, q, u) -> tuple[float, float]:
-        """The inputs alone, or with servo = true the generated inner loops on top of them."""
-        if p["servo"]:
-            return tuple(self.eq.servo(p, inputs, q, u))
-        return inputs["T_s"], inputs["T_p"]
+        """The torques the motors give: those asked, within the generated motor limits."""
+        asked = self.asked_torques(p, inputs, q, u)
+        if p["T_s_max"] > 0.0 or p["T_p_max"] > 0.0:
+            T, _ = self.eq.motor_limits(p, asked, u)
+            return tuple(T)
+        return asked
 
     def derivatives(self, x, p: dict, inputs: dict):
         q, u = x[self.q], x[self.u]

@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobot"
-#define SR_INSTANTIATION_TOKEN "{c8d77ff9-06d2-0e4b-0789-7d34c553b915}"
+#define SR_INSTANTIATION_TOKEN "{eb718bf5-b751-b6a7-dc89-09c68cae356b}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_robot.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
@@ -24,7 +24,11 @@ enum {
     SR_P_d_beta = 9,
     SR_P_rtol = 10,
     SR_P_mu = 11,
-    SR_P_COUNT = 12
+    SR_P_T_s_max = 12,
+    SR_P_T_p_max = 13,
+    SR_P_psi_dot_max = 14,
+    SR_P_beta_dot_ref_max = 15,
+    SR_P_COUNT = 16
 };
 
 enum {
@@ -58,7 +62,9 @@ enum {
     SR_Y_T_p_applied = 4,
     SR_Y_normal_force = 5,
     SR_Y_friction_ratio = 6,
-    SR_Y_COUNT = 7
+    SR_Y_T_s_saturated = 7,
+    SR_Y_T_p_saturated = 8,
+    SR_Y_COUNT = 9
 };
 
 #define SR_NX SR_X_COUNT
@@ -81,6 +87,10 @@ enum {
     SR_VR_d_beta = 10,
     SR_VR_rtol = 11,
     SR_VR_mu = 14,
+    SR_VR_T_s_max = 15,
+    SR_VR_T_p_max = 16,
+    SR_VR_psi_dot_max = 17,
+    SR_VR_beta_dot_ref_max = 18,
     SR_VR_phi = 20,
     SR_VR_theta = 21,
     SR_VR_psi = 22,
@@ -114,7 +124,9 @@ enum {
     SR_VR_T_p_applied = 74,
     SR_VR_normal_force = 75,
     SR_VR_friction_ratio = 76,
-    SR_VR_MAX = 76
+    SR_VR_T_s_saturated = 77,
+    SR_VR_T_p_saturated = 78,
+    SR_VR_MAX = 78
 };
 
 /* The log categories modelDescription.xml declares, in its order. */

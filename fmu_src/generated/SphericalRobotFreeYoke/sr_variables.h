@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobotFreeYoke"
-#define SR_INSTANTIATION_TOKEN "{1cbfa374-df0d-84f5-c7f1-db62bf89c2e5}"
+#define SR_INSTANTIATION_TOKEN "{25719c64-b0fb-baec-d939-33aa5b6e530b}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_robot.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
@@ -26,7 +26,11 @@ enum {
     SR_P_k_alpha = 11,
     SR_P_d_alpha = 12,
     SR_P_mu = 13,
-    SR_P_COUNT = 14
+    SR_P_T_s_max = 14,
+    SR_P_T_p_max = 15,
+    SR_P_psi_dot_max = 16,
+    SR_P_beta_dot_ref_max = 17,
+    SR_P_COUNT = 18
 };
 
 enum {
@@ -62,7 +66,9 @@ enum {
     SR_Y_T_p_applied = 4,
     SR_Y_normal_force = 5,
     SR_Y_friction_ratio = 6,
-    SR_Y_COUNT = 7
+    SR_Y_T_s_saturated = 7,
+    SR_Y_T_p_saturated = 8,
+    SR_Y_COUNT = 9
 };
 
 #define SR_NX SR_X_COUNT
@@ -87,6 +93,10 @@ enum {
     SR_VR_k_alpha = 12,
     SR_VR_d_alpha = 13,
     SR_VR_mu = 14,
+    SR_VR_T_s_max = 15,
+    SR_VR_T_p_max = 16,
+    SR_VR_psi_dot_max = 17,
+    SR_VR_beta_dot_ref_max = 18,
     SR_VR_phi = 20,
     SR_VR_theta = 21,
     SR_VR_alpha = 31,
@@ -124,7 +134,9 @@ enum {
     SR_VR_T_p_applied = 74,
     SR_VR_normal_force = 75,
     SR_VR_friction_ratio = 76,
-    SR_VR_MAX = 76
+    SR_VR_T_s_saturated = 77,
+    SR_VR_T_p_saturated = 78,
+    SR_VR_MAX = 78
 };
 
 /* The log categories modelDescription.xml declares, in its order. */

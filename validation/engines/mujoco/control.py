@@ -18,6 +18,24 @@ returns at once for any other model, and while the model's `enabled` is 0):
   sees the FMU's continuous alpha), alpha_dot = n . omega_yoke and n the yoke-pitch
   axis (kinematics.yoke_pitch_axis: (R02, 0, R22) / (R02^2 + R22^2)).
 
+* the motors' limits (the FMU's T_s_max, T_p_max, psi_dot_max, beta_dot_ref_max; off
+  while all are 0).  With limits, runner_model zeroes the gains of the servo actuators
+  (``psi_dot_servo``, ``beta_servo``, whose ctrl still carries the references) and the
+  callback gives each joint the motor's whole law, beside the input motor (and the
+  feed-forward on beta), through its own actuators: a motor (``*_limited``, force =
+  ctrl) for the constant part and affine gains on the velocity (``*_limited_slope``,
+  force = ctrl qdot) and, on beta, the position (``beta_limited_stiffness``, force =
+  ctrl q).  Within the limits their ctrls are the servo's gains (-k_psi_dot; -k_beta,
+  -d_beta), which MuJoCo integrates implicitly as it does the servo actuators' (the same
+  trajectory to 1e-16 on a test hinge); at a limit, the limit's own (0 on a flat limit,
+  -T_s_max/psi_dot_max on the speed line).  MuJoCo's discrete integrator leaves out an
+  actuator's negative damping (measured: a servo's kv "cancelled" by an affine gain of
+  +kv still damps the step), so the law cannot be had by cancelling the servo's gains,
+  nor by a force range (actuatorfrcrange, which the MJCF sets as a guard), which would
+  keep the servo's damping in the implicit step of a motor that at its limit has none.
+  The regime (within, at the upper or the lower limit) is the step's start's; the FMU
+  switches within a step, a first-order difference the cross-check's ladder measures.
+
 MuJoCo runs the callback after the velocity stage and before the actuators, so it sees
 the state of the step and its forces enter that step, as the Python runner's controls
 set before mj_step did; it writes only its own outputs (overwrites, never adds), so a
@@ -63,12 +81,24 @@ from ...errors import MissingDependency
 
 NUMERIC_NAME = "spherical_robot_control"
 #: the numeric's fields, in order (the C source gets their indices from here)
+#: the actuators that carry the motors' limits (name, joint, what their gain multiplies: None
+#: for a motor, force = ctrl), added by stepping.runner_model and driven by the callback
+LIMIT_ACTUATORS = (("psi_limited", "psi", None), ("psi_limited_slope", "psi", "qdot"),
+                   ("beta_limited", "beta", None), ("beta_limited_slope", "beta", "qdot"),
+                   ("beta_limited_stiffness", "beta", "q"))
 NUMERIC = ("layout", "enabled", "servo", "pitch_spring", "k_alpha", "d_alpha", "alpha_ref",
-           "pendulum", "beta_joint", "feedforward", "yoke")
+           "pendulum", "beta_joint", "feedforward", "yoke",
+           # the motors' limits: what they are, the servo's gains, where the joints and actuators are
+           "limits", "T_s_max", "T_p_max", "psi_dot_max", "beta_dot_ref_max", "k_psi_dot", "k_beta",
+           "d_beta", "psi_dof", "beta_qpos", "beta_dof", "a_T_s", "a_T_p", "a_psi", "a_beta",
+           *(name for name, _, _ in LIMIT_ACTUATORS))
+#: the numeric's fields that hold the ids of the actuators the callback drives (their ctrl in
+#: a control sequence is NaN: only the callback replaces it)
+CALLBACK_ACTUATORS = ("feedforward", *(name for name, _, _ in LIMIT_ACTUATORS))
 #: the data's userdata: the callback's memory (memory_set = 0 after a reset or rollout's start)
 USERDATA = ("memory_set", "alpha_last")
 #: raised when the source's layout changes: a model of another layout is left alone
-LAYOUT_VERSION = 1.0
+LAYOUT_VERSION = 2.0
 
 _SOURCE = r"""
 #include <math.h>
@@ -89,6 +119,72 @@ static const mjtNum* sr_numeric(const mjModel* m)
     return 0;
 }
 
+/* The hull motor's upper limit at the speed w as c + s w (s: the line's slope, 0 off it):
+   T_max in the direction of w falling to 0 at w_0 (0: no line); the lower limit at w is
+   minus the upper at -w. */
+static void sr_driving_limit(mjtNum T_max, mjtNum w_0, mjtNum w, mjtNum* c, mjtNum* s)
+{
+    if (w_0 <= 0.0 || w <= 0.0) { *c = T_max; *s = 0.0; }
+    else if (w >= w_0) { *c = 0.0; *s = 0.0; }
+    else { *c = T_max; *s = -T_max/w_0; }
+}
+
+/* With limits, the motors' whole law: the servo actuators' gains are 0 (runner_model), and
+   each joint's torque is the callback's actuators' c + s qdot (+ k q on beta), besides the
+   input motor (and the feed-forward on beta): the law's own gains where the motor is within
+   its limits, the limit's where not. */
+static void sr_motor_limits(const mjModel* m, mjData* d, const mjtNum* p, mjtNum tau_g)
+{
+    mjtNum* u = d->ctrl;
+    const int psi_c = (int)p[SR_PSI_LIMITED], psi_s = (int)p[SR_PSI_LIMITED_SLOPE];
+    const int beta_c = (int)p[SR_BETA_LIMITED], beta_s = (int)p[SR_BETA_LIMITED_SLOPE];
+    const int beta_k = (int)p[SR_BETA_LIMITED_STIFFNESS];
+    u[psi_c] = u[psi_s] = u[beta_c] = u[beta_s] = u[beta_k] = 0.0;
+    if (p[SR_LIMITS] == 0.0) return;
+    const int servo = p[SR_SERVO] != 0.0;
+
+    /* hull: asked = T_in + kv (ref - w) */
+    const mjtNum T_s_max = p[SR_T_S_MAX], w_0 = p[SR_PSI_DOT_MAX];
+    const mjtNum w = d->qvel[(int)p[SR_PSI_DOF]];
+    const mjtNum kv = servo ? p[SR_K_PSI_DOT] : 0.0;
+    const mjtNum T_s_in = u[(int)p[SR_A_T_S]];
+    const mjtNum ref_s = servo ? u[(int)p[SR_A_PSI]] : 0.0;
+    mjtNum c = T_s_in + kv*ref_s, s = -kv;          /* asked = c + s w */
+    if (T_s_max > 0.0) {
+        mjtNum uc, us, lc, ls;
+        sr_driving_limit(T_s_max, w_0, w, &uc, &us);
+        sr_driving_limit(T_s_max, w_0, -w, &lc, &ls);     /* lower = -lc + ls w */
+        const mjtNum asked = c + s*w;
+        if (asked > uc + us*w) { c = uc; s = us; }
+        else if (asked < -lc + ls*w) { c = -lc; s = ls; }
+    }
+    u[psi_c] = c - T_s_in;
+    u[psi_s] = s;
+
+    /* pendulum: asked = T_in + tau_g + stiffness - kd beta_dot, stiffness = kp (ref - beta)
+       clamped to +-kd beta_dot_ref_max */
+    const mjtNum b = d->qpos[(int)p[SR_BETA_QPOS]], bd = d->qvel[(int)p[SR_BETA_DOF]];
+    const mjtNum kp = servo ? p[SR_K_BETA] : 0.0, kd = servo ? p[SR_D_BETA] : 0.0;
+    const mjtNum ref_p = servo ? u[(int)p[SR_A_BETA]] : 0.0;
+    const mjtNum T_p_in = u[(int)p[SR_A_T_P]];
+    mjtNum c_p = kp*ref_p, k_p = -kp, s_p = -kd;     /* beyond T_in + tau_g: c_p + k_p beta + s_p beta_dot */
+    const mjtNum bound = kd*p[SR_BETA_DOT_REF_MAX];
+    const mjtNum stiffness = kp*(ref_p - b);
+    if (servo && p[SR_BETA_DOT_REF_MAX] > 0.0 && (stiffness > bound || stiffness < -bound)) {
+        c_p = stiffness > bound ? bound : -bound;
+        k_p = 0.0;
+    }
+    const mjtNum T_p_max = p[SR_T_P_MAX];
+    const mjtNum asked_p = T_p_in + tau_g + c_p + k_p*b + s_p*bd;
+    if (T_p_max > 0.0 && (asked_p > T_p_max || asked_p < -T_p_max)) {
+        c_p = (asked_p > 0.0 ? T_p_max : -T_p_max) - T_p_in - tau_g;
+        k_p = s_p = 0.0;
+    }
+    u[beta_c] = c_p;
+    u[beta_k] = k_p;
+    u[beta_s] = s_p;
+}
+
 void sr_control(const mjModel* m, mjData* d)
 {
     const mjtNum* p = sr_numeric(m);
@@ -106,6 +202,8 @@ void sr_control(const mjModel* m, mjData* d)
         tau_g = -(n[0]*T[0] + n[1]*T[1] + n[2]*T[2]);
     }
     d->ctrl[(int)p[SR_FEEDFORWARD]] = tau_g;
+
+    sr_motor_limits(m, d, p, tau_g);
 
     /* the free yoke's pitch spring and damper, a torque about the yoke-pitch axis */
     if (p[SR_PITCH_SPRING] != 0.0) {

@@ -92,6 +92,15 @@ class RobotParameters:
     d_beta: float = _DEFAULTS["d_beta"]
     k_alpha: float = _DEFAULTS["k_alpha"]
     d_alpha: float = _DEFAULTS["d_alpha"]
+    # the motors' limits (0: none), which the runner's control callback applies
+    T_s_max: float = _DEFAULTS["T_s_max"]
+    T_p_max: float = _DEFAULTS["T_p_max"]
+    psi_dot_max: float = _DEFAULTS["psi_dot_max"]
+    beta_dot_ref_max: float = _DEFAULTS["beta_dot_ref_max"]
+
+    @property
+    def motors_limited(self) -> bool:
+        return any(v > 0.0 for v in (self.T_s_max, self.T_p_max, self.psi_dot_max, self.beta_dot_ref_max))
 
     @classmethod
     def from_values(cls, values: Mapping) -> "RobotParameters":
@@ -237,6 +246,14 @@ def build_spec(params: RobotParameters | None = None, model: str = "paper",
     a = spec.actuator("beta_servo")
     a.gainprm[0] = p.k_beta
     a.biasprm[0:3] = [0.0, -p.k_beta, -p.d_beta]
+    # the motors' torque limits, as MuJoCo's joint limit on the sum of the actuators' torques:
+    # a statement of the limit and a guard (the runner's callback keeps the torque within it
+    # and adds the hull motor's speed line, control.py)
+    for joint, limit in (("psi", p.T_s_max), ("beta", p.T_p_max)):
+        if limit > 0.0:
+            j = spec.joint(joint)
+            j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            j.actfrcrange = [-limit, limit]
     return spec
 
 

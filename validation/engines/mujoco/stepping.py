@@ -120,6 +120,7 @@ class RunnerModel:
     m: mujoco.MjModel
     ix: Indices
     feedforward: int                 # actuator id of T_p_gravity
+    owned: tuple                     # actuator ids the callback drives (control.CALLBACK_ACTUATORS)
     sensors: dict                    # name -> slice of sensordata
     numeric: slice                   # control.NUMERIC in numeric_data
     qpos: int                        # where qpos and qvel start in a mjSTATE_FULLPHYSICS state
@@ -139,6 +140,17 @@ def runner_model(params: RobotParameters, model: str, contact: ContactSettings, 
     spec = build_spec(params, model, contact)
     a = spec.add_actuator(name=FEEDFORWARD_ACTUATOR, target="beta", trntype=mujoco.mjtTrn.mjTRN_JOINT)
     a.set_to_motor()
+    # the motors' limits (control.py): a constant torque, and gains on the velocity and the
+    # position, each force = ctrl (1, qdot or q)
+    if params.motors_limited:       # the callback gives the motors their whole law (control.py)
+        for name in ("psi_dot_servo", "beta_servo"):
+            spec.actuator(name).gainprm[0] = 0.0
+            spec.actuator(name).biasprm[0:3] = [0.0, 0.0, 0.0]
+    for name, joint, gain in control.LIMIT_ACTUATORS:
+        a = spec.add_actuator(name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.gaintype = mujoco.mjtGain.mjGAIN_AFFINE if gain else mujoco.mjtGain.mjGAIN_FIXED
+        a.biastype = mujoco.mjtBias.mjBIAS_NONE
+        a.gainprm[0:3] = {None: [1.0, 0.0, 0.0], "q": [0.0, 1.0, 0.0], "qdot": [0.0, 0.0, 1.0]}[gain]
     spec.nuserdata = len(control.USERDATA)
     spec.add_numeric(name=control.NUMERIC_NAME, data=[0.0] * len(control.NUMERIC))
     recorded = {**RECORDED, **({} if level_yoke else RECORDED_FREE_YOKE)}
@@ -154,12 +166,20 @@ def runner_model(params: RobotParameters, model: str, contact: ContactSettings, 
                for name in recorded}
     num = m.numeric(control.NUMERIC_NAME)
     qpos = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_TIME.value)      # the state: time, qpos, qvel, ...
-    rm = RunnerModel(m, ix, m.actuator(FEEDFORWARD_ACTUATOR).id, sensors,
+    owned = tuple(m.actuator(FEEDFORWARD_ACTUATOR if n == "feedforward" else n).id
+                  for n in control.CALLBACK_ACTUATORS)
+    rm = RunnerModel(m, ix, m.actuator(FEEDFORWARD_ACTUATOR).id, owned, sensors,
                      slice(int(num.adr[0]), int(num.adr[0]) + len(control.NUMERIC)), qpos, qpos + m.nq)
     spring = not level_yoke and (params.k_alpha != 0.0 or params.d_alpha != 0.0)
     rm.set_numeric(layout=control.LAYOUT_VERSION, enabled=0.0, servo=float(servo), pitch_spring=float(spring),
                    k_alpha=params.k_alpha, d_alpha=params.d_alpha, pendulum=ix.pend,
-                   beta_joint=m.joint("beta").id, feedforward=rm.feedforward, yoke=ix.yoke)
+                   beta_joint=m.joint("beta").id, feedforward=rm.feedforward, yoke=ix.yoke,
+                   limits=float(params.motors_limited), T_s_max=params.T_s_max, T_p_max=params.T_p_max,
+                   psi_dot_max=params.psi_dot_max, beta_dot_ref_max=params.beta_dot_ref_max,
+                   k_psi_dot=params.k_psi_dot, k_beta=params.k_beta, d_beta=params.d_beta,
+                   psi_dof=ix.v_psi, beta_qpos=ix.q_beta, beta_dof=ix.v_beta, a_T_s=ix.a_Ts, a_T_p=ix.a_Tp,
+                   a_psi=ix.a_psi, a_beta=ix.a_beta,
+                   **{n: m.actuator(n).id for n, _, _ in control.LIMIT_ACTUATORS})
     return rm
 
 
@@ -213,11 +233,11 @@ def switch_steps(schedule: tuple, dt: float, n: int) -> list[int]:
     return sorted(out)
 
 
-def _controls(ix: Indices, nu: int, feedforward: int | None, schedule: tuple, servo: bool,
+def _controls(ix: Indices, nu: int, owned: tuple, schedule: tuple, servo: bool,
               t: np.ndarray) -> np.ndarray:
-    """The control sequence of the steps starting at the times t: (len(t), nu). The
-    feed-forward motor's ctrl (a runner model's) is NaN: only the callback replaces it
-    (control.py)."""
+    """The control sequence of the steps starting at the times t: (len(t), nu). The ctrl of
+    the actuators the callback drives (owned: a runner model's feed-forward motor and motor
+    limits) is NaN: only the callback replaces it (control.py)."""
     u = input_columns(schedule, t)
     ctrl = np.zeros((len(t), nu))
     ctrl[:, ix.a_Ts] = u["T_s"]
@@ -225,8 +245,7 @@ def _controls(ix: Indices, nu: int, feedforward: int | None, schedule: tuple, se
     if servo:
         ctrl[:, ix.a_psi] = u["psi_dot_ref"]
         ctrl[:, ix.a_beta] = u["beta_ref"]
-    if feedforward is not None:
-        ctrl[:, feedforward] = np.nan
+    ctrl[:, list(owned)] = np.nan
     return ctrl
 
 
@@ -433,7 +452,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                 buffers[nstep] = np.empty((1, nstep, nstate)), np.empty((1, nstep, m.nsensordata))
             state, rows = buffers[nstep]
             cuts = [n0, *(n for n in switches if n0 < n < n0 + nstep), n0 + nstep]
-            segments = _controls(rm.ix, m.nu, rm.feedforward, schedule, servo, np.array(cuts[:-1]) * dt)
+            segments = _controls(rm.ix, m.nu, rm.owned, schedule, servo, np.array(cuts[:-1]) * dt)
             ctrl = np.repeat(segments, np.diff(cuts), axis=0)[None]
             runner.rollout(m, d, state0, ctrl, nstep=nstep, initial_warmstart=warmstart, state=state,
                            sensordata=rows)
@@ -453,7 +472,7 @@ def simulate(params: RobotParameters | None = None, t_end: float = 1.0,
                 progress(k / nsamp)
     # the last sample: its record is what the next step's forward pass would compute
     n = nsamp * nsub
-    d.ctrl[:] = _controls(rm.ix, m.nu, rm.feedforward, schedule, servo, np.array([n * dt]))[0]
+    d.ctrl[:] = _controls(rm.ix, m.nu, rm.owned, schedule, servo, np.array([n * dt]))[0]
     mujoco.mj_forward(m, d)
     _check_warnings(m, d, n, dt, None)
     samples[nsamp] = d.sensordata
@@ -505,10 +524,10 @@ def time_mj_step(scenario: Scenario, params: Mapping | None = None, model: str =
     if runner:
         control.install()
         rm = runner_model(p, model, contact, servo)
-        m, ix, feedforward = rm.m, rm.ix, rm.feedforward
+        m, ix, owned = rm.m, rm.ix, rm.owned
     else:
         m = build_spec(p, model, contact).compile()
-        ix, feedforward = Indices(m, model), None
+        ix, owned = Indices(m, model), ()
     d = mujoco.MjData(m)
     initialize(m, d, params, model, scenario.initial)
     if runner:
@@ -516,7 +535,7 @@ def time_mj_step(scenario: Scenario, params: Mapping | None = None, model: str =
     dt = m.opt.timestep
     n = int(round(scenario.t_end / dt))
     edges = sorted({0, n, *(int(round(t / dt)) for t in scenario.switch_times())})
-    ctrl = _controls(ix, m.nu, feedforward, schedule_of(scenario.schedule), servo, np.array(edges[:-1]) * dt)
+    ctrl = _controls(ix, m.nu, owned, schedule_of(scenario.schedule), servo, np.array(edges[:-1]) * dt)
     t0 = time.perf_counter()
     for row, a, b in zip(ctrl, edges[:-1], edges[1:]):
         d.ctrl[:] = row
