@@ -237,6 +237,28 @@ def test_the_domain_from_the_fmu_outputs_and_from_mujoco():
     assert dom["friction_ratio_max"] == pytest.approx(0.5 / 19.6) and dom["lift_off"] == []
 
 
+def test_the_domain_from_the_lift_offs_the_fmu_warned_of():
+    """Where the FMU's run kept its warnings (simulate_cs(warnings=...)), its lift-offs are
+    the ones it watched at the embedded solver's points, which a 10 ms sample grid misses: a
+    closed one with its end, depth and impulse, one still under way at the end to t_end."""
+    warned = ["at t = 2 s normal_force = -67.96 N < 0: rolling on the floor needs the floor to pull ...",
+              "at t = 2.00039 s normal_force = 2.5 N >= 0 again: the floor pulled the hull from t = 2 s "
+              "for 0.00039 s, down to -68.2 N, pull impulse 0.0131 N.s (at the points the FMU watched)",
+              "at t = 2.5 s friction_ratio = 0.7 > mu = 0.5: rolling without slip needs more friction ...",
+              "at t = 4.5 s normal_force = -3 N < 0: rolling on the floor needs the floor to pull ..."]
+    fmu = Trajectory(T, {"normal_force": np.full_like(T, 19.6), "friction_ratio": np.full_like(T, 0.3)},
+                     {"warnings": warned})
+    dom = verdict.domain(fmu, run_at(H), H)
+    assert dom["source"] == "fmu" and dom["fmu_points"] == "solver"
+    closed, still = dom["lift_off_detail"]
+    assert closed == {"start": 2.0, "end": 2.00039, "by": "fmu", "pull_impulse": 0.0131,
+                      "normal_force_min": -68.2, "at": "solver"}
+    assert (still["start"], still["end"], still["pull_impulse"]) == (4.5, T[-1], None)
+    assert dom["normal_force_min"] == -68.2 and dom["lift_off"] == [[2.0, 2.00039], [4.5, T[-1]]]
+    # a run without warnings kept: the samples, as before
+    assert verdict.domain(fmu_run(normal_force=np.full_like(T, 19.6)), run_at(H), H)["fmu_points"] == "samples"
+
+
 def _lad(levels, steps):
     return ladder.Ladder(levels, [0.0] * len(levels), ladder.estimate(levels, steps, MODEL))
 

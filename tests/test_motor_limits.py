@@ -104,3 +104,19 @@ def test_the_python_reference_agrees_with_limits(turning_runs, key):
     ref = reference.simulate(TURNING, {**PLAUSIBLE}, t_eval=run.time[::100], rtol=1e-10, model=key)
     for name in ("phi", "beta", "psi_dot"):
         np.testing.assert_allclose(ref[name], run[name][::100], rtol=0, atol=1e-6, err_msg=name)
+
+
+@pytest.mark.parametrize("key", list(variables.MODELS))
+def test_the_crosscheck_passes_with_limits(all_fmus, key, tmp_path):
+    """MuJoCo's models with the same limits (the runner's callback) against the FMU: the
+    paper's manoeuvre with the plausible motor set passes at the tolerances without limits
+    (0.1 deg, 1 cm), its ladder's orders near 1."""
+    import json
+    from spherical_robot import cli
+    sets = [a for k, v in PLAUSIBLE.items() for a in ("--set", f"{k}={v}")]
+    status = cli.main(["crosscheck", "--scenario", "turning", "--fmu", str(all_fmus[key][3]),
+                       "--out", str(tmp_path), *sets])
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert status == 0 and metrics["verdict"] == "pass", metrics["verdict"]
+    assert all(v == PLAUSIBLE[k] for k, v in metrics["parameters"].items() if k in PLAUSIBLE)
+    assert all(0.7 < p < 1.5 for p in metrics["reference"]["observed_order"].values()), metrics["reference"]

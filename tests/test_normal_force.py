@@ -142,13 +142,15 @@ def test_lift_off_is_warned_once_where_the_floor_would_have_to_pull(turning_runs
     per excursion below 0, naming its first point's time and normal force; none where the
     normal force stays positive (the free-yoke robot, the paper's before 20 s)."""
     run = turning_runs[model.key]
-    seen = warned_at(run.warnings())
+    seen = warned_at(run.warnings("lift off"))
     print(f"{model.key}: min normal_force at the samples {run['normal_force'].min():.4f} N; "
           f"warnings {seen}")
     assert len(seen) == len(LIFT_OFF[model.key])
     for (t, N), (t_expected, N_expected) in zip(seen, LIFT_OFF[model.key]):
         assert t == t_expected and N == pytest.approx(N_expected, abs=0.01)
-    assert all("lift off" in w for w in run.warnings())
+    # and one at each lift-off's end: nothing else
+    assert len(run.warnings("pulled the hull")) == len(seen)
+    assert all("lift off" in w or "pulled the hull" in w for w in run.warnings())
     assert run.statuses == {fmi.OK}     # a warning is logged, the calls return OK
     assert np.all(run["normal_force"] > 19.0)      # the samples: 10 ms misses the 0.39 ms pull
 
@@ -189,11 +191,38 @@ def test_lift_off_is_warned_in_model_exchange(all_fmus, model):
                       input=fmu_engine.input_table(TURNING), output=["normal_force"],
                       logger=lambda env, status, category, message: log.append(
                           (status, category.decode(), message.decode())))
-    seen = warned_at([m for s, c, m in log if s == fmi.WARNING and c == "logStatusWarning"])
+    seen = warned_at([m for s, c, m in log if s == fmi.WARNING and c == "logStatusWarning" and "lift off" in m])
     print(f"{model.key}: Model Exchange warnings {seen}")
     assert len(seen) == len(LIFT_OFF[model.key])
     for (t, N), (t_expected, N_expected) in zip(seen, LIFT_OFF[model.key]):
         assert t == t_expected and N == pytest.approx(N_expected, abs=0.05)     # CVODE's state
+
+
+def test_a_lift_off_s_end_says_how_long_how_deep_and_how_hard_the_floor_pulled(turning_runs, all_fmus):
+    """The paper's robot at 20 s: the warning at the lift-off's end gives its start, duration,
+    smallest normal force and pull impulse over the points the FMU watched (the embedded
+    solver's, 10 ms communication points apart): what the cross-check's domain reads
+    (verdict.fmu_warned_lift_off). Against the same FMU at 10 us communication points after
+    the kick, whose samples resolve the pull: the impulse to 2 %, the duration to 20 us."""
+    from spherical_robot.crosscheck import verdict
+    run = turning_runs["paper"]
+    (span,) = verdict.fmu_warned_lift_off(run.warnings(), run.time[-1])
+    fine = Run(all_fmus["paper"][3], scenarios.Scenario("short", "", 20.002, TURNING.parameters, {},
+                                                         TURNING.schedule),
+               {"rtol": 1e-10}, step=1e-5, t_start=19.99, outputs=["normal_force"])
+    # a communication point's outputs are read before the next inputs are set: the kick's own
+    # point (20 s with the new inputs) is the start warning's
+    (t_kick, n_kick), = warned_at(run.warnings("lift off"))
+    after = fine.time > t_kick
+    t = np.concatenate([[t_kick], fine.time[after]])
+    n = np.concatenate([[n_kick], fine["normal_force"][after]])
+    pulled = t[n < 0]
+    impulse = np.trapezoid(np.maximum(-n, 0.0), t)
+    print(f"paper at 20 s: warned {span}; 10 us samples: {pulled[0]:.6f}-{pulled[-1]:.6f} s, min {n.min():.3f} N, "
+          f"impulse {impulse:.4e} N.s")
+    assert span["start"] == 20.0 and span["normal_force_min"] == pytest.approx(n.min(), rel=0.02)
+    assert span["end"] - span["start"] == pytest.approx(pulled[-1] - pulled[0], abs=2e-5)
+    assert span["pull_impulse"] == pytest.approx(impulse, rel=0.02)
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.5])

@@ -36,6 +36,8 @@ void sr_model_start(SR_Data *d)
     memset(&d->memory.solver, 0, sizeof(d->memory.solver));
     d->memory.lifting_off = 0.0;
     d->memory.slipping = 0.0;
+    d->memory.lift_off_start = d->memory.lift_off_min = d->memory.lift_off_impulse = 0.0;
+    d->memory.watched = d->memory.watched_time = d->memory.watched_normal_force = 0.0;
 }
 
 /* The next free text of w, or NULL where it is full (the warning then counted as dropped). */
@@ -48,24 +50,58 @@ static char *next_warning(SR_Warnings *w)
     return w->text[w->count++];
 }
 
+/* The integral of max(-N, 0) over [t0, t1] with N linear between the two points: the
+   floor's pull between two points watched, a triangle where N changes sign. */
+static double pull_between(double t0, double n0, double t1, double n1)
+{
+    const double dt = t1 - t0;
+    if (!(dt > 0.0) || (n0 >= 0.0 && n1 >= 0.0)) return 0.0;
+    if (n0 < 0.0 && n1 < 0.0) return -0.5 * (n0 + n1) * dt;
+    const double pull = n0 < 0.0 ? -n0 : -n1, push = n0 < 0.0 ? n1 : n0;
+    return 0.5 * pull * dt * pull / (pull + push);
+}
+
 /* Where the model holds: it keeps the hull on the floor and rolling without slip whatever
    force that takes. At each point watched (sr_model_accepted's, and in a Co-Simulation step
    each point the embedded solver accepts) a warning when the normal force the rolling needs
    turns negative (the floor would have to pull: the real robot lifts off) and, with mu > 0
    and the hull pressed on the floor, when the friction ratio turns above mu (the real
-   robot slips). Once per excursion: at its first point, with the time and the value, handed
-   back for the core to log (sr_hooks.h: the call's status stays OK, the values are the
-   model's, valid as such). */
+   robot slips). Once per excursion: at its first point, with the time and the value; and
+   at a lift-off's end (the first point that pushes again) one more, with how long, how
+   deep and how hard the floor pulled at the points watched (a master's communication
+   points miss a pull of a millisecond), handed back for the core to log (sr_hooks.h: the
+   call's status stays OK, the values are the model's, valid as such). */
 static void watch_contact(SR_Warnings *w, SR_ModelMemory *m, const double p[SR_P_COUNT], double t,
                           double normal_force, double friction_ratio)
 {
     const int lifting_off = normal_force < 0.0;
     char *text;
-    if (lifting_off && m->lifting_off == 0.0 && (text = next_warning(w)) != NULL) {
-        snprintf(text, sizeof(w->text[0]), "at t = %.9g s normal_force = %.6g N < 0: rolling on the floor "
-                 "needs the floor to pull the hull down; the real robot would lift off here (the model "
-                 "keeps it on the floor)", t, normal_force);
+    if (m->watched != 0.0 && t >= m->watched_time) {
+        m->lift_off_impulse += pull_between(m->watched_time, m->watched_normal_force, t, normal_force);
     }
+    m->watched = 1.0;
+    m->watched_time = t;
+    m->watched_normal_force = normal_force;
+    if (lifting_off && m->lifting_off == 0.0) {
+        /* the pull since the last point that pushed belongs to this lift-off */
+        m->lift_off_start = t;
+        m->lift_off_min = normal_force;
+        if ((text = next_warning(w)) != NULL) {
+            snprintf(text, sizeof(w->text[0]), "at t = %.9g s normal_force = %.6g N < 0: rolling on the floor "
+                     "needs the floor to pull the hull down; the real robot would lift off here (the model "
+                     "keeps it on the floor)", t, normal_force);
+        }
+    } else if (lifting_off) {
+        m->lift_off_min = fmin(m->lift_off_min, normal_force);
+    } else if (m->lifting_off != 0.0) {
+        if ((text = next_warning(w)) != NULL) {
+            snprintf(text, sizeof(w->text[0]), "at t = %.9g s normal_force = %.6g N >= 0 again: the floor pulled "
+                     "the hull from t = %.9g s for %.6g s, down to %.6g N, pull impulse %.6g N.s (at the "
+                     "points the FMU watched)", t, normal_force, m->lift_off_start, t - m->lift_off_start,
+                     m->lift_off_min, m->lift_off_impulse);
+        }
+    }
+    if (!lifting_off) m->lift_off_impulse = 0.0;
     const double mu = p[SR_P_mu];
     const int slipping = mu > 0.0 && !lifting_off && friction_ratio > mu;
     if (slipping && m->slipping == 0.0 && (text = next_warning(w)) != NULL) {

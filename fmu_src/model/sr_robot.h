@@ -15,6 +15,10 @@ typedef struct {
        (warned once, at its first point), else 0; double: stable layout */
     double lifting_off;         /* normal_force < 0 */
     double slipping;            /* friction_ratio > mu > 0 (in contact) */
+    /* the lift-off under way, for the warning at its end: its first point, the smallest
+       normal force and the pull impulse so far; and the last point watched (watched = 1) */
+    double lift_off_start, lift_off_min, lift_off_impulse;
+    double watched, watched_time, watched_normal_force;
 } SR_ModelMemory;
 
 /* Around sr_model_step (sr_hooks.h). Before: nothing, the solver evaluates what it

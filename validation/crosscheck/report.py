@@ -107,7 +107,9 @@ def markdown(scenario, model, params, contact, m, walls, figures, mujoco_overrid
                           for s in judged) + f" (expected {ref['expected_order']:g}). The slip distance is "
               "integrated over the samples (the ~1 ms slip peaks at the servo kicks fall between them; the "
               "maximum is over every step).", ""]
-    source = {"fmu": "the FMU's normal_force output, at the samples",
+    source = {"fmu": "the FMU's normal_force output, at the samples"
+                     + (" and, in a lift-off, at the embedded solver's points (its warnings)"
+                        if dom.get("fmu_points") == "solver" else ""),
               "mujoco": "MuJoCo's contact (the FMU's trajectory has no normal_force), the minimum over every step"}
     lines += ["### Domain: the floor's normal force", "",
               f"- normal force min {dom['normal_force_min']:.3f} N, from {source[dom['source']]}",
@@ -116,8 +118,10 @@ def markdown(scenario, model, params, contact, m, walls, figures, mujoco_overrid
                  else "MuJoCo's contact force at the samples (tangential / normal)")]
     if dom["lift_off_detail"]:
         for d in dom["lift_off_detail"]:
-            what = (f"the FMU's floor pulls, pull impulse {d['pull_impulse']:.3e} N.s, normal force down to "
-                    f"{d['normal_force_min']:.3f} N" if d["by"] == "fmu" else
+            impulse = "unknown (still pulling at the end)" if d["pull_impulse"] is None else f"{d['pull_impulse']:.3e} N.s"
+            what = (f"the FMU's floor pulls, pull impulse {impulse}, normal force down to "
+                    f"{d['normal_force_min']:.3f} N (at the {'solver' if d.get('at') == 'solver' else 'sample'}'s "
+                    "points)" if d["by"] == "fmu" else
                     f"MuJoCo's contact has no force for {d['no_contact_s'] * 1e3:g} ms (at {step_text(steps[-1])})")
             lines.append(f"- lift-off {d['start']:g}-{d['end']:g} s: {what}")
     else:

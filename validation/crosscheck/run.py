@@ -37,6 +37,7 @@ def run_fmu(fmu_path, scenario: Scenario, params: dict, rtols=(FMU_RTOL,)):
     runs, walls = [], []
     for rtol in rtols:
         t0 = time.perf_counter()
-        runs.append(fmu_engine.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=rtol))
+        # with its warnings: the lift-offs at the embedded solver's points (verdict.fmu_lift_off)
+        runs.append(fmu_engine.simulate_cs(fmu_path, scenario, params, step=SAMPLE_DT, rtol=rtol, warnings=[]))
         walls.append(time.perf_counter() - t0)
     return runs, walls

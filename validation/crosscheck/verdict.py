@@ -24,6 +24,8 @@ without contact force, of the finest level); MuJoCo's lift-off counts in either 
 What a verdict does to an exit status is the CLI's business (cli/crosscheck.py)."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 PASS, FAIL, INCONCLUSIVE, OUTSIDE_DOMAIN = "pass", "fail", "inconclusive", "outside_domain"
@@ -110,10 +112,41 @@ def _merge(spans: list[dict]) -> list[list[float]]:
     return out
 
 
+#: the FMU's warnings at a lift-off's first point and at its end (sr_robot.c's watch_contact)
+FMU_LIFT_OFF = re.compile(r"at t = (\S+) s normal_force = (\S+) N < 0")
+FMU_LIFT_OFF_END = re.compile(r"at t = (\S+) s normal_force = \S+ N >= 0 again: the floor pulled the hull from "
+                              r"t = (\S+) s for \S+ s, down to (\S+) N, pull impulse (\S+) N\.s")
+
+
+def fmu_warned_lift_off(warnings: list[str], t_end: float) -> list[dict]:
+    """The lift-offs the FMU warned of, at the points it watched (the embedded solver's,
+    which a pull of a millisecond does not escape): from its first point to the first
+    that pushes again, the smallest normal force and the pull impulse (N.s, positive,
+    piecewise linear between the points); one still under way at the run's end ends at
+    t_end, its impulse unknown (None)."""
+    out, open_start = [], None
+    for text in warnings:
+        if (m := FMU_LIFT_OFF_END.search(text)):
+            end, start, n_min, impulse = map(float, m.groups())
+            out.append({"start": start, "end": end, "by": "fmu", "pull_impulse": impulse,
+                        "normal_force_min": n_min, "at": "solver"})
+            open_start = None
+        elif (m := FMU_LIFT_OFF.search(text)):
+            open_start = (float(m.group(1)), float(m.group(2)))
+    if open_start is not None:
+        out.append({"start": open_start[0], "end": float(t_end), "by": "fmu", "pull_impulse": None,
+                    "normal_force_min": open_start[1], "at": "solver"})
+    return out
+
+
 def fmu_lift_off(fmu) -> list[dict]:
-    """Where the FMU's floor pulls (normal_force < 0 at a sample): from the sample before
-    to the sample after (the sign changes in between), with the pull impulse, the integral
-    of the negative normal force (trapezoid over the samples, N.s, given positive)."""
+    """Where the FMU's floor pulls: the lift-offs it warned of where its run kept its
+    warnings (info["warnings"], fmu_warned_lift_off), else where normal_force < 0 at a
+    sample: from the sample before to the sample after (the sign changes in between),
+    with the pull impulse, the integral of the negative normal force (trapezoid over the
+    samples, N.s, given positive)."""
+    if "warnings" in fmu.info:
+        return fmu_warned_lift_off(fmu.info["warnings"], fmu.time[-1])
     t, n = fmu.time, np.asarray(fmu["normal_force"], float)
     pull = np.maximum(-n, 0.0)
     out = []
@@ -121,7 +154,7 @@ def fmu_lift_off(fmu) -> list[dict]:
         a, b = max(i - 1, 0), min(j + 1, len(t) - 1)
         out.append({"start": float(t[a]), "end": float(t[b]), "by": "fmu",
                     "pull_impulse": float(np.trapezoid(pull[a:b + 1], t[a:b + 1])),
-                    "normal_force_min": float(np.min(n[i:j + 1]))})
+                    "normal_force_min": float(np.min(n[i:j + 1])), "at": "samples"})
     return out
 
 
@@ -140,14 +173,16 @@ def mujoco_lift_off(mj, timestep: float) -> list[dict]:
 def domain(fmu, mj, timestep: float) -> dict:
     """metrics.json's `domain`. fmu: the FMU's trajectory; mj: MuJoCo's finest level, run at
     `timestep`. source: whose normal force and friction ratio the minimum and maximum are
-    ("fmu": its outputs, at the samples; "mujoco": the minimum over every step, the ratio at
-    the samples). lift_off: the merged [start, end] of both engines' lift-off [s];
+    ("fmu": its outputs, at the samples and, where its run kept its warnings, at the embedded
+    solver's points in a lift-off (fmu_points "solver", else "samples"); "mujoco": the minimum
+    over every step, the ratio at the samples). lift_off: the merged [start, end] of both engines' lift-off [s];
     lift_off_detail: each engine's intervals."""
     spans = mujoco_lift_off(mj, timestep)
     if "normal_force" in fmu:
+        fmu_spans = fmu_lift_off(fmu)
         source = "fmu"
-        normal_min = float(np.min(fmu["normal_force"]))
-        spans = fmu_lift_off(fmu) + spans
+        normal_min = float(min([np.min(fmu["normal_force"])] + [d["normal_force_min"] for d in fmu_spans]))
+        spans = fmu_spans + spans
     else:
         source = "mujoco"
         normal_min = float(np.min(mj["normal_force_min"]))
@@ -159,6 +194,7 @@ def domain(fmu, mj, timestep: float) -> dict:
         touching = n > 0.0
         ratio = float(np.max(f[touching] / n[touching])) if np.any(touching) else float("inf")
         ratio_source = "mujoco"
-    return {"source": source, "normal_force_min": normal_min, "friction_ratio_max": ratio,
+    return {"source": source, "fmu_points": "solver" if "warnings" in fmu.info else "samples",
+            "normal_force_min": normal_min, "friction_ratio_max": ratio,
             "friction_ratio_source": ratio_source, "lift_off": _merge(spans),
             "lift_off_detail": sorted(spans, key=lambda d: (d["start"], d["by"]))}

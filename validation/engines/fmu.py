@@ -25,7 +25,8 @@ def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, ste
     fmu_path: an archive, or an fmi.FMU already extracted (kept open: what a campaign's
     worker reuses). outputs: default every output of the FMU's model. warnings: a list
     that receives the text of each warning the FMU logs (logStatusWarning: where its model
-    leaves its domain, at the solver's own points), with logging on; None: logging off."""
+    leaves its domain, at the solver's own points), with logging on, and the trajectory's
+    info["warnings"] holds them too; None: logging off."""
     model = model_of(fmu_path)
     outputs = output_names(model) if outputs is None else outputs
     p = scenario.with_parameters(params or {}, model=model)
@@ -64,7 +65,8 @@ def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, ste
         inst.terminate()
     finally:
         inst.free()
-    return Trajectory.from_rows(np.arange(n + 1) * step, outputs, rows)
+    return Trajectory.from_rows(np.arange(n + 1) * step, outputs, rows,
+                                None if warnings is None else {"warnings": list(warnings)})
 
 
 def target_fmu(target: Target, engine: str):
