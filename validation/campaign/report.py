@@ -165,13 +165,13 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
     outside = [r for r in rows if r["verdict"] == "outside_domain"]
     if outside:
         out.append(("h2", "Outside the model's domain"))
-        out.append(("p", "The lift-off is where MuJoCo's ball leaves the floor (or the FMU's normal force is "
-                         "negative at a sample). The FMU logs its own (logStatusWarning, at the solver step "
-                         "where its normal force turns negative), but a pull of about a millisecond falls "
-                         f"between its samples every {SAMPLE_DT * 1e3:g} ms, so the smallest normal force "
-                         "at the samples can be positive for a robot that lifts off."))
+        out.append(("p", "The lift-off is the first where the FMU warns that its floor would have to pull "
+                         "(logStatusWarning, at the points it watches: the embedded solver's, which a pull of "
+                         "about a millisecond does not escape) or MuJoCo's ball leaves the floor; the smallest "
+                         f"normal force is the FMU's, at the {SAMPLE_DT * 1e3:g} ms samples and, in a lift-off, "
+                         "at the solver's points (docs/crosscheck.md, the domain)."))
         out.append(("table", ("run", "model", "scenario", "robot", "lift-off at [s]",
-                              f"FMU's smallest normal force at the {SAMPLE_DT * 1e3:g} ms samples [N]"),
+                              "FMU's smallest normal force [N]"),
                     [(r["run"], name_of(r["model"]), r["scenario"], r["robot"], _fmt(r["lift_off_start"]),
                       _fmt(r["normal_force_min"])) for r in outside]))
     inconclusive = [r for r in rows if r["verdict"] == "inconclusive"]
