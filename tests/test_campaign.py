@@ -189,6 +189,9 @@ def test_map_measures_the_turning_manoeuvre(fmu3_of, tmp_path):
     assert still["wobble_frequency_hz"] is None
     assert turning["error"] is None
     assert turning["precession_deg_s"] == pytest.approx(-9.7, abs=0.1)
+    # the paper's robot lifts off at 20 s (-67.96 N for 0.39 ms, between the samples); standing, not
+    assert turning["normal_force_min_N"] == pytest.approx(-67.96, abs=0.01)
+    assert still["normal_force_min_N"] > 19.0
     # the radius against the chord of the circle window: |chord| = 2 R sin(heading change / 2)
     run = fmu_engine.simulate_cs(fmu3_of["paper"], wobble_map.manoeuvre(15.0, 1.0), step=0.01)
     a, b = claims.Phases.of(scenarios.TURNING).circle

@@ -23,6 +23,7 @@ from ..report.recording import document_recording
 from ..report.progress import ProgressBar
 from . import cluster
 from .table import Table
+from ..crosscheck import verdict
 from ..crosscheck.run import FMU_RTOL, SAMPLE_DT
 from ..engines import fmu as fmu_engine
 from ..model.scenarios import TURNING, Scenario, state_names
@@ -35,6 +36,8 @@ MEASURES = (
     ("wobble_frequency_hz", "Hz", "wobble frequency on the circle (empty: under two periods)"),
     ("residual_wobble_deg", "deg", "wobble amplitude after beta returns to 0"),
     ("heading_drift_deg_s", "deg/s", "heading drift after beta returns to 0"),
+    ("normal_force_min_N", "N", "the FMU's smallest normal force: below 0 the floor would have to pull, the real "
+                                "robot lifts off (at the samples and, in a lift-off, the embedded solver's points)"),
 )
 STILL_RATE = 1e-9            # rad/s: below this the robot does not precess (radius inf)
 WALL_COLUMNS = ("wall_s", "worker")
@@ -92,7 +95,8 @@ def measure(run, scenario: Scenario) -> dict:
             "wobble_amplitude_deg": math.degrees(claims.amplitude(run, a, b)),
             "wobble_frequency_hz": _frequency(run, a, b),
             "residual_wobble_deg": math.degrees(claims.amplitude(run, *ph.after)),
-            "heading_drift_deg_s": math.degrees(_rate(run, *ph.after))}
+            "heading_drift_deg_s": math.degrees(_rate(run, *ph.after)),
+            "normal_force_min_N": verdict.fmu_normal_force_min(run)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,8 +135,9 @@ def run_point(shipped: dict, p: Point) -> dict:
         params = {k: v for k, v in values.items() if k not in initial}
         if initial:
             scenario = dataclasses.replace(scenario, initial={**scenario.initial, **initial})
+        # with its warnings: the lift-offs at the solver's points (the smallest normal force)
         run = fmu_engine.simulate_cs(cluster.fmu(shipped, p.model), scenario, params, step=SAMPLE_DT,
-                                     rtol=params.get("rtol", FMU_RTOL))
+                                     rtol=params.get("rtol", FMU_RTOL), warnings=[])
         row.update(measure(run, scenario))
     except Exception as e:
         row["error"] = cluster.failure(e)

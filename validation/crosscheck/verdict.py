@@ -158,6 +158,13 @@ def fmu_lift_off(fmu) -> list[dict]:
     return out
 
 
+def fmu_normal_force_min(fmu) -> float:
+    """The FMU's smallest normal force [N]: at the samples and, where its run kept its
+    warnings, at the points it watched in each lift-off (the pull of a millisecond the
+    samples miss)."""
+    return float(min([np.min(fmu["normal_force"])] + [d["normal_force_min"] for d in fmu_lift_off(fmu)]))
+
+
 def mujoco_lift_off(mj, timestep: float) -> list[dict]:
     """Where MuJoCo's contact has no force in a step: each sample interval holding such
     steps (merged when successive), with the time without contact force (steps x step).
@@ -179,10 +186,9 @@ def domain(fmu, mj, timestep: float) -> dict:
     lift_off_detail: each engine's intervals."""
     spans = mujoco_lift_off(mj, timestep)
     if "normal_force" in fmu:
-        fmu_spans = fmu_lift_off(fmu)
         source = "fmu"
-        normal_min = float(min([np.min(fmu["normal_force"])] + [d["normal_force_min"] for d in fmu_spans]))
-        spans = fmu_spans + spans
+        normal_min = fmu_normal_force_min(fmu)
+        spans = fmu_lift_off(fmu) + spans
     else:
         source = "mujoco"
         normal_min = float(np.min(mj["normal_force_min"]))
