@@ -129,7 +129,9 @@ def test_runs_are_reproducible_and_reach_every_interface(model_fmus):
     """The same seed gives the same calls (what makes a finding replayable),
     on CS and ME instances of both FMI versions, for every model."""
     # 5000 calls: with 3000, 4 of the 20 runs of seeds 1-10 on the two models left one
-    # version's SetContinuousStates without an OK (no ME instance reached Continuous-Time Mode)
+    # version's SetContinuousStates without an OK (no ME instance reached Continuous-Time Mode);
+    # with the motor limits' four parameters (and ordinary values of a parameter that is off at
+    # 0 either off or in range), 2 of those 20 at 5000 calls (paper seed 3, free yoke seed 10)
     a, b = (runner.run(5000, 7, fmus=model_fmus, keep_going=True) for _ in range(2))
     for key in ("calls", "statuses", "functions", "instances"):
         assert a[key] == b[key], key

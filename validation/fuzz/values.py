@@ -104,6 +104,9 @@ class Values:
         if v.slot == "state":
             scale = {"rad": 1.5, "m": 10.0, "rad/s": 5.0, "J": 10.0}.get(v.unit, 1.0)
             return rng.uniform(-scale, scale)
+        if v.slot == "parameter" and v.min is not None and v.min >= 0.0:
+            # off at its start 0 (mu, k_alpha, the motor limits): off, or on within its range
+            return 0.0 if rng.random() < 0.5 else rng.uniform(0.0, 2.0)
         return rng.uniform(-2.0, 2.0)
 
     def float_vr(self, slots=None) -> int:
