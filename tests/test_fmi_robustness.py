@@ -589,6 +589,20 @@ def test_bad_do_step_arguments_are_rejected_without_trace(make, version, point, 
                                   "DoStep", argument)
 
 
+@versions
+def test_a_step_whose_end_time_overflows_is_rejected_without_trace(make, version):
+    """From t = 1e308 a step of 1e308 ends at inf (found by the fuzzer: the step returned OK with
+    lastSuccessfulTime = inf): an Error that names the step size, the FMU state unchanged."""
+    robot = make(version)
+    assert_ok(robot, robot.enter_init(start_time=1e308), "EnterInitializationMode")
+    assert_ok(robot, robot.exit_init(), "ExitInitializationMode")
+    before = robot.serialize()
+    robot.take_log()
+    assert_reported(robot.do_step(1e308, 1e308), robot.take_log(), ERROR, "DoStep",
+                    names_value("communicationStepSize", 1e308), "overflows")
+    assert robot.serialize() == before
+
+
 def _continuous_time(make, version):
     me = running(make(version, "ME"))
     assert_ok(me, me.set(**RUN_INPUTS), "Set")

@@ -443,6 +443,12 @@ static SR_Status step(SR_Instance *inst, double current_time, double h)
         return sr_error(&inst->log, "currentCommunicationPoint = %.17g is invalid: expected the FMU's current "
                         "time %.17g; the FMU state was not changed", current_time, d->time);
     }
+    if (!isfinite(current_time + h)) {
+        /* each finite, the step's end is not: no time to report as lastSuccessfulTime */
+        return sr_error(&inst->log, "communicationStepSize = %g is invalid at currentCommunicationPoint = %.17g: "
+                        "expected a step whose end t + h is finite, not one that overflows; the FMU state was "
+                        "not changed", h, current_time);
+    }
     SR_Data next;
     memcpy(&next, d, sizeof(next));
     next.time = current_time;

@@ -17,7 +17,6 @@ returns at once for any other model, and while the model's `enabled` is 0):
   the YXZ third angle of the yoke (unwrapped against the last one, so that the spring
   sees the FMU's continuous alpha), alpha_dot = n . omega_yoke and n the yoke-pitch
   axis (kinematics.yoke_pitch_axis: (R02, 0, R22) / (R02^2 + R22^2)).
-
 * the motors' limits (the FMU's T_s_max, T_p_max, psi_dot_max, beta_dot_ref_max; off
   while all are 0).  With limits, runner_model zeroes the gains of the servo actuators
   (``psi_dot_servo``, ``beta_servo``, whose ctrl still carries the references) and the
