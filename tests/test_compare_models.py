@@ -161,8 +161,8 @@ def test_with_a_motor_set_the_lift_off_at_20_s_goes(compared_with_limits):
     result = json.loads((compared_with_limits / "comparison.json").read_text())
     motors, limits = result["motor_limits"], motor_sets.PLAUSIBLE
     paper = motors[variables.PAPER.key]
-    assert paper["lift_offs"]["ideal"] and 19.99 < paper["lift_offs"]["ideal"][0]["t_s"] < 20.01
-    assert paper["lift_offs"]["ideal"][0]["normal_force_N"] < 0
+    assert paper["lift_offs"]["ideal"] and 19.99 < paper["lift_offs"]["ideal"][0]["start"] < 20.01
+    assert paper["lift_offs"]["ideal"][0]["normal_force_min"] < 0
     for key, row in motors.items():
         assert row["lift_offs"]["limited"] == [], key
         assert row["peak_T_s_N_m"]["limited"] <= limits["T_s_max"] * (1 + 1e-12) < row["peak_T_s_N_m"]["ideal"]

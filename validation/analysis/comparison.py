@@ -9,7 +9,6 @@ wobble, yoke pitch)."""
 from __future__ import annotations
 
 import json
-import re
 import time
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 
 from . import claims
 from ..codegen import variables
-from ..crosscheck import figures, metrics, rerun_log
+from ..crosscheck import figures, metrics, rerun_log, verdict
 from ..report.figures import eight_panels
 from ..crosscheck.run import FMU_RTOL, SAMPLE_DT
 from ..engines import fmu as fmu_engine
@@ -94,18 +93,6 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None,
     return result
 
 
-#: the FMU's lift-off warning (sr_robot.c's watch_contact): its time and value
-LIFT_OFF_WARNING = re.compile(r"at t = (\S+) s normal_force = (\S+) N < 0")
-
-
-def lift_offs(warnings: list[str]) -> list[dict]:
-    """The excursions below zero normal force the FMU warned of: the first point of each,
-    {"t_s", "normal_force_N"} (the embedded solver's own points, which the communication
-    points miss: the 20 s pull lasts well under a millisecond)."""
-    return [{"t_s": float(m.group(1)), "normal_force_N": float(m.group(2))}
-            for m in map(LIFT_OFF_WARNING.search, warnings) if m]
-
-
 def _motors(runs: dict, ideal: dict, limits: dict, warned: dict) -> dict:
     """What the motor set changes, per robot: the peak torques and the smallest normal force
     with the limits and without (ideal), the lift-offs the FMU warned of, and how long each
@@ -124,7 +111,7 @@ def _motors(runs: dict, ideal: dict, limits: dict, warned: dict) -> dict:
                                    "limited": float(np.min(run["normal_force"]))},
             "min_normal_force_at_s": {"ideal": float(ideal[key].time[np.argmin(ideal[key]["normal_force"])]),
                                       "limited": float(run.time[np.argmin(run["normal_force"])])},
-            "lift_offs": {case: lift_offs(texts) for case, texts in warned[key].items()},
+            "lift_offs": {case: verdict.fmu_warned_lift_off(texts, run.time[-1]) for case, texts in warned[key].items()},
         }
     return rows
 
@@ -151,8 +138,9 @@ def _motors_section(labels: dict, motors: dict) -> list[str]:
             motors[k]["min_normal_force_N"]["limited"], motors[k]["min_normal_force_at_s"]["limited"]) for k in keys) + " |")
 
     def warned(found):
-        return ("none" if not found else ", ".join(f"{w['normal_force_N']:.3g} N at {w['t_s']:.6f} s" for w in found))
-    lines.append("| lift-offs the FMU warned of (first point of each) | " + " | ".join(
+        return ("none" if not found else ", ".join(f"{w['start']:.6f}-{w['end']:.6f} s, down to "
+                                                   f"{w['normal_force_min']:.3g} N" for w in found))
+    lines.append("| lift-offs the FMU warned of (at its solver's points) | " + " | ".join(
         f"{warned(motors[k]['lift_offs']['ideal'])} ideal; {warned(motors[k]['lift_offs']['limited'])} limited"
         for k in keys) + " |")
     for k in keys:
