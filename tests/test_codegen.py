@@ -15,7 +15,7 @@ P, F = d.PAPER, d.FREE_YOKE
 # The SymPy derivation: each model's Robot caches its steps, so each model is derived once
 # per process and the tests that use it share it. Under pytest-xdist (.ci/run) the tests of
 # one model's derivation stay on one worker (their xdist group) and the two models' run on
-# two: the paper's takes about 30 s, the free-yoke model's minutes.
+# two: the paper's takes about 10 s, the free-yoke model's about a minute.
 SYMPY_PAPER = pytest.mark.xdist_group("sympy-paper")
 SYMPY_FREE_YOKE = pytest.mark.xdist_group("sympy-free_yoke")
 
@@ -84,6 +84,21 @@ def test_angular_velocities_match_paper_eqs_1_to_3():
     for derived, paper in ((w_Y, paper_Y), (w_P, paper_P), (w_H, paper_H)):
         for a, b in zip(derived, paper):
             assert _same(a, b), (a, b)
+
+
+@pytest.mark.parametrize("robot", [P, F], ids=["paper", "free_yoke"])
+def test_angular_velocities_are_R_transpose_R_dot(robot):
+    """The composed body rates (Robot.body_angular_velocity) against skew(omega) = R^T R_dot
+    of each body's matrix, evaluated at random angles and rates, to 1e-13."""
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        at = dict(zip(robot.Q + robot.Q_DOT, rng.uniform(-3, 3, len(robot.Q) * 2)))
+        for chain, w in zip(("yoke", "pendulum", "hull"), robot.angular_velocities):
+            R = robot.rotation_of(chain)
+            W = np.array((R.T * R.applyfunc(robot.time_derivative)).subs(at).evalf(), float)
+            omega = np.array(w.subs(at).evalf(), float).ravel()
+            assert np.allclose(W, -W.T, atol=1e-13), chain
+            assert np.allclose([W[2, 1], W[0, 2], W[1, 0]], omega, rtol=0, atol=1e-13), chain
 
 
 @SYMPY_PAPER

@@ -76,8 +76,32 @@ def R_Z(a):
     return sp.Matrix([[sp.cos(a), -sp.sin(a), 0], [sp.sin(a), sp.cos(a), 0], [0, 0, 1]])
 
 
-def _trig_simplify(expr):
-    return sp.trigsimp(sp.expand(expr))
+ROTATION = {"x": R_X, "y": R_Y, "z": R_Z}
+AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+def rotation(chain):
+    """R = R_1(a_1) R_2(a_2) ... for chain = ((axis, a_1), (axis, a_2), ...)."""
+    R = sp.eye(3)
+    for axis, a in chain:
+        R = R * ROTATION[axis](a)
+    return R
+
+
+def _is_cos_power(e):
+    return e.is_Pow and isinstance(e.base, sp.cos) and e.exp.is_Integer and e.exp >= 2
+
+
+def _trig_normal_form(expr):
+    """expr expanded with every cos(a)^k rewritten cos(a)^(k mod 2) (1 - sin(a)^2)^(k div 2)
+    and expanded again: its normal form modulo sin(a)^2 + cos(a)^2 = 1 (a polynomial in the
+    sines, each cosine of degree at most 1), which cancels what the kinetic energy's
+    squares of rotations leave behind. A second for the free-yoke model's f, where
+    trigsimp searched for six minutes for a result that depends on the form of its input
+    and on SymPy's version (after CSE, the same size for that model)."""
+    e = sp.expand(expr).replace(
+        _is_cos_power, lambda p: p.base ** (p.exp % 2) * (1 - sp.sin(p.base.args[0]) ** 2) ** (p.exp // 2))
+    return sp.expand(e)
 
 
 class Robot:
@@ -115,11 +139,11 @@ class Robot:
         self.alpha_dot = u.get("alpha")
 
         # ------------------------------------- the paper's definitions ---
-        self.G_R_Y = R_Y(self.phi) * R_X(self.theta)
-        if yoke_pitch:
-            self.G_R_Y = self.G_R_Y * R_Z(self.alpha)
-        self.G_R_P = self.G_R_Y * R_X(self.beta)
-        self.G_R_H = self.G_R_Y * R_Z(self.psi)
+        # each body's orientation as its chain of rotations about body axes, from which both
+        # its matrix and its angular velocity follow
+        yoke = (("y", self.phi), ("x", self.theta)) + ((("z", self.alpha),) if yoke_pitch else ())
+        self.CHAINS = {"yoke": yoke, "pendulum": yoke + (("x", self.beta),), "hull": yoke + (("z", self.psi),)}
+        self.G_R_Y, self.G_R_P, self.G_R_H = (self.rotation_of(b) for b in ("yoke", "pendulum", "hull"))
         m_H, m_Y, m_P, R_s, R_p = self.m_H, self.m_Y, self.m_P, self.R_s, self.R_p
         self.I_H = sp.Rational(2, 3) * m_H * R_s**2 * sp.eye(3)
         self.I_Y = sp.Rational(1, 4) * sp.diag(m_Y * R_s**2, 2 * m_Y * R_s**2, m_Y * R_s**2)
@@ -132,16 +156,33 @@ class Robot:
         """d/dt of an expression in q, along q_dot (chain rule)."""
         return sum((sp.diff(expr, c) * r for c, r in zip(self.Q, self.Q_DOT)), sp.S.Zero)
 
-    def body_angular_velocity(self, R):
-        """omega expressed in the body frame: skew(omega) = R^T R_dot."""
-        W = (R.T * R.applyfunc(self.time_derivative)).applyfunc(sp.simplify)
-        return sp.Matrix([W[2, 1], W[0, 2], W[1, 0]])
+    def rotation_of(self, body: str):
+        """G_R_<body> of body yoke, pendulum or hull."""
+        return rotation(self.CHAINS[body])
+
+    def body_angular_velocity(self, chain):
+        """omega in the body frame, skew(omega) = R^T R_dot, of R = rotation(chain):
+        omega = sum_i (R_{i+1} ... R_k)^T e_i a_i_dot. Successive rotations about one axis
+        are one rotation by the sum of their angles (the pendulum's R_X(theta) R_X(beta)
+        gives the paper's cos(theta + beta)). This is what simplify makes of R^T R_dot,
+        term for term, without its minutes of search on the free-yoke model's chains
+        (tests/test_codegen.py checks it against R^T R_dot numerically)."""
+        merged = []
+        for axis, a in chain:
+            if merged and merged[-1][0] == axis:
+                merged[-1] = (axis, merged[-1][1] + a)
+            else:
+                merged.append((axis, a))
+        w = sp.zeros(3, 1)
+        for axis, a in merged:
+            w = ROTATION[axis](a).T * w
+            w[AXIS[axis]] += self.time_derivative(a)
+        return w.applyfunc(sp.expand)
 
     @functools.cached_property
     def angular_velocities(self):
         """Body-frame angular velocities of yoke, pendulum and hull (paper eqs. 1-3)."""
-        return (self.body_angular_velocity(self.G_R_Y), self.body_angular_velocity(self.G_R_P),
-                self.body_angular_velocity(self.G_R_H))
+        return tuple(self.body_angular_velocity(self.CHAINS[b]) for b in ("yoke", "pendulum", "hull"))
 
     @functools.cached_property
     def rolling_velocity(self):
@@ -207,9 +248,9 @@ class Robot:
         c = sp.Matrix([self.time_derivative(p_i) - sp.diff(K, q_i) for p_i, q_i in zip(p, self.Q)])
         dV = sp.Matrix([sp.diff(V, q_i) for q_i in self.Q])
         S_dot_u = S.applyfunc(self.time_derivative) * sp.Matrix(self.U)
-        M = (S.T * M_q * S).applyfunc(_trig_simplify)
+        M = (S.T * M_q * S).applyfunc(_trig_normal_form)
         rest = (M_q * S_dot_u + c + dV).subs(qd_sub)
-        f = (-(S.T * rest)).applyfunc(_trig_simplify) + self.yoke_force()
+        f = (-(S.T * rest)).applyfunc(_trig_normal_form) + self.yoke_force()
         return M, f
 
     @functools.cached_property
@@ -236,7 +277,7 @@ class Robot:
         K, V = self.energies
         S = self.velocity_map
         qd_sub = dict(zip(self.Q_DOT, list(S * sp.Matrix(self.U))))
-        return _trig_simplify(K.subs(qd_sub)), V
+        return _trig_normal_form(K.subs(qd_sub)), V
 
     # -------------------------------------------------------- inner loops ---
     def gravity_feedforward(self, V=None):
