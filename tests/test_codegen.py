@@ -91,14 +91,16 @@ def test_angular_velocities_are_R_transpose_R_dot(robot):
     """The composed body rates (Robot.body_angular_velocity) against skew(omega) = R^T R_dot
     of each body's matrix, evaluated at random angles and rates, to 1e-13."""
     rng = np.random.default_rng(3)
-    for _ in range(5):
-        at = dict(zip(robot.Q + robot.Q_DOT, rng.uniform(-3, 3, len(robot.Q) * 2)))
-        for chain, w in zip(("yoke", "pendulum", "hull"), robot.angular_velocities):
-            R = robot.rotation_of(chain)
-            W = np.array((R.T * R.applyfunc(robot.time_derivative)).subs(at).evalf(), float)
-            omega = np.array(w.subs(at).evalf(), float).ravel()
-            assert np.allclose(W, -W.T, atol=1e-13), chain
-            assert np.allclose([W[2, 1], W[0, 2], W[1, 0]], omega, rtol=0, atol=1e-13), chain
+    x = robot.Q + robot.Q_DOT
+    for body, w in zip(("yoke", "pendulum", "hull"), robot.angular_velocities):
+        R = robot.rotation_of(body)
+        W_of = sp.lambdify(x, R.T * R.applyfunc(robot.time_derivative), "numpy")
+        omega_of = sp.lambdify(x, w, "numpy")
+        for _ in range(5):
+            at = rng.uniform(-3, 3, len(x))
+            W, omega = np.array(W_of(*at), float), np.array(omega_of(*at), float).ravel()
+            assert np.allclose(W, -W.T, rtol=0, atol=1e-13), body
+            assert np.allclose([W[2, 1], W[0, 2], W[1, 0]], omega, rtol=0, atol=1e-13), body
 
 
 @SYMPY_PAPER
