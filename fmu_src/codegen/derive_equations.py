@@ -98,7 +98,7 @@ def _trig_normal_form(expr):
     sines, each cosine of degree at most 1), which cancels what the kinetic energy's
     squares of rotations leave behind. A second for the free-yoke model's f, where
     trigsimp searched for six minutes for a result that depends on the form of its input
-    and on SymPy's version (after CSE, the same size for that model)."""
+    and on SymPy's version (after CSE, 11-14 % more operations for that model: docs/model.md)."""
     e = sp.expand(expr).replace(
         _is_cos_power, lambda p: p.base ** (p.exp % 2) * (1 - sp.sin(p.base.args[0]) ** 2) ** (p.exp // 2))
     return sp.expand(e)
