@@ -92,7 +92,7 @@ def test_angular_velocities_are_R_transpose_R_dot(robot):
     of each body's matrix, evaluated at random angles and rates, to 1e-13."""
     rng = np.random.default_rng(3)
     x = robot.Q + robot.Q_DOT
-    for body, w in zip(("yoke", "pendulum", "hull"), robot.angular_velocities):
+    for body, w in zip(robot.CHAINS, robot.angular_velocities):
         R = robot.rotation_of(body)
         W_of = sp.lambdify(x, R.T * R.applyfunc(robot.time_derivative), "numpy")
         omega_of = sp.lambdify(x, w, "numpy")

@@ -143,7 +143,7 @@ class Robot:
         # its matrix and its angular velocity follow
         yoke = (("y", self.phi), ("x", self.theta)) + ((("z", self.alpha),) if yoke_pitch else ())
         self.CHAINS = {"yoke": yoke, "pendulum": yoke + (("x", self.beta),), "hull": yoke + (("z", self.psi),)}
-        self.G_R_Y, self.G_R_P, self.G_R_H = (self.rotation_of(b) for b in ("yoke", "pendulum", "hull"))
+        self.G_R_Y, self.G_R_P, self.G_R_H = map(self.rotation_of, self.CHAINS)
         m_H, m_Y, m_P, R_s, R_p = self.m_H, self.m_Y, self.m_P, self.R_s, self.R_p
         self.I_H = sp.Rational(2, 3) * m_H * R_s**2 * sp.eye(3)
         self.I_Y = sp.Rational(1, 4) * sp.diag(m_Y * R_s**2, 2 * m_Y * R_s**2, m_Y * R_s**2)
@@ -160,15 +160,16 @@ class Robot:
         """G_R_<body> of body yoke, pendulum or hull."""
         return rotation(self.CHAINS[body])
 
-    def body_angular_velocity(self, chain):
-        """omega in the body frame, skew(omega) = R^T R_dot, of R = rotation(chain):
+    def body_angular_velocity(self, body: str):
+        """omega of body yoke, pendulum or hull in its own frame, skew(omega) = R^T R_dot with
+        R = rotation_of(body) = R_1(a_1) ... R_k(a_k):
         omega = sum_i (R_{i+1} ... R_k)^T e_i a_i_dot. Successive rotations about one axis
         are one rotation by the sum of their angles (the pendulum's R_X(theta) R_X(beta)
         gives the paper's cos(theta + beta)). This is what simplify makes of R^T R_dot,
         term for term, without its minutes of search on the free-yoke model's chains
         (tests/test_codegen.py checks it against R^T R_dot numerically)."""
         merged = []
-        for axis, a in chain:
+        for axis, a in self.CHAINS[body]:
             if merged and merged[-1][0] == axis:
                 merged[-1] = (axis, merged[-1][1] + a)
             else:
@@ -182,7 +183,7 @@ class Robot:
     @functools.cached_property
     def angular_velocities(self):
         """Body-frame angular velocities of yoke, pendulum and hull (paper eqs. 1-3)."""
-        return tuple(self.body_angular_velocity(self.CHAINS[b]) for b in ("yoke", "pendulum", "hull"))
+        return tuple(map(self.body_angular_velocity, self.CHAINS))
 
     @functools.cached_property
     def rolling_velocity(self):
