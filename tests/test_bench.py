@@ -22,6 +22,7 @@ ENGINES = {key: ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
+    """The quick benchmark with its own build (what `bench --quick` does without --fmu-dir)."""
     path = tmp_path_factory.mktemp("bench") / "bench.json"
     assert cli.main(["bench", "--quick", "--json", str(path)]) == 0
     return json.loads(path.read_text())
@@ -108,10 +109,10 @@ def test_targets_and_table(quick):
     assert f"free_yoke: fmu_native realtime factor >= 1000: measured {free['measured']:.3g} ({free['note']})" in text
 
 
-def test_one_model_only(tmp_path):
+def test_one_model_only(fmu_dir, tmp_path):
     path = tmp_path / "bench.json"
     assert cli.main(["bench", "--quick", "--model", "free-yoke", "--repeats", "1", "--campaign-robots", "1",
-                     "--json", str(path)]) == 0
+                     "--fmu-dir", str(fmu_dir), "--json", str(path)]) == 0
     r = json.loads(path.read_text())
     assert list(r["models"]) == ["free_yoke"]
     assert [t["target"] for t in r["targets"]] == [
@@ -135,10 +136,26 @@ def test_the_campaign_is_benchmarked(quick):
     assert "parallel efficiency = " in text and "runs/s" in text
 
 
-def test_campaign_only(tmp_path, capsys):
+def test_campaign_only(fmu_dir, tmp_path, capsys):
     path = tmp_path / "bench.json"
-    assert cli.main(["bench", "--quick", "--campaign-only", "--campaign-robots", "1", "--json", str(path)]) == 0
+    assert cli.main(["bench", "--quick", "--campaign-only", "--campaign-robots", "1", "--fmu-dir", str(fmu_dir),
+                     "--json", str(path)]) == 0
     r = json.loads(path.read_text())
     assert r["models"] == {} and r["campaign"]["runs"] == len(variables.MODELS)
     assert [t["target"].split(" ")[1] for t in r["targets"]] == ["parallel", "overhead"]
     assert "parallel efficiency = " in capsys.readouterr().out
+
+
+def test_a_folder_that_is_not_a_release_build_is_refused(fmu_dir, sanitizer_build, tmp_path, capsys, monkeypatch):
+    """--fmu-dir: a folder without the drivers, or the sanitizer build, exits 2 naming the folder;
+    nothing is built or run."""
+    from spherical_robot.fmu import build
+    monkeypatch.setattr(build, "build", lambda *a, **k: pytest.fail("built FMUs for a bad --fmu-dir"))
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    for folder, why in ((empty, "is not a folder `build` wrote: no "),
+                        (sanitizer_build["dir"], "SR_SANITIZE=ON; the benchmark needs a Release build")):
+        assert cli.main(["bench", "--quick", "--fmu-dir", str(folder)]) == 2
+        err = capsys.readouterr().err
+        assert f"--fmu-dir {folder}" in err and why in err, err
+    assert bench.built(fmu_dir)[0] == fmu_dir / "cmake-build"

@@ -150,11 +150,15 @@ def group_alive(pgid: int) -> bool:
 
 class Server:
     """`rerun FILE --serve-web` bound to 127.0.0.1 on free ports; stop() ends it and its
-    process group (the `rerun` on PATH is a Python script that starts the viewer binary)."""
+    process group (the `rerun` on PATH is a Python script that starts the viewer binary).
+    It runs at nice 19: with a file to serve, rerun 0.47's relay keeps one thread busy for
+    as long as it runs (a full core, measured with no viewer connected, and without a file
+    it idles), which took that core from Chromium and from the other tests; at the lowest
+    priority it gets only CPU time nothing else wants."""
 
     def __init__(self, recording: Path):
         self.process = subprocess.Popen(
-            [rerun_log.rerun_executable(), str(recording), "--serve-web", "--bind", LOOPBACK,
+            ["nice", "-n", "19", rerun_log.rerun_executable(), str(recording), "--serve-web", "--bind", LOOPBACK,
              "--web-viewer-port", "0", "--port", "0"],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
             start_new_session=True)

@@ -73,7 +73,9 @@ def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(d
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"
-    _run([py, "-m", "pip", "install", "-q", wheel], cwd=tmp_path)
+    # no bytecode compiled ahead (pip's default compiles every dependency, about half of the
+    # install's time here): what runs compiles on import, and the files installed are the same
+    _run([py, "-m", "pip", "install", "-q", "--no-compile", wheel], cwd=tmp_path)
     work = tmp_path / "user"
     work.mkdir()
     cli = env_dir / "bin" / "spherical-robot"

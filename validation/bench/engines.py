@@ -404,14 +404,42 @@ def format_campaign(r: dict) -> str:
                      + [""] + _target_lines(r))
 
 
-def bench(config: Config = Config(), *, out_dir: Path | None = None, progress=print) -> dict:
-    """Build the FMUs and drivers (Release), run every engine for each model of
-    config.models, return the figures."""
+def built(fmu_dir: Path) -> tuple[Path, dict]:
+    """(its CMake folder, {model key: {version: FMU}}) of a folder that `build.build` (the
+    `build` command) wrote: what the benchmark runs instead of a build of its own. Raises
+    FileNotFoundError naming what is missing."""
+    fmu_dir = Path(fmu_dir)
+    cmake_dir = fmu_dir / "cmake-build"
+    fmus = {m.key: {v: fmu_dir / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)} for m in variables.FMUS.values()}
+    needed = [p for f in fmus.values() for p in f.values()] + [
+        cmake_dir / f"{driver}_{m.identifier}" for m in variables.MODELS.values()
+        for driver in ("sr_drive", "sr_rhs_cost")] + [cmake_dir / "CMakeCache.txt"]
+    missing = [str(p) for p in needed if not p.is_file()]
+    if missing:
+        raise FileNotFoundError(f"{fmu_dir} is not a folder `build` wrote: no {', '.join(missing)}")
+    # the figures are of the binaries users get: a Release build without the sanitizers
+    cache = dict(line.split("=", 1) for line in (cmake_dir / "CMakeCache.txt").read_text().splitlines()
+                 if "=" in line and not line.startswith(("#", "//")))
+    kind = (cache.get("CMAKE_BUILD_TYPE:STRING"), cache.get("SR_SANITIZE:BOOL"))
+    if kind != ("Release", "OFF"):
+        raise ValueError(f"{fmu_dir}: a build of type {kind[0]} with SR_SANITIZE={kind[1]}; the benchmark "
+                         "needs a Release build without the sanitizers (`spherical-robot build`)")
+    return cmake_dir, fmus
+
+
+def bench(config: Config = Config(), *, out_dir: Path | None = None, fmu_dir: Path | None = None,
+          progress=print) -> dict:
+    """Build the FMUs and drivers (Release), or take those `build` wrote into fmu_dir, run
+    every engine for each model of config.models, return the figures."""
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="sr-bench-build-"))
-    fmus = build.build(work / "fmus")
+    if fmu_dir is not None:
+        cmake_dir, fmus = built(fmu_dir)
+    else:
+        fmus = build.build(work / "fmus")
+        cmake_dir = work / "fmus" / "cmake-build"
     tmp = Path(tempfile.mkdtemp(prefix="sr-bench-"))
     try:
-        models = {key: Bench(work / "fmus" / "cmake-build", fmus[key][3], config, progress, model=key,
+        models = {key: Bench(cmake_dir, fmus[key][3], config, progress, model=key,
                              tmp=tmp).run()
                   for key in config.models if config.engines}
         campaign = campaign_bench.measure({key: fmus[key][3] for key in config.models}, config.models,

@@ -29,7 +29,13 @@ def cmd_bench(args) -> int:
         config = dataclasses.replace(config, campaign_robots=args.campaign_robots)
     if args.campaign_only:
         config = dataclasses.replace(config, engines=False)
-    result = bench.bench(config, progress=lambda text: print(text, file=sys.stderr))
+    if args.fmu_dir:
+        try:
+            bench.built(args.fmu_dir)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"spherical-robot bench: --fmu-dir {e}", file=sys.stderr)
+            raise SystemExit(2) from None      # 2: the command's input is unusable (as fmus_for)
+    result = bench.bench(config, fmu_dir=args.fmu_dir, progress=lambda text: print(text, file=sys.stderr))
     print(bench.format_table(result))
     if args.json:
         bench.write_json(result, Path(args.json))
@@ -49,6 +55,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--campaign-robots", type=int,
                    help="robots of the campaign part, each in every model (default: bench.Config's, "
                         "fewer with --quick)")
+    p.add_argument("--fmu-dir", metavar="DIR",
+                   help="benchmark the FMUs and C drivers `spherical-robot build --out DIR` wrote there "
+                        "(default: a Release build of its own, about 20 s)")
     p.add_argument("--campaign-only", action="store_true",
                    help="only the campaign part: serial loop against a local Dask cluster")
     p.set_defaults(func=cmd_bench)
