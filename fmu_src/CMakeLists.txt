@@ -51,14 +51,29 @@ function(sr_sanitize target)
   endif()
 endfunction()
 
-# FMI binaries: fmi<version>/<model>.so
-function(sr_fmu_binary model version)
-  set(target ${model}_fmi${version})
-  add_library(${target} SHARED ${SR_CORE_SOURCES} ${SR_SOURCES_${model}} ${SR_LAYER_SOURCES_${version}})
+# The core and a model's own sources, compiled once for both FMI versions' binaries: they do
+# not depend on the version (only the layers do), and the generated equations are most of a
+# build's compile time.
+function(sr_model_objects model)
+  set(target ${model}_objects)
+  add_library(${target} OBJECT ${SR_CORE_SOURCES} ${SR_SOURCES_${model}})
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  sr_fmu_compile_options(${target} ${model})
+endfunction()
+
+function(sr_fmu_compile_options target model)
   target_include_directories(${target} PRIVATE model generated/${model})
   # the standard headers are not ours to fix: no warnings from them
   target_include_directories(${target} SYSTEM PRIVATE "${FMI_HEADERS_DIR}")
   target_compile_options(${target} PRIVATE ${SR_WARNINGS} -fvisibility=hidden ${SR_GLIBC_PIN})
+  sr_sanitize(${target})
+endfunction()
+
+# FMI binaries: fmi<version>/<model>.so
+function(sr_fmu_binary model version)
+  set(target ${model}_fmi${version})
+  add_library(${target} SHARED $<TARGET_OBJECTS:${model}_objects> ${SR_LAYER_SOURCES_${version}})
+  sr_fmu_compile_options(${target} ${model})
   if(NOT WIN32)
     target_link_libraries(${target} PRIVATE m)
   endif()
@@ -66,7 +81,6 @@ function(sr_fmu_binary model version)
     # libgcc linked in: the DLL imports only what every Windows has (KERNEL32, msvcrt)
     target_link_options(${target} PRIVATE -static-libgcc)
   endif()
-  sr_sanitize(${target})
   # a DLL is a runtime output: each version its own folder for it too
   set_target_properties(${target} PROPERTIES
     OUTPUT_NAME ${model} PREFIX ""
@@ -92,6 +106,7 @@ function(sr_portable_master model)
 endfunction()
 
 foreach(model ${SR_FMUS})
+  sr_model_objects(${model})
   sr_fmu_binary(${model} 2)
   sr_fmu_binary(${model} 3)
 endforeach()
