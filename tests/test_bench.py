@@ -146,15 +146,25 @@ def test_campaign_only(fmu_dir, tmp_path, capsys):
     assert "parallel efficiency = " in capsys.readouterr().out
 
 
-def test_a_folder_that_is_not_a_release_build_is_refused(fmu_dir, sanitizer_build, tmp_path, capsys, monkeypatch):
-    """--fmu-dir: a folder without the drivers, or the sanitizer build, exits 2 naming the folder;
-    nothing is built or run."""
+def test_a_folder_that_is_not_a_release_build_is_refused(fmu_dir, tmp_path, capsys, monkeypatch):
+    """--fmu-dir: a folder without the drivers, or a build with the sanitizers (its CMake
+    cache says so), exits 2 naming the folder; nothing is built or run."""
     from spherical_robot.fmu import build
     monkeypatch.setattr(build, "build", lambda *a, **k: pytest.fail("built FMUs for a bad --fmu-dir"))
     empty = tmp_path / "empty"
     empty.mkdir()
+    # every file a build writes, its CMake cache saying what the sanitizer build's says
+    sanitized = tmp_path / "sanitized"
+    for path in fmu_dir.rglob("*"):
+        if path.is_file() and (path.suffix == ".fmu" or path.parent == fmu_dir / "cmake-build"):
+            (sanitized / path.relative_to(fmu_dir)).parent.mkdir(parents=True, exist_ok=True)
+            (sanitized / path.relative_to(fmu_dir)).write_bytes(b"")
+    cache = (fmu_dir / "cmake-build" / "CMakeCache.txt").read_text()
+    assert "SR_SANITIZE:BOOL=OFF" in cache
+    (sanitized / "cmake-build" / "CMakeCache.txt").write_text(cache.replace("SR_SANITIZE:BOOL=OFF",
+                                                                            "SR_SANITIZE:BOOL=ON"))
     for folder, why in ((empty, "is not a folder `build` wrote: no "),
-                        (sanitizer_build["dir"], "SR_SANITIZE=ON; the benchmark needs a Release build")):
+                        (sanitized, "SR_SANITIZE=ON; the benchmark needs a Release build")):
         assert cli.main(["bench", "--quick", "--fmu-dir", str(folder)]) == 2
         err = capsys.readouterr().err
         assert f"--fmu-dir {folder}" in err and why in err, err

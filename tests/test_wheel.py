@@ -2,7 +2,12 @@
 without extras into a fresh virtual environment, and run from a folder outside the
 checkout. This is what `pip install .` gives; it fails if a file that `build`, `simulate`
 or `crosscheck` needs is left out of the package, if a path points into the checkout, or
-if a runtime import needs SymPy (the fresh environment has none)."""
+if a runtime import needs SymPy (the fresh environment has none).
+
+The installer is uv where the test extra brought it (.ci/run): the same files from the
+wheel's same metadata, in about 2 s from its cache where pip takes 40-60 s to unpack every
+dependency again. Without uv, pip."""
+import importlib.util
 import subprocess
 import sys
 import tarfile
@@ -29,6 +34,14 @@ def _run(cmd, cwd, timeout=900):
     return proc.stdout
 
 
+def _uv():
+    """The uv binary of the test extra, or None."""
+    if importlib.util.find_spec("uv") is None:
+        return None
+    import uv
+    return uv.find_uv_bin()
+
+
 def _tracked(folder):
     out = subprocess.run(["git", "ls-files", folder], cwd=REPO, capture_output=True, text=True)
     if out.returncode != 0:
@@ -48,7 +61,8 @@ def _in_wheel(path: Path) -> str:
 def dist(tmp_path_factory):
     out = tmp_path_factory.mktemp("dist")
     # `python -m build` makes the sdist, then the wheel from the unpacked sdist
-    _run([sys.executable, "-m", "build", "--outdir", out, REPO], cwd=REPO)
+    installer = ["--installer", "uv"] if _uv() else []     # of the isolated build environment
+    _run([sys.executable, "-m", "build", *installer, "--outdir", out, REPO], cwd=REPO)
     (wheel,), (sdist,) = out.glob("*.whl"), out.glob("*.tar.gz")
     return wheel, sdist
 
@@ -71,11 +85,15 @@ def test_wheel_and_sdist_carry_every_tracked_source_file(dist):
 def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(dist, tmp_path):
     wheel, _ = dist
     env_dir = tmp_path / "venv"
-    venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"
-    # no bytecode compiled ahead (pip's default compiles every dependency, about half of the
-    # install's time here): what runs compiles on import, and the files installed are the same
-    _run([py, "-m", "pip", "install", "-q", "--no-compile", wheel], cwd=tmp_path)
+    if uv := _uv():
+        _run([uv, "venv", "-q", "--python", sys.executable, env_dir], cwd=tmp_path)
+        _run([uv, "pip", "install", "-q", "--python", py, wheel], cwd=tmp_path)
+    else:
+        venv.create(env_dir, with_pip=True)
+        # no bytecode compiled ahead (pip's default compiles every dependency, about half of
+        # the install's time here): what runs compiles on import, and the files are the same
+        _run([py, "-m", "pip", "install", "-q", "--no-compile", wheel], cwd=tmp_path)
     work = tmp_path / "user"
     work.mkdir()
     cli = env_dir / "bin" / "spherical-robot"
