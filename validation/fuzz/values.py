@@ -22,6 +22,7 @@ class Table:
         self.var_by_vr = {v.vr: v for v in model.variables}
         self.float_vrs = [v.vr for v in model.variables if v.type == "Float64"]
         self.boolean_vrs = [v.vr for v in model.variables if v.type == "Boolean"]
+        self._float_vrs_in = {}         # slots: their Float64 value references (float_vrs_in)
         # value references the model does not have: the ends of its table's gaps, just
         # past the end, far away and the largest unsigned int
         vrs = self.var_by_vr
@@ -37,8 +38,14 @@ class Table:
         v = self.var_by_vr.get(vr)
         return f"{v.name} (vr {vr})" if v else f"vr {vr}"
 
-    def float_vrs_in(self, slots) -> list[int]:
-        return [v for v in self.float_vrs if self.var_by_vr[v].slot in slots]
+    def float_vrs_in(self, slots) -> tuple[int, ...]:
+        """The Float64 value references of these slots, in table order (kept per slots: a
+        tenth of the fuzz calls' time went to building the list anew on every call)."""
+        key = tuple(slots)
+        found = self._float_vrs_in.get(key)
+        if found is None:
+            found = self._float_vrs_in[key] = tuple(v for v in self.float_vrs if self.var_by_vr[v].slot in key)
+        return found
 
     def set_state(self, x: list, vr: int, value: float) -> None:
         """x[i] = value if vr is the i-th state."""
