@@ -163,7 +163,12 @@ def test_a_folder_that_is_not_a_release_build_is_refused(fmu_dir, tmp_path, caps
     assert "SR_SANITIZE:BOOL=OFF" in cache
     (sanitized / "cmake-build" / "CMakeCache.txt").write_text(cache.replace("SR_SANITIZE:BOOL=OFF",
                                                                             "SR_SANITIZE:BOOL=ON"))
-    for folder, why in ((empty, "is not a folder `build` wrote: no "),
+    no_drivers = tmp_path / "no-drivers"          # the FMUs alone
+    for fmu in fmu_dir.glob("fmi*/*.fmu"):
+        (no_drivers / fmu.relative_to(fmu_dir)).parent.mkdir(parents=True, exist_ok=True)
+        (no_drivers / fmu.relative_to(fmu_dir)).write_bytes(b"")
+    for folder, why in ((empty, f": no {empty / 'fmi3' / 'SphericalRobot.fmu'}"),
+                        (no_drivers, f"sr_drive_SphericalRobot, {no_drivers / 'cmake-build'}"),
                         (sanitized, "SR_SANITIZE=ON; the benchmark needs a Release build")):
         assert cli.main(["bench", "--quick", "--fmu-dir", str(folder)]) == 2
         err = capsys.readouterr().err

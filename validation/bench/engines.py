@@ -405,18 +405,17 @@ def format_campaign(r: dict) -> str:
 
 
 def built(fmu_dir: Path) -> tuple[Path, dict]:
-    """(its CMake folder, {model key: {version: FMU}}) of a folder that `build.build` (the
+    """(its CMake folder, {model key: FMI 3.0 FMU}) of a folder that `build.build` (the
     `build` command) wrote: what the benchmark runs instead of a build of its own. Raises
-    FileNotFoundError naming what is missing."""
+    FileNotFoundError naming what is missing, ValueError for a build of another kind."""
     fmu_dir = Path(fmu_dir)
     cmake_dir = fmu_dir / "cmake-build"
-    fmus = {m.key: {v: fmu_dir / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)} for m in variables.FMUS.values()}
-    needed = [p for f in fmus.values() for p in f.values()] + [
-        cmake_dir / f"{driver}_{m.identifier}" for m in variables.MODELS.values()
-        for driver in ("sr_drive", "sr_rhs_cost")] + [cmake_dir / "CMakeCache.txt"]
+    fmus = build.fmus_in(fmu_dir)     # "DIR: no DIR/fmi3/..." where an FMU is missing
+    needed = [cmake_dir / f"{driver}_{m.identifier}" for m in variables.MODELS.values()
+              for driver in ("sr_drive", "sr_rhs_cost")] + [cmake_dir / "CMakeCache.txt"]
     missing = [str(p) for p in needed if not p.is_file()]
     if missing:
-        raise FileNotFoundError(f"{fmu_dir} is not a folder `build` wrote: no {', '.join(missing)}")
+        raise FileNotFoundError(f"{fmu_dir}: no {', '.join(missing)} (the C drivers `build` writes)")
     # the figures are of the binaries users get: a Release build without the sanitizers
     cache = dict(line.split("=", 1) for line in (cmake_dir / "CMakeCache.txt").read_text().splitlines()
                  if "=" in line and not line.startswith(("#", "//")))
@@ -435,17 +434,17 @@ def bench(config: Config = Config(), *, out_dir: Path | None = None, fmu_dir: Pa
     if fmu_dir is not None:
         cmake_dir, fmus = built(fmu_dir)
     else:
-        fmus = build.build(work / "fmus")
+        fmus = {key: paths[3] for key, paths in build.build(work / "fmus").items()}
         cmake_dir = work / "fmus" / "cmake-build"
     tmp = Path(tempfile.mkdtemp(prefix="sr-bench-"))
     try:
-        models = {key: Bench(cmake_dir, fmus[key][3], config, progress, model=key,
+        models = {key: Bench(cmake_dir, fmus[key], config, progress, model=key,
                              tmp=tmp).run()
                   for key in config.models if config.engines}
-        campaign = campaign_bench.measure({key: fmus[key][3] for key in config.models}, config.models,
+        campaign = campaign_bench.measure({key: fmus[key] for key in config.models}, config.models,
                                           robots=config.campaign_robots, scenario=config.campaign_scenario,
                                           workers=config.campaign_workers, progress=progress)
-        identify = identify_bench.measure({key: fmus[key][3] for key in config.models}, config.models,
+        identify = identify_bench.measure({key: fmus[key] for key in config.models}, config.models,
                                           t_end=config.t_end, progress=progress) if config.engines else None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
