@@ -52,8 +52,8 @@ function(sr_sanitize target)
 endfunction()
 
 # The core and a model's own sources, compiled once for both FMI versions' binaries: they do
-# not depend on the version (only the layers do), and the generated equations are most of a
-# build's compile time.
+# not depend on the version (only the layers do); the free-yoke model's generated equations
+# are the largest file to compile (3-4 s of the host build's 30 s of CPU, measured).
 function(sr_model_objects model)
   set(target ${model}_objects)
   add_library(${target} OBJECT ${SR_CORE_SOURCES} ${SR_SOURCES_${model}})
