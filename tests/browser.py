@@ -152,6 +152,16 @@ class Chromium:
             time.sleep(poll)
         return None
 
+    CTRL, SHIFT = 2, 8      # the protocol's modifier bits
+
+    def key(self, key: str, key_code: int, modifiers: int = 0) -> None:
+        """One key pressed and released in the page: `key` as the DOM names it (also its
+        code), key_code its Windows virtual key code (the page's keyCode), modifiers the
+        protocol's bits (CTRL | SHIFT ...)."""
+        for kind in ("rawKeyDown", "keyUp"):
+            self.send("Input.dispatchKeyEvent", type=kind, key=key, code=key, windowsVirtualKeyCode=key_code,
+                      modifiers=modifiers)
+
     def screenshot(self, path) -> Path:
         data = self.send("Page.captureScreenshot", format="png", timeout=120.0)["data"]
         Path(path).write_bytes(base64.b64decode(data))
@@ -173,6 +183,11 @@ class Chromium:
             elif e.get("method") == "Log.entryAdded" and p["entry"].get("level") == "error":
                 found.append(f"log: {p['entry'].get('text')} ({p['entry'].get('url', '')})")
         return found
+
+    def forget(self) -> None:
+        """errors() and console() report only what comes after this call."""
+        with self._cond:
+            self.events.clear()
 
     def console(self) -> list[str]:
         with self._cond:

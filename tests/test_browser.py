@@ -1,11 +1,13 @@
 """The reports in a real browser: headless Chromium (Debian's `chromium`, software
-rendering) opens (a) a cross-check recording served by the Rerun viewer's own web
-server, bound to 127.0.0.1, and (b) the validation report's index.html. Each takes a
+rendering) opens (a) each recording the commands write (cross-check, validation, campaign,
+map) in the Rerun web viewer, hosted by the viewer's own web server and fetching the .rrd
+over HTTP, both bound to 127.0.0.1, and (b) the validation report's index.html. Each takes a
 screenshot and fails on an error the page reports, on a blank page, on a view of the
 blueprint the viewer does not show (read from the viewer's own state), on a broken
 image. Chromium missing skips, naming the package, except where .ci/run installed it
 (SR_REQUIRE_TOOLS=1). SR_SCREENSHOT_DIR=DIR keeps a small copy of each screenshot
 there (the README's: SR_SCREENSHOT_DIR=docs/img)."""
+import http.server
 import os
 import re
 import signal
@@ -13,6 +15,7 @@ import subprocess
 import threading
 import time
 from pathlib import Path
+from urllib.parse import quote
 
 import pytest
 from PIL import Image, ImageChops, ImageStat
@@ -148,21 +151,62 @@ def group_alive(pgid: int) -> bool:
         return False
 
 
-class Server:
-    """`rerun FILE --serve-web` bound to 127.0.0.1 on free ports; stop() ends it and its
-    process group (the `rerun` on PATH is a Python script that starts the viewer binary).
-    It runs at nice 19: with a file to serve, rerun 0.47's relay keeps one thread busy for
-    as long as it runs (a full core, measured with no viewer connected, and without a file
-    it idles), which took that core from Chromium and from the other tests; at the lowest
-    priority it gets only CPU time nothing else wants."""
+class Recordings:
+    """The recordings over HTTP from this process (a thread), bound to 127.0.0.1 on a free
+    port, with the CORS header the viewer's fetch from its own origin needs. The viewer
+    downloads the file once, as it does an .rrd at any HTTP URL; `rerun FILE --serve-web`
+    would stream it instead through rerun 0.47's relay, which keeps one thread busy for as
+    long as it serves a file (a full core, measured with no viewer connected), and under
+    a loaded CI machine that starved Chromium and the stream alike."""
 
-    def __init__(self, recording: Path):
+    def __init__(self):
+        self.paths: dict[str, Path] = {}
+        self.served: list[str] = []
+        owner = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_GET(self):
+                path = owner.paths.get(self.path)
+                if path is None:
+                    self.send_error(404)
+                    return
+                data = path.read_bytes()
+                self.send_response(200)
+                self.send_header("Content-Type", "application/octet-stream")
+                self.send_header("Content-Length", str(len(data)))
+                self.send_header("Access-Control-Allow-Origin", "*")
+                self.end_headers()
+                self.wfile.write(data)
+                owner.served.append(self.path)
+
+            def log_message(self, *args):
+                pass
+
+        self.httpd = http.server.ThreadingHTTPServer((LOOPBACK, 0), Handler)
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+
+    def url(self, name: str, path: Path | None = None) -> str:
+        if path is not None:
+            self.paths[f"/{name}.rrd"] = path
+        return f"http://{LOOPBACK}:{self.httpd.server_address[1]}/{name}.rrd"
+
+    def stop(self):
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+class Viewer:
+    """The Rerun web viewer's own web server, `rerun URL --serve-web` bound to 127.0.0.1 on a
+    free port: given an HTTP URL of an .rrd it hosts the viewer only (no relay, no gRPC server),
+    and idles. stop() ends it and its process group (the `rerun` on PATH is a Python script
+    that starts the viewer binary)."""
+
+    def __init__(self, first_url: str):
         self.process = subprocess.Popen(
-            ["nice", "-n", "19", rerun_log.rerun_executable(), str(recording), "--serve-web", "--bind", LOOPBACK,
-             "--web-viewer-port", "0", "--port", "0"],
+            [rerun_log.rerun_executable(), first_url, "--serve-web", "--bind", LOOPBACK, "--web-viewer-port", "0"],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
             start_new_session=True)
-        self.lines, self.url, self.grpc = [], None, None
+        self.lines, self.url = [], None
         found = threading.Event()
 
         def read():
@@ -171,14 +215,12 @@ class Server:
                 self.lines.append(line)
                 if m := re.search(r"connect at (http://\S+)", line):
                     self.url = m[1]
-                if m := re.search(r"Listening for gRPC connections on (\S+)", line):
-                    self.grpc = m[1].rstrip(".")
-                if self.url and self.grpc:
                     found.set()
         threading.Thread(target=read, daemon=True).start()
         if not found.wait(60):
             self.stop()
             raise RuntimeError(f"the Rerun web viewer did not start: {self.lines[-10:]}")
+        self.base = self.url.split("?")[0]
 
     def stop(self):
         for sig in (signal.SIGTERM, signal.SIGKILL):
@@ -233,7 +275,24 @@ def recording_of(request):
     return request.param, path({which: made[which]()}), fewest
 
 
-def test_the_recording_in_the_web_viewer(chromium, recording_of, tmp_path):
+@pytest.fixture(scope="module")
+def viewer_page(chromium):
+    """(recordings server, viewer server, page) shared by the four recordings: one browser
+    fetches and compiles the viewer's wasm once (its HTTP cache, one origin), not once each."""
+    files, viewer = Recordings(), None
+    try:
+        viewer = Viewer(files.url("first"))
+        with browser.Chromium(chromium, extra_flags=(OFFLINE,)) as page:
+            yield files, viewer, page
+    finally:
+        if viewer is not None:
+            viewer.stop()
+        files.stop()
+    assert not group_alive(viewer.process.pid)
+
+
+def test_the_recording_in_the_web_viewer(viewer_page, recording_of, tmp_path):
+    files, viewer, page = viewer_page
     name, recording, fewest = recording_of
     views, _, _ = Recording(recording).blueprint()
     # every view, the figures' too (tabs behind the summary: the state lists them as well)
@@ -241,41 +300,43 @@ def test_the_recording_in_the_web_viewer(chromium, recording_of, tmp_path):
     assert len(expected) >= fewest, expected
     # no text view links an image by a relative path (the viewer shows a broken image)
     assert relative_images(Recording(recording)) == []
-    server = Server(recording)
-    try:
-        # both servers on this machine only: what the server printed, and what listens
-        assert re.match(rf"http://{re.escape(LOOPBACK)}:\d+\?url=", server.url), server.url
-        assert re.fullmatch(rf"{re.escape(LOOPBACK)}:\d+", server.grpc), server.grpc
-        url = server.url.replace("localhost", LOOPBACK) + "&renderer=webgl"
-        with browser.Chromium(chromium, extra_flags=(OFFLINE,)) as page:
-            page.navigate(url)
-            deadline = time.monotonic() + VIEWER_TIMEOUT
-            missing = [name for name, _ in expected]
-            while missing and time.monotonic() < deadline:
-                time.sleep(2)
-                missing = missing_views(viewer_views(page), expected)
-            assert not missing, f"views of the blueprint the viewer does not show: {missing}"
-            # the data: the picture settles once every chunk has arrived and is drawn
-            # (the top bar, which shows the latency, is left out)
-            shot, before = tmp_path / "viewer.png", None
-            while time.monotonic() < deadline:
-                page.screenshot(shot)
-                now = Image.open(shot).convert("L")
-                now = now.crop((0, 40, now.width, now.height))
-                if before is not None and changed(before, now) < SETTLED:
-                    break
-                before = now
-                time.sleep(3)
-            else:
-                pytest.fail(f"the viewer's picture did not settle within {VIEWER_TIMEOUT:.0f} s")
-            assert page.evaluate("window._handle.has_panicked()") is False, \
-                page.evaluate("window._handle.panic_message()")
-            assert page_errors(page) == []
-            assert_not_blank(shot)
-            keep(shot, f"web_viewer_{name}.png" if name != "crosscheck" else "web_viewer.png")
-    finally:
-        server.stop()
-    assert not group_alive(server.process.pid)
+    # both servers on this machine only: what the viewer's server printed, and where the file is
+    assert re.match(rf"http://{re.escape(LOOPBACK)}:\d+\?url=http%3A%2F%2F127%2E0%2E0%2E1%3A", viewer.url), viewer.url
+    source = files.url(name, recording)
+    # a fresh start for each recording: no events of the last page, nothing it stored
+    page.navigate("about:blank")
+    page.send("Storage.clearDataForOrigin", origin=viewer.base.rstrip("/"), storageTypes="local_storage,indexeddb")
+    page.forget()
+    page.navigate(f"{viewer.base}?url={quote(source, safe='')}&renderer=webgl")
+    deadline = time.monotonic() + VIEWER_TIMEOUT
+    missing = [name for name, _ in expected]
+    while missing and time.monotonic() < deadline:
+        time.sleep(2)
+        missing = missing_views(viewer_views(page), expected)
+    assert not missing, f"views of the blueprint the viewer does not show: {missing}"
+    assert files.served.count(f"/{name}.rrd") == 1, files.served
+    # the viewer plays a recording from its start, and with software GL at about a tenth of
+    # real time (the straight run's 5 s: about 60 s alone, over 180 s on a loaded CI machine,
+    # which failed there). Its shortcut "go to end of timeline and follow" (ctrl+shift+right)
+    # puts the cursor at the end at once, where the picture no longer changes
+    page.key("ArrowRight", 39, page.CTRL | page.SHIFT)
+    # the data: the picture settles once every chunk is drawn (the top bar is left out)
+    shot, before = tmp_path / "viewer.png", None
+    while time.monotonic() < deadline:
+        page.screenshot(shot)
+        now = Image.open(shot).convert("L")
+        now = now.crop((0, 40, now.width, now.height))
+        if before is not None and changed(before, now) < SETTLED:
+            break
+        before = now
+        time.sleep(3)
+    else:
+        pytest.fail(f"the viewer's picture did not settle within {VIEWER_TIMEOUT:.0f} s")
+    assert page.evaluate("window._handle.has_panicked()") is False, \
+        page.evaluate("window._handle.panic_message()")
+    assert page_errors(page) == []
+    assert_not_blank(shot)
+    keep(shot, f"web_viewer_{name}.png" if name != "crosscheck" else "web_viewer.png")
 
 
 RELATIVE_IMAGE = re.compile(r"!\[[^\]]*\]\((?![a-z][a-z0-9+.-]*:)([^)]*)\)", re.IGNORECASE)
