@@ -26,6 +26,9 @@ LINUX_FOLDERS = {p.folders[v]: name for name, p in build.PLATFORMS.items() if p.
 MACHINE = {build.HOST: "Advanced Micro Devices X86-64", AARCH64: "AArch64"}   # readelf -h
 ZIG_TARGET = {build.HOST: "x86_64-linux-gnu.2.17", AARCH64: "aarch64-linux-gnu.2.17"}
 EVERY_FMU = tuple(variables.FMUS.values())
+# the tests that link with zig, on one xdist worker: zig's cache of a target's libc and
+# compiler_rt is built by the first link, and two workers at once each built it (44 s each)
+ZIG = pytest.mark.xdist_group("zig")
 
 
 def _linux_binaries(fmu: Path, tmp_path: Path) -> dict[str, Path]:
@@ -82,11 +85,14 @@ def _zig_link(zig, platform: str, library: Path, tmp_path: Path) -> subprocess.C
     (--no-allow-shlib-undefined)."""
     main = tmp_path / "main.c"
     main.write_text("int main(void) { return 0; }\n")
-    return subprocess.run([*zig, "-target", ZIG_TARGET[platform], str(main), str(library), "-lm",
+    # -O2: at zig cc's default (Debug) its first link for a target also builds a UBSan runtime
+    # and a debug compiler_rt (43 s here, against 11 s; the same symbol check either way)
+    return subprocess.run([*zig, "-O2", "-target", ZIG_TARGET[platform], str(main), str(library), "-lm",
                            "-o", str(tmp_path / f"main-{platform}")],
                           capture_output=True, text=True, timeout=300)
 
 
+@ZIG
 @pytest.mark.parametrize("version", [2, 3])
 def test_zig_links_the_default_build_s_binaries_against_glibc_2_17(every_fmus, version, sanitized, zig,
                                                                   tmp_path):
@@ -97,6 +103,7 @@ def test_zig_links_the_default_build_s_binaries_against_glibc_2_17(every_fmus, v
         assert proc.returncode == 0, f"binaries/{folder}: {proc.stderr[-2000:]}"
 
 
+@ZIG
 @pytest.mark.slow
 @pytest.mark.parametrize("model", EVERY_FMU, ids=[m.key for m in EVERY_FMU])
 def test_zig_links_the_aarch64_binaries_against_glibc_2_17(cross_build, model, zig, tmp_path):
@@ -177,6 +184,7 @@ def unpinned_library(tmp_path_factory):
     return library
 
 
+@ZIG
 @pytest.mark.slow
 def test_the_unpinned_build_fails_both_checks(unpinned_library, zig, tmp_path):
     found = glibc_baseline.violations(glibc_baseline.readelf(unpinned_library))
