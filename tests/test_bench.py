@@ -3,6 +3,7 @@ runs, for every model, and reports the figures the JSON promises. No timing
 assertions: the machines are shared; the figures are printed, not judged."""
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -10,7 +11,7 @@ from spherical_robot.bench import engines as bench
 from spherical_robot import cli
 from spherical_robot.codegen import variables
 
-# the quick run builds the FMUs itself (about 15 s) and runs both models: 25 s here
+# the quick run of both models on the session's build: 25 s here
 pytestmark = pytest.mark.slow
 # the tests of the quick benchmark's JSON: one xdist worker runs them (the benchmark once)
 BENCH_GROUP = pytest.mark.xdist_group("bench-quick")
@@ -21,11 +22,36 @@ ENGINES = {key: ("fmu_native", "fmu_native_1ms", "fmu_cs_fmpy", "fmu_cs_fmpy_1ms
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    """The quick benchmark with its own build (what `bench --quick` does without --fmu-dir)."""
+def quick(fmu_dir, tmp_path_factory):
+    """The quick benchmark of the session's build (a Release build with the C drivers; that
+    the benchmark builds its own without --fmu-dir is test_without_fmu_dir_it_builds_its_own)."""
     path = tmp_path_factory.mktemp("bench") / "bench.json"
-    assert cli.main(["bench", "--quick", "--json", str(path)]) == 0
+    assert cli.main(["bench", "--quick", "--fmu-dir", str(fmu_dir), "--json", str(path)]) == 0
     return json.loads(path.read_text())
+
+
+def test_without_fmu_dir_it_builds_its_own(fmu_dir, tmp_path, monkeypatch):
+    """No --fmu-dir: one Release build (build.build, here a copy of the session's) into the
+    benchmark's own folder, whose FMUs it runs."""
+    import shutil
+    from spherical_robot.fmu import build
+    calls = []
+
+    def fake_build(out, **options):
+        calls.append((Path(out), options))
+        shutil.copytree(fmu_dir, out)
+        return {key: {v: Path(out) / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)}
+                for key, m in variables.FMUS.items()}
+    monkeypatch.setattr(build, "build", fake_build)
+    path = tmp_path / "bench.json"
+    try:
+        assert cli.main(["bench", "--quick", "--campaign-only", "--campaign-robots", "1", "--json", str(path)]) == 0
+    finally:
+        for out, _ in calls:
+            shutil.rmtree(out.parent, ignore_errors=True)
+    ((out, options),) = calls
+    assert out.name == "fmus" and out.parent.name.startswith("sr-bench-build-") and options == {}
+    assert json.loads(path.read_text())["campaign"]["runs"] == len(variables.MODELS)
 
 
 @BENCH_GROUP
