@@ -159,6 +159,22 @@ def fmu_dir(all_fmus):
     return all_fmus["paper"][3].parent.parent
 
 
+@pytest.fixture
+def build_calls(fmu_dir, monkeypatch):
+    """build.build replaced by a copy of the session's build into the folder asked for, for the
+    tests of a command's build-it-yourself path (the build itself is every other test's): the
+    list of (folder, options) it was called with."""
+    calls = []
+
+    def copy_of_the_session_build(out, **options):
+        calls.append((Path(out), options))
+        shutil.copytree(fmu_dir, out)
+        return {key: {v: Path(out) / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)}
+                for key, m in variables.FMUS.items()}
+    monkeypatch.setattr(build, "build", copy_of_the_session_build)
+    return calls
+
+
 @pytest.fixture(scope="session")
 def fmus(all_fmus):
     """The paper's FMUs {version: path}: for what only the paper's model claims."""

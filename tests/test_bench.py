@@ -3,7 +3,6 @@ runs, for every model, and reports the figures the JSON promises. No timing
 assertions: the machines are shared; the figures are printed, not judged."""
 import json
 import math
-from pathlib import Path
 
 import pytest
 
@@ -30,26 +29,17 @@ def quick(fmu_dir, tmp_path_factory):
     return json.loads(path.read_text())
 
 
-def test_without_fmu_dir_it_builds_its_own(fmu_dir, tmp_path, monkeypatch):
+def test_without_fmu_dir_it_builds_its_own(build_calls, tmp_path):
     """No --fmu-dir: one Release build (build.build, here a copy of the session's) into the
     benchmark's own folder, whose FMUs it runs."""
     import shutil
-    from spherical_robot.fmu import build
-    calls = []
-
-    def fake_build(out, **options):
-        calls.append((Path(out), options))
-        shutil.copytree(fmu_dir, out)
-        return {key: {v: Path(out) / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)}
-                for key, m in variables.FMUS.items()}
-    monkeypatch.setattr(build, "build", fake_build)
     path = tmp_path / "bench.json"
     try:
         assert cli.main(["bench", "--quick", "--campaign-only", "--campaign-robots", "1", "--json", str(path)]) == 0
     finally:
-        for out, _ in calls:
+        for out, _ in build_calls:
             shutil.rmtree(out.parent, ignore_errors=True)
-    ((out, options),) = calls
+    ((out, options),) = build_calls
     assert out.name == "fmus" and out.parent.name.startswith("sr-bench-build-") and options == {}
     assert json.loads(path.read_text())["campaign"]["runs"] == len(variables.MODELS)
 

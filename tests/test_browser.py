@@ -156,8 +156,8 @@ class Recordings:
     port, with the CORS header the viewer's fetch from its own origin needs. The viewer
     downloads the file once, as it does an .rrd at any HTTP URL; `rerun FILE --serve-web`
     would stream it instead through rerun 0.47's relay, which keeps one thread busy for as
-    long as it serves a file (a full core, measured with no viewer connected), and under
-    a loaded CI machine that starved Chromium and the stream alike."""
+    long as it serves a file (a full core, measured with no viewer connected): a core taken
+    from Chromium and the other tests."""
 
     def __init__(self):
         self.paths: dict[str, Path] = {}
@@ -288,7 +288,7 @@ def viewer_page(chromium):
         if viewer is not None:
             viewer.stop()
         files.stop()
-    assert not group_alive(viewer.process.pid)
+    assert viewer is None or not group_alive(viewer.process.pid)
 
 
 def test_the_recording_in_the_web_viewer(viewer_page, recording_of, tmp_path):

@@ -2,8 +2,6 @@
 every output of that model, and the eight panels."""
 import csv
 
-from pathlib import Path
-
 import pytest
 
 from spherical_robot import cli
@@ -48,19 +46,9 @@ def test_set_takes_the_names_of_the_model(all_fmus, tmp_path):
                   str(tmp_path / "paper"), "--set", "alpha=0.2"])
 
 
-def test_simulate_builds_the_model_it_is_asked_for(fmu_dir, tmp_path, monkeypatch):
-    """No --fmu: one build (build.build, here a copy of the session's, which every other test
-    of the build checks) into OUT/fmus, and the asked model's FMI 3.0 FMU from it is run."""
-    import shutil
-    from spherical_robot.fmu import build
-    calls = []
-
-    def fake_build(out, **options):
-        calls.append((Path(out), options))
-        shutil.copytree(fmu_dir, out, ignore=shutil.ignore_patterns("cmake-build"))
-        return {key: {v: Path(out) / f"fmi{v}" / f"{m.identifier}.fmu" for v in (2, 3)}
-                for key, m in variables.FMUS.items()}
-    monkeypatch.setattr(build, "build", fake_build)
+def test_simulate_builds_the_model_it_is_asked_for(build_calls, tmp_path):
+    """No --fmu: one build (build.build, here a copy of the session's) into OUT/fmus, and the
+    asked model's FMU from it is run (its CSV has the free yoke's alpha)."""
     assert cli.main(["simulate", "--model", "free-yoke", "--scenario", "free", "--out", str(tmp_path)]) == 0
-    assert calls == [(tmp_path / "fmus", {})]
+    assert build_calls == [(tmp_path / "fmus", {})]
     assert "alpha" in _columns(tmp_path / "free.csv")
