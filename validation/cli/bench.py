@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 
-from .common import model_options
+from .common import model_options, refuse
 
 
 def cmd_bench(args) -> int:
@@ -33,8 +33,7 @@ def cmd_bench(args) -> int:
         try:
             bench.built(args.fmu_dir)
         except (FileNotFoundError, ValueError) as e:
-            print(f"spherical-robot bench: --fmu-dir {e}", file=sys.stderr)
-            raise SystemExit(2) from None      # 2: the command's input is unusable (as fmus_for)
+            refuse("bench", f"--fmu-dir {e}")
     result = bench.bench(config, fmu_dir=args.fmu_dir, progress=lambda text: print(text, file=sys.stderr))
     print(bench.format_table(result))
     if args.json:

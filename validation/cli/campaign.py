@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from .common import check_workers, fmus_for, model_option, model_options, models_of_args, parse_sets
+from .common import check_workers, fmus_for, model_option, model_options, models_of_args, parse_sets, refuse
 
 
 def parse_range(text: str, option: str) -> list[float]:
@@ -85,9 +84,7 @@ def _definition(args):
         try:
             spec = json.loads((out / CAMPAIGN_FILE).read_text())
         except FileNotFoundError:
-            print(f"spherical-robot campaign: --resume {out}: no {CAMPAIGN_FILE} (not a campaign's folder)",
-                  file=sys.stderr)
-            raise SystemExit(2) from None
+            refuse("campaign", f"--resume {out}: no {CAMPAIGN_FILE} (not a campaign's folder)")
         checkpoint = out / "results.parquet"
         done = campaign.finished(campaign.read_parquet(checkpoint)) if checkpoint.is_file() else []
         return out, spec["n"], spec["seed"], spec["models"], spec["scenarios"], done

@@ -86,6 +86,13 @@ def models_of_args(args) -> list[str]:
     return list(variables.MODELS) if args.model == "all" else [variables.model(args.model).key]
 
 
+def refuse(command: str, why: str):
+    """Ends the command with exit status 2 (its input is unusable or missing; 1 is a failed
+    check), saying why on stderr after the command's name."""
+    print(f"spherical-robot {command}: {why}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def fmus_for(args, out: Path, every: bool = False) -> dict:
     """{model: FMI 3.0 FMU} (the robots, or every FMU, the controller too): those in --fmu-dir,
     else built once under OUT/fmus."""
@@ -95,9 +102,7 @@ def fmus_for(args, out: Path, every: bool = False) -> dict:
         try:
             return build.fmus_in(args.fmu_dir, variables.FMUS if every else None)
         except FileNotFoundError as e:
-            print(f"spherical-robot {args.command}: --fmu-dir {e} (write them with `spherical-robot build "
-                  "--out DIR`)", file=sys.stderr)
-            raise SystemExit(2) from None      # 2: the command's input is missing (1: a check failed)
+            refuse(args.command, f"--fmu-dir {e} (write them with `spherical-robot build --out DIR`)")
     return {key: paths[3] for key, paths in build.build(out / "fmus").items()}
 
 

@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 
-from .common import fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets, scenario_and_parameters
+from .common import (fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets, refuse,
+                     scenario_and_parameters)
 
 # The exit status of each verdict (crosscheck.verdict.VERDICTS): 2 is the CLI's own, bad input.
 # A report of several runs exits with its worst verdict's (verdict.worst: fail, inconclusive,
@@ -133,8 +134,7 @@ def cmd_view(args) -> int:
     try:
         return rerun_log.view(args.recording, web=args.web, bind=args.bind)
     except FileNotFoundError as e:
-        print(f"spherical-robot view: {e}", file=sys.stderr)
-        return 2
+        refuse("view", str(e))
 
 
 def add_parsers(sub) -> None:
