@@ -18,19 +18,21 @@ SCENARIO = scenarios.Scenario("turn, 1.5 s", "", 1.5, {"servo": True}, {},
 SAMPLE_DT = 0.01
 #: each engine against the reference (the generated equations under Radau) on phi, theta,
 #: psi, beta [rad], X, Z [m]: the FMU engines integrate the same equations at rtol 1e-10
-#: (measured: 5e-11 co-simulation, 2.3e-9 CVODE), MuJoCo adds its soft contact (4.8e-4)
-BAR = {"fmu_cs": 1e-9, "native": 1e-9, "ecos": 1e-9, "fmu_me": 1e-7, "mujoco": 2e-3}
+#: (measured: 5e-11 co-simulation, 2.3e-9 CVODE), MuJoCo adds its soft contact (4.8e-4); the
+#: hybrid model on a floor of mu 100, where this robot needs 14 at most, never leaves rolling
+BAR = {"fmu_cs": 1e-9, "native": 1e-9, "ecos": 1e-9, "fmu_me": 1e-7, "mujoco": 2e-3, "hybrid": 1e-9}
 OPTIONS = {"fmu_cs": {"step": 0.001}, "native": {"step": 0.005}}      # steps finer than the samples
+PARAMS = {"hybrid": {"mu": 100.0}}
 
 
 def test_the_registry_names_every_engine():
-    assert list(ENGINES) == ["fmu_cs", "fmu_me", "native", "reference", "ecos", "mujoco"]
+    assert list(ENGINES) == ["fmu_cs", "fmu_me", "native", "reference", "hybrid", "ecos", "mujoco"]
 
 
 def test_every_engine_runs_one_target_through_one_call(model, all_fmus, cmake_build, ecospy):
     target = Target(model.key, fmu=all_fmus[model.key][3], build_dir=cmake_build)
     params = {"rtol": 1e-10}
-    runs = {name: engine(target, SCENARIO, params, sample_dt=SAMPLE_DT, **OPTIONS.get(name, {}))
+    runs = {name: engine(target, SCENARIO, params | PARAMS.get(name, {}), sample_dt=SAMPLE_DT, **OPTIONS.get(name, {}))
             for name, engine in ENGINES.items()}
     ref = runs.pop("reference")
     np.testing.assert_allclose(ref.time, np.arange(151) * SAMPLE_DT, rtol=0, atol=1e-12)

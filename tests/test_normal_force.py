@@ -225,6 +225,30 @@ def test_a_lift_off_s_end_says_how_long_how_deep_and_how_hard_the_floor_pulled(t
     assert span["pull_impulse"] == pytest.approx(impulse, rel=0.02)
 
 
+def test_model_exchange_watches_the_same_points_in_fmi_2_and_3(all_fmus, model):
+    """The FMU watches its domain at each CompletedIntegratorStep: FMI 3.0's ModelExchange
+    declares needsCompletedIntegratorStep (its default is false, and FMPy then skips the call,
+    where FMI 2.0's default has it called), so both versions warn at the same points. On a
+    floor of mu 0.05 the turning manoeuvre's friction ratio leaves the cone at every kick and
+    in between (it reaches 0.08 to 0.11 away from them)."""
+    assert fmpy.read_model_description(all_fmus[model.key][3]).modelExchange.needsCompletedIntegratorStep
+    warnings = {}
+    for version in (2, 3):
+        log = []
+        fmpy.simulate_fmu(all_fmus[model.key][version], fmi_type="ModelExchange", stop_time=21.0,
+                          output_interval=0.01, relative_tolerance=1e-8, debug_logging=True,
+                          start_values=TURNING.with_parameters({"mu": 0.05}, model=model.key),
+                          input=fmu_engine.input_table(TURNING), output=["friction_ratio"],
+                          # FMI 2.0's logger also takes the instance's name
+                          logger=lambda *args: log.append((args[-3], args[-2].decode(), args[-1].decode())))
+        # each warning names its function, fmi2... or fmi3...
+        warnings[version] = [m.removeprefix(f"fmi{version}") for s, c, m in log
+                             if s == fmi.WARNING and c == "logStatusWarning"]
+    print(f"{model.key}: Model Exchange warnings, FMI 2 {len(warnings[2])}, FMI 3 {len(warnings[3])}")
+    assert len(warnings[2]) > 3
+    assert warnings[3] == warnings[2]
+
+
 @pytest.mark.parametrize("mu", [0.0, 0.5])
 def test_slip_is_warned_where_the_friction_ratio_exceeds_mu(turning_runs, all_fmus, model, mu):
     """With mu = 0.5 the turning manoeuvre would slip where the servo kicks: at the start (the

@@ -209,14 +209,17 @@ class Robot:
     @functools.cached_property
     def energies(self):
         """Kinetic and potential energy as functions of (q, q_dot)."""
+        return self.kinetic_energy(sp.Matrix([self.X_dot, 0, self.Z_dot])), sp.simplify(self.pendulum_potential())
+
+    def kinetic_energy(self, v_hull):
+        """K with the hull centre moving at v_hull (world frame), expanded."""
         w_Y, w_P, w_H = self.angular_velocities
-        v_hull = sp.Matrix([self.X_dot, 0, self.Z_dot])
         v_P = v_hull + self.r_P_rel.applyfunc(self.time_derivative)
         K = (sp.Rational(1, 2) * (self.m_H + self.m_Y) * (v_hull.T * v_hull)[0]
              + sp.Rational(1, 2) * self.m_P * (v_P.T * v_P)[0]
              + sp.Rational(1, 2) * ((w_H.T * self.I_H * w_H)[0] + (w_Y.T * self.I_Y * w_Y)[0]
                                     + (w_P.T * self.I_P * w_P)[0]))
-        return sp.expand(K), sp.simplify(self.pendulum_potential())
+        return sp.expand(K)
 
     @functools.cached_property
     def velocity_map(self):
@@ -252,6 +255,38 @@ class Robot:
         M = (S.T * M_q * S).applyfunc(_trig_normal_form)
         rest = (M_q * S_dot_u + c + dV).subs(qd_sub)
         f = (-(S.T * rest)).applyfunc(_trig_normal_form) + self.yoke_force()
+        return M, f
+
+    @functools.cached_property
+    def free_centre_dynamics(self):
+        """M_c (m x m) and f_c (m), m = n + 3, of the robot with its hull centre free:
+        M_c v_dot = f_c + B (T_s, T_p) + J^T F, v = (X_dot, Y_dot, Z_dot, u), F the floor's force
+        at the contact point (floor.py's modes say what it is; 0 in flight). The Lagrangian is
+        the same as the rolling model's, with the centre's height Y and its velocity free and
+        gravity acting on every body (V_c = V + (m_H + m_Y + m_P) g (Y - R_s): the same datum,
+        the sphere centre on the floor). M_c depends on the angles alone and f_c on (q, u): the
+        centre's velocity cancels from the Coriolis terms (a Galilean translation) and its
+        position from everything (a flat floor). With the contact held (the rolling and
+        normal constraints) this is the rolling model, M = S^T M_c S restricted to Y_dot = 0
+        (tests/test_floor.py checks it at random states)."""
+        Y_dot = sp.Symbol("Y_dot", real=True)
+        centre = (self.X_dot, Y_dot, self.Z_dot)
+        velocities = centre + self.U
+        K = self.kinetic_energy(sp.Matrix(centre))
+        M = sp.hessian(K, velocities).applyfunc(_trig_normal_form)
+        # as in reduced_dynamics: the terms of d/dt(dK/dv_i) - dK/dq_i without accelerations;
+        # K holds no centre position, so only the angles are differentiated
+        coordinates = (None, None, None) + self.ANGLES
+        p = [sp.diff(K, r) for r in velocities]
+        c = [self.time_derivative(p_i) - (sp.diff(K, q_i) if q_i is not None else 0)
+             for p_i, q_i in zip(p, coordinates)]
+        V = self.energies[1]
+        weight = (self.m_H + self.m_Y + self.m_P) * self.g
+        dV = [0, weight, 0] + [sp.diff(V, a) for a in self.ANGLES]
+        f = sp.Matrix([-(c_i + dV_i) for c_i, dV_i in zip(c, dV)]).applyfunc(_trig_normal_form)
+        f += sp.Matrix([0, 0, 0] + list(self.yoke_force()))
+        if any(s in e.free_symbols for e in list(M) + list(f) for s in centre):
+            raise ValueError("the free-centre dynamics depend on the centre's velocity")
         return M, f
 
     @functools.cached_property
@@ -406,6 +441,11 @@ class Robot:
         dT_limited_dT_raw = [t.diff(s) for t in T_limited for s in self.T_RAW]
         dT_limited_du = [t.diff(s) for t in T_limited for s in U]
         q_names = ", ".join(str(a) for a in A)
+        M_c, f_c = self.free_centre_dynamics
+        m = n + 3
+        dM_c = [M_c.diff(a) for a in A]
+        df_c_dq = sp.Matrix([[f_c[i].diff(a) for a in A] for i in range(m)])
+        df_c_du = sp.Matrix([[f_c[i].diff(w) for w in U] for i in range(m)])
         blocks = {
             "sr_eq_dynamics": Block(
                 f"Reduced dynamics M u_dot = f + B (T_s, T_p). M: {n}x{n} row-major, f: {n}.",
@@ -415,6 +455,15 @@ class Robot:
                 f"df_du[i*{n} + k] = df_i/du_k, with q = ({q_names}).",
                 [("dM_dq", [e for m in dM for e in m]), ("df_dq", list(df_dq)),
                  ("df_du", list(df_du))]),
+            "sr_eq_free_dynamics": Block(
+                f"The hull centre free (the Coulomb floor's modes, floor.py): M_c v_dot = f_c + "
+                f"B (T_s, T_p) + J^T F with v = (X_dot, Y_dot, Z_dot, {', '.join(str(w) for w in U)}). "
+                f"M_c: {m}x{m} row-major, f_c: {m}.", [("M_c", list(M_c)), ("f_c", list(f_c))]),
+            "sr_eq_free_dynamics_jacobian": Block(
+                f"dM_c_dq[k*{m * m} + i*{m} + j] = dM_c_ij/dq_k, df_c_dq[i*{n} + k] = df_c_i/dq_k, "
+                f"df_c_du[i*{n} + k] = df_c_i/du_k, with q = ({q_names}).",
+                [("dM_c_dq", [e for mat in dM_c for e in mat]), ("df_c_dq", list(df_c_dq)),
+                 ("df_c_du", list(df_c_du))]),
             "sr_eq_rolling": Block("Rolling without slip: v = (X_dot, Z_dot).", [("v", rolling)]),
             "sr_eq_rolling_jacobian": Block(f"dv_dx[i*{2 * n} + k] = dv_i/d(q, u)_k.",
                                             [("dv_dx", [e for row in d_rolling for e in row])]),

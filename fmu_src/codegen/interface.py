@@ -270,7 +270,9 @@ def emit_fmi3(m: Model):
                providesAdjointDerivatives=derivatives)
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
              f"<fmiModelDescription{_attrs(fmiVersion='3.0', modelName=m.identifier, instantiationToken=m.token(), description=m.description, **_about_attrs(), variableNamingConvention='structured')}>",
-             *([f"  <ModelExchange{_attrs(**cap)}/>"] if m.model_exchange else []),
+             # the robots watch their domain (the normal force, the friction ratio) at each
+             # CompletedIntegratorStep: FMI 3.0's default is that an importer need not call it
+             *([f"  <ModelExchange{_attrs(**cap, needsCompletedIntegratorStep='true')}/>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', hasEventMode='false', canReturnEarlyAfterIntermediateUpdate='false', providesIntermediateUpdate='false', maxOutputDerivativeOrder=0)}/>"]
     lines += _unit_definitions(3)
     lines += _log_categories()

@@ -4,6 +4,7 @@
 - `ecos`: the FMU, or an SSP package, in ecos (the `ecospy` package), a second co-simulation engine
 - `native`: the FMU's FMI 3.0 binary under the C master sr_drive
 - `reference`: the generated equations in Python, under scipy's solve_ivp
+- `hybrid`: the same on the Coulomb floor (model/floor.py), event-driven
 - `mujoco`: MuJoCo, an independent physics engine, on the MJCF models
 
 One contract (`contract`): `ENGINES[name](target, scenario, params=None, *, sample_dt,

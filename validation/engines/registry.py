@@ -6,6 +6,7 @@
   fmu_me     the Target's FMU, Model Exchange under FMPy's CVODE (fmu.run_scenario_me)
   native     the FMI 3.0 binary of the Target's build folder under the C master sr_drive
   reference  the model's generated equations under scipy's solve_ivp
+  hybrid     the same on the Coulomb floor (rolling, sliding, flight: hybrid.simulate; params' mu > 0)
   ecos       the Target's FMU in ecos (needs the ecospy package)
   mujoco     MuJoCo on the model's MJCF
 
@@ -15,7 +16,7 @@ package's face (engines/__init__.py) loads it on first use of ENGINES only, so t
 """
 from __future__ import annotations
 
-from . import ecos, fmu, mujoco, native, reference
+from . import ecos, fmu, hybrid, mujoco, native, reference
 from .contract import Engine
 
 ENGINES: dict[str, Engine] = {
@@ -23,6 +24,7 @@ ENGINES: dict[str, Engine] = {
     "fmu_me": fmu.run_scenario_me,
     "native": native.run_scenario,
     "reference": reference.run_scenario,
+    "hybrid": hybrid.run_scenario,
     "ecos": ecos.run_scenario,
     "mujoco": mujoco.run_scenario,
 }
