@@ -259,3 +259,86 @@ def test_resume_refuses_a_definition_and_a_folder_without_a_campaign(tmp_path, c
         cli.main(["campaign", "--resume", str(tmp_path), "--n", "3"])
     assert cli.main(["campaign", "--resume", str(tmp_path)]) == 2
     assert "no campaign.json" in capsys.readouterr().err
+
+
+def test_the_scaled_motor_set_is_the_plausible_one_scaled_by_the_pendulum_s_weight():
+    from spherical_robot.model import motors
+    assert motors.scaled(parameter_defaults("paper")) == motors.PLAUSIBLE
+    for i in range(5):
+        p = population.draw(2, i)
+        ratio = p["m_P"] * p["R_p"] / (parameter_defaults()["m_P"] * parameter_defaults()["R_p"])
+        s = motors.scaled(p)
+        assert s["T_s_max"] == pytest.approx(ratio) and s["T_p_max"] == pytest.approx(ratio)
+        assert (s["psi_dot_max"], s["beta_dot_ref_max"]) == (20.0, 2.0)
+    with pytest.raises(InvalidValue, match="limits = 'fast': expected one of plausible, scaled or a JSON file"):
+        campaign.runs(1, 1, MODELS, SCENARIOS, limits="fast")
+
+
+def test_a_campaign_with_a_motor_set_and_a_floor_records_them_and_reruns_them(fmu3_of, tmp_path, capsys):
+    """--limits scaled --set mu=...: each row holds the motor set's values for its robot and the
+    floor's friction; rolling from rest needs some friction, so the FMU warns at t = 0 that a
+    floor of mu 1e-4 would let it slip (slip_start), and the command the report gives reruns
+    the row bit for bit, its motors and floor too."""
+    from spherical_robot.model import motors
+    fmu_dir = fmu3_of["paper"].parent.parent
+    out = tmp_path / "c"
+    assert cli.main(["campaign", "--n", "1", "--seed", "7", "--model", "all", "--scenarios", "straight",
+                     "--limits", "scaled", "--set", "mu=1e-4", "--out", str(out), "--fmu-dir", str(fmu_dir),
+                     "--serial"]) == 0
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert json.loads((out / "campaign.json").read_text())["limits"] == "scaled"
+    for row in rows:
+        robot = population.draw(7, 0, row["model"])
+        assert row["limits"] == "scaled" and row["mu"] == 1e-4 and row["sets"] is None
+        assert {k: row[k] for k in motors.NAMES} == pytest.approx(motors.scaled(robot, row["model"]))
+        assert row["slip_start"] == 0.0 and row["fmu_friction_ratio_max"] > 1e-4
+        assert row["verdict"] == "pass"       # a pass stays one: MuJoCo's floor (friction 100) agrees
+    assert "the plausible set scaled to each robot; set for every run: mu = 0.0001" in (out / "report.md").read_text()
+    row = rows[1]
+    argv = shlex.split(campaign.command(row, out=str(tmp_path / "rerun")))
+    assert "--set mu=0.0001" in " ".join(argv) and f"--set T_s_max={row['T_s_max']!r}" in " ".join(argv)
+    assert cli.main(argv[1:] + ["--fmu", str(fmu3_of[row["model"]])]) == 0
+    again = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
+    for s, value in again["max_abs_error"].items():
+        assert value == row[f"max_{s}"], s
+    assert again["domain"]["slip"][0]["start"] == 0.0
+
+
+def test_a_campaign_refuses_a_start_value_and_an_unknown_motor_set(tmp_path, capsys):
+    assert cli.main(["campaign", "--n", "1", "--set", "theta=0.1", "--out", str(tmp_path)]) == 2
+    assert "--set theta: a start value; a campaign sets parameters only" in capsys.readouterr().err
+    assert cli.main(["campaign", "--n", "1", "--limits", "fast", "--out", str(tmp_path)]) == 2
+    assert "--limits fast: expected one of plausible, scaled or a JSON file" in capsys.readouterr().err
+
+
+def test_a_slip_takes_a_failing_run_outside_the_domain():
+    """verdict: with mu set, the FMU's slip warnings are where the run leaves the domain, as
+    its lift-offs are: a run that is not a pass is outside the domain, and says where."""
+    from spherical_robot.crosscheck import verdict
+    text = ("at t = 5 s friction_ratio = 38.1243 > mu = 0.8: rolling without slip needs more friction than the "
+            "floor's; the real robot would slip here (the model keeps it rolling)")
+    slips = verdict.fmu_warned_slip([text, "at t = 20 s normal_force = -67.9 N < 0: ..."])
+    assert slips == [{"start": 5.0, "end": 5.0, "by": "fmu", "friction_ratio": 38.1243, "mu": 0.8}]
+    dom = {"lift_off_detail": [], "slip": slips}
+    assert verdict.domain_left(dom) == [[5.0, 5.0]] and verdict.domain_left(dom, slips=False) == []
+    assert verdict.decide({"phi": False}, {"phi": True}, bool(verdict.domain_left(dom))) == verdict.OUTSIDE_DOMAIN
+    assert verdict.decide({"phi": True}, {"phi": True}, True) == verdict.PASS
+
+    class Estimate:
+        reasons = []
+    m = {"checks": {}}
+    assert verdict.reasons(verdict.OUTSIDE_DOMAIN, m, Estimate(), [], slips) == [
+        "slip at 5 s: rolling needs friction_ratio 38.1 > mu = 0.8, more friction than the floor gives; "
+        "the FMU keeps it rolling"]
+
+
+def test_map_with_the_plausible_motors_runs_each_point_with_them(fmu3_of, tmp_path):
+    """map --limits plausible: the paper's robot no longer lifts off at the 20 s step (the
+    motor set's torque limits keep the pendulum's kick below what the floor can carry)."""
+    fmu_dir = fmu3_of["paper"].parent.parent
+    assert cli.main(["map", "--beta", "15", "--psi-dot", "1", "--limits", "plausible", "--serial",
+                     "--fmu-dir", str(fmu_dir), "--out", str(tmp_path)]) == 0
+    (row,) = pq.read_table(tmp_path / "map.parquet").to_pylist()
+    assert row["error"] is None and row["normal_force_min_N"] > 0.0
+    assert "--limits plausible" in (tmp_path / "map.md").read_text()
+    assert cli.main(["map", "--beta", "15", "--psi-dot", "1", "--limits", "fast", "--out", str(tmp_path)]) == 2

@@ -139,6 +139,15 @@ def _fmt(value, signal=None) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
+def _motors_text(meta: dict) -> str:
+    """The motor set and the --set values of a campaign, in words."""
+    limits = meta.get("limits")
+    text = ("the paper's ideal motors" if limits is None else
+            "the plausible set scaled to each robot" if limits == "scaled" else f"the motor set {limits}")
+    sets = meta.get("sets") or {}
+    return text + (f"; set for every run: {', '.join(f'{k} = {v:g}' for k, v in sets.items())}" if sets else "")
+
+
 def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
     """The report: ("h", text), ("p", text), ("table", header, rows), ("code", text), ("img", name, file)."""
     out = [("h1", f"Campaign: {meta['n']} robots, seed {meta['seed']}"),
@@ -146,13 +155,14 @@ def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:
                  f"{', '.join(meta['scenarios'])}; {len(rows)} runs on {meta['where']} in "
                  f"{meta['wall_s']:.1f} s wall ({sum(r['run_wall_s'] or 0 for r in rows):.1f} s of runs)"
                  + (f", resumed with {meta['resumed']} runs already finished. " if meta.get("resumed") else ". ")
+                 + f"Motors: {_motors_text(meta)}. "
                  + "Each run is the cross-check (FMU against MuJoCo at the validated settings); a run passes "
                  "when every discrepancy is within its model's tolerance."),
            ("h2", "Pass rate"),
            ("p", "Each run's verdict is the cross-check's: MuJoCo at a ladder of steps extrapolated to a zero "
                  "step; inconclusive where MuJoCo's reference cannot be made accurate enough, outside the "
-                 "domain where the robot lifts off (docs/crosscheck.md). An inconclusive run counts against "
-                 "the pass rate."),
+                 "domain where the robot lifts off or, with mu set, where rolling needs more friction than mu "
+                 "(docs/crosscheck.md). An inconclusive run counts against the pass rate."),
            ("table", ("model", "scenario", "runs", "passed", "over the bar", "inconclusive", "outside the domain",
                       "failed to run", "pass rate"),
             [(name_of(s["model"]), s["scenario"], s["runs"], s["passed"], s["over_the_bar"], s["inconclusive"],

@@ -2,9 +2,12 @@
 settings) for many drawn robots, each model and scenario, on Dask or in this process.
 
 One row per run (`COLUMNS`): which run (seed, robot, model, scenario), the robot's
-parameters, every discrepancy's maximum and RMS, MuJoCo's slip, both energy balances,
-the verdict, the error of a failed run, and where and how long it ran (`WALL_COLUMNS`, the
-only columns that differ between two runs of one campaign).
+parameters, the motor set and the floor's friction it ran with (`limits`, the values of
+motors.NAMES, `mu`) and every other parameter the campaign set (`sets`), every
+discrepancy's maximum and RMS, MuJoCo's slip, both energy balances, the verdict, the
+domain (the FMU's smallest normal force and largest friction ratio, where it lifts off
+or would slip), the error of a failed run, and where and how long it ran (`WALL_COLUMNS`,
+the only columns that differ between two runs of one campaign).
 """
 from __future__ import annotations
 
@@ -18,7 +21,7 @@ from ..errors import InvalidValue
 from ..report.progress import ProgressBar
 from . import cluster, table
 from .table import Table
-from ..model import population
+from ..model import motors, population
 from ..crosscheck import metrics
 from ..crosscheck import judge
 from ..engines.mujoco import CROSSCHECK_CONTACT
@@ -30,13 +33,20 @@ RESULT_COLUMNS = (tuple(f"max_{s}" for s in SIGNALS) + tuple(f"rms_{s}" for s in
                   + tuple(f"reference_error_{s}" for s in SIGNALS)
                   + ("max_slip_speed", "rms_slip_speed", "mujoco_energy_drift", "fmu_energy_drift",
                      "worst_signal", "worst_ratio", "verdict", "verdict_reason", "finest_step",
-                     "fmu_normal_force_min", "normal_force_min", "lift_off_start", "passed", "error"))
+                     "fmu_normal_force_min", "normal_force_min", "lift_off_start", "fmu_friction_ratio_max",
+                     "slip_start", "passed", "error"))
 WALL_COLUMNS = ("fmu_wall_s", "mujoco_wall_s", "load_s", "run_wall_s", "worker")
-COLUMNS = KEY_COLUMNS + population.PARAMETERS + RESULT_COLUMNS + WALL_COLUMNS
+#: what each run ran with besides the drawn robot: the motor set (its name or file, and the
+#: values of its limits, 0 for none), the floor's friction coefficient, the other --set values
+SETTING_COLUMNS = ("limits",) + motors.NAMES + ("mu", "sets")
+COLUMNS = KEY_COLUMNS + population.PARAMETERS + SETTING_COLUMNS + RESULT_COLUMNS + WALL_COLUMNS
 TABLE = Table(COLUMNS, {"run": "int64", "seed": "int64", "robot": "int64", "model": "string", "scenario": "string",
+                        "limits": "string", "sets": "string",
                         "worst_signal": "string", "verdict": "string", "verdict_reason": "string",
                         "passed": "bool_", "error": "string", "worker": "string"},
               WALL_COLUMNS)
+#: the parameters a row records in a column of its own (what --set writes elsewhere goes to `sets`)
+PARAMETER_COLUMNS = population.PARAMETERS + motors.NAMES + ("mu",)
 
 
 @dataclass(frozen=True)
@@ -46,10 +56,14 @@ class Run:
     robot: int
     model: str            # interface key
     scenario: str
+    sets: tuple = ()      # ((name, value), ...): parameters set for every run, over the drawn ones
+    limits: str | None = None   # a motor set (motors.check_spec's), or None: the ideal motors
 
 
-def runs(n: int, seed: int, models, scenarios) -> list[Run]:
-    """Robot by robot, every model and scenario of each: the campaign's runs in row order."""
+def runs(n: int, seed: int, models, scenarios, sets: dict | None = None, limits: str | None = None) -> list[Run]:
+    """Robot by robot, every model and scenario of each: the campaign's runs in row order.
+    sets: parameters over the drawn ones and the motor set (every run); limits: a motor set
+    (motors.check_spec's: plausible, scaled to each robot, or a JSON file)."""
     if n < 1:
         raise InvalidValue("n", n, "a count >= 1")
     if seed < 0:
@@ -57,18 +71,36 @@ def runs(n: int, seed: int, models, scenarios) -> list[Run]:
     unknown = [s for s in scenarios if s not in SCENARIOS]
     if unknown or not scenarios:
         raise InvalidValue("scenarios", ",".join(scenarios), f"a list of {', '.join(sorted(SCENARIOS))}")
+    if limits is not None:
+        motors.check_spec(limits)
+    settings = tuple(sorted((sets or {}).items()))
     out = []
     for robot in range(n):
         for model in models:
             for scenario in scenarios:
-                out.append(Run(len(out), seed, robot, model, scenario))
+                out.append(Run(len(out), seed, robot, model, scenario, settings, limits))
     return out
+
+
+def parameters_of(spec: Run) -> dict:
+    """What the run gives the FMU and MuJoCo over the scenario's: the drawn robot, its motor
+    set, the campaign's --set values over both."""
+    p = population.draw(spec.seed, spec.robot, spec.model)
+    if spec.limits is not None:
+        p.update(motors.for_robot(spec.limits, p, spec.model))
+    p.update(dict(spec.sets))
+    return p
 
 
 def empty_row(spec: Run) -> dict:
     row = dict.fromkeys(COLUMNS)
     row.update({k: getattr(spec, k) for k in KEY_COLUMNS})
-    row.update(population.draw(spec.seed, spec.robot, spec.model))
+    p = parameters_of(spec)
+    defaults = SCENARIOS[spec.scenario].with_parameters({}, model=spec.model)
+    row.update({k: float(p.get(k, defaults[k])) for k in PARAMETER_COLUMNS})
+    row["limits"] = spec.limits
+    others = {k: v for k, v in spec.sets if k not in PARAMETER_COLUMNS}
+    row["sets"] = " ".join(f"{k}={v!r}" for k, v in others.items()) or None
     return row
 
 
@@ -82,7 +114,7 @@ def run_one(shipped: dict, spec: Run) -> dict:
         loads = cluster.loads()
         fmu = cluster.fmu(shipped, spec.model)
         row["load_s"] = time.perf_counter() - t0 if cluster.loads() > loads else 0.0
-        params = {k: row[k] for k in population.PARAMETERS}
+        params = parameters_of(spec)
         # the cross-check itself: MuJoCo's ladder, the extrapolated reference, the verdict
         _, lad, m, walls = judge(fmu, SCENARIOS[spec.scenario], params)
         for s in metrics.MODEL_SIGNALS[spec.model]:
@@ -97,6 +129,8 @@ def run_one(shipped: dict, spec: Run) -> dict:
         row["normal_force_min"] = dom["normal_force_min"]
         row["fmu_normal_force_min"] = dom["normal_force_min"] if dom["source"] == "fmu" else None
         row["lift_off_start"] = dom["lift_off"][0][0] if dom["lift_off"] else None
+        row["fmu_friction_ratio_max"] = dom["friction_ratio_max"] if dom["friction_ratio_source"] == "fmu" else None
+        row["slip_start"] = dom["slip"][0]["start"] if dom["slip"] else None
         ratios = {s: m["max_abs_error"][s] / tol for s, tol in m["tolerances"].items()}
         row["worst_signal"] = max(ratios, key=ratios.get)
         row["worst_ratio"] = ratios[row["worst_signal"]]
@@ -121,13 +155,15 @@ def failed(row: dict) -> bool:
     return row["error"] is not None
 
 
-def run(n: int, seed: int, models, scenarios, fmus: dict, *, client=None, progress=True, task=run_one,
-        checkpoint: Path | None = None, done: list[dict] = ()) -> list[dict]:
-    """Every run's row, in run order. fmus: {model: FMI 3.0 archive}; client: a Dask client
-    (None: one after the other in this process). checkpoint: a Parquet file rewritten with
-    every row finished so far as each one finishes (what resume() continues from); done: rows of
-    an earlier, interrupted run of the same campaign, kept as they are (finished()'s)."""
-    specs = runs(n, seed, models, scenarios)
+def run(n: int, seed: int, models, scenarios, fmus: dict, *, sets: dict | None = None, limits: str | None = None,
+        client=None, progress=True, task=run_one, checkpoint: Path | None = None,
+        done: list[dict] = ()) -> list[dict]:
+    """Every run's row, in run order. fmus: {model: FMI 3.0 archive}; sets, limits: runs()'s;
+    client: a Dask client (None: one after the other in this process). checkpoint: a Parquet
+    file rewritten with every row finished so far as each one finishes (what resume()
+    continues from); done: rows of an earlier, interrupted run of the same campaign, kept as
+    they are (finished()'s)."""
+    specs = runs(n, seed, models, scenarios, sets, limits)
     rows = {r["run"]: r for r in done}
     for r in rows.values():
         if r["run"] >= len(specs) or any(r[k] != getattr(specs[r["run"]], k) for k in KEY_COLUMNS):
@@ -170,9 +206,14 @@ read_parquet = table.read
 
 
 def command(row: dict, out: str | None = None) -> str:
-    """The crosscheck command that reruns this row's robot (floats written to round-trip exactly)."""
+    """The crosscheck command that reruns this row's robot (floats written to round-trip exactly),
+    with its motor set's values, its friction and the campaign's other --set values."""
     from ..codegen.variables import name_of
-    sets = " ".join(f"--set {k}={row[k]!r}" for k in population.PARAMETERS)
+    defaults = SCENARIOS[row["scenario"]].with_parameters({}, model=row["model"])
+    settings = [k for k in motors.NAMES + ("mu",) if row[k] != defaults[k]]
+    sets = " ".join(f"--set {k}={row[k]!r}" for k in population.PARAMETERS + tuple(settings))
+    if row.get("sets"):
+        sets += " " + " ".join(f"--set {item}" for item in row["sets"].split())
     out = out or f"out/campaign-run-{row['run']}"
     return (f"spherical-robot crosscheck --model {name_of(row['model'])} --scenario {row['scenario']} "
             f"{sets} --out {out}")

@@ -66,13 +66,36 @@ def _where(args, client) -> str:
     return args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes"
 
 
-CAMPAIGN_FILE = "campaign.json"     # what a campaign is (n, seed, models, scenarios): --resume reads it
-DEFINITION = ("n", "seed", "scenarios", "model")
+CAMPAIGN_FILE = "campaign.json"     # what a campaign is (n, seed, models, scenarios, sets, limits): --resume reads it
+DEFINITION = ("n", "seed", "scenarios", "model", "set", "limits")
+
+
+def _parameter_sets(items, models) -> dict:
+    """--set NAME=VALUE of a campaign: parameters only (every run of every model)."""
+    from ..model.scenarios import parameter_defaults
+    values = {}
+    for m in models:
+        values.update(parse_sets(items, m))
+    states = [k for k in values if k not in parameter_defaults(models[0])]
+    if states:
+        refuse("campaign", f"--set {states[0]}: a start value; a campaign sets parameters only")
+    return values
+
+
+def _limits(text, command="campaign"):
+    from ..errors import InvalidValue
+    from ..model import motors
+    if text is None:
+        return None
+    try:
+        return motors.check_spec(text)
+    except InvalidValue as e:
+        refuse(command, f"--limits {text}: expected {e.expected}")
 
 
 def _definition(args):
-    """(out, n, seed, models, scenarios, rows done): a new campaign's from its options, or, with
-    --resume DIR, the one DIR holds and the rows its checkpoint has finished."""
+    """(out, n, seed, models, scenarios, sets, limits, rows done): a new campaign's from its
+    options, or, with --resume DIR, the one DIR holds and the rows its checkpoint has finished."""
     import json
     from ..campaign import runs as campaign
     if args.resume:
@@ -87,12 +110,15 @@ def _definition(args):
             refuse("campaign", f"--resume {out}: no {CAMPAIGN_FILE} (not a campaign's folder)")
         checkpoint = out / "results.parquet"
         done = campaign.finished(campaign.read_parquet(checkpoint)) if checkpoint.is_file() else []
-        return out, spec["n"], spec["seed"], spec["models"], spec["scenarios"], done
+        return (out, spec["n"], spec["seed"], spec["models"], spec["scenarios"], spec.get("sets", {}),
+                spec.get("limits"), done)
     if args.n is None:
         raise SystemExit("spherical-robot campaign: --n is required (or --resume DIR)")
     args.model = args.model or "paper"
     scenarios = [s.strip() for s in (args.scenarios or "turning").split(",") if s.strip()]
-    return Path(args.out), args.n, 0 if args.seed is None else args.seed, models_of_args(args), scenarios, []
+    models = models_of_args(args)
+    return (Path(args.out), args.n, 0 if args.seed is None else args.seed, models, scenarios,
+            _parameter_sets(args.set, models), _limits(args.limits), [])
 
 
 def cmd_campaign(args) -> int:
@@ -100,19 +126,20 @@ def cmd_campaign(args) -> int:
     import time
     from ..campaign import runs as campaign, report as campaign_report, cluster
     cluster.require()
-    out, n, seed, models, scenarios, done = _definition(args)
+    out, n, seed, models, scenarios, sets, limits, done = _definition(args)
     check_workers(args)
-    campaign.runs(n, seed, models, scenarios)      # refuses bad input before the build
+    campaign.runs(n, seed, models, scenarios, sets, limits)      # refuses bad input before the build
     out.mkdir(parents=True, exist_ok=True)
-    (out / CAMPAIGN_FILE).write_text(json.dumps({"n": n, "seed": seed, "models": models, "scenarios": scenarios}))
+    (out / CAMPAIGN_FILE).write_text(json.dumps({"n": n, "seed": seed, "models": models, "scenarios": scenarios,
+                                                 "sets": sets, "limits": limits}))
     fmus = fmus_for(args, out)
     t0 = time.perf_counter()
     with _cluster(args) as client:
         where = _where(args, client)
-        rows = campaign.run(n, seed, models, scenarios, fmus, client=client, checkpoint=out / "results.parquet",
-                            done=done)
-    meta = {"n": n, "seed": seed, "models": models, "scenarios": scenarios, "where": where,
-            "wall_s": time.perf_counter() - t0, "resumed": len(done)}
+        rows = campaign.run(n, seed, models, scenarios, fmus, sets=sets, limits=limits, client=client,
+                            checkpoint=out / "results.parquet", done=done)
+    meta = {"n": n, "seed": seed, "models": models, "scenarios": scenarios, "sets": sets, "limits": limits,
+            "where": where, "wall_s": time.perf_counter() - t0, "resumed": len(done)}
     result = campaign_report.write(rows, out, meta)
     for s in result["summary"]:
         print(f"{model_option(s['model'])} {s['scenario']}: {s['passed']}/{s['runs']} passed "
@@ -143,18 +170,29 @@ def cmd_map(args) -> int:
         raise SystemExit(f"spherical-robot map: {e}")
     check_workers(args)
     sets = {m: parse_sets(args.set, m) for m in models}
+    if args.limits is not None:
+        from ..model import motors
+        from ..model.scenarios import parameter_defaults
+        spec = _limits(args.limits, "map")
+        # the motor set for each model's robot (scaled: to the robot --set describes); --set over it
+        sets = {m: motors.for_robot(spec, parameter_defaults(m) | sets[m], m) | sets[m] for m in models}
     fmus = fmus_for(args, out)
     t0 = time.perf_counter()
     with _cluster(args) as client:
         where = _where(args, client)
         rows = wobble_map.run(models, betas, speeds, sets, fmus, client=client)
     meta = {"beta": args.beta, "psi_dot": args.psi_dot, "where": where, "wall_s": time.perf_counter() - t0,
-            "sets": " ".join(f"--set {s}" for s in args.set or [])}
+            "sets": " ".join([f"--set {s}" for s in args.set or []] + ([f"--limits {args.limits}"] if args.limits else []))}
     wobble_map.write(rows, out, models, betas, speeds, meta)
     failed = sum(r["error"] is not None for r in rows)
     print(f"{len(rows)} grid points ({failed} failed) in {meta['wall_s']:.1f} s; wrote {out / 'map.parquet'}, "
           f"{out / 'map.md'}, {out / 'map.html'}, heatmaps and {out / 'map.rrd'}")
     return 0
+
+
+LIMITS_HELP = ("the motors: 'plausible' (1 N.m each, 20 rad/s, 2 rad/s), 'scaled' (the plausible set's torques "
+               "scaled to each robot by m_P g R_p, docs/campaigns.md) or a JSON file of motor limits (default: "
+               "the paper's ideal motors)")
 
 
 def _cluster_options(p):
@@ -178,6 +216,10 @@ def add_parsers(sub) -> None:
     p.add_argument("--seed", type=int, help="robot i is drawn from (seed, i) (default 0)")
     p.add_argument("--scenarios",
                    help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} (default turning)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="a parameter for every run, over the drawn robot and its motor set (e.g. mu=0.8: a run "
+                        "whose rolling needs more friction is outside the domain)")
+    p.add_argument("--limits", metavar="SET", help=LIMITS_HELP)
     p.add_argument("--out", default="out/campaign",
                    help="the campaign's folder: results.parquet (rewritten as each run finishes), the reports")
     p.add_argument("--resume", metavar="DIR",
@@ -193,6 +235,7 @@ def add_parsers(sub) -> None:
                         "START:STOP:STEP (STEP with a decimal point, e.g. 0:20:2.5), a list 5,10,15 or a value")
     p.add_argument("--psi-dot", required=True, metavar="RANGE", help="psi_dot_ref [rad/s], as --beta")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter or start value, every point")
+    p.add_argument("--limits", metavar="SET", help=LIMITS_HELP)
     p.add_argument("--out", default="out/map")
     _cluster_options(p)
     p.set_defaults(func=cmd_map)

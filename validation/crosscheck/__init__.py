@@ -42,7 +42,8 @@ def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str
     dom = verdict.domain(fmu, lad.levels[-1], est.steps[-1])
     trusted = {s: est.signal_trusted(s) for s, e in est.signals.items() if e.tolerance is not None}
     # MuJoCo's lift-off is believed where its contact is: not where it slides whatever the
-    # step (a soft contact bounces off the floor at every servo kick); the FMU's always
+    # step (a soft contact bounces off the floor at every servo kick); the FMU's always, and
+    # its slips (rolling needs more friction than mu) too
     lift_off = verdict.domain_left(dom, believe_mujoco=not est.compliance_reasons)
     before = None
     if lift_off:
@@ -54,7 +55,8 @@ def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str
             before = (m_pre["checks"], {s: pre.signal_trusted(s) for s, e in pre.signals.items()
                                         if e.tolerance is not None})
     v = verdict.decide(m["checks"], trusted, bool(lift_off), before)
-    reasons = verdict.reasons(v, m, est, lift_off)
+    reasons = verdict.reasons(v, m, est, verdict.domain_left(dom, not est.compliance_reasons, slips=False),
+                              dom["slip"])
     reference = est.summary()
     reference["discrepancy_per_level"] = {
         s: [float(np.max(np.abs(ladder.difference(r[s], fmu[s], s)))) for r in lad.levels]

@@ -126,6 +126,8 @@ def markdown(scenario, model, params, contact, m, walls, figures, mujoco_overrid
             lines.append(f"- lift-off {d['start']:g}-{d['end']:g} s: {what}")
     else:
         lines.append("- no lift-off: the floor pushes throughout, in both engines")
+    lines += [f"- slip at {d['start']:g} s: rolling needs friction_ratio {d['friction_ratio']:.3g} > mu = {d['mu']:g} "
+              "(the FMU's warning; it keeps rolling)" for d in dom.get("slip", [])]
     lines += ["",
               f"- MuJoCo contact slip speed: max {m['max_slip_speed']:.3e} m/s over every MuJoCo step "
               f"({step_text(steps[-1])}), RMS {m['rms_slip_speed']:.3e} m/s over the "

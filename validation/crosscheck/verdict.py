@@ -10,12 +10,14 @@ Four verdicts (VERDICTS):
 - ``inconclusive``: no such failure, but a judged signal's reference is not accurate
   enough even at the ladder's finest step: MuJoCo cannot decide the run;
 - ``outside_domain``: a run that would fail or be inconclusive while the floor lets go of
-  the ball (lift-off: the FMU's normal force negative, or MuJoCo's contact without force),
-  unless it already fails or is inconclusive before the first lift-off. The FMU's rolling
-  constraint is bilateral, a contact is not: neither a pass nor a model error. MuJoCo's
-  lift-off counts only where its contact is believed: a reference that slides whatever the
-  step (the ladder's compliance check) bounces off the floor at every servo kick, and is
-  inconclusive instead.
+  the ball (lift-off: the FMU's normal force negative, or MuJoCo's contact without force)
+  or, with the floor's friction coefficient `mu` set, while rolling needs more friction than
+  the floor gives (slip: the FMU's friction_ratio over mu, at the embedded solver's points
+  as its warnings give them), unless it already fails or is inconclusive before the run
+  first leaves the domain. The FMU's rolling constraint is bilateral and never slips, a
+  floor is neither: neither a pass nor a model error. MuJoCo's lift-off counts only where
+  its contact is believed: a reference that slides whatever the step (the ladder's
+  compliance check) bounces off the floor at every servo kick, and is inconclusive instead.
 
 The domain (`domain`) comes from the FMU's `normal_force` and `friction_ratio` outputs
 where its trajectory has them, else from MuJoCo's contact (its normal force and the steps
@@ -62,16 +64,19 @@ def decide(checks: dict, trusted: dict, lift_off: bool = False, before: tuple | 
     return OUTSIDE_DOMAIN
 
 
-def domain_left(dom: dict, believe_mujoco: bool = True) -> list[list[float]]:
-    """The merged [start, end] of the lift-offs that take the run out of the FMU's domain:
-    the FMU's (its floor pulls), and MuJoCo's where its contact is believed (believe_mujoco:
-    not where the reference slides whatever the step, crosscheck.ladder's compliance)."""
-    return _merge([d for d in dom["lift_off_detail"] if d["by"] == "fmu" or believe_mujoco])
+def domain_left(dom: dict, believe_mujoco: bool = True, slips: bool = True) -> list[list[float]]:
+    """The merged [start, end] of where the run leaves the FMU's domain: its lift-offs (the
+    FMU's floor pulls; MuJoCo's contact has no force, where it is believed: believe_mujoco,
+    not where the reference slides whatever the step, crosscheck.ladder's compliance) and its
+    slips (from the first point the FMU warned of; its warnings give no end; slips=False:
+    the lift-offs alone)."""
+    return _merge([d for d in dom["lift_off_detail"] if d["by"] == "fmu" or believe_mujoco]
+                  + (dom["slip"] if slips else []))
 
 
-def reasons(verdict: str, m: dict, estimate, lift_off: list) -> list[str]:
+def reasons(verdict: str, m: dict, estimate, lift_off: list, slip: list = ()) -> list[str]:
     """Why: the signals over their tolerance (with the reference's error), the untrusted
-    references, the lift-off intervals; for a pass, none."""
+    references, the lift-off intervals and the slips (domain's); for a pass, none."""
     from . import metrics
     out = []
     if verdict == PASS:
@@ -86,6 +91,8 @@ def reasons(verdict: str, m: dict, estimate, lift_off: list) -> list[str]:
     if verdict == OUTSIDE_DOMAIN:
         out += [f"lift-off {a:g}-{b:g} s: the FMU's rolling constraint holds the ball on the floor, "
                 "a contact lets it go" for a, b in lift_off]
+        out += [f"slip at {d['start']:g} s: rolling needs friction_ratio {d['friction_ratio']:.3g} > mu = "
+                f"{d['mu']:g}, more friction than the floor gives; the FMU keeps it rolling" for d in slip]
     return out
 
 
@@ -116,6 +123,22 @@ def _merge(spans: list[dict]) -> list[list[float]]:
 FMU_LIFT_OFF = re.compile(r"at t = (\S+) s normal_force = (\S+) N < 0")
 FMU_LIFT_OFF_END = re.compile(r"at t = (\S+) s normal_force = \S+ N >= 0 again: the floor pulled the hull from "
                               r"t = (\S+) s for \S+ s, down to (\S+) N, pull impulse (\S+) N\.s")
+
+
+#: the FMU's warning at a slip's first point (sr_robot.c's watch_contact; mu > 0 only)
+FMU_SLIP = re.compile(r"at t = (\S+) s friction_ratio = (\S+) > mu = (\S+): ")
+
+
+def fmu_warned_slip(warnings: list[str]) -> list[dict]:
+    """The slips the FMU warned of: where rolling first needs more friction than the floor's
+    mu, at the points it watched (a kick shorter than a step is among them). Its warnings
+    give the first point of each, not the end: start and end are that time."""
+    out = []
+    for text in warnings:
+        if (m := FMU_SLIP.search(text)):
+            t, ratio, mu = map(float, m.groups())
+            out.append({"start": t, "end": t, "by": "fmu", "friction_ratio": ratio, "mu": mu})
+    return out
 
 
 def fmu_warned_lift_off(warnings: list[str], t_end: float) -> list[dict]:
@@ -183,7 +206,8 @@ def domain(fmu, mj, timestep: float) -> dict:
     ("fmu": its outputs, at the samples and, where its run kept its warnings, at the embedded
     solver's points in a lift-off (fmu_points "solver", else "samples"); "mujoco": the minimum
     over every step, the ratio at the samples). lift_off: the merged [start, end] of both engines' lift-off [s];
-    lift_off_detail: each engine's intervals."""
+    lift_off_detail: each engine's intervals; slip: where the FMU warned that rolling needs more
+    friction than its mu (fmu_warned_slip; none where mu is 0 or the run kept no warnings)."""
     spans = mujoco_lift_off(mj, timestep)
     if "normal_force" in fmu:
         source = "fmu"
@@ -203,4 +227,5 @@ def domain(fmu, mj, timestep: float) -> dict:
     return {"source": source, "fmu_points": "solver" if "warnings" in fmu.info else "samples",
             "normal_force_min": normal_min, "friction_ratio_max": ratio,
             "friction_ratio_source": ratio_source, "lift_off": _merge(spans),
+            "slip": fmu_warned_slip(fmu.info.get("warnings", [])),
             "lift_off_detail": sorted(spans, key=lambda d: (d["start"], d["by"]))}

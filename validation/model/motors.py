@@ -17,6 +17,13 @@ stall torque, the continuous rating a motor driver's current limit would set:
 The servo as the paper idealises it asks 50 N.m of the hull motor at t = 0 and 15.8 N.m of
 the pendulum motor at the 5 s and 20 s steps (issue 22's measurement): this set is the
 question whether the paper's claims survive motors that cannot give that.
+
+SCALED ("scaled", for a campaign's drawn robots) is the plausible set scaled to each robot:
+both motors work against the pendulum's weight (the hull motor's torque is reacted by the
+pendulum swinging forward, the pendulum motor holds it), so their torque limits scale with
+m_P g R_p over the default robot's (0.88 N.m), as the speed loop's gain scales with the
+robot's inertia (population.py); the speeds, psi_dot_max and beta_dot_ref_max, stay the
+plausible set's. For the default robot it is the plausible set exactly.
 """
 from __future__ import annotations
 
@@ -30,6 +37,38 @@ from ..errors import InvalidValue
 NAMES = tuple(v.name for v in variables.MOTOR_LIMIT_PARAMETERS)
 PLAUSIBLE = {"T_s_max": 1.0, "T_p_max": 1.0, "psi_dot_max": 20.0, "beta_dot_ref_max": 2.0}
 SETS = {"plausible": PLAUSIBLE}
+SCALED = "scaled"
+TORQUE_LIMITS = ("T_s_max", "T_p_max")
+
+
+def pendulum_torque(p: dict) -> float:
+    """m_P g R_p [N.m]: the pendulum's weight on its arm, what the motors' torques are for."""
+    return p["m_P"] * p["g"] * p["R_p"]
+
+
+def scaled(p: dict, model: str = "paper") -> dict:
+    """The plausible set scaled to the robot p (a mapping of its parameters; g and whatever
+    it lacks from the model's defaults): torque limits by m_P g R_p over the default robot's."""
+    from .scenarios import parameter_defaults
+    defaults = parameter_defaults(model)
+    ratio = pendulum_torque(defaults | dict(p)) / pendulum_torque(defaults)
+    return {k: v * ratio if k in TORQUE_LIMITS else v for k, v in PLAUSIBLE.items()}
+
+
+def check_spec(spec: str) -> str:
+    """spec if it names a motor set (one of SETS, "scaled", or a JSON file of one), else
+    InvalidValue (name "limits"); what for_robot takes."""
+    if spec != SCALED and spec not in SETS and not Path(spec).is_file():
+        raise InvalidValue("limits", spec, f"one of {', '.join([*SETS, SCALED])} or a JSON file")
+    if spec != SCALED:
+        load(spec)          # a file's content is checked now, before a campaign's first run
+    return spec
+
+
+def for_robot(spec: str, p: dict, model: str = "paper") -> dict:
+    """The motor set `spec` (check_spec's) for the robot p: "scaled" scaled to it, any other
+    as it is."""
+    return scaled(p, model) if spec == SCALED else load(spec)
 
 
 def check(values: dict, source: str = "motor set") -> dict:
