@@ -342,3 +342,44 @@ def test_map_with_the_plausible_motors_runs_each_point_with_them(fmu3_of, tmp_pa
     assert row["error"] is None and row["normal_force_min_N"] > 0.0
     assert "--limits plausible" in (tmp_path / "map.md").read_text()
     assert cli.main(["map", "--beta", "15", "--psi-dot", "1", "--limits", "fast", "--out", str(tmp_path)]) == 2
+
+
+def test_a_drawn_manoeuvre_depends_on_its_seed_and_index_and_keeps_to_its_ranges():
+    a, b = scenarios.named("random:3:4"), scenarios.named("random:3:4")
+    assert a == b and a != scenarios.named("random:3:5") and a != scenarios.named("random:4:4")
+    for index in range(30):
+        sc = scenarios.random_manoeuvre(1, index)
+        assert sc.t_end == scenarios.RANDOM_T_END and sc.parameters == {"servo": True}
+        sc.check_grid(scenarios.RANDOM_GRID_S)                   # every switch on the 10 ms grid
+        times = [t for t, _ in sc.schedule]
+        assert times == sorted(times) and times[0] == 0.0 and times[-1] <= sc.t_end - 1.0
+        assert sc.schedule[0][1]["beta_ref"] == 0.0
+        for _, change in sc.schedule:
+            if "psi_dot_ref" in change:
+                assert scenarios.RANDOM_PSI_DOT_REF[0] <= change["psi_dot_ref"] <= scenarios.RANDOM_PSI_DOT_REF[1]
+            if "beta_ref" in change:
+                assert abs(math.degrees(change["beta_ref"])) <= scenarios.RANDOM_BETA_REF_DEG[1] + 1e-12
+    # ramps (staircases, RANDOM_RAMP_STAIR_S apart) and steps (a change alone) both occur
+    gaps = np.concatenate([np.diff([t for t, _ in scenarios.random_manoeuvre(1, i).schedule] + [20.0])
+                           for i in range(30)])
+    assert np.any(np.isclose(gaps, scenarios.RANDOM_RAMP_STAIR_S))
+    steps = [i for i in range(1, len(gaps)) if gaps[i - 1] >= 1.0 and gaps[i] >= 1.0]
+    assert steps
+    for bad in ("random:1", "random:-1:2", "random:x:2", "sideways"):
+        with pytest.raises(InvalidValue, match=r"expected one of free, rocking, straight, turning or random:SEED:INDEX"):
+            scenarios.named(bad)
+
+
+def test_a_campaign_of_drawn_manoeuvres_reruns_each_one_by_its_name(fmu3_of, tmp_path):
+    """--scenarios random: robot i runs manoeuvre random:SEED:i; the row's command names it,
+    and reruns the row bit for bit."""
+    rows = campaign.run(1, 5, ["paper"], ["random"], fmu3_of, limits="scaled", progress=False)
+    (row,) = rows
+    assert row["scenario"] == "random" and row["error"] is None and row["verdict"] == "pass"
+    argv = shlex.split(campaign.command(row, out=str(tmp_path / "rerun")))
+    assert argv[argv.index("--scenario") + 1] == "random:5:0"
+    assert cli.main(argv[1:] + ["--fmu", str(fmu3_of["paper"])]) == 0
+    again = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
+    for s, value in again["max_abs_error"].items():
+        assert value == row[f"max_{s}"], s
+    assert again["verdict"] == row["verdict"]

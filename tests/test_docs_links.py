@@ -72,3 +72,13 @@ def test_the_checker_finds_a_missing_file_and_a_missing_heading(tmp_path):
                                 "page.md:2: other.md#nowhere (no heading #nowhere in other.md)"]
     finally:
         REPO = saved
+
+
+def test_the_scenario_table_is_the_scenarios():
+    """docs/model.md's scenario table: one row per scenario of SCENARIOS, as the scenario says."""
+    from spherical_robot.model.scenarios import RANDOM_T_END, SCENARIOS
+    text = (REPO / "docs" / "model.md").read_text()
+    for s in SCENARIOS.values():
+        servo = "on" if s.parameters.get("servo") else "off"
+        assert f"| `{s.name}` | {s.description} | {s.t_end:g} s | {servo} |" in text, s.name
+    assert f"| `random:SEED:INDEX` | A drawn manoeuvre" in text and f"| {RANDOM_T_END:g} s | on |" in text

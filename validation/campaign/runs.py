@@ -25,7 +25,8 @@ from ..model import motors, population
 from ..crosscheck import metrics
 from ..crosscheck import judge
 from ..engines.mujoco import CROSSCHECK_CONTACT
-from ..model.scenarios import SCENARIOS
+from ..model import scenarios as scenario_table
+from ..model.scenarios import RANDOM, SCENARIOS
 
 SIGNALS = metrics.MODEL_SIGNALS["free_yoke"]          # every model's signals are among these
 KEY_COLUMNS = ("run", "seed", "robot", "model", "scenario")
@@ -68,9 +69,9 @@ def runs(n: int, seed: int, models, scenarios, sets: dict | None = None, limits:
         raise InvalidValue("n", n, "a count >= 1")
     if seed < 0:
         raise InvalidValue("seed", seed, "an integer >= 0")
-    unknown = [s for s in scenarios if s not in SCENARIOS]
+    unknown = [s for s in scenarios if s not in SCENARIOS and s != RANDOM]
     if unknown or not scenarios:
-        raise InvalidValue("scenarios", ",".join(scenarios), f"a list of {', '.join(sorted(SCENARIOS))}")
+        raise InvalidValue("scenarios", ",".join(scenarios), f"a list of {', '.join(sorted(SCENARIOS))}, {RANDOM}")
     if limits is not None:
         motors.check_spec(limits)
     settings = tuple(sorted((sets or {}).items()))
@@ -80,6 +81,16 @@ def runs(n: int, seed: int, models, scenarios, sets: dict | None = None, limits:
             for scenario in scenarios:
                 out.append(Run(len(out), seed, robot, model, scenario, settings, limits))
     return out
+
+
+def scenario_name(scenario: str, seed: int, robot: int) -> str:
+    """The scenario a run runs: one of SCENARIOS, or for the family `random` the manoeuvre
+    drawn for its seed and robot (random:SEED:ROBOT)."""
+    return f"{RANDOM}:{seed}:{robot}" if scenario == RANDOM else scenario
+
+
+def scenario_of(spec: Run):
+    return scenario_table.named(scenario_name(spec.scenario, spec.seed, spec.robot))
 
 
 def parameters_of(spec: Run) -> dict:
@@ -96,7 +107,7 @@ def empty_row(spec: Run) -> dict:
     row = dict.fromkeys(COLUMNS)
     row.update({k: getattr(spec, k) for k in KEY_COLUMNS})
     p = parameters_of(spec)
-    defaults = SCENARIOS[spec.scenario].with_parameters({}, model=spec.model)
+    defaults = scenario_of(spec).with_parameters({}, model=spec.model)
     row.update({k: float(p.get(k, defaults[k])) for k in PARAMETER_COLUMNS})
     row["limits"] = spec.limits
     others = {k: v for k, v in spec.sets if k not in PARAMETER_COLUMNS}
@@ -116,7 +127,7 @@ def run_one(shipped: dict, spec: Run) -> dict:
         row["load_s"] = time.perf_counter() - t0 if cluster.loads() > loads else 0.0
         params = parameters_of(spec)
         # the cross-check itself: MuJoCo's ladder, the extrapolated reference, the verdict
-        _, lad, m, walls = judge(fmu, SCENARIOS[spec.scenario], params)
+        _, lad, m, walls = judge(fmu, scenario_of(spec), params)
         for s in metrics.MODEL_SIGNALS[spec.model]:
             row[f"max_{s}"], row[f"rms_{s}"] = m["max_abs_error"][s], m["rms_error"][s]
             row[f"reference_error_{s}"] = m["reference"]["error_estimate"].get(s)
@@ -148,7 +159,7 @@ def lost(spec: Run, error: BaseException) -> dict:
 
 def cost(spec: Run) -> float:
     """MuJoCo's steps: what a run's time goes by (the FMU takes a few per cent of it)."""
-    return SCENARIOS[spec.scenario].t_end / CROSSCHECK_CONTACT[spec.model].timestep
+    return scenario_of(spec).t_end / CROSSCHECK_CONTACT[spec.model].timestep
 
 
 def failed(row: dict) -> bool:
@@ -209,13 +220,14 @@ def command(row: dict, out: str | None = None) -> str:
     """The crosscheck command that reruns this row's robot (floats written to round-trip exactly),
     with its motor set's values, its friction and the campaign's other --set values."""
     from ..codegen.variables import name_of
-    defaults = SCENARIOS[row["scenario"]].with_parameters({}, model=row["model"])
+    scenario = scenario_name(row["scenario"], row["seed"], row["robot"])
+    defaults = scenario_table.named(scenario).with_parameters({}, model=row["model"])
     settings = [k for k in motors.NAMES + ("mu",) if row[k] != defaults[k]]
     sets = " ".join(f"--set {k}={row[k]!r}" for k in population.PARAMETERS + tuple(settings))
     if row.get("sets"):
         sets += " " + " ".join(f"--set {item}" for item in row["sets"].split())
     out = out or f"out/campaign-run-{row['run']}"
-    return (f"spherical-robot crosscheck --model {name_of(row['model'])} --scenario {row['scenario']} "
+    return (f"spherical-robot crosscheck --model {name_of(row['model'])} --scenario {scenario} "
             f"{sets} --out {out}")
 
 

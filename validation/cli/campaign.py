@@ -215,7 +215,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--n", type=int, help="robots to draw (required unless --resume)")
     p.add_argument("--seed", type=int, help="robot i is drawn from (seed, i) (default 0)")
     p.add_argument("--scenarios",
-                   help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} (default turning)")
+                   help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} and random (each run a "
+                        "manoeuvre drawn from its seed and robot index: random:SEED:ROBOT) (default turning)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="a parameter for every run, over the drawn robot and its motor set (e.g. mu=0.8: a run "
                         "whose rolling needs more friction is outside the domain)")

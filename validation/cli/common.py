@@ -23,6 +23,22 @@ def fmu_options() -> list[str]:
     return [model_option(key) for key in variables.FMUS]
 
 
+def scenario_option(text: str) -> str:
+    """--scenario's type: a scenario's name or random:SEED:INDEX, checked (argparse says why)."""
+    import argparse
+    from ..errors import InvalidValue
+    from ..model import scenarios
+    try:
+        scenarios.named(text)
+    except InvalidValue as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {e.expected}") from None
+    return text
+
+
+SCENARIO_HELP = ("the manoeuvre: turning (the paper's), straight, free, rocking (docs/model.md#scenarios) or "
+                 "random:SEED:INDEX, a drawn one (docs/campaigns.md#drawn-manoeuvres)")
+
+
 def parse_sets(items, model: str = "paper"):
     """--set NAME=VALUE items: parameters and start values of the model."""
     from ..model.scenarios import parameter_defaults, state_names
@@ -53,7 +69,7 @@ def scenario_and_parameters(name, sets, model: str = "paper"):
     values = parse_sets(sets, model)
     initial = {k: v for k, v in values.items() if k in scenarios.state_names(model)}
     params = {k: v for k, v in values.items() if k not in initial}
-    scenario = scenarios.SCENARIOS[name]
+    scenario = scenarios.named(name)
     if initial:
         scenario = dataclasses.replace(scenario, initial={**scenario.initial, **initial})
     return scenario, params

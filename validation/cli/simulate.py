@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import fmu_or_build, model_of_args, model_options, scenario_and_parameters
+from .common import SCENARIO_HELP, fmu_or_build, model_of_args, model_options, scenario_and_parameters, scenario_option
 
 
 def cmd_simulate(args) -> int:
@@ -20,9 +20,10 @@ def cmd_simulate(args) -> int:
         run = fmu_engine.simulate_cs(fmu, scenario, params, step=args.step)
     else:
         run = fmu_engine.simulate_me(fmu, scenario, params, output_interval=args.step)
-    csv_path = out / f"{scenario.name}.csv"
+    stem = scenario.name.replace(":", "-")        # random:1:3 -> random-1-3.csv: no colon in a file name
+    csv_path = out / f"{stem}.csv"
     run.write_csv(csv_path)     # every output of the model: its states (alpha too), energy, ...
-    png = out / f"{scenario.name}.png"
+    png = out / f"{stem}.png"
     from ..codegen import variables
     eight_panels({f"{variables.model(model).identifier} ({args.interface.upper()}, FMI "
                           f"{args.fmi_version})": run}, png, title=f"{scenario.name}: {scenario.description}")
@@ -38,9 +39,8 @@ def cmd_simulate(args) -> int:
 
 
 def add_parsers(sub) -> None:
-    from ..model.scenarios import SCENARIOS
     p = sub.add_parser("simulate", help="run a scenario through the FMU with FMPy: CSV and the paper's eight panels")
-    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="turning")
+    p.add_argument("--scenario", type=scenario_option, default="turning", help=SCENARIO_HELP + " (default turning)")
     p.add_argument("--out", default="out/simulate")
     p.add_argument("--model", choices=model_options(),
                    help="the model to run (default: paper, or the model of --fmu)")
