@@ -271,3 +271,33 @@ def validation_report(fmu_dir, tmp_path_factory):
     from spherical_robot import cli
     out = tmp_path_factory.mktemp("validation_report")
     return cli.main(["report", "--out", str(out), "--fmu-dir", str(fmu_dir)]), out
+
+
+# What a machine with Python and nothing else lacks (issue 31): every compiler, assembler,
+# linker and binutil, make, ninja and CMake, by name (cross compilers and their binutils by prefix)
+BUILD_TOOLS = ("cc", "c89", "c99", "gcc", "g++", "c++", "cpp", "clang", "ld", "as", "ar", "ranlib", "nm",
+               "objdump", "readelf", "strip", "make", "gmake", "ninja", "cmake", "ccmake", "ctest", "cpack",
+               "tcc", "zig", "python-zig")
+BUILD_TOOL_PREFIXES = ("gcc-", "g++-", "cpp-", "clang-", "ld.", "x86_64-linux-gnu-", "aarch64-linux-gnu-",
+                       "x86_64-w64-mingw32-", "i686-w64-mingw32-")
+
+
+def hidden_build_tools(name: str) -> bool:
+    return name in BUILD_TOOLS or name.startswith(BUILD_TOOL_PREFIXES)
+
+
+@pytest.fixture(scope="session")
+def bare_path(tmp_path_factory):
+    """A PATH of one folder of links to every program on today's PATH but the build's tools
+    (hidden_build_tools): a machine with Python and nothing else."""
+    folder = tmp_path_factory.mktemp("bare-path")
+    for directory in os.environ.get("PATH", "").split(os.pathsep):
+        d = Path(directory)
+        if not d.is_dir():
+            continue
+        for program in d.iterdir():
+            link = folder / program.name
+            if hidden_build_tools(program.name) or link.exists() or not os.access(program, os.X_OK):
+                continue
+            link.symlink_to(program)
+    return str(folder)

@@ -8,6 +8,7 @@ The installer is uv where the test extra brought it (.ci/run): the same files fr
 wheel's same metadata, in about 2 s from its cache where pip takes 40-60 s to unpack every
 dependency again. Without uv, pip."""
 import importlib.util
+import os
 import subprocess
 import sys
 import tarfile
@@ -27,8 +28,8 @@ PACKAGE_FOLDERS = {"fmu_src": "spherical_robot/fmu_src", "mujoco_model": "spheri
                    "fmu_src/codegen": "spherical_robot/codegen", "validation": "spherical_robot"}
 
 
-def _run(cmd, cwd, timeout=900):
-    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+def _run(cmd, cwd, timeout=900, env=None):
+    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
     assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n" \
                                  f"{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
     return proc.stdout
@@ -82,7 +83,10 @@ def test_wheel_and_sdist_carry_every_tracked_source_file(dist):
 
 
 @pytest.mark.slow
-def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(dist, tmp_path):
+def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(dist, tmp_path, bare_path):
+    """On a machine with Python alone: the commands run with every compiler, linker, binutil,
+    make, ninja and CMake hidden from PATH (conftest.bare_path), so the build takes CMake,
+    Ninja and zig's compiler from the packages the wheel depends on."""
     wheel, _ = dist
     env_dir = tmp_path / "venv"
     py = env_dir / "bin" / "python"
@@ -108,15 +112,17 @@ def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(d
     assert (no_sympy, imported) == ("True", "False")
     assert Path(src).is_relative_to(env_dir), f"the C sources come from {src}, not the installed package"
 
-    _run([cli, "build", "--out", "fmus"], cwd=work)
+    bare = {k: v for k, v in os.environ.items() if k not in ("CC", "CMAKE_GENERATOR")} | {"PATH": bare_path}
+    _run([cli, "build", "--out", "fmus"], cwd=work, env=bare)
+    assert "/zig/cc" in (work / "fmus" / "cmake-build" / "CMakeCache.txt").read_text()
     for m in variables.FMUS.values():       # every FMU of the table, the controller too
         for v in (2, 3):
             assert (work / "fmus" / f"fmi{v}" / f"{m.identifier}.fmu").is_file(), m.identifier
     _run([cli, "simulate", "--scenario", "straight", "--fmu", "fmus/fmi3/SphericalRobot.fmu",
-          "--out", "sim"], cwd=work)
+          "--out", "sim"], cwd=work, env=bare)
     rows = (work / "sim" / "straight.csv").read_text().splitlines()
     assert rows[0].startswith("time,") and len(rows) == 502  # header + 5 s at 10 ms
     _run([cli, "crosscheck", "--scenario", "rocking", "--fmu", "fmus/fmi3/SphericalRobot.fmu",
-          "--out", "cc"], cwd=work)
+          "--out", "cc"], cwd=work, env=bare)
     assert (work / "cc" / "metrics.json").is_file()
     assert (work / "cc" / "crosscheck.rrd").is_file()

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import fmpy
 
-from . import glibc_baseline, icon, resources
+from . import glibc_baseline, icon, resources, toolchain
 from ..codegen import variables  # the variable table: one source of truth
 
 FMU_SRC = resources.fmu_src()
@@ -93,15 +93,24 @@ def build_cross(name: str, build_dir: Path, *, quiet: bool = True) -> dict[str, 
     if why:
         raise MissingToolchain(why)
     build_dir.mkdir(parents=True, exist_ok=True)
-    out = subprocess.DEVNULL if quiet else None
-    subprocess.run(["cmake", "-S", str(FMU_SRC), "-B", str(build_dir),
-                    f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", "-DCMAKE_BUILD_TYPE=Release",
-                    f"-DCMAKE_TOOLCHAIN_FILE={FMU_SRC / 'toolchains' / p.toolchain}"],
-                   check=True, stdout=out)
-    subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
-                   check=True, stdout=out)
+    _cmake(build_dir, ["-DCMAKE_BUILD_TYPE=Release",
+                       f"-DCMAKE_TOOLCHAIN_FILE={FMU_SRC / 'toolchains' / p.toolchain}"], quiet, cross=True)
     return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}{p.suffix}" for v in p.folders}
             for m in variables.FMUS.values()}
+
+
+def _cmake(build_dir: Path, options: list[str], quiet: bool, cross: bool = False) -> None:
+    """Configure and build fmu_src into build_dir with the tools toolchain finds (a cross
+    build's compiler is its toolchain file's)."""
+    tools = toolchain.host(build_dir)
+    configure = [a for a in tools.configure if not (cross and a.startswith(("-DCMAKE_C_COMPILER", "-DCMAKE_AR",
+                                                                             "-DCMAKE_RANLIB")))]
+    out = subprocess.DEVNULL if quiet else None
+    env = toolchain.environment()
+    subprocess.run([tools.cmake, "-S", str(FMU_SRC), "-B", str(build_dir), *configure,
+                    f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", *options], check=True, stdout=out, env=env)
+    subprocess.run([tools.cmake, "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
+                   check=True, stdout=out, env=env)
 
 
 def fmi_headers_dir() -> Path:
@@ -117,13 +126,10 @@ def build_binaries(build_dir: Path, *, sanitize: bool = False, build_type: str =
         raise RuntimeError(f"building is supported on x86_64 Linux only, not "
                            f"{platform.system()} {platform.machine()}")
     build_dir.mkdir(parents=True, exist_ok=True)
-    out = subprocess.DEVNULL if quiet else None
-    subprocess.run(["cmake", "-S", str(FMU_SRC), "-B", str(build_dir),
-                    f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", f"-DCMAKE_BUILD_TYPE={build_type}",
-                    f"-DSR_SANITIZE={'ON' if sanitize else 'OFF'}"],
-                   check=True, stdout=out)
-    subprocess.run(["cmake", "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
-                   check=True, stdout=out)
+    if sanitize and toolchain.compiler_choice() == toolchain.ZIG:
+        raise MissingToolchain("the sanitizer build needs gcc and its AddressSanitizer runtime (apt-get install "
+                               "gcc); zig's compiler builds the FMUs, not that")
+    _cmake(build_dir, [f"-DCMAKE_BUILD_TYPE={build_type}", f"-DSR_SANITIZE={'ON' if sanitize else 'OFF'}"], quiet)
     return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}.so" for v in (2, 3)}
             for m in variables.FMUS.values()}
 
@@ -194,7 +200,10 @@ def build(out_dir: Path, *, build_dir: Path | None = None, sanitize: bool = Fals
     binaries = {HOST: build_binaries(build_dir, sanitize=sanitize, quiet=quiet)}
     for name in names[1:]:
         binaries[name] = build_cross(name, out_dir / f"cmake-build-{name}", quiet=quiet)
-    if not sanitize:    # the sanitizer build links its runtimes: for this machine only
+    # the sanitizer build links its runtimes: for this machine only; zig's target is glibc 2.17
+    # itself, and a machine without binutils (the one zig builds for) has no readelf to check with
+    zig_unchecked = toolchain.compiler_choice() == toolchain.ZIG and shutil.which("readelf") is None
+    if not sanitize and not zig_unchecked:
         glibc_baseline.check(lib for n, b in binaries.items() if PLATFORMS[n].suffix == ".so"
                              for libs in b.values() for lib in libs.values())
     return {m.key: {v: package(m, v, {n: b[m.key][v] for n, b in binaries.items() if v in b[m.key]},

@@ -58,8 +58,8 @@ control sequence and only the callback replaces it: if anything else took the po
 MuJoCo's bad-control warning stops the rollout and the runner raises).  Concurrent runs
 in threads share it safely: it reads its model and writes its own data only.
 
-The source is compiled at first use in each process with the system C compiler ($CC,
-else cc) against the headers of the installed MuJoCo wheel, so that the struct layout is
+The source is compiled at first use in each process with the build's C compiler
+(fmu/toolchain.py: $CC, else cc or gcc, else zig's from the ziglang package) against the headers of the installed MuJoCo wheel, so that the struct layout is
 that of the library that runs it; it calls no MuJoCo function (it reads mjModel and
 mjData fields only) and so needs no linking against libmujoco.
 """
@@ -67,8 +67,6 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import os
-import shutil
 import subprocess
 import tempfile
 import threading
@@ -77,6 +75,7 @@ from pathlib import Path
 import mujoco
 
 from ...errors import MissingDependency
+from ...fmu import toolchain
 
 NUMERIC_NAME = "spherical_robot_control"
 #: the numeric's fields, in order (the C source gets their indices from here)
@@ -238,14 +237,13 @@ def source() -> str:
     return _SOURCE % {"defines": "\n".join(defines), "name": NUMERIC_NAME, "layout": LAYOUT_VERSION}
 
 
-def _compiler() -> str:
-    cc = os.environ.get("CC", "cc")
-    path = shutil.which(cc)
-    if path is None:
-        raise MissingDependency(f"the MuJoCo runner compiles its control callback with a C compiler: "
-                                f"{cc!r} (from $CC, else cc) is not on PATH; install one (apt-get install gcc) "
-                                "or set CC")
-    return path
+def _compiler() -> list[str]:
+    """The build's C compiler (fmu/toolchain.py: CC, else cc or gcc, else zig's)."""
+    try:
+        return toolchain.compiler_command()
+    except FileNotFoundError as e:
+        raise MissingDependency(f"the MuJoCo runner compiles its control callback with a C compiler: {e}; "
+                                "install one (apt-get install gcc, or pip install ziglang) or set CC") from None
 
 
 @functools.cache
@@ -259,7 +257,7 @@ def _library() -> ctypes.CDLL:
     with tempfile.TemporaryDirectory(prefix="sr-mjcb-") as tmp:
         c_file, so_file = Path(tmp) / "sr_control.c", Path(tmp) / "sr_control.so"
         c_file.write_text(source())
-        cmd = [_compiler(), "-O2", "-std=c99", "-shared", "-fPIC", f"-I{include}", str(c_file), "-o",
+        cmd = [*_compiler(), "-O2", "-std=c99", "-shared", "-fPIC", f"-I{include}", str(c_file), "-o",
                str(so_file), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
