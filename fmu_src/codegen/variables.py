@@ -150,7 +150,8 @@ PARAMETERS = [
        variability="tunable", min=0.0),
     _p("d_beta", 10, "N.m.s/rad", 40.0, "pendulum-loop damping: T_p -= d_beta beta_dot",
        variability="tunable", min=0.0),
-    _p("rtol", 11, "1", 1e-6, "relative tolerance of the embedded Co-Simulation solver",
+    _p("rtol", 11, "1", 1e-6, "relative tolerance of the embedded Co-Simulation solver; where it is not set, "
+       "the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one",
        variability="tunable", min=0.0, max=1.0, open_bounds=True),
 ]
 # The floor's friction coefficient, for the slip warning only (every robot; after the yoke-pitch

@@ -22,7 +22,10 @@ typedef struct {
     unsigned phase;
     int dirty;                  /* dx and y must be recomputed before use */
     double time;
+    double tolerance;           /* the importer's relative tolerance (SetupExperiment, FMI 3
+                                   EnterInitializationMode), 0 where it defined none */
     double parameter[SR_ARRAY_LENGTH(SR_P_COUNT)];
+    double parameter_given[SR_ARRAY_LENGTH(SR_P_COUNT)];   /* 1 where the importer set it */
     double input[SR_ARRAY_LENGTH(SR_NU)];
     double x[SR_ARRAY_LENGTH(SR_NX)];
     double dx[SR_ARRAY_LENGTH(SR_NX)];   /* at (time, x, input), valid when !dirty */

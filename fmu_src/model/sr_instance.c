@@ -235,9 +235,18 @@ static SR_Status set_up(SR_Instance *inst, const SR_Experiment *e)
     if (!isfinite(e->start_time)) {
         return sr_error(&inst->log, "startTime = %g is invalid: expected a finite value", e->start_time);
     }
+    /* the importer's tolerance is the embedded solver's where rtol is not set (sr_hooks.h,
+       docs/solver.md); one outside 0 < tolerance < 1 is not a relative tolerance: ignored */
+    inst->d.tolerance = 0.0;
     if (e->tolerance_defined) {
-        sr_debug(&inst->log, SR_LOG_logEvents, "tolerance %g noted; the embedded solver uses the parameter rtol",
-                 e->tolerance);
+        if (isfinite(e->tolerance) && e->tolerance > 0.0 && e->tolerance < 1.0) {
+            inst->d.tolerance = e->tolerance;
+            sr_debug(&inst->log, SR_LOG_logEvents, "tolerance %g: the embedded solver's relative tolerance "
+                     "unless the parameter rtol is set", e->tolerance);
+        } else {
+            sr_report(&inst->log, SR_STATUS_WARNING, "tolerance = %g ignored: expected 0 < tolerance < 1; "
+                      "the embedded solver uses the parameter rtol", e->tolerance);
+        }
     }
     inst->d.time = e->start_time;
     return SR_STATUS_OK;

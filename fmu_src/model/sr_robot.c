@@ -153,7 +153,9 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
 {
     const double current_time = next->time;
     SR_SolverSettings settings;
-    settings.rtol = next->parameter[SR_P_rtol];
+    /* the importer's tolerance, unless it set rtol itself (docs/solver.md) */
+    settings.rtol = next->tolerance > 0.0 && next->parameter_given[SR_P_rtol] == 0.0 ? next->tolerance
+                                                                                   : next->parameter[SR_P_rtol];
     for (int i = 0; i < SR_NX; i++) settings.atol[i] = settings.rtol;
     settings.max_steps = SR_MAX_SOLVER_STEPS;
     settings.h_min = 1e-14 * fmax(1.0, fabs(current_time));

@@ -13,7 +13,7 @@ struct SR_StateNode {
 };
 
 #define SR_STATE_MAGIC 0x53524653u /* "SFRS" */
-#define SR_STATE_VERSION 1u
+#define SR_STATE_VERSION 2u   /* 2: SR_Data holds the importer's tolerance and which parameters it set */
 
 typedef struct {
     uint32_t magic;

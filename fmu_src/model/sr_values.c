@@ -230,6 +230,11 @@ static SR_Status set_values(SR_Instance *inst, const unsigned vr[], size_t n_vr,
         memcpy(d->input, input, sizeof(input));
         return sr_error(&inst->log, "%s; the value was not changed", why);
     }
+    /* what the importer set, against what it defaults to (rtol against its tolerance) */
+    for (size_t i = 0; i < n_vr; i++) {
+        const SR_Variable *v = sr_variable(vr[i]);
+        if (v->slot == SR_SLOT_PARAMETER) d->parameter_given[v->index] = 1.0;
+    }
     if (n_vr > 0) d->dirty = 1;
     return SR_STATUS_OK;
 }

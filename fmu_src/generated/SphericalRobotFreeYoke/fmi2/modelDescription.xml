@@ -135,7 +135,7 @@
       <Real unit="N.m.s/rad" min="0.0" start="40.0"/>
     </ScalarVariable>
     <!-- index 12 -->
-    <ScalarVariable name="rtol" valueReference="11" description="relative tolerance of the embedded Co-Simulation solver" causality="parameter" variability="tunable">
+    <ScalarVariable name="rtol" valueReference="11" description="relative tolerance of the embedded Co-Simulation solver; where it is not set, the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one" causality="parameter" variability="tunable">
       <Real min="0.0" max="1.0" start="1e-06"/>
     </ScalarVariable>
     <!-- index 13 -->
