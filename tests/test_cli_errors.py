@@ -42,3 +42,31 @@ def test_the_sample_grid_refuses_a_stop_time_that_is_not_finite(tmp_path):
         with pytest.raises(ValueError, match="stop_time"):
             steps(0.0, stop, 0.01)
     assert steps(0.0, 1.0, 0.01) == 100
+
+
+def _commands():
+    from spherical_robot.cli import parser
+    sub = parser()._subparsers._group_actions[0]
+    return sub.choices
+
+
+def test_every_command_s_help_shows_its_defaults():
+    import argparse
+    for name, p in _commands().items():
+        text = " ".join(p.format_help().split())
+        for action in p._actions:
+            if (not action.option_strings or action.default in (None, False, argparse.SUPPRESS)
+                    or isinstance(action, argparse._HelpAction)):
+                continue
+            assert f"default: {action.default}" in text or "default" in (action.help or ""), (name, action.dest)
+
+
+def test_set_takes_one_or_several_values_after_each_flag_in_every_command():
+    """One --set form everywhere: --set A=1 B=2 --set C=3."""
+    for name, p in _commands().items():
+        if not any("--set" in a.option_strings for a in p._actions):
+            continue
+        required = [v for a in p._actions if a.required and a.option_strings
+                    for v in (a.option_strings[0], a.choices[0] if a.choices else "1")]
+        args = p.parse_args(required + ["--set", "m_P=1", "R_s=0.2", "--set", "g=9.8"])
+        assert args.set == ["m_P=1", "R_s=0.2", "g=9.8"], name

@@ -25,11 +25,35 @@ def option(parameter: str) -> str:
     return OPTIONS.get(parameter, "--" + parameter.replace("_", "-"))
 
 
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Each option's help ends with its default, where it has one its help does not already name."""
+
+    def _get_help_string(self, action):
+        text = (action.help or "").strip()
+        if (action.option_strings and action.default not in (None, False, argparse.SUPPRESS)
+                and "default" not in text):
+            text = f"{text} (default: %(default)s)".strip()
+        return text
+
+
+class _CommandParser(argparse.ArgumentParser):
+    """A command's parser: its --help shows the defaults (_DefaultsFormatter)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+    def add_argument(self, *args, **kwargs):
+        if kwargs.get("help") is None and kwargs.get("default") not in (None, False):
+            kwargs["help"] = "(default: %(default)s)"     # argparse prints no line for an option without help
+        return super().add_argument(*args, **kwargs)
+
+
 def parser() -> argparse.ArgumentParser:
     from .. import __version__
     p = argparse.ArgumentParser(prog="spherical-robot", description=__doc__.split("\n\n")[0])
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_CommandParser)
     for group in GROUPS:
         group.add_parsers(sub)
     return p

@@ -165,7 +165,7 @@ def _trim_arguments(p, required: bool):
     p.add_argument("--theta", type=float, metavar="DEG",
                    help="the lean [deg] that picks the steady turn among the family at these references "
                         "(default: the turn the paper's manoeuvre wobbles about)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter (servo stays on)")
+    p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE", help="parameter (servo stays on)")
     p.add_argument("--out", required=True, metavar="FILE.json")
     if required:
         p.add_argument("--compare", action="store_true",

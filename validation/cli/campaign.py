@@ -217,7 +217,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--scenarios",
                    help=f"comma-separated scenarios, of {', '.join(sorted(SCENARIOS))} and random (each run a "
                         "manoeuvre drawn from its seed and robot index: random:SEED:ROBOT) (default turning)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+    p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE",
                    help="a parameter for every run, over the drawn robot and its motor set (e.g. mu=0.8: a run "
                         "whose rolling needs more friction is outside the domain)")
     p.add_argument("--limits", metavar="SET", help=LIMITS_HELP)
@@ -235,7 +235,7 @@ def add_parsers(sub) -> None:
                    help="beta_ref on the circle [deg]: START:STOP:COUNT (integer COUNT, ends included), "
                         "START:STOP:STEP (STEP with a decimal point, e.g. 0:20:2.5), a list 5,10,15 or a value")
     p.add_argument("--psi-dot", required=True, metavar="RANGE", help="psi_dot_ref [rad/s], as --beta")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter or start value, every point")
+    p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE", help="parameter or start value, every point")
     p.add_argument("--limits", metavar="SET", help=LIMITS_HELP)
     p.add_argument("--out", default="out/map")
     _cluster_options(p)

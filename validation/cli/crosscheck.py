@@ -148,9 +148,9 @@ def add_parsers(sub) -> None:
                         "equivalent model) or free-yoke (spherical_robot_free_yoke.xml); default: "
                         "paper, or the model of --fmu")
     p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+    p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE",
                    help="parameter or start value, applied to both engines")
-    p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
+    p.add_argument("--mujoco-set", action="extend", nargs="+", metavar="NAME=VALUE",
                    help="parameter given to MuJoCo only: shows how the check reacts to a wrong model")
     p.add_argument("--workers", type=_workers, default=1, metavar="N",
                    help="processes for MuJoCo's ladder of steps (default 1: one run after the other)")
@@ -171,7 +171,7 @@ def add_parsers(sub) -> None:
                    help="only this scenario (repeatable; default: every scenario)")
     p.add_argument("--fmu-dir", help="a folder holding fmi3/SphericalRobot.fmu and fmi3/SphericalRobotFreeYoke.fmu "
                                      "(default: build them under OUT/fmus)")
-    p.add_argument("--mujoco-set", action="append", metavar="NAME=VALUE",
+    p.add_argument("--mujoco-set", action="extend", nargs="+", metavar="NAME=VALUE",
                    help="parameter given to MuJoCo only, in every run: shows how the report reacts to a wrong model")
     p.add_argument("--workers", type=_workers, default=1, metavar="N",
                    help="processes for each run's ladder of MuJoCo steps (default 1)")

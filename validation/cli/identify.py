@@ -90,7 +90,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--signals", metavar="NAME[,NAME...]", help="the measured columns to fit (default: all)")
     p.add_argument("--sigma", action="append", nargs="+", metavar="NAME=VALUE",
                    help="a signal's noise (standard deviation, SI); default: estimated from the data and the residuals")
-    p.add_argument("--set", action="append", nargs="+", metavar="NAME=VALUE",
+    p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE",
                    help="a parameter, start value or constant input (one the data have no column of); the fit "
                         "starts from it")
     p.add_argument("--interface", choices=("cs", "me"), default="cs",

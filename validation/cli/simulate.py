@@ -48,5 +48,5 @@ def add_parsers(sub) -> None:
     p.add_argument("--fmi-version", type=int, choices=(2, 3), default=3)
     p.add_argument("--interface", choices=("cs", "me"), default="cs")
     p.add_argument("--step", type=float, default=0.01, help="communication step / output interval [s]")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter or start value")
+    p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE", help="parameter or start value")
     p.set_defaults(func=cmd_simulate)

@@ -9,7 +9,9 @@ class ProgressBar:
     """bar(fraction, detail) draws the fraction done; bar.tick(failed) counts one finished task
     of `total` (and the failed among them)."""
 
-    def __init__(self, label: str, total: int | None = None, stream=sys.stderr, width: int = 40):
+    def __init__(self, label: str, total: int | None = None, stream=None, width: int = 40):
+        # sys.stderr as it is now, not as it was at import (a test's capture, closed since)
+        stream = sys.stderr if stream is None else stream
         self.label, self.total, self.stream, self.width, self.last = label, total, stream, width, None
         self.done = self.failed = 0
 
