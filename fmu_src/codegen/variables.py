@@ -186,9 +186,11 @@ YOKE_PITCH_PARAMETERS = [
 ]
 INPUTS_AND_OUTPUTS = [
     Var("T_s", 60, "input", "continuous", "input", "N.m", 0.0,
-        "hull motor torque, hull relative to yoke about the drive axis (added to the servo's)"),
+        "hull motor torque, hull relative to yoke about the drive axis (added to the servo's); positive "
+        "drives psi up, which at phi = 0 rolls the robot towards negative X"),
     Var("T_p", 61, "input", "continuous", "input", "N.m", 0.0,
-        "pendulum motor torque, pendulum relative to yoke (added to the servo's)"),
+        "pendulum motor torque, pendulum relative to yoke (added to the servo's); positive drives beta "
+        "up, the pendulum turning about the yoke x axis"),
     Var("psi_dot_ref", 62, "input", "continuous", "input", "rad/s", 0.0,
         "speed-loop reference (used when servo = true)"),
     Var("beta_ref", 63, "input", "continuous", "input", "rad", 0.0,

@@ -271,11 +271,11 @@
       <Real unit="W" derivative="32"/>
     </ScalarVariable>
     <!-- index 46 -->
-    <ScalarVariable name="T_s" valueReference="60" description="hull motor torque, hull relative to yoke about the drive axis (added to the servo's)" causality="input" variability="continuous">
+    <ScalarVariable name="T_s" valueReference="60" description="hull motor torque, hull relative to yoke about the drive axis (added to the servo's); positive drives psi up, which at phi = 0 rolls the robot towards negative X" causality="input" variability="continuous">
       <Real unit="N.m" start="0.0"/>
     </ScalarVariable>
     <!-- index 47 -->
-    <ScalarVariable name="T_p" valueReference="61" description="pendulum motor torque, pendulum relative to yoke (added to the servo's)" causality="input" variability="continuous">
+    <ScalarVariable name="T_p" valueReference="61" description="pendulum motor torque, pendulum relative to yoke (added to the servo's); positive drives beta up, the pendulum turning about the yoke x axis" causality="input" variability="continuous">
       <Real unit="N.m" start="0.0"/>
     </ScalarVariable>
     <!-- index 48 -->
