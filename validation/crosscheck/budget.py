@@ -1,4 +1,4 @@
-"""The cross-check's error budget: what each judged discrepancy FMU - reference is made
+"""The cross-check's error budget: what each judged discrepancy MuJoCo - FMU is made
 of, as far as it is measured.
 
 - MuJoCo's step error: of the run at h and of the finest level, each against the

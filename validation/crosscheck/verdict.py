@@ -4,7 +4,7 @@ Four verdicts (VERDICTS):
 
 - ``pass``: every judged signal's reference is accurate enough (crosscheck.ladder: its
   remaining error within REFERENCE_FRACTION of the tolerance, its order as expected) and
-  every discrepancy FMU - reference is within its tolerance;
+  every discrepancy MuJoCo - FMU (reference less FMU) is within its tolerance;
 - ``fail``: a discrepancy over its tolerance on a signal whose reference is accurate
   enough: a model error, as far as the reference can tell;
 - ``inconclusive``: no such failure, but a judged signal's reference is not accurate

@@ -26,7 +26,7 @@ from .simulation import Simulator
 class Explanation:
     fit: fitting.Fit
     tolerances: dict        # {signal: tolerance, SI}
-    before: dict            # {signal: max |FMU - reference|} at the values the FMU ran with
+    before: dict            # {signal: max |MuJoCo - FMU|} at the values the FMU ran with
     after: dict             # the same with the fitted values
 
     @property
