@@ -383,3 +383,24 @@ def test_a_campaign_of_drawn_manoeuvres_reruns_each_one_by_its_name(fmu3_of, tmp
     for s, value in again["max_abs_error"].items():
         assert value == row[f"max_{s}"], s
     assert again["verdict"] == row["verdict"]
+
+
+def test_a_map_over_a_motor_limit_sweeps_it_across_in_place_of_the_speed(fmu3_of, tmp_path):
+    """map --axis T_p_max=...: the pendulum motor's limit across the heatmaps; below what holding
+    the pendulum at 15 deg takes (m_P g R_p sin 15 deg = 0.23 N.m) the wobble falls."""
+    fmu_dir = fmu3_of["paper"].parent.parent
+    assert cli.main(["map", "--beta", "15", "--psi-dot", "1", "--axis", "T_p_max=0.05,0.35", "--limits",
+                     "plausible", "--serial", "--fmu-dir", str(fmu_dir), "--out", str(tmp_path)]) == 0
+    weak, strong = pq.read_table(tmp_path / "map.parquet").to_pylist()
+    assert (weak["axis"], weak["axis_value"], strong["axis_value"]) == ("T_p_max", 0.05, 0.35)
+    assert weak["wobble_amplitude_deg"] < 0.5 * strong["wobble_amplitude_deg"]
+    assert "T_p_max 0.05,0.35 (2 values) at psi_dot_ref 1 rad/s" in (tmp_path / "map.md").read_text()
+    assert (tmp_path / "wobble_amplitude_deg.png").stat().st_size > 1000
+
+
+def test_map_refuses_an_axis_it_cannot_sweep(tmp_path, capsys):
+    assert cli.main(["map", "--beta", "15", "--psi-dot", "0.5,1", "--axis", "T_p_max=0.1,0.2",
+                     "--out", str(tmp_path)]) == 2
+    assert "--psi-dot, which then takes one value, not 2" in capsys.readouterr().err
+    assert cli.main(["map", "--beta", "15", "--psi-dot", "1", "--axis", "torque=1,2", "--out", str(tmp_path)]) == 2
+    assert "--axis torque: expected a numeric parameter of the model" in capsys.readouterr().err

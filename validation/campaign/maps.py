@@ -41,9 +41,19 @@ MEASURES = (
 )
 STILL_RATE = 1e-9            # rad/s: below this the robot does not precess (radius inf)
 WALL_COLUMNS = ("wall_s", "worker")
-COLUMNS = ("point", "model", "beta_deg", "psi_dot_ref") + tuple(m[0] for m in MEASURES) + ("error",) + WALL_COLUMNS
+COLUMNS = (("point", "model", "beta_deg", "psi_dot_ref", "axis", "axis_value") + tuple(m[0] for m in MEASURES)
+           + ("error",) + WALL_COLUMNS)
 ANNOTATED_CELLS = 64     # a heatmap with at most this many cells writes each cell's value
-TABLE = Table(COLUMNS, {"point": "int64", "model": "string", "error": "string", "worker": "string"}, WALL_COLUMNS)
+TABLE = Table(COLUMNS, {"point": "int64", "model": "string", "axis": "string", "error": "string",
+                        "worker": "string"}, WALL_COLUMNS)
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """A parameter swept across the map in place of psi_dot_ref (held at one value): its name
+    (the variable table's) and values, e.g. a motor's torque limit."""
+    name: str
+    values: tuple
 
 
 def manoeuvre(beta_deg: float, psi_dot_ref: float, base: Scenario = TURNING) -> Scenario:
@@ -105,22 +115,30 @@ class Point:
     model: str
     beta_deg: float
     psi_dot_ref: float
-    parameters: tuple          # ((name, value), ...): --set, parameters and start values
+    parameters: tuple          # ((name, value), ...): --set, parameters and start values, the axis's
+    axis: str | None = None
+    axis_value: float | None = None
 
 
-def points(models, betas, speeds, sets: dict) -> list[Point]:
-    """sets: {model: {name: value}}."""
+def points(models, betas, speeds, sets: dict, axis: Axis | None = None) -> list[Point]:
+    """sets: {model: {name: value}}; axis: swept instead of the speeds (one speed then)."""
+    if axis is not None and len(speeds) != 1:
+        raise ValueError(f"with an axis ({axis.name}) psi_dot_ref takes one value, not {len(speeds)}")
     out = []
     for model in models:
         for beta in betas:
             for speed in speeds:
-                out.append(Point(len(out), model, float(beta), float(speed), tuple(sorted(sets[model].items()))))
+                for value in (axis.values if axis else (None,)):
+                    values = dict(sets[model]) | ({axis.name: float(value)} if axis else {})
+                    out.append(Point(len(out), model, float(beta), float(speed), tuple(sorted(values.items())),
+                                     axis.name if axis else None, None if value is None else float(value)))
     return out
 
 
 def _row(p: Point) -> dict:
     row = dict.fromkeys(COLUMNS)
-    row.update(point=p.point, model=p.model, beta_deg=p.beta_deg, psi_dot_ref=p.psi_dot_ref)
+    row.update(point=p.point, model=p.model, beta_deg=p.beta_deg, psi_dot_ref=p.psi_dot_ref, axis=p.axis,
+               axis_value=p.axis_value)
     return row
 
 
@@ -149,8 +167,9 @@ def lost(p: Point, error: BaseException) -> dict:
     return TABLE.lost(_row(p), error)
 
 
-def run(models, betas, speeds, sets: dict, fmus: dict, *, client=None, progress=True, task=run_point) -> list[dict]:
-    grid = points(models, betas, speeds, sets)
+def run(models, betas, speeds, sets: dict, fmus: dict, *, axis: Axis | None = None, client=None, progress=True,
+        task=run_point) -> list[dict]:
+    grid = points(models, betas, speeds, sets, axis)
     shipped = cluster.blobs({m: fmus[m] for m in models})
     bar = ProgressBar("map", len(grid)).tick if progress else None
     return cluster.execute(task, grid, shipped, lost, client=client, progress=bar,
@@ -160,10 +179,11 @@ def run(models, betas, speeds, sets: dict, fmus: dict, *, client=None, progress=
 comparable = TABLE.comparable
 
 
-def grid_of(rows, model: str, column: str, betas, speeds) -> np.ndarray:
-    """[beta, speed] values of one measure (nan where a run failed or it has no value)."""
+def grid_of(rows, model: str, column: str, betas, speeds, across: str = "psi_dot_ref") -> np.ndarray:
+    """[beta, speed] values of one measure (nan where a run failed or it has no value); across:
+    the column the second index runs along (axis_value for a map with an axis)."""
     values = np.full((len(betas), len(speeds)), np.nan)
-    index = {(r["beta_deg"], r["psi_dot_ref"]): r for r in rows if r["model"] == model}
+    index = {(r["beta_deg"], r[across]): r for r in rows if r["model"] == model}
     for i, b in enumerate(betas):
         for j, s in enumerate(speeds):
             v = index[float(b), float(s)][column]
@@ -172,8 +192,9 @@ def grid_of(rows, model: str, column: str, betas, speeds) -> np.ndarray:
     return values
 
 
-def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
-    """map.parquet, one heatmap PNG per measure (a panel per model), map.md, map.html, map.rrd."""
+def write(rows, out: Path, models, betas, speeds, meta: dict, axis: Axis | None = None) -> dict:
+    """map.parquet, one heatmap PNG per measure (a panel per model), map.md, map.html, map.rrd;
+    with an axis, its values run across the heatmaps in place of the speeds."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -181,19 +202,26 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     TABLE.write(rows, out / "map.parquet")
     pictures = {}
+    across, xs = ("axis_value", list(axis.values)) if axis else ("psi_dot_ref", list(speeds))
+    if axis:
+        from ..codegen import variables
+        unit = variables.model(models[0]).by_name[axis.name].unit
+        x_label = f"{axis.name} [{unit}]" + (f" (psi_dot_ref {speeds[0]:g} rad/s)" if speeds else "")
+    else:
+        x_label = "psi_dot_ref [rad/s]"
     for column, unit, description in MEASURES:
         fig, axes = plt.subplots(1, len(models), figsize=(4.6 * len(models), 3.6), squeeze=False)
         for ax, model in zip(axes[0], models):
-            g = grid_of(rows, model, column, betas, speeds)
+            g = grid_of(rows, model, column, betas, xs, across)
             image = ax.imshow(g, origin="lower", aspect="auto", cmap="viridis",
-                              extent=_extent(speeds) + _extent(betas))
+                              extent=_extent(xs) + _extent(betas))
             if g.size <= ANNOTATED_CELLS and np.isfinite(g).any():      # each cell's value, where they fit
                 middle = float(np.nanmean(g))
                 for (i, j), value in np.ndenumerate(g):
                     if np.isfinite(value):
-                        ax.text(speeds[j], betas[i], f"{value:.3g}", ha="center", va="center", fontsize=6,
+                        ax.text(xs[j], betas[i], f"{value:.3g}", ha="center", va="center", fontsize=6,
                                 color="white" if value < middle else "black")
-            ax.set_xlabel("psi_dot_ref [rad/s]")
+            ax.set_xlabel(x_label)
             ax.set_ylabel("beta_ref [deg]")
             ax.set_title(f"{name_of(model)}: {description}", fontsize=8)
             fig.colorbar(image, ax=ax, label=unit)
@@ -203,8 +231,10 @@ def write(rows, out: Path, models, betas, speeds, meta: dict) -> dict:
         plt.close(fig)
     failed = [r for r in rows if r["error"]]
     parts = [("h1", f"Wobble and precession map: {', '.join(name_of(m) for m in models)}"),
-             ("p", f"beta_ref {meta['beta']} deg ({len(betas)} values) by psi_dot_ref {meta['psi_dot']} rad/s "
-                   f"({len(speeds)} values), the turning manoeuvre's switch times; {len(rows)} runs "
+             ("p", f"beta_ref {meta['beta']} deg ({len(betas)} values) by "
+                   + (f"{axis.name} {meta.get('axis', '')} ({len(xs)} values) at psi_dot_ref {meta['psi_dot']} rad/s"
+                      if axis else f"psi_dot_ref {meta['psi_dot']} rad/s ({len(speeds)} values)")
+                   + f", the turning manoeuvre's switch times; {len(rows)} runs "
                    f"({len(failed)} failed) on {meta['where']} in {meta['wall_s']:.1f} s wall. "
                    f"Settings: {meta['sets'] or 'the defaults'}."),
              ("table", ("measure", "unit", "what"), [m for m in MEASURES])]

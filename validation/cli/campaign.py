@@ -121,6 +121,27 @@ def _definition(args):
             _parameter_sets(args.set, models), _limits(args.limits), [])
 
 
+def _axis(text, models, speeds):
+    """--axis NAME=RANGE: a parameter of every model swept across the map in place of the speeds."""
+    from ..campaign import maps as wobble_map
+    from ..model.scenarios import parameter_defaults
+    if text is None:
+        return None
+    name, _, values = text.partition("=")
+    if not values:
+        refuse("map", f"--axis {text}: expected NAME=START:STOP:COUNT (or a list, or one value)")
+    unknown = [m for m in models if name not in parameter_defaults(m) or name == "servo"]
+    if unknown:
+        refuse("map", f"--axis {name}: expected a numeric parameter of the model (e.g. T_s_max, T_p_max, mu, m_P)")
+    if len(speeds) != 1:
+        refuse("map", f"--axis {name}: the axis runs across the map in place of --psi-dot, which then takes "
+                      f"one value, not {len(speeds)}")
+    try:
+        return wobble_map.Axis(name, tuple(parse_range(values, f"--axis {name}")))
+    except ValueError as e:
+        refuse("map", str(e))
+
+
 def cmd_campaign(args) -> int:
     import json
     import time
@@ -168,6 +189,7 @@ def cmd_map(args) -> int:
                              "(the manoeuvre rolls forward; its turn and wobble need a speed)")
     except ValueError as e:
         raise SystemExit(f"spherical-robot map: {e}")
+    axis = _axis(args.axis, models, speeds)
     check_workers(args)
     sets = {m: parse_sets(args.set, m) for m in models}
     if args.limits is not None:
@@ -180,10 +202,11 @@ def cmd_map(args) -> int:
     t0 = time.perf_counter()
     with _cluster(args) as client:
         where = _where(args, client)
-        rows = wobble_map.run(models, betas, speeds, sets, fmus, client=client)
+        rows = wobble_map.run(models, betas, speeds, sets, fmus, axis=axis, client=client)
     meta = {"beta": args.beta, "psi_dot": args.psi_dot, "where": where, "wall_s": time.perf_counter() - t0,
+            "axis": args.axis.split("=", 1)[1] if args.axis else None,
             "sets": " ".join([f"--set {s}" for s in args.set or []] + ([f"--limits {args.limits}"] if args.limits else []))}
-    wobble_map.write(rows, out, models, betas, speeds, meta)
+    wobble_map.write(rows, out, models, betas, speeds, meta, axis=axis)
     failed = sum(r["error"] is not None for r in rows)
     print(f"{len(rows)} grid points ({failed} failed) in {meta['wall_s']:.1f} s; wrote {out / 'map.parquet'}, "
           f"{out / 'map.md'}, {out / 'map.html'}, heatmaps and {out / 'map.rrd'}")
@@ -237,6 +260,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--psi-dot", required=True, metavar="RANGE", help="psi_dot_ref [rad/s], as --beta")
     p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE", help="parameter or start value, every point")
     p.add_argument("--limits", metavar="SET", help=LIMITS_HELP)
+    p.add_argument("--axis", metavar="NAME=RANGE",
+                   help="a parameter swept across the map in place of psi_dot_ref (--psi-dot then one value), "
+                        "e.g. T_s_max=0.1:1.0:10 with --limits plausible: where the motors lose the manoeuvre")
     p.add_argument("--out", default="out/map")
     _cluster_options(p)
     p.set_defaults(func=cmd_map)
