@@ -149,6 +149,36 @@ def test_sampling_once_per_sample_step(make, version):
     assert _sampled(make, version, 0.05, 0.03, 8) == [0, 0, 2, 2, 4, 5, 5, 7]
 
 
+def _off_grid_warnings(make, version, sample_step, h, n):
+    c = make(version).started(sample_step=sample_step)
+    for k in range(n):
+        assert c.do_step(k * h, h) == fmi.OK, c.errors()
+    return [text for status, _, text in c.log if status == fmi.WARNING]
+
+
+@versions
+def test_a_master_step_off_the_sample_grid_is_warned_of_once(make, version):
+    """The DefaultExperiment's stepSize is sample_step's; a master at a step that holds a sample
+    instant inside it (0.25 s steps on the 10 ms grid: it skips 24 of each 25 samples; 0.03 s on
+    0.05 s: it samples late) is told once, a step on the grid (its divisors too) not at all."""
+    from spherical_robot.codegen import variables
+    assert _off_grid_warnings(make, version, 0.01, 0.01, 10) == []
+    assert _off_grid_warnings(make, version, 0.05, 0.01, 10) == []
+    (skips,) = _off_grid_warnings(make, version, 0.01, 0.25, 4)
+    assert "holds 24 sample instants of sample_step = 0.01 s inside it" in skips and "skips samples" in skips
+    (late,) = _off_grid_warnings(make, version, 0.05, 0.03, 8)
+    assert "holds 1 sample instant of sample_step = 0.05 s inside it (the first at 0.05 s)" in late
+    assert variables.CONTROLLER.step_size_parameter == "sample_step"
+
+
+def test_the_controller_s_default_experiment_steps_at_its_sample_step(controller_fmus):
+    from fmpy import read_model_description
+    from spherical_robot.codegen import variables
+    for version in (2, 3):
+        experiment = read_model_description(controller_fmus[version]).defaultExperiment
+        assert float(experiment.stepSize) == variables.CONTROLLER.by_name["sample_step"].start
+
+
 @versions
 def test_fmu_state_restores_the_sample_clock(make, version):
     c = make(version).started(sample_step=0.05, k_theta=1.0, theta=0.01)

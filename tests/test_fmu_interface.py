@@ -285,3 +285,14 @@ def test_the_controller_carries_its_icon_too(all_fmus, version):
     assert np.abs(colour_at(icon.needle(heading, 0.55 * R)) - _colour(icon.COLOURS["heading"])).max() < 0.08
     assert np.abs(colour_at(icon.needle(-135.0, 0.5 * R)) - _colour(icon.COLOURS["dial"])).max() < 0.08
     assert np.abs(colour_at((0.0, 0.0)) - _colour(icon.COLOURS["hull"])).max() < 0.08
+
+
+def test_every_declared_unit_is_used(fmu_model):
+    """UnitDefinitions name the units the model's variables use, no other (unit "1" is none)."""
+    import xml.etree.ElementTree as ET
+    from spherical_robot.codegen import variables
+    for version in (2, 3):
+        root = ET.parse(variables.SRC / fmu_model.generated_dir / f"fmi{version}" / "modelDescription.xml").getroot()
+        declared = {u.get("name") for u in root.iter("Unit")}
+        used = {e.get("unit") for e in root.iter() if e.get("unit")}
+        assert declared == used, (fmu_model.identifier, version, declared ^ used)

@@ -156,9 +156,11 @@ def _attrs(**kw):
     return "".join(f" {k}={quoteattr(str(v))}" for k, v in kw.items() if v is not None)
 
 
-def _unit_definitions(version):
+def _unit_definitions(m, version):
+    """The units the model's variables use (a dimensionless variable, unit "1", names none)."""
+    used = {v.unit for v in m.variables if v.type != "Boolean" and v.unit != "1"}
     lines = ["  <UnitDefinitions>"]
-    for u in UNITS:
+    for u in (u for u in UNITS if u.name in used):
         base = _attrs(**u.base)
         if version == 2:
             lines.append(f"    <Unit name={quoteattr(u.name)}>")
@@ -197,7 +199,8 @@ def _sources(m, version):
 
 
 def _default_experiment(m):
-    return f'  <DefaultExperiment startTime="0.0" stopTime="{m.stop_time!r}" tolerance="1e-06"/>'
+    step = (f' stepSize="{float(m.by_name[m.step_size_parameter].start)!r}"' if m.step_size_parameter else "")
+    return f'  <DefaultExperiment startTime="0.0" stopTime="{m.stop_time!r}" tolerance="1e-06"{step}/>'
 
 
 def _variable_attrs(v, version):
@@ -223,7 +226,7 @@ def emit_fmi2(m: Model):
              *([f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder=0)}>",
              *src, "  </CoSimulation>"]
-    lines += _unit_definitions(2)
+    lines += _unit_definitions(m, 2)
     lines += _log_categories()
     lines.append(_default_experiment(m))
     lines.append("  <ModelVariables>")
@@ -274,7 +277,7 @@ def emit_fmi3(m: Model):
              # CompletedIntegratorStep: FMI 3.0's default is that an importer need not call it
              *([f"  <ModelExchange{_attrs(**cap, needsCompletedIntegratorStep='true')}/>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', hasEventMode='false', canReturnEarlyAfterIntermediateUpdate='false', providesIntermediateUpdate='false', maxOutputDerivativeOrder=0)}/>"]
-    lines += _unit_definitions(3)
+    lines += _unit_definitions(m, 3)
     lines += _log_categories()
     lines.append(_default_experiment(m))
     lines.append("  <ModelVariables>")

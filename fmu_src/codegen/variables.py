@@ -263,6 +263,9 @@ class Model:
     generated_sources: tuple = ("sr_equations.c", "sr_variables.c")
     generated_headers: tuple = ("sr_equations.h", "sr_variables.h")
     stop_time: float = 30.0               # the DefaultExperiment's
+    # the DefaultExperiment's stepSize: the parameter whose start it is (the controller's
+    # sample_step: a master at another step changes its sampling), or None: no stepSize
+    step_size_parameter: str | None = None
 
     def slot_members(self, slot):
         return [v for v in self.variables if v.slot == slot]
@@ -418,7 +421,7 @@ CONTROLLER = Model(
         "sample instant.",
         "Forward rolling only (speed > 0); a heading error of exactly 180 deg turns one way.",
     ),
-    outputs_to_plot=COMMANDS, role="controller", interfaces=("CoSimulation",),
+    outputs_to_plot=COMMANDS, role="controller", interfaces=("CoSimulation",), step_size_parameter="sample_step",
     directional_derivatives=False, sources=CONTROLLER_SOURCES, headers=CONTROLLER_HEADERS,
     generated_sources=("sr_variables.c",), generated_headers=("sr_variables.h",))
 

@@ -67,6 +67,7 @@ void sr_model_start(SR_Data *d)
     d->memory.start = d->time;
     d->memory.next = 0.0;
     d->memory.n_samples = 0.0;
+    d->memory.warned_off_grid = 0.0;
 }
 
 int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
@@ -82,6 +83,25 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
             report->category = SR_LOG_logEvents;
             snprintf(report->text, sizeof(report->text), "sampled at t = %.17g s: beta_ref = %g rad; next sample "
                      "at %.17g s", next->time, next->y[SR_Y_beta_ref], m->start + m->next * T);
+        }
+    }
+    /* a sample instant strictly inside the step is taken late, at the step's end, or skipped
+       where the step spans more than one: the master's step is not on the sample grid */
+    const double T = next->parameter[SR_P_sample_step];
+    const double due = m->start + m->next * T;
+    if (m->warned_off_grid == 0.0 && due < next->time + h - SR_SAMPLE_TOLERANCE * T) {
+        m->warned_off_grid = 1.0;
+        SR_Warnings *w = &report->warnings;
+        if (w->count < SR_MAX_WARNINGS) {
+            const double inside = floor((next->time + h - due) / T - SR_SAMPLE_TOLERANCE) + 1.0;
+            snprintf(w->text[w->count++], sizeof(w->text[0]), "the communication step [%.9g, %.9g] s holds "
+                     "%.0f sample instant%s of sample_step = %g s inside it (the first at %.9g s): the controller "
+                     "samples at communication points only, so it samples late%s; a master step that is a "
+                     "multiple of %g s and lands on its instants keeps the sampling (warned once)",
+                     next->time, next->time + h, inside, inside > 1.0 ? "s" : "", T, due,
+                     inside > 1.0 ? " and skips samples" : "", T);
+        } else {
+            w->dropped++;
         }
     }
     next->time += h;

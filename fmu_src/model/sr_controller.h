@@ -12,6 +12,7 @@ typedef struct {
     double start;           /* the time of the first sample (the start time) */
     double next;            /* index k of the next sample instant */
     double n_samples;       /* samples taken (double: stable layout) */
+    double warned_off_grid; /* 1 once a step has been warned of for holding a sample instant inside it */
 } SR_ModelMemory;
 
 /* Around sr_model_step (sr_hooks.h). Before: the outputs brought up to date, since

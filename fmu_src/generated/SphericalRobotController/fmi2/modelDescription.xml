@@ -16,21 +16,6 @@
     <Unit name="s">
       <BaseUnit s="1"/>
     </Unit>
-    <Unit name="kg">
-      <BaseUnit kg="1"/>
-    </Unit>
-    <Unit name="m">
-      <BaseUnit m="1"/>
-    </Unit>
-    <Unit name="m/s">
-      <BaseUnit m="1" s="-1"/>
-    </Unit>
-    <Unit name="m/s2">
-      <BaseUnit m="1" s="-2"/>
-    </Unit>
-    <Unit name="N">
-      <BaseUnit kg="1" m="1" s="-2"/>
-    </Unit>
     <Unit name="rad">
       <BaseUnit rad="1"/>
       <DisplayUnit name="deg" factor="57.29577951308232"/>
@@ -38,28 +23,6 @@
     <Unit name="rad/s">
       <BaseUnit rad="1" s="-1"/>
       <DisplayUnit name="deg/s" factor="57.29577951308232"/>
-    </Unit>
-    <Unit name="rad/s2">
-      <BaseUnit rad="1" s="-2"/>
-      <DisplayUnit name="deg/s2" factor="57.29577951308232"/>
-    </Unit>
-    <Unit name="N.m">
-      <BaseUnit kg="1" m="2" s="-2"/>
-    </Unit>
-    <Unit name="J">
-      <BaseUnit kg="1" m="2" s="-2"/>
-    </Unit>
-    <Unit name="W">
-      <BaseUnit kg="1" m="2" s="-3"/>
-    </Unit>
-    <Unit name="N.m/rad">
-      <BaseUnit kg="1" m="2" s="-2" rad="-1"/>
-    </Unit>
-    <Unit name="N.m.s/rad">
-      <BaseUnit kg="1" m="2" s="-1" rad="-1"/>
-    </Unit>
-    <Unit name="1">
-      <BaseUnit/>
     </Unit>
   </UnitDefinitions>
   <LogCategories>
@@ -69,7 +32,7 @@
     <Category name="logStatusError" description="errors: illegal calls, invalid values"/>
     <Category name="logSolver" description="per-step statistics of the embedded solver (debug)"/>
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>
+  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06" stepSize="0.01"/>
   <ModelVariables>
     <!-- index 1 -->
     <ScalarVariable name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous">

@@ -6,21 +6,6 @@
     <Unit name="s">
       <BaseUnit s="1"/>
     </Unit>
-    <Unit name="kg">
-      <BaseUnit kg="1"/>
-    </Unit>
-    <Unit name="m">
-      <BaseUnit m="1"/>
-    </Unit>
-    <Unit name="m/s">
-      <BaseUnit m="1" s="-1"/>
-    </Unit>
-    <Unit name="m/s2">
-      <BaseUnit m="1" s="-2"/>
-    </Unit>
-    <Unit name="N">
-      <BaseUnit kg="1" m="1" s="-2"/>
-    </Unit>
     <Unit name="rad">
       <BaseUnit rad="1"/>
       <DisplayUnit name="deg" factor="57.29577951308232"/>
@@ -28,28 +13,6 @@
     <Unit name="rad/s">
       <BaseUnit rad="1" s="-1"/>
       <DisplayUnit name="deg/s" factor="57.29577951308232"/>
-    </Unit>
-    <Unit name="rad/s2">
-      <BaseUnit rad="1" s="-2"/>
-      <DisplayUnit name="deg/s2" factor="57.29577951308232"/>
-    </Unit>
-    <Unit name="N.m">
-      <BaseUnit kg="1" m="2" s="-2"/>
-    </Unit>
-    <Unit name="J">
-      <BaseUnit kg="1" m="2" s="-2"/>
-    </Unit>
-    <Unit name="W">
-      <BaseUnit kg="1" m="2" s="-3"/>
-    </Unit>
-    <Unit name="N.m/rad">
-      <BaseUnit kg="1" m="2" s="-2" rad="-1"/>
-    </Unit>
-    <Unit name="N.m.s/rad">
-      <BaseUnit kg="1" m="2" s="-1" rad="-1"/>
-    </Unit>
-    <Unit name="1">
-      <BaseUnit/>
     </Unit>
   </UnitDefinitions>
   <LogCategories>
@@ -59,7 +22,7 @@
     <Category name="logStatusError" description="errors: illegal calls, invalid values"/>
     <Category name="logSolver" description="per-step statistics of the embedded solver (debug)"/>
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>
+  <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06" stepSize="0.01"/>
   <ModelVariables>
     <Float64 name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous" unit="s"/>
     <Float64 name="speed" valueReference="1" description="forward spin rate commanded (psi_dot_ref); the heading loop is scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls" causality="parameter" variability="tunable" unit="rad/s" displayUnit="deg/s" min="0.0" start="1.0"/>

@@ -77,9 +77,6 @@
     <Unit name="N.m.s/rad">
       <BaseUnit kg="1" m="2" s="-1" rad="-1"/>
     </Unit>
-    <Unit name="1">
-      <BaseUnit/>
-    </Unit>
   </UnitDefinitions>
   <LogCategories>
     <Category name="logEvents" description="lifecycle: instantiation, initialization, termination, state get/set"/>
