@@ -305,3 +305,15 @@ def test_crosscheck_explains_a_wrong_mujoco_parameter(fmus, tmp_path, capsys):
     assert "every judged discrepancy within its tolerance" in capsys.readouterr().out
     d = json.loads((out / "explain" / "fit.json").read_text())
     assert d["parameters"]["m_P"]["estimate"] == pytest.approx(1.1, rel=1e-4) and d["explained"] is True
+
+
+def test_a_fit_that_cannot_explain_the_data_exits_1_and_says_why(paper_csv, fmus, tmp_path, capsys):
+    """The record holds the servo's references, but the fit runs with the servo off (the FMU's
+    default): the columns cannot act, the command warns so before it fits, and the residuals stay
+    far above the noise: exit status 1."""
+    status = cli.main(["identify", "--model", "paper", "--data", str(paper_csv), "--fit", "m_P",
+                       "--sigma", f"theta={NOISE['theta']}", "--fmu", str(fmus[3]), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert "the record's psi_dot_ref, beta_ref columns cannot act: the servo is off" in err
+    assert "the fit has not explained the data" in err and "exit status 1" in err
+    assert status == 1

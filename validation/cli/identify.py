@@ -10,6 +10,11 @@ from ..errors import InvalidValue
 from .common import fmu_or_build, model_option, model_options
 
 
+#: the exit status of a fit whose residuals stay above identify.NOISE_REACHED times the data's
+#: noise (docs/identify.md); 2 is bad input, 0 a fit that explains the data
+UNEXPLAINED = 1
+
+
 def _pairs(items, option: str) -> dict:
     """NAME=VALUE items (repeated options, each maybe several) as {name: text}."""
     out = {}
@@ -53,6 +58,11 @@ def cmd_identify(args) -> int:
     # everything is checked before a minute of building
     setup = identify.prepare(model, args.data, _names(args.fit), signals=_names(args.signals), sigma=sigma,
                              sets=_sets(args.set))
+    inert = identify.inert_inputs(setup)
+    if inert:
+        print(f"spherical-robot identify: warning: the record's {', '.join(inert)} column{'s' if len(inert) > 1 else ''} "
+              "cannot act: the servo is off (servo = false, the FMU's default); --set servo=true runs the "
+              "paper's inner loops on them", file=sys.stderr)
     out = Path(args.out)
     fmu = fmu_or_build(args, out, args.fmi_version, model)
     try:
@@ -70,11 +80,12 @@ def cmd_identify(args) -> int:
     for s, ratio in result.residual_over_noise().items():
         print(f"  residual RMS {s}: {result.residual_rms[s]:.4g} (SI)"
               + ("" if ratio is None else f", {ratio:.3g} x the data's noise"))
+    print(f"wrote {out / 'fit.json'}, {out / 'report.md'}, {out / 'report.html'}, figures and {out / 'identify.rrd'}")
     if result.unexplained():
         print(f"spherical-robot identify: the residuals of {', '.join(result.unexplained())} stay above "
               f"{identify.NOISE_REACHED:g} times the data's noise: the fit has not explained the data (a local "
-              "minimum, or a model that does not describe them)", file=sys.stderr)
-    print(f"wrote {out / 'fit.json'}, {out / 'report.md'}, {out / 'report.html'}, figures and {out / 'identify.rrd'}")
+              "minimum, or a model that does not describe them); exit status 1", file=sys.stderr)
+        return UNEXPLAINED
     return 0
 
 

@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ...errors import InvalidValue
 from ...model.scenarios import INPUT_NAMES, parameter_defaults, state_names
 from . import data, fit as fitting, report
@@ -35,6 +37,18 @@ class Setup:
         """Every parameter and start value the FMU gets: the defaults, the --set values over them."""
         known = set(parameter_defaults(self.model)) | set(state_names(self.model))
         return {**parameter_defaults(self.model), **{k: v for k, v in self.sets.items() if k in known}}
+
+
+#: the inputs that act through the servo's loops alone (servo = true)
+SERVO_INPUTS = ("psi_dot_ref", "beta_ref")
+
+
+def inert_inputs(setup: Setup) -> list[str]:
+    """The record's input columns that cannot act on the model: the servo's references where it
+    runs with the servo off (the FMU's default; --set servo=true runs the paper's loops on them)."""
+    if setup.sets.get("servo", parameter_defaults(setup.model)["servo"]):
+        return []
+    return [n for n in SERVO_INPUTS if n in setup.record.inputs and np.any(setup.record.inputs[n] != 0.0)]
 
 
 def prepare(model: str, data_path, fit, *, signals=None, sigma: dict | None = None, sets: dict | None = None) -> Setup:
