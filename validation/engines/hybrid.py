@@ -168,17 +168,12 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
                     cache[key] = hm.evaluate(mode, p, inputs, x_, anchor)
                 return cache[key]
 
-            if mode == FLIGHT:
-                events = [_event(lambda _t, x_: x_[hm.Y] - p["R_s"])]
-                names = ["touchdown"]
-            elif mode == ROLLING:
-                events = [_event(lambda _t, x_: evaluate(x_)[1][1]),
-                          _event(lambda _t, x_: p["mu"] * evaluate(x_)[1][1] - hm.law.friction_needed(evaluate(x_)[1]))]
-                names = ["lift_off", "slip"]
-            else:
-                events = [_event(lambda _t, x_: evaluate(x_)[1][1]),
-                          _event(lambda _t, x_: float(hm.law.slip(p, x_[hm.q], x_[hm.u], x_[hm.c]) @ anchor))]
-                names = ["lift_off", "stick"]
+            def indicator(x_, name, mode=mode, anchor=anchor):
+                F = evaluate(x_)[1] if mode != FLIGHT else None
+                return hm.law.indicators(mode, p, x_[hm.q], x_[hm.u], x_[hm.c], x_[hm.Y], F, anchor)[name]
+
+            names = floor.INDICATORS[mode]
+            events = [_event(lambda _t, x_, name=name: indicator(x_, name)) for name in names]
             last = b == edges[-1]
             recorded = samples["t"][-1] if samples["t"] else -np.inf
             mask = (t_eval >= t) & (t_eval > recorded) & ((t_eval <= b) if last else (t_eval < b))

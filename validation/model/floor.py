@@ -44,6 +44,8 @@ ROLLING, SLIDING, FLIGHT = 0, 1, 2
 #: (friction_direction); far below any slip that matters, far above the solvers' rounding
 SLIP_SCALE = 1e-7
 MODES = ("rolling", "sliding", "flight")
+#: what ends each mode: the names of its indicators (FloorLaw.indicators), in that order
+INDICATORS = {ROLLING: ("lift_off", "slip"), SLIDING: ("lift_off", "stick"), FLIGHT: ("touchdown",)}
 CENTRE = 3      # v[:3] is the hull centre's velocity, v[3:] the angles' rates u
 
 
