@@ -253,3 +253,24 @@ def test_the_coulomb_floor_refuses_what_it_cannot_run():
         hybrid.simulate(SCENARIOS["straight"], {"mu": 0.0})
     with pytest.raises(InvalidValue, match=r"Y = 0.1: expected a start height >= R_s = 0.15 m"):
         hybrid.simulate(Scenario("low", "", 1.0, {"mu": 0.5}, {"Y": 0.1}, ()))
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_the_free_centre_jacobian_is_the_derivative_of_the_free_centre_dynamics(model):
+    """sr_eq_free_dynamics_jacobian (what the FMU's implicit solver will need on the Coulomb
+    floor): dM_c/dq, df_c/dq and df_c/du against central differences at random states."""
+    eq = floor.FloorLaw(model).eq
+    p = parameter_defaults(model) | {"k_alpha": 3.0, "d_alpha": 0.2}
+    for law, q, u, _ in _random_states(model, 10, seed=3):
+        m, n = law.m, law.n
+        dM, df_dq, df_du = (np.asarray(a) for a in eq.free_dynamics_jacobian(p, q, u))
+        dM, df_dq, df_du = dM.reshape(n, m, m), df_dq.reshape(m, n), df_du.reshape(m, n)
+        for k in range(n):
+            e = np.zeros(n)
+            e[k] = h = 1e-6
+            (Mp, fp), (Mm, fm) = eq.free_dynamics(p, q + e, u), eq.free_dynamics(p, q - e, u)
+            np.testing.assert_allclose(dM[k], (np.reshape(Mp, (m, m)) - np.reshape(Mm, (m, m))) / (2 * h),
+                                       rtol=1e-6, atol=1e-8)
+            np.testing.assert_allclose(df_dq[:, k], (np.array(fp) - np.array(fm)) / (2 * h), rtol=1e-6, atol=1e-7)
+            (_, fp), (_, fm) = eq.free_dynamics(p, q, u + e), eq.free_dynamics(p, q, u - e)
+            np.testing.assert_allclose(df_du[:, k], (np.array(fp) - np.array(fm)) / (2 * h), rtol=1e-6, atol=1e-7)
