@@ -70,3 +70,12 @@ def test_set_takes_one_or_several_values_after_each_flag_in_every_command():
                     for v in (a.option_strings[0], a.choices[0] if a.choices else "1")]
         args = p.parse_args(required + ["--set", "m_P=1", "R_s=0.2", "--set", "g=9.8"])
         assert args.set == ["m_P=1", "R_s=0.2", "g=9.8"], name
+
+
+def test_the_commands_that_run_a_scenario_list_each_on_a_line_of_their_help():
+    from spherical_robot.model.scenarios import SCENARIOS
+    for name in ("simulate", "crosscheck"):
+        lines = _commands()[name].format_help().splitlines()
+        for s in SCENARIOS.values():
+            assert any(line.startswith(f"  {s.name} ") and s.description in line for line in lines), (name, s.name)
+        assert any(line.startswith("  random:SEED:INDEX ") for line in lines), name

@@ -26,7 +26,14 @@ def option(parameter: str) -> str:
 
 
 class _DefaultsFormatter(argparse.HelpFormatter):
-    """Each option's help ends with its default, where it has one its help does not already name."""
+    """Each option's help ends with its default, where it has one its help does not already name;
+    in a command's description and epilog, a paragraph of indented lines keeps its lines (the
+    scenario list, one a line), the others are filled as argparse fills them."""
+
+    def _fill_text(self, text, width, indent):
+        return "\n\n".join(part if any(line.startswith("  ") for line in part.splitlines())
+                             else super(_DefaultsFormatter, self)._fill_text(part, width, indent)
+                             for part in text.split("\n\n"))
 
     def _get_help_string(self, action):
         text = (action.help or "").strip()

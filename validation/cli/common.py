@@ -35,6 +35,15 @@ def scenario_option(text: str) -> str:
     return text
 
 
+def scenario_epilog() -> str:
+    """The scenarios, one a line, for the --help of the commands that run one."""
+    from ..model import scenarios
+    lines = [f"  {s.name:<18} {s.description} ({s.t_end:g} s)" for s in scenarios.SCENARIOS.values()]
+    lines.append(f"  {'random:SEED:INDEX':<18} a drawn manoeuvre: steps and ramps of psi_dot_ref and beta_ref "
+                 f"({scenarios.RANDOM_T_END:g} s)")
+    return "scenarios:\n" + "\n".join(lines)
+
+
 SCENARIO_HELP = ("the manoeuvre: turning (the paper's), straight, free, rocking (docs/model.md#scenarios) or "
                  "random:SEED:INDEX, a drawn one (docs/campaigns.md#drawn-manoeuvres)")
 

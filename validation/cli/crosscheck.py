@@ -7,7 +7,7 @@ from pathlib import Path
 
 
 from .common import (fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets, refuse,
-                     scenario_and_parameters, scenario_option, SCENARIO_HELP)
+                     scenario_and_parameters, scenario_epilog, scenario_option, SCENARIO_HELP)
 
 # The exit status of each verdict (crosscheck.verdict.VERDICTS): 2 is the CLI's own, bad input.
 # A report of several runs exits with its worst verdict's (verdict.worst: fail, inconclusive,
@@ -140,7 +140,7 @@ def cmd_view(args) -> int:
 def add_parsers(sub) -> None:
     from ..model.scenarios import SCENARIOS
     p = sub.add_parser("crosscheck", help="run a scenario through the FMU and MuJoCo; report the discrepancies",
-                       epilog=_status_text())
+                       epilog=_status_text() + "\n\n" + scenario_epilog())
     p.add_argument("--scenario", type=scenario_option, default="turning", help=SCENARIO_HELP + " (default turning)")
     p.add_argument("--out", default="out/crosscheck")
     p.add_argument("--model", choices=model_options(),

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import SCENARIO_HELP, fmu_or_build, model_of_args, model_options, scenario_and_parameters, scenario_option
+from .common import (SCENARIO_HELP, fmu_or_build, model_of_args, model_options, scenario_and_parameters,
+                     scenario_epilog, scenario_option)
 
 
 def cmd_simulate(args) -> int:
@@ -39,7 +40,8 @@ def cmd_simulate(args) -> int:
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("simulate", help="run a scenario through the FMU with FMPy: CSV and the paper's eight panels")
+    p = sub.add_parser("simulate", help="run a scenario through the FMU with FMPy: CSV and the paper's eight panels",
+                       epilog=scenario_epilog())
     p.add_argument("--scenario", type=scenario_option, default="turning", help=SCENARIO_HELP + " (default turning)")
     p.add_argument("--out", default="out/simulate")
     p.add_argument("--model", choices=model_options(),
