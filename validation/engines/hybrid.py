@@ -199,10 +199,11 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
             elif why == "slip":
                 mode, anchor = hm.law.start_slide(p, x[hm.q], x[hm.u], hm.torques(p, inputs, x))
             elif why == "stick":
-                _, speed = hm.direction(p, x, anchor)
+                direction, speed = hm.direction(p, x, anchor)
                 if speed > STICK_SPEED:
-                    anchor = hm.direction(p, x, anchor)[0]      # the slip turned: slide on along it
+                    anchor = direction      # the slip turned: slide on along it
                     switches.append((t, old, SLIDING, "slide turned"))
+                    _check_switches(switches, t)
                     continue
                 # the last of the slip (below STICK_SPEED) goes at once; what it takes of the
                 # energy is the slide's friction's to take
@@ -220,10 +221,14 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
             if mode != FLIGHT:
                 x = hm.on_floor(p, x)
             switches.append((t, old, mode, why))
-            if len(switches) > MAX_SWITCHES:
-                raise RuntimeError(f"more than {MAX_SWITCHES} mode switches by t = {t} s: the contact chatters")
+            _check_switches(switches, t)
     info = {"rhs_evaluations": nfev, "start_mode": start_mode, "switches": switches}
     return _trajectory(hm, p, scenario, samples, info)
+
+
+def _check_switches(switches, t):
+    if len(switches) > MAX_SWITCHES:
+        raise RuntimeError(f"more than {MAX_SWITCHES} mode switches by t = {t} s: the contact chatters")
 
 
 def _trajectory(hm, p, scenario, samples, info):
