@@ -85,7 +85,9 @@ function(sr_fmu_binary model version)
   set_target_properties(${target} PROPERTIES
     OUTPUT_NAME ${model} PREFIX ""
     LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}"
-    RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}")
+    RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}"
+    # a DLL's import library too (zig's Ninja build refuses two rules for one file)
+    ARCHIVE_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/fmi${version}")
 endfunction()
 
 # sr_run_<model>: the portable C master (ISO C99, LoadLibrary or dlopen), built for every

@@ -192,7 +192,10 @@ def test_platforms_option_names_host_all_or_a_list():
 
 
 def test_a_missing_cross_compiler_names_the_debian_package(monkeypatch, tmp_path):
+    """Without the cross GCC and without zig (ziglang) nothing can build the platform."""
+    from spherical_robot.fmu import toolchain
     monkeypatch.setattr(shutil, "which", lambda name: None)
+    monkeypatch.setattr(toolchain, "zig", lambda: None)
     with pytest.raises(build.MissingToolchain, match="apt-get install gcc-mingw-w64-x86-64"):
         build.build(tmp_path, platforms="x86_64-windows")
     assert not (tmp_path / "cmake-build").exists(), "it started building before it found out"

@@ -76,3 +76,51 @@ def test_zig_s_fmus_give_gcc_s_trajectories_bit_for_bit(zig_fmus, all_fmus, key)
                     for path in (all_fmus[key][version], zig)]
             for name in runs[0].signals:
                 assert np.array_equal(runs[0][name], runs[1][name]), (key, version, scenario.name, "ME", name)
+
+
+def _master(cmd, args, env=None):
+    proc = subprocess.run(cmd + args, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, f"{' '.join(cmd)} exited with {proc.returncode}: {proc.stderr[-2000:]}"
+    return proc.stdout
+
+
+@pytest.mark.slow
+def test_zig_builds_every_platform_and_its_binaries_run_the_manoeuvre_as_gcc_s(monkeypatch, tmp_path, cmake_build):
+    """CC=zig: `build --platforms all` with zig's cc for the host, x86_64-windows-gnu and
+    aarch64-linux-gnu.2.17 (what a machine without MinGW-w64 and aarch64 GCC builds with): the
+    turning manoeuvre through sr_run of each platform (wine, qemu-user) against the gcc-built
+    x86_64 Linux binary: aarch64 bit for bit, Windows within 1e-10 of each output's range (its
+    C runtime's libm is the UCRT's, not glibc's). The DLLs import KERNEL32 and the UCRT only."""
+    from conftest import missing_tool
+    from spherical_robot.engines import native
+    from spherical_robot.fmu import build
+    from spherical_robot.model import scenarios
+    wine = shutil.which("wine") or shutil.which("wine64") or next(
+        (p for p in ("/usr/lib/wine/wine64", "/usr/lib/wine/wine") if os.access(p, os.X_OK)), None)
+    if wine is None or shutil.which("qemu-aarch64") is None or shutil.which("objdump") is None:
+        missing_tool("running zig's cross binaries needs wine64, qemu-user and binutils: apt-get install wine64 qemu-user")
+    monkeypatch.setenv("CC", "zig")
+    assert all(build.cross_compiler(p) == "zig" for p in build.PLATFORMS if p != build.HOST)
+    build.build(tmp_path, platforms="all")
+    wine_env = dict(os.environ, WINEPREFIX=str(tmp_path / "wineprefix"), WINEDEBUG="-all")
+    win, arm = tmp_path / "cmake-build-x86_64-windows", tmp_path / "cmake-build-aarch64-linux"
+    for key, model in variables.MODELS.items():
+        ident = model.identifier
+        dll = win / "fmi3" / f"{ident}.dll"
+        imports = {line.split(":")[1].strip() for line in subprocess.run(
+            ["objdump", "-p", str(dll)], capture_output=True, text=True, check=True).stdout.splitlines()
+            if "DLL Name" in line}
+        assert "KERNEL32.dll" in imports and all(i == "KERNEL32.dll" or i.startswith("api-ms-win-crt-")
+                                                 for i in imports), imports
+        args = native.scenario_args(SCENARIOS["turning"], step=0.01, model=key)
+        host = _master([str(cmake_build / f"sr_run_{ident}"), str(cmake_build / "fmi3" / f"{ident}.so")], args)
+        aarch64 = _master([*build.PLATFORMS["aarch64-linux"].wrapper, str(arm / f"sr_run_{ident}"),
+                           str(arm / "fmi3" / f"{ident}.so")], args)
+        assert aarch64 == host, f"{ident}: zig's aarch64 binary differs from gcc's x86_64 one"
+        windows = _master([wine, str(win / f"sr_run_{ident}.exe"), "Z:" + str(dll).replace("/", "\\")], args,
+                          wine_env)
+        ref, run = (np.loadtxt(t.splitlines()[1:], delimiter=",") for t in (host, windows))
+        assert run.shape == ref.shape == (3001, len(host.splitlines()[0].split(",")))
+        worst = float(np.max(np.abs(run - ref) / np.maximum(np.max(np.abs(ref), axis=0), 1e-300)))
+        print(f"{ident}: zig's x86_64-windows binary within {worst:.2g} of gcc's x86_64-linux one")
+        assert worst <= 1e-10

@@ -39,6 +39,7 @@ class Platform:
     packages: tuple = ()        # the Debian packages that provide it
     sysroot_file: str | None = None   # a file of the target's C library (its -dev package)
     wrapper: tuple = ()         # how this machine runs the target's programs (tests)
+    zig: tuple | None = None    # (zig's target, CMake's system, processor) where the cross GCC is missing
 
 
 HOST = "x86_64-linux"
@@ -47,11 +48,13 @@ HOST = "x86_64-linux"
 PLATFORMS = {p.name: p for p in (
     Platform(HOST, {2: "linux64", 3: "x86_64-linux"}, ".so", None, None),
     Platform("x86_64-windows", {2: "win64", 3: "x86_64-windows"}, ".dll", "mingw-w64-x86_64.cmake",
-             "x86_64-w64-mingw32-gcc", ("gcc-mingw-w64-x86-64",), wrapper=("wine",)),
+             "x86_64-w64-mingw32-gcc", ("gcc-mingw-w64-x86-64",), wrapper=("wine",),
+             zig=("x86_64-windows-gnu", "Windows", "x86_64")),
     Platform("aarch64-linux", {3: "aarch64-linux"}, ".so", "aarch64-linux-gnu.cmake",
              "aarch64-linux-gnu-gcc", ("gcc-aarch64-linux-gnu", "libc6-dev-arm64-cross"),
              sysroot_file="/usr/aarch64-linux-gnu/include/stdio.h",
-             wrapper=("qemu-aarch64", "-L", "/usr/aarch64-linux-gnu")),
+             wrapper=("qemu-aarch64", "-L", "/usr/aarch64-linux-gnu"),
+             zig=("aarch64-linux-gnu.2.17", "Linux", "aarch64")),
 )}
 BINARY_DIR = PLATFORMS[HOST].folders   # the host's folders (FMI 2 linux64, FMI 3 x86_64-linux)
 
@@ -72,17 +75,34 @@ def parse_platforms(text: str) -> tuple[str, ...]:
     return tuple(p for p in PLATFORMS if p == HOST or p in names)
 
 
-def missing_toolchain(name: str) -> str | None:
-    """Why the platform cannot be built here (naming the Debian packages to install), or None."""
+def _missing_cross_gcc(p: Platform) -> str | None:
+    install = f"apt-get install {' '.join(p.packages)}"
+    if shutil.which(p.compiler) is None:
+        return f"building for {p.name} needs the cross compiler {p.compiler}: {install}"
+    if p.sysroot_file and not Path(p.sysroot_file).exists():
+        return f"building for {p.name} needs the target's C library ({p.sysroot_file}): {install}"
+    return None
+
+
+def cross_compiler(name: str) -> str | None:
+    """What builds the platform here: "gcc" (its cross GCC, where installed and CC is not zig),
+    "zig" (zig's cc for its target, from the ziglang package), None for the host's own build."""
     p = PLATFORMS[name]
     if p.compiler is None:
         return None
-    install = f"apt-get install {' '.join(p.packages)}"
-    if shutil.which(p.compiler) is None:
-        return f"building for {name} needs the cross compiler {p.compiler}: {install}"
-    if p.sysroot_file and not Path(p.sysroot_file).exists():
-        return f"building for {name} needs the target's C library ({p.sysroot_file}): {install}"
-    return None
+    if toolchain.compiler_choice() != toolchain.ZIG and _missing_cross_gcc(p) is None:
+        return "gcc"
+    return "zig" if p.zig and toolchain.zig() else "gcc"
+
+
+def missing_toolchain(name: str) -> str | None:
+    """Why the platform cannot be built here (naming the Debian packages to install, or
+    ziglang), or None: its cross GCC where it is installed, else zig's."""
+    p = PLATFORMS[name]
+    if cross_compiler(name) != "gcc":
+        return None
+    why = _missing_cross_gcc(p)
+    return f"{why} (or pip install ziglang)" if why and p.zig else why
 
 
 def build_cross(name: str, build_dir: Path, *, quiet: bool = True) -> dict[str, dict[int, Path]]:
@@ -93,8 +113,11 @@ def build_cross(name: str, build_dir: Path, *, quiet: bool = True) -> dict[str, 
     if why:
         raise MissingToolchain(why)
     build_dir.mkdir(parents=True, exist_ok=True)
-    _cmake(build_dir, ["-DCMAKE_BUILD_TYPE=Release",
-                       f"-DCMAKE_TOOLCHAIN_FILE={FMU_SRC / 'toolchains' / p.toolchain}"], quiet, cross=True)
+    if cross_compiler(name) == "zig":
+        target = toolchain.zig_cross(build_dir, *p.zig, FMU_SRC / "toolchains" / "zig.cmake")
+    else:
+        target = [f"-DCMAKE_TOOLCHAIN_FILE={FMU_SRC / 'toolchains' / p.toolchain}"]
+    _cmake(build_dir, ["-DCMAKE_BUILD_TYPE=Release", *target], quiet, cross=True)
     return {m.key: {v: build_dir / f"fmi{v}" / f"{m.identifier}{p.suffix}" for v in p.folders}
             for m in variables.FMUS.values()}
 
@@ -103,6 +126,7 @@ def _cmake(build_dir: Path, options: list[str], quiet: bool, cross: bool = False
     """Configure and build fmu_src into build_dir with the tools toolchain finds (a cross
     build's compiler is its toolchain file's)."""
     tools = toolchain.host(build_dir)
+    # a cross build's compiler is its own (its options, toolchain file or zig's wrappers)
     configure = [a for a in tools.configure if not (cross and a.startswith(("-DCMAKE_C_COMPILER", "-DCMAKE_AR",
                                                                              "-DCMAKE_RANLIB")))]
     out = subprocess.DEVNULL if quiet else None

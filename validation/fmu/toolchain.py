@@ -116,6 +116,24 @@ def compiler_command(env=None) -> list[str]:
     return [path]
 
 
+def _zig_wrappers(folder: Path, target: str) -> list[str]:
+    """The configure options that make zig's cc for `target` (and its ar, ranlib) CMake's."""
+    program = zig()
+    if program is None:
+        raise FileNotFoundError("no C compiler: neither CC, cc nor gcc, nor the ziglang package "
+                                "(pip install ziglang)")
+    cc = _wrapper(folder, "cc", [program, "cc", "-target", target, *ZIG_CFLAGS])
+    ar = _wrapper(folder, "ar", [program, "ar"])
+    ranlib = _wrapper(folder, "ranlib", [program, "ranlib"])
+    return [f"-DCMAKE_C_COMPILER={cc}", f"-DCMAKE_AR={ar}", f"-DCMAKE_RANLIB={ranlib}"]
+
+
+def zig_cross(build_dir: Path, target: str, system: str, processor: str, toolchain_file: Path) -> list[str]:
+    """The configure options of a cross build with zig's cc for `target` (fmu_src/toolchains/zig.cmake)."""
+    return [f"-DCMAKE_TOOLCHAIN_FILE={toolchain_file}", f"-DSR_ZIG_SYSTEM={system}",
+            f"-DSR_ZIG_PROCESSOR={processor}", *_zig_wrappers(Path(build_dir).resolve() / "zig-cross", target)]
+
+
 def host(build_dir: Path, env=None) -> Tools:
     """The tools of a host build into build_dir (zig's wrappers go to build_dir/zig)."""
     env = os.environ if env is None else env
@@ -133,17 +151,9 @@ def host(build_dir: Path, env=None) -> Tools:
         configure += ["-G", "Ninja", f"-DCMAKE_MAKE_PROGRAM={program}"]
     choice = compiler_choice(env)
     if choice == ZIG:
-        program = zig()
-        if program is None:
-            raise FileNotFoundError("no C compiler: neither CC, cc nor gcc, nor the ziglang package "
-                                    "(pip install ziglang)")
-        folder = Path(build_dir).resolve() / "zig"
-        cc = _wrapper(folder, "cc", [program, "cc", "-target", zig_target(), *ZIG_CFLAGS])
-        ar = _wrapper(folder, "ar", [program, "ar"])
-        ranlib = _wrapper(folder, "ranlib", [program, "ranlib"])
         # CC=zig would be taken by CMake for the compiler's name: the wrapper is it
-        configure += [f"-DCMAKE_C_COMPILER={cc}", f"-DCMAKE_AR={ar}", f"-DCMAKE_RANLIB={ranlib}"]
-        compiler = f"zig cc {zig_target()} ({program})"
+        configure += _zig_wrappers(Path(build_dir).resolve() / "zig", zig_target())
+        compiler = f"zig cc {zig_target()} ({zig()})"
     else:
         compiler = env.get("CC") or shutil.which("cc") or shutil.which("gcc")
     return Tools(cmake(), tuple(configure), compiler, generator)
