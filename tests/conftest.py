@@ -301,3 +301,15 @@ def bare_path(tmp_path_factory):
                 continue
             link.symlink_to(program)
     return str(folder)
+
+
+def wine_program() -> str | None:
+    """wine (or wine64) as Debian installs it: on PATH, or only in /usr/lib/wine."""
+    return (shutil.which("wine") or shutil.which("wine64")
+            or next((p for p in ("/usr/lib/wine/wine64", "/usr/lib/wine/wine") if os.access(p, os.X_OK)), None))
+
+
+@pytest.fixture(scope="session")
+def bare_env(bare_path):
+    """The environment of a machine with Python alone: bare_path as PATH, no CC or CMAKE_GENERATOR."""
+    return {k: v for k, v in os.environ.items() if k not in ("CC", "CMAKE_GENERATOR")} | {"PATH": bare_path}

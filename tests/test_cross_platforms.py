@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MODELS, missing_tool
+from conftest import MODELS, missing_tool, wine_program
 from fmpy.validation import validate_fmu
 
 from spherical_robot.fmu import build
@@ -118,11 +118,6 @@ def test_fmpy_validate_passes_on_the_multi_platform_archives(cross_build, model,
     assert validate_fmu(str(fmu)) == []
 
 
-def _wine():
-    return (shutil.which("wine") or shutil.which("wine64")
-            or next((p for p in ("/usr/lib/wine/wine64", "/usr/lib/wine/wine") if os.access(p, os.X_OK)), None))
-
-
 @pytest.fixture(scope="session")
 def wine_env(tmp_path_factory):
     """A fresh wine prefix for the session (about 3 s to create), wine's own chatter off."""
@@ -136,7 +131,7 @@ def _run_master(platform, cross_build, model, binary, wine_env):
     if platform == build.HOST:
         cmd, env = [str(cross_build["out"] / "cmake-build" / f"sr_run_{model.identifier}"), str(binary)], None
     elif platform == WINDOWS:
-        wine = _wine()
+        wine = wine_program()
         if wine is None:
             missing_tool(f"running the win64 DLL needs wine: apt-get install {RUNNER_PACKAGE[WINDOWS]}")
         exe = cross_build["out"] / f"cmake-build-{WINDOWS}" / f"sr_run_{model.identifier}.exe"

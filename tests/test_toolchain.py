@@ -42,11 +42,10 @@ def test_the_tools_are_the_system_s_where_it_has_them(bare_path, monkeypatch, tm
 
 
 @pytest.fixture(scope="module")
-def zig_fmus(bare_path, tmp_path_factory):
+def zig_fmus(bare_env, tmp_path_factory):
     """`spherical-robot build` with the build's tools hidden: what a Python-only machine gets."""
     out = tmp_path_factory.mktemp("zig-build")
-    env = {k: v for k, v in os.environ.items() if k not in ("CC", "CMAKE_GENERATOR")} | {"PATH": bare_path}
-    proc = subprocess.run([sys.executable, "-m", "spherical_robot", "build", "--out", str(out)], env=env,
+    proc = subprocess.run([sys.executable, "-m", "spherical_robot", "build", "--out", str(out)], env=bare_env,
                           capture_output=True, text=True, timeout=1200)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     cache = (out / "cmake-build" / "CMakeCache.txt").read_text()
@@ -91,12 +90,10 @@ def test_zig_builds_every_platform_and_its_binaries_run_the_manoeuvre_as_gcc_s(m
     turning manoeuvre through sr_run of each platform (wine, qemu-user) against the gcc-built
     x86_64 Linux binary: aarch64 bit for bit, Windows within 1e-10 of each output's range (its
     C runtime's libm is the UCRT's, not glibc's). The DLLs import KERNEL32 and the UCRT only."""
-    from conftest import missing_tool
+    from conftest import missing_tool, wine_program
     from spherical_robot.engines import native
     from spherical_robot.fmu import build
-    from spherical_robot.model import scenarios
-    wine = shutil.which("wine") or shutil.which("wine64") or next(
-        (p for p in ("/usr/lib/wine/wine64", "/usr/lib/wine/wine") if os.access(p, os.X_OK)), None)
+    wine = wine_program()
     if wine is None or shutil.which("qemu-aarch64") is None or shutil.which("objdump") is None:
         missing_tool("running zig's cross binaries needs wine64, qemu-user and binutils: apt-get install wine64 qemu-user")
     monkeypatch.setenv("CC", "zig")

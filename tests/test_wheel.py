@@ -8,7 +8,6 @@ The installer is uv where the test extra brought it (.ci/run): the same files fr
 wheel's same metadata, in about 2 s from its cache where pip takes 40-60 s to unpack every
 dependency again. Without uv, pip."""
 import importlib.util
-import os
 import subprocess
 import sys
 import tarfile
@@ -83,9 +82,9 @@ def test_wheel_and_sdist_carry_every_tracked_source_file(dist):
 
 
 @pytest.mark.slow
-def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(dist, tmp_path, bare_path):
+def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(dist, tmp_path, bare_env):
     """On a machine with Python alone: the commands run with every compiler, linker, binutil,
-    make, ninja and CMake hidden from PATH (conftest.bare_path), so the build takes CMake,
+    make, ninja and CMake hidden from PATH (conftest.bare_env), so the build takes CMake,
     Ninja and zig's compiler from the packages the wheel depends on."""
     wheel, _ = dist
     env_dir = tmp_path / "venv"
@@ -112,7 +111,7 @@ def test_installed_wheel_builds_simulates_and_crosschecks_outside_the_checkout(d
     assert (no_sympy, imported) == ("True", "False")
     assert Path(src).is_relative_to(env_dir), f"the C sources come from {src}, not the installed package"
 
-    bare = {k: v for k, v in os.environ.items() if k not in ("CC", "CMAKE_GENERATOR")} | {"PATH": bare_path}
+    bare = bare_env
     _run([cli, "build", "--out", "fmus"], cwd=work, env=bare)
     assert "/zig/cc" in (work / "fmus" / "cmake-build" / "CMakeCache.txt").read_text()
     for m in variables.FMUS.values():       # every FMU of the table, the controller too

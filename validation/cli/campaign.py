@@ -82,15 +82,10 @@ def _parameter_sets(items, models) -> dict:
     return values
 
 
-def _limits(text, command="campaign"):
-    from ..errors import InvalidValue
+def _limits(text):
+    """--limits: checked before anything is built (main() names the option of a refusal)."""
     from ..model import motors
-    if text is None:
-        return None
-    try:
-        return motors.check_spec(text)
-    except InvalidValue as e:
-        refuse(command, f"--limits {text}: expected {e.expected}")
+    return None if text is None else motors.check_spec(text)
 
 
 def _definition(args):
@@ -195,7 +190,7 @@ def cmd_map(args) -> int:
     if args.limits is not None:
         from ..model import motors
         from ..model.scenarios import parameter_defaults
-        spec = _limits(args.limits, "map")
+        spec = _limits(args.limits)
         # the motor set for each model's robot (scaled: to the robot --set describes); --set over it
         sets = {m: motors.for_robot(spec, parameter_defaults(m) | sets[m], m) | sets[m] for m in models}
     fmus = fmus_for(args, out)

@@ -123,17 +123,16 @@ def build_cross(name: str, build_dir: Path, *, quiet: bool = True) -> dict[str, 
 
 
 def _cmake(build_dir: Path, options: list[str], quiet: bool, cross: bool = False) -> None:
-    """Configure and build fmu_src into build_dir with the tools toolchain finds (a cross
-    build's compiler is its toolchain file's)."""
-    tools = toolchain.host(build_dir)
-    # a cross build's compiler is its own (its options, toolchain file or zig's wrappers)
-    configure = [a for a in tools.configure if not (cross and a.startswith(("-DCMAKE_C_COMPILER", "-DCMAKE_AR",
-                                                                             "-DCMAKE_RANLIB")))]
+    """Configure and build fmu_src into build_dir with the tools toolchain finds: the host's
+    compiler, or for a cross build the generator alone (its compiler is in its options: its
+    toolchain file or zig's wrappers)."""
+    configure = toolchain.generator()[1] if cross else list(toolchain.host(build_dir).configure)
+    cmake = toolchain.cmake()
     out = subprocess.DEVNULL if quiet else None
     env = toolchain.environment()
-    subprocess.run([tools.cmake, "-S", str(FMU_SRC), "-B", str(build_dir), *configure,
+    subprocess.run([cmake, "-S", str(FMU_SRC), "-B", str(build_dir), *configure,
                     f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", *options], check=True, stdout=out, env=env)
-    subprocess.run([tools.cmake, "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
+    subprocess.run([cmake, "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
                    check=True, stdout=out, env=env)
 
 

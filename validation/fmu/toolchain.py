@@ -98,17 +98,22 @@ def compiler_choice(env=None) -> str:
     return "system" if (shutil.which("cc") or shutil.which("gcc")) else ZIG
 
 
+def zig_cc(target: str) -> list[str]:
+    """zig's cc for `target` with its flags, as a command; FileNotFoundError without ziglang."""
+    program = zig()
+    if program is None:
+        raise FileNotFoundError("no C compiler: neither CC, cc nor gcc, nor the ziglang package "
+                                "(pip install ziglang)")
+    return [program, "cc", "-target", target, *ZIG_CFLAGS]
+
+
 def compiler_command(env=None) -> list[str]:
     """The host's C compiler as a command (compiler_choice's): the system's program, or zig's
     driver with its target and flags. What compiles a single file outside CMake (the MuJoCo
     runner's control callback)."""
     env = os.environ if env is None else env
     if compiler_choice(env) == ZIG:
-        program = zig()
-        if program is None:
-            raise FileNotFoundError("no C compiler: neither CC, cc nor gcc, nor the ziglang package "
-                                    "(pip install ziglang)")
-        return [program, "cc", "-target", zig_target(), *ZIG_CFLAGS]
+        return zig_cc(zig_target())
     cc = env.get("CC") or "cc"
     path = shutil.which(cc) or (shutil.which("gcc") if "CC" not in env else None)
     if path is None:
@@ -118,13 +123,10 @@ def compiler_command(env=None) -> list[str]:
 
 def _zig_wrappers(folder: Path, target: str) -> list[str]:
     """The configure options that make zig's cc for `target` (and its ar, ranlib) CMake's."""
-    program = zig()
-    if program is None:
-        raise FileNotFoundError("no C compiler: neither CC, cc nor gcc, nor the ziglang package "
-                                "(pip install ziglang)")
-    cc = _wrapper(folder, "cc", [program, "cc", "-target", target, *ZIG_CFLAGS])
-    ar = _wrapper(folder, "ar", [program, "ar"])
-    ranlib = _wrapper(folder, "ranlib", [program, "ranlib"])
+    command = zig_cc(target)
+    cc = _wrapper(folder, "cc", command)
+    ar = _wrapper(folder, "ar", [command[0], "ar"])
+    ranlib = _wrapper(folder, "ranlib", [command[0], "ranlib"])
     return [f"-DCMAKE_C_COMPILER={cc}", f"-DCMAKE_AR={ar}", f"-DCMAKE_RANLIB={ranlib}"]
 
 
@@ -134,21 +136,25 @@ def zig_cross(build_dir: Path, target: str, system: str, processor: str, toolcha
             f"-DSR_ZIG_PROCESSOR={processor}", *_zig_wrappers(Path(build_dir).resolve() / "zig-cross", target)]
 
 
+def generator(env=None) -> tuple[str, list[str]]:
+    """(the generator in words, the configure options that choose it): CMAKE_GENERATOR's, else
+    make's, else Ninja's."""
+    env = os.environ if env is None else env
+    if env.get("CMAKE_GENERATOR"):
+        return env["CMAKE_GENERATOR"], []
+    if shutil.which("make"):
+        return "Unix Makefiles", []
+    program = ninja()
+    if program is None:
+        raise FileNotFoundError("no build tool: neither make nor ninja on PATH, nor the ninja package "
+                                "(pip install ninja)")
+    return "Ninja", ["-G", "Ninja", f"-DCMAKE_MAKE_PROGRAM={program}"]
+
+
 def host(build_dir: Path, env=None) -> Tools:
     """The tools of a host build into build_dir (zig's wrappers go to build_dir/zig)."""
     env = os.environ if env is None else env
-    configure: list[str] = []
-    if env.get("CMAKE_GENERATOR"):
-        generator = env["CMAKE_GENERATOR"]
-    elif shutil.which("make"):
-        generator = "Unix Makefiles"
-    else:
-        program = ninja()
-        if program is None:
-            raise FileNotFoundError("no build tool: neither make nor ninja on PATH, nor the ninja package "
-                                    "(pip install ninja)")
-        generator = "Ninja"
-        configure += ["-G", "Ninja", f"-DCMAKE_MAKE_PROGRAM={program}"]
+    name, configure = generator(env)
     choice = compiler_choice(env)
     if choice == ZIG:
         # CC=zig would be taken by CMake for the compiler's name: the wrapper is it
@@ -156,7 +162,7 @@ def host(build_dir: Path, env=None) -> Tools:
         compiler = f"zig cc {zig_target()} ({zig()})"
     else:
         compiler = env.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    return Tools(cmake(), tuple(configure), compiler, generator)
+    return Tools(cmake(), tuple(configure), compiler, name)
 
 
 def environment(env=None) -> dict:

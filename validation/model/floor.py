@@ -17,7 +17,8 @@ Y_dot. The floor's three modes say what F is:
   d the slip's direction; N unknown.
 - FLIGHT: no contact, F = 0.
 
-The switches, each the zero of an indicator (`indicators`), and what happens there (`switch`):
+The switches, each the zero of an indicator (`indicators`), and the mode after them (`settle`,
+`start_slide`, `landing`):
 rolling -> sliding where the friction rolling needs reaches mu N; contact -> flight where N
 reaches 0; sliding -> rolling where the slip stops (its component along the direction it had
 when the slide began crosses zero) and rolling's friction lies inside the cone (else the slide
@@ -86,6 +87,7 @@ class FloorLaw:
 
     # ------------------------------------------------------------- dynamics ---
     def _dynamics(self, p, q, u, T):
+        """(M_c as a matrix, f_c + B T)."""
         M, f = self.eq.free_dynamics(p, q, u)
         rhs = np.array(f, dtype=float)
         rhs[self.torque_rows] += T
@@ -216,8 +218,7 @@ class FloorLaw:
         (|P_t| <= mu P_n), else the contact point slides through the impulse and the friction
         follows the slip as it turns and stops (Darboux-Keller, integrated along P_n)."""
         mu = p["mu"]
-        M, _ = self.eq.free_dynamics(p, q, u)
-        M = np.reshape(np.asarray(M, dtype=float), (self.m, self.m))
+        M, _ = self._dynamics(p, q, u, (0.0, 0.0))
         J, _ = self.contact_jacobian(p, q, u)
         MinvJT = np.linalg.solve(M, J.T)
         W = J @ MinvJT                          # the contact's inverse inertia (Delassus)
@@ -276,8 +277,7 @@ class FloorLaw:
     def energy(self, p, q, u, c, Y):
         """K + V [J]: the potential's datum the sphere centre on the floor, as the rolling
         model's energy output (the same value wherever the robot rolls)."""
-        M, _ = self.eq.free_dynamics(p, q, u)
-        M = np.reshape(np.asarray(M, dtype=float), (self.m, self.m))
+        M, _ = self._dynamics(p, q, u, (0.0, 0.0))
         v = np.concatenate([c, u])
         _, V = self.eq.energy(p, q, u)
         weight = (p["m_H"] + p["m_Y"] + p["m_P"]) * p["g"]
