@@ -39,8 +39,7 @@ def scenario_epilog() -> str:
     """The scenarios, one a line, for the --help of the commands that run one."""
     from ..model import scenarios
     lines = [f"  {s.name:<18} {s.description} ({s.t_end:g} s)" for s in scenarios.SCENARIOS.values()]
-    lines.append(f"  {'random:SEED:INDEX':<18} a drawn manoeuvre: steps and ramps of psi_dot_ref and beta_ref "
-                 f"({scenarios.RANDOM_T_END:g} s)")
+    lines.append(f"  {'random:SEED:INDEX':<18} {scenarios.RANDOM_DESCRIPTION} ({scenarios.RANDOM_T_END:g} s)")
     return "scenarios:\n" + "\n".join(lines)
 
 

@@ -94,6 +94,7 @@ SCENARIOS = {s.name: s for s in (TURNING, STRAIGHT, FREE, ROCKING)}
 #: run draws the one of its seed and robot index). The servo on, the pendulum upright at the
 #: start; each draws, within these ranges (docs/campaigns.md#drawn-manoeuvres):
 RANDOM = "random"
+RANDOM_DESCRIPTION = "a drawn manoeuvre: steps and ramps of psi_dot_ref and beta_ref, servo on"
 RANDOM_T_END = 20.0                      # s
 RANDOM_PSI_DOT_REF = (0.3, 1.5)          # rad/s: the speed loop's reference, at the start and after each change
 RANDOM_BETA_REF_DEG = (-20.0, 20.0)      # deg: the pendulum's reference after each change
@@ -136,8 +137,8 @@ def random_manoeuvre(seed: int, index: int) -> Scenario:
                                  {name: start + (target - start) * k / stairs}))
         value[name] = target
         t = _on_grid(t + gap)
-    return Scenario(f"{RANDOM}:{seed}:{index}", f"A drawn manoeuvre ({RANDOM}:{seed}:{index}): steps and ramps of "
-                    "psi_dot_ref and beta_ref, servo on", RANDOM_T_END, {"servo": True}, {}, tuple(schedule))
+    return Scenario(f"{RANDOM}:{seed}:{index}", f"{RANDOM}:{seed}:{index}, {RANDOM_DESCRIPTION}", RANDOM_T_END,
+                    {"servo": True}, {}, tuple(schedule))
 
 
 def named(name: str) -> Scenario:
