@@ -35,11 +35,13 @@ def _summaries(stdout: str) -> dict:
 
 
 @pytest.mark.slow
-def test_fuzz_the_sanitizer_build(sanitizer_build, capsys):
-    """`python -m spherical_robot.fuzz` with no --model fuzzes every model."""
+@pytest.mark.parametrize("key", list(variables.FMUS))
+def test_fuzz_the_sanitizer_build(sanitizer_build, capsys, key):
+    """`python -m spherical_robot.fuzz --model M` for every FMU, one test each (so that the
+    workers share them; with no --model the command fuzzes every FMU in turn)."""
     # a subprocess: the sanitizer runtimes must be preloaded, and a report aborts the process
     cmd = [sys.executable, "-m", "spherical_robot.fuzz", "--calls", str(FUZZ_CALLS), "--seed", str(FUZZ_SEED),
-           "--fmu-dir", str(sanitizer_build["dir"]), "--quiet"]
+           "--fmu-dir", str(sanitizer_build["dir"]), "--quiet", "--model", variables.name_of(key)]
     r = subprocess.run(cmd, env=sanitizers.fuzz_env(), capture_output=True, text=True, timeout=3600)
     output = r.stdout + r.stderr
     summaries = _summaries(r.stdout)
@@ -47,11 +49,11 @@ def test_fuzz_the_sanitizer_build(sanitizer_build, capsys):
         for line, _ in summaries.values():
             print(f"\n{line}")
     reports = [text for text in SANITIZER_TEXT if text in output]
-    short = [m.identifier for m in variables.FMUS.values() if summaries.get(m.identifier, ("", 0))[1] < FUZZ_CALLS]
+    short = [m.identifier for m in [variables.FMUS[key]] if summaries.get(m.identifier, ("", 0))[1] < FUZZ_CALLS]
     assert r.returncode == 0 and not reports and not short, (
         f"{[line for line, _ in summaries.values()]}\nexit status {r.returncode}, sanitizer text {reports}, "
         f"models without {FUZZ_CALLS} calls {short}; replay: python -m spherical_robot.fuzz --sanitize "
-        f"--seed {FUZZ_SEED} --calls {FUZZ_CALLS} [--model ...]\n{output[-8000:]}")
+        f"--seed {FUZZ_SEED} --calls {FUZZ_CALLS} --model {variables.name_of(key)}\n{output[-8000:]}")
 
 
 def test_the_value_and_status_checks_can_fail():

@@ -734,6 +734,11 @@ def generate(robots=None):
         robot.check_state_layout()
         h, c = emit_c(robot)
         files.update({robot.c_header: h, robot.c_source: c, robot.py_module: emit_python(robot)})
+        # the robot on another floor compiles the same equations, beside its own variable table
+        for other in variables.FMUS.values():
+            if other.base == robot.model.key:
+                out = REPO / "fmu_src" / other.generated_dir
+                files.update({out / "sr_equations.h": h, out / "sr_equations.c": c})
     return files
 
 

@@ -53,6 +53,20 @@ def _fmt(x):
 
 
 # ------------------------------------------------------------------ C side ---
+def _indicator_defines(m: Model):
+    """SR_NZ event indicators, kept as a run of outputs from SR_Y_INDICATORS on, which the
+    model's update computes and GetEventIndicators hands over."""
+    lines = ["/* event indicators: SR_NZ outputs from SR_Y_INDICATORS on (0: the model has no events) */",
+             f"#define SR_NZ {len(m.indicators)}"]
+    if m.indicators:
+        outputs = [v.name for v in m.slot_members("output")]
+        first = outputs.index(m.indicators[0])
+        if tuple(outputs[first:first + len(m.indicators)]) != tuple(m.indicators):
+            raise ValueError(f"{m.identifier}: the event indicators {m.indicators} must be a run of outputs")
+        lines.append(f"#define SR_Y_INDICATORS SR_Y_{_c_ident(m.indicators[0])}")
+    return lines + [""]
+
+
 def emit_c(m: Model):
     caus = {c: f"SR_CAUSALITY_{c.upper()}" for c in CAUSALITIES}
     var = {v: f"SR_{v.upper()}" for v in VARIABILITIES}
@@ -72,6 +86,7 @@ def emit_c(m: Model):
             h.append(f"    {prefix}_{_c_ident(v.name)} = {i},")
         h.append(f"    {prefix}_COUNT = {len(members)}")
         h += ["};", ""]
+    h += _indicator_defines(m)
     h += ["#define SR_NX SR_X_COUNT", "#define SR_NU SR_IN_COUNT", "#define SR_NY SR_Y_COUNT",
           "/* the length of an array of n values: C has no arrays of length 0 */",
           "#define SR_ARRAY_LENGTH(n) ((n) > 0 ? (n) : 1)", ""]
@@ -222,7 +237,7 @@ def emit_fmi2(m: Model):
     src = ["      <SourceFiles>"] + [f"        <File name=\"{s}\"/>" for s in _sources(m, 2)] + \
           ["      </SourceFiles>"]
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', f"<!-- {HEADER_NOTE} -->",
-             f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=m.identifier, guid=m.token(), description=m.description, **_about_attrs(), variableNamingConvention='structured', numberOfEventIndicators=0)}>",
+             f"<fmiModelDescription{_attrs(fmiVersion='2.0', modelName=m.identifier, guid=m.token(), description=m.description, **_about_attrs(), variableNamingConvention='structured', numberOfEventIndicators=len(m.indicators))}>",
              *([f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder=0)}>",
              *src, "  </CoSimulation>"]
@@ -309,6 +324,8 @@ def emit_fmi3(m: Model):
     for v in m.variables:
         if (v.causality == "output" and v.initial == "calculated") or v.derivative_of:
             lines.append(f"    <InitialUnknown valueReference=\"{v.vr}\"/>")
+    for name in m.indicators:
+        lines.append(f"    <EventIndicator valueReference=\"{m.by_name[name].vr}\"/>")
     lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
 
@@ -353,6 +370,14 @@ def emit_markdown_table():
     extra = [v for v in FREE_YOKE.variables if v.name not in paper and v.slot != "derivative"]
     rows += ["", f"`{FREE_YOKE.identifier}` has every row above and these:", ""] + head
     rows += [_markdown_row(v) for v in extra]
+    # on the Coulomb floor: the rows it adds, and those whose meaning the floor changes
+    coulomb = FMUS[f"{PAPER.key}_coulomb"]
+    changed = [v for v in coulomb.variables if v.slot != "derivative"
+               and (v.name not in paper or v != PAPER.by_name[v.name])]
+    rows += ["", f"`{coulomb.identifier}` and `{FMUS[f'{FREE_YOKE.key}_coulomb'].identifier}` (the robots on "
+             "the Coulomb floor, [model.md](model.md#the-coulomb-floor-lifting-off-flying-landing-and-sliding)) "
+             "have their rolling model's rows, with these added or changed:", ""] + head
+    rows += [_markdown_row(v) for v in changed]
     return "\n".join([TABLE_BEGIN] + rows + [TABLE_END])
 
 

@@ -34,6 +34,12 @@ CORE_HEADERS = ["model/sr_instance.h", "model/sr_core.h", "model/sr_hooks.h", "m
 LAYER_SOURCES = {2: ["fmi2/fmi2_layer.c"], 3: ["fmi3/fmi3_layer.c"]}
 ROBOT_SOURCES = ("model/sr_robot.c", "model/sr_model.c", "model/sr_linalg.c", "model/sr_rosenbrock.c")
 ROBOT_HEADERS = ("model/sr_robot.h", "model/sr_model.h", "model/sr_linalg.h", "model/sr_rosenbrock.h")
+# The robots on the Coulomb floor: the same dynamics (sr_model.c) beside the floor's law (sr_floor.c),
+# behind their own hooks (sr_coulomb.c: the modes, event indicators and the events located in DoStep)
+COULOMB_SOURCES = ("model/sr_coulomb.c", "model/sr_floor.c", "model/sr_model.c", "model/sr_linalg.c",
+                   "model/sr_rosenbrock.c")
+COULOMB_HEADERS = ("model/sr_coulomb.h", "model/sr_floor.h", "model/sr_model.h", "model/sr_linalg.h",
+                   "model/sr_rosenbrock.h")
 CONTROLLER_SOURCES = ("model/sr_controller.c",)
 CONTROLLER_HEADERS = ("model/sr_controller.h",)
 
@@ -131,7 +137,7 @@ ALPHA_STATES = {  # the free-yoke model's yoke pitch, inserted after theta and t
     "theta_dot": ("alpha_dot", 32, "rad/s", "yoke pitch rate"),
 }
 FREE_YOKE_STATES = [row for r in PAPER_STATES for row in (r, ALPHA_STATES.get(r[0])) if row]
-DERIVATIVE_UNIT = {"rad": "rad/s", "m": "m/s", "rad/s": "rad/s2", "J": "W"}
+DERIVATIVE_UNIT = {"rad": "rad/s", "m": "m/s", "rad/s": "rad/s2", "m/s": "m/s2", "J": "W"}
 DERIVATIVE_VR_OFFSET = 20
 
 PARAMETERS = [
@@ -229,7 +235,7 @@ LOG_CATEGORIES = [
 ]
 
 
-def _variables(parameters, states):
+def _variables(parameters, states, outputs=tuple(INPUTS_AND_OUTPUTS)):
     rows = [Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time")]
     rows += parameters
     rows += [Var(name, vr, "output", "continuous", "state", unit, 0.0, desc, initial="exact")
@@ -237,7 +243,7 @@ def _variables(parameters, states):
     rows += [Var(f"der({name})", vr + DERIVATIVE_VR_OFFSET, "local", "continuous", "derivative",
                  DERIVATIVE_UNIT[unit], None, f"time derivative of {name}", initial="calculated",
                  derivative_of=name) for name, vr, unit, desc in states]
-    return tuple(rows + INPUTS_AND_OUTPUTS)
+    return tuple(rows + list(outputs))
 
 
 @dataclass(frozen=True)
@@ -266,6 +272,12 @@ class Model:
     # the DefaultExperiment's stepSize: the parameter whose start it is (the controller's
     # sample_step: a master at another step changes its sampling), or None: no stepSize
     step_size_parameter: str | None = None
+    # the floor the hull is on: "rolling" (the paper's: it never lets go nor slides) or
+    # "coulomb" (floor.py's law: sliding, flight and landings, as events); a Coulomb FMU is its
+    # rolling model's (base, a key of MODELS) with the state grown, and compiles its equations
+    floor: str = "rolling"
+    base: str | None = None
+    indicators: tuple = ()    # the event indicators' names (local outputs, in this order)
 
     def slot_members(self, slot):
         return [v for v in self.variables if v.slot == slot]
@@ -347,6 +359,90 @@ FREE_YOKE = Model(
     outputs_to_plot=("phi", "theta", "alpha", "X", "Z", "energy"))
 
 
+# ------------------------------------------------------ the Coulomb floor ---
+# The same robots on a floor that pushes but never pulls, with Coulomb friction mu and plastic
+# landings (docs/model.md#the-coulomb-floor): the hull centre's height and the contact point's slip
+# become states, so that with them 0 the state is the rolling model's and rolling keeps them 0
+# exactly; after the rolling model's rows, so that those keep their places.
+COULOMB_STATES = [
+    ("Y", 33, "m", "hull centre height above the floor: R_s on the floor; a start value above R_s "
+     "drops the robot, one below it is refused"),
+    ("Y_dot", 34, "m/s", "hull centre vertical velocity (0 on the floor)"),
+    ("slip_x", 35, "m/s", "the contact point's slip, global X: the hull centre's velocity less "
+     "rolling's (0 while rolling; a start value sets the robot down sliding)"),
+    ("slip_z", 36, "m/s", "the contact point's slip, global Z"),
+    ("friction_work", 37, "J", "energy the floor's friction has dissipated: integral of the friction "
+     "force times the slip (>= 0)"),
+]
+COULOMB_FRICTION = _p(
+    "mu", 14, "1", 0.8, "the floor's Coulomb friction coefficient, for sticking and sliding alike: "
+    "the hull slides where rolling needs more friction than mu times the normal force", min=0.0,
+    open_bounds=True)
+_COULOMB_OUTPUT_TEXT = {
+    "X_dot": "hull centre velocity, global X: rolling's plus slip_x",
+    "Z_dot": "hull centre velocity, global Z: rolling's plus slip_z",
+    "energy": "kinetic plus potential energy, potential datum at the sphere centre on the floor "
+              "(Y = R_s); energy + friction_work + impact_loss - actuator_work stays constant",
+    "normal_force": "the floor's normal force on the hull, positive pushing up; 0 in flight",
+    "friction_ratio": "the floor's friction force over normal_force: below mu while rolling, mu while "
+                      "sliding; 0 in flight",
+}
+COULOMB_OUTPUTS = [
+    Var("slip_speed", 79, "output", "continuous", "output", "m/s", None,
+        "the contact point's slip speed, the length of (slip_x, slip_z) (0 while rolling)", initial="calculated"),
+    Var("contact_mode", 80, "output", "discrete", "output", "1", None,
+        "the floor's contact: 0 rolling, 1 sliding, 2 flight; it changes at events", initial="calculated"),
+    Var("impact_loss", 81, "output", "discrete", "output", "J", None,
+        "energy the landings have dissipated (plastic: >= 0); it changes at landings", initial="calculated"),
+    Var("event_contact", 82, "local", "continuous", "output", "1", None,
+        "event indicator: rolling and sliding: normal_force [N] (lift-off where it falls through 0); "
+        "flight: Y - R_s plus 1e-12 m [m] (touchdown)", initial="calculated"),
+    Var("event_slip", 83, "local", "continuous", "output", "1", None,
+        "event indicator: rolling: mu normal_force less the friction rolling needs [N] (a slide "
+        "starts); sliding: the slip along the direction the slide began in, plus 1e-12 m/s [m/s] "
+        "(it stops); flight: 1", initial="calculated"),
+]
+COULOMB_INDICATORS = ("event_contact", "event_slip")
+
+
+def _on_coulomb_floor(m: Model, identifier: str) -> Model:
+    """The rolling model m on the Coulomb floor: its rows, mu the law's, the floor's states
+    after m's, the outputs the floor adds."""
+    rows = [COULOMB_FRICTION if v.name == "mu" else v for v in m.variables]
+    rows = [Var(**{**v.__dict__, "description": _COULOMB_OUTPUT_TEXT[v.name]})
+            if v.name in _COULOMB_OUTPUT_TEXT else v for v in rows]
+    y_start = {"Y": m.by_name["R_s"].start}      # on the floor at the default radius
+    states = [Var(name, vr, "output", "continuous", "state", unit, y_start.get(name, 0.0), desc,
+                  initial="exact") for name, vr, unit, desc in COULOMB_STATES]
+    ders = [Var(f"der({name})", vr + DERIVATIVE_VR_OFFSET, "local", "continuous", "derivative",
+                DERIVATIVE_UNIT[unit], None, f"time derivative of {name}", initial="calculated",
+                derivative_of=name) for name, vr, unit, desc in COULOMB_STATES]
+    last_state = max(i for i, v in enumerate(rows) if v.slot == "state")
+    last_der = max(i for i, v in enumerate(rows) if v.slot == "derivative")
+    rows = rows[:last_state + 1] + states + rows[last_state + 1:last_der + 1] + ders + rows[last_der + 1:]
+    rows += COULOMB_OUTPUTS
+    return Model(
+        f"{m.key}_coulomb", identifier,
+        m.description.replace("rolling without slip", "on a floor with Coulomb friction: rolling, "
+                              "sliding, flight and plastic landings as events"),
+        tuple(rows), about=m.about + (
+            "On the Coulomb floor (docs/model.md#the-coulomb-floor): the floor pushes but never pulls, "
+            "with Coulomb friction mu. The hull rolls (the paper's constraints), slides (the friction "
+            "mu N against the slip) or flies (no contact); it lands plastically. The switches are "
+            "events: Model Exchange declares their indicators and switches in the event update, "
+            "Co-Simulation locates each inside DoStep.",),
+        feedforward=m.feedforward, limitations=m.limitations + (
+            "The floor is rigid, flat and level; one point of contact, no rolling resistance, no "
+            "restitution, one friction coefficient for sticking and sliding.",),
+        outputs_to_plot=m.outputs_to_plot, directional_derivatives=False, sources=COULOMB_SOURCES,
+        headers=COULOMB_HEADERS, floor="coulomb", base=m.key, indicators=COULOMB_INDICATORS)
+
+
+PAPER_COULOMB = _on_coulomb_floor(PAPER, "SphericalRobotCoulomb")
+FREE_YOKE_COULOMB = _on_coulomb_floor(FREE_YOKE, "SphericalRobotFreeYokeCoulomb")
+FLOORS = ("rolling", "coulomb")
+
+
 # ------------------------------------------------------------- controller ---
 # The heading controller's signals are the robot's: its inputs are the robot's measured outputs
 # and its outputs the robot's servo references, with the robot table's names, units and value
@@ -425,8 +521,18 @@ CONTROLLER = Model(
     directional_derivatives=False, sources=CONTROLLER_SOURCES, headers=CONTROLLER_HEADERS,
     generated_sources=("sr_variables.c",), generated_headers=("sr_variables.h",))
 
-FMUS = {m.key: m for m in (PAPER, FREE_YOKE, CONTROLLER)}   # every FMU the project builds
-MODELS = {k: m for k, m in FMUS.items() if m.role == "robot"}   # the robots: --model
+FMUS = {m.key: m for m in (PAPER, FREE_YOKE, PAPER_COULOMB, FREE_YOKE_COULOMB, CONTROLLER)}   # every FMU built
+# the robots, --model: each names its rolling FMU and, through on_floor, its Coulomb one
+MODELS = {k: m for k, m in FMUS.items() if m.role == "robot" and m.floor == "rolling"}
+ROBOT_FMUS = {k: m for k, m in FMUS.items() if m.role == "robot"}   # on either floor
+
+
+def on_floor(key: str, floor: str) -> Model:
+    """The FMU of the robot `key` (a key of MODELS, or its CLI form) on `floor` (FLOORS)."""
+    m = model(key)
+    if floor not in FLOORS:
+        raise ValueError(f"floor = {floor!r}: expected one of {', '.join(FLOORS)}")
+    return m if floor == "rolling" else FMUS[f"{m.key}_coulomb"]
 
 
 def name_of(key: str) -> str:

@@ -62,12 +62,13 @@ SR_ModelStatus sr_model_update(SR_Data *d)
     return sr_controller_law(d->parameter, d->input, d->y);
 }
 
-void sr_model_start(SR_Data *d)
+SR_ModelStatus sr_model_start(SR_Data *d)
 {
     d->memory.start = d->time;
     d->memory.next = 0.0;
     d->memory.n_samples = 0.0;
     d->memory.warned_off_grid = 0.0;
+    return SR_OK;
 }
 
 int sr_model_step(SR_Data *next, double h, SR_StepReport *report)

@@ -58,8 +58,9 @@ typedef struct {
 /* dx and y at (time, parameters, inputs, x, memory); the core keeps d->dirty.
    On failure they keep their last values. */
 SR_ModelStatus sr_model_update(SR_Data *d);
-/* A run starts at d->time (ExitInitializationMode, before the first update). */
-void sr_model_start(SR_Data *d);
+/* A run starts at d->time (ExitInitializationMode, before the first update): SR_OK, or why
+   the start state cannot start a run (the core then stays in Initialization Mode). */
+SR_ModelStatus sr_model_start(SR_Data *d);
 /* Advance next from next->time by h (> 0, finite: checked) with the inputs
    held: 0 with next at next->time + h (and, where report->note_wanted, a
    note in report or none), else -1 with the reason in report->text (the core
@@ -89,6 +90,14 @@ void sr_model_explain(SR_ModelStatus st, const double p[SR_ARRAY_LENGTH(SR_P_COU
    Co-Simulation instance, on what the run cost (logSolver). */
 void sr_model_summary(const SR_Data *d, char *text, size_t size);
 void sr_model_statistics(const SR_Data *d, char *text, size_t size);
+#if SR_NZ > 0
+/* Model Exchange's event update (FMI 2 NewDiscreteStates, FMI 3 UpdateDiscreteStates) at
+   d, up to date: where an indicator (the outputs from SR_Y_INDICATORS on, which the update
+   computes) has fallen to 0 or below, the model's switch, in one call (it needs no second
+   iteration); *values_changed = 1 where it changed the continuous states (a landing's
+   impulse). On failure d is as it was. */
+SR_ModelStatus sr_model_event_update(SR_Data *d, int *values_changed);
+#endif
 #if SR_PROVIDES_DIRECTIONAL_DERIVATIVES
 /* J = d dx/dx, Ju = d dx/d in, Yx = d y/dx, Yu = d y/d in, row-major, at
    (parameters, inputs, x): they need neither dx nor y up to date. */

@@ -276,9 +276,9 @@ SR_Status sr_exit_initialization_mode(SR_Instance *inst)
     /* on a copy, so that a start that cannot be evaluated changes nothing */
     SR_Data start;
     memcpy(&start, &inst->d, sizeof(start));
-    sr_model_start(&start);
+    const SR_ModelStatus started = sr_model_start(&start);
     start.dirty = 1;
-    const SR_ModelStatus st = update(&start);
+    const SR_ModelStatus st = started != SR_OK ? started : update(&start);
     if (st != SR_OK) {
         char why[512];
         sr_model_explain(st, start.parameter, start.x, why, sizeof(why));
@@ -330,10 +330,28 @@ SR_Status sr_update_discrete_states(SR_Instance *inst, const SR_EventUpdate *out
         !out->next_event_time_defined || !out->next_event_time) {
         return sr_error(&inst->log, "NULL output argument");
     }
+    int values_changed = 0;
+#if SR_NZ > 0
+    const SR_Status evaluated = sr_evaluate(inst);
+    if (evaluated != SR_STATUS_OK) return evaluated;
+    /* on a copy, so that an update that fails changes nothing */
+    SR_Data next;
+    memcpy(&next, &inst->d, sizeof(next));
+    const SR_ModelStatus st = sr_model_event_update(&next, &values_changed);
+    if (st != SR_OK) {
+        char why[512];
+        sr_model_explain(st, next.parameter, next.x, why, sizeof(why));
+        return sr_discard(&inst->log, "the event at t = %.17g s cannot be resolved: %s", next.time, why);
+    }
+    next.dirty = 1;
+    memcpy(&inst->d, &next, sizeof(next));
+    const SR_Status updated = sr_evaluate(inst);
+    if (updated != SR_STATUS_OK) return updated;
+#endif
     sr_write_boolean(inst, out->discrete_states_need_update, 0, 0);
     sr_write_boolean(inst, out->terminate_simulation, 0, 0);
     sr_write_boolean(inst, out->nominals_of_continuous_states_changed, 0, 0);
-    sr_write_boolean(inst, out->values_of_continuous_states_changed, 0, 0);
+    sr_write_boolean(inst, out->values_of_continuous_states_changed, 0, values_changed);
     sr_write_boolean(inst, out->next_event_time_defined, 0, 0);
     *out->next_event_time = 0.0;
     return SR_STATUS_OK;
@@ -408,9 +426,16 @@ SR_Status sr_get_nominals_of_continuous_states(SR_Instance *inst, double nominal
 
 SR_Status sr_get_event_indicators(SR_Instance *inst, double indicators[], size_t n)
 {
+    if (n != SR_NZ) return sr_error(&inst->log, "%zu requested, the model has %d", n, SR_NZ);
+#if SR_NZ > 0
+    if (!indicators) return sr_error(&inst->log, "NULL output argument");
+    const SR_Status st = sr_evaluate(inst);
+    if (st != SR_STATUS_OK) return st;
+    for (size_t i = 0; i < n; i++) indicators[i] = inst->d.y[SR_Y_INDICATORS + i];
+#else
     (void)indicators;
-    if (n == 0) return SR_STATUS_OK;
-    return sr_error(&inst->log, "%zu requested, the model has 0", n);
+#endif
+    return SR_STATUS_OK;
 }
 
 SR_Status sr_get_number_of_continuous_states(SR_Instance *inst, size_t *n)
@@ -423,7 +448,7 @@ SR_Status sr_get_number_of_continuous_states(SR_Instance *inst, size_t *n)
 SR_Status sr_get_number_of_event_indicators(SR_Instance *inst, size_t *n)
 {
     if (!n) return sr_error(&inst->log, "NULL output argument");
-    *n = 0;
+    *n = SR_NZ;
     return SR_STATUS_OK;
 }
 

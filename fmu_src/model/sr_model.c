@@ -35,9 +35,7 @@ static void asked_torques(const double p[SR_P_COUNT], const double in[SR_NU],
     }
 }
 
-/* The torques the motors give: those asked, within the motors' limits (the generated
-   sr_eq_motor_limits); saturated[j] = 1 where motor j gives less than asked. */
-static void motor_torques(const double p[SR_P_COUNT], const double in[SR_NU],
+void sr_motor_torques(const double p[SR_P_COUNT], const double in[SR_NU],
                           const double x[SR_NX], double T[2], double saturated[2])
 {
     double asked[2];
@@ -114,7 +112,7 @@ static int all_finite(const double *v, int n)
    |cos theta| < 1e-6 is theta within 5.7e-5 deg of +-90 deg. */
 #define SR_COORDINATE_MARGIN 1e-6
 
-static int at_coordinate_singularity(const double x[SR_NX])
+int sr_at_coordinate_singularity(const double x[SR_NX])
 {
 #if SR_EQ_HAS_COORDINATE_SINGULARITY
     double margin[1];
@@ -131,10 +129,10 @@ SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU]
 {
     const double *q = &x[SR_X_phi];
     const double *u = &x[SR_X_phi_dot];
-    if (at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
+    if (sr_at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
     sr_eq_dynamics(p, q, u, ev->M, ev->f);
     sr_eq_rolling(p, q, u, ev->v_rolling);
-    motor_torques(p, in, x, ev->T_applied, ev->saturated);
+    sr_motor_torques(p, in, x, ev->T_applied, ev->saturated);
     double rhs[SR_NQ];
     for (int i = 0; i < SR_NQ; i++) rhs[i] = ev->f[i];
     rhs[SR_Q_psi] = ev->f[SR_Q_psi] + ev->T_applied[0];
@@ -143,6 +141,8 @@ SR_ModelStatus sr_derivatives(const double p[SR_P_COUNT], const double in[SR_NU]
         /* a solver stage that overflowed is not a singular mass matrix */
         return all_finite(x, SR_NX) ? SR_SINGULAR : SR_NONFINITE;
     }
+    /* a state this law does not move (the Coulomb floor's, where the robot rolls) stays */
+    memset(dx, 0, SR_NX * sizeof(double));
     for (int i = 0; i < SR_NQ; i++) dx[SR_X_phi + i] = u[i];
     dx[SR_X_X] = ev->v_rolling[0];
     dx[SR_X_Z] = ev->v_rolling[1];

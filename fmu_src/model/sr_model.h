@@ -22,6 +22,16 @@ typedef struct {
     double v_rolling[2];   /* (X_dot, Z_dot) */
 } SR_Eval;
 
+/* The torques the motors give at x, T = (T_s, T_p): those the servo law asks (the inputs
+   alone with servo = false), within the motors' limits (the generated sr_eq_motor_limits);
+   saturated[j] = 1 where motor j gives less than asked. */
+void sr_motor_torques(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                      double T[2], double saturated[2]);
+
+/* 1 where x is within SR_COORDINATE_MARGIN of the coordinates' singularity (the free yoke's
+   theta = +-90 deg), where the equations lose their meaning before M turns singular. */
+int sr_at_coordinate_singularity(const double x[SR_NX]);
+
 /* dx = dx/dt at x. Returns SR_SINGULAR when the mass matrix is not positive
    definite and SR_NONFINITE when any result is not a finite number; dx is then
    not meaningful. The mass matrix stays regular at theta = +-90 deg (the Euler

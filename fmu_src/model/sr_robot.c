@@ -31,13 +31,14 @@ SR_ModelStatus sr_model_update(SR_Data *d)
     return SR_OK;
 }
 
-void sr_model_start(SR_Data *d)
+SR_ModelStatus sr_model_start(SR_Data *d)
 {
     memset(&d->memory.solver, 0, sizeof(d->memory.solver));
     d->memory.lifting_off = 0.0;
     d->memory.slipping = 0.0;
     d->memory.lift_off_start = d->memory.lift_off_min = d->memory.lift_off_impulse = 0.0;
     d->memory.watched = d->memory.watched_time = d->memory.watched_normal_force = 0.0;
+    return SR_OK;
 }
 
 /* The next free text of w, or NULL where it is full (the warning then counted as dropped). */
@@ -141,24 +142,21 @@ static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * 
 /* Each point the solver passes through and has evaluated (the span's start, with the step's
    inputs, and the end of each accepted step but the last, which the core shows
    sr_model_accepted once it is up to date). */
-static void observe_cb(void *ctx, double t, const double x[SR_NX], const double dx[SR_NX])
+static int observe_cb(void *ctx, double t, const double x[SR_NX], const double dx[SR_NX])
 {
     const StepContext *c = ctx;
     double F[3];
     sr_contact_force(c->d->parameter, x, &dx[SR_X_phi_dot], F);
     watch_contact(c->warnings, &c->d->memory, c->d->parameter, c->d->time + t, F[1], sr_friction_ratio(F));
+    return 0;
 }
 
 int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
 {
     const double current_time = next->time;
     SR_SolverSettings settings;
-    /* the importer's tolerance, unless it set rtol itself (docs/solver.md) */
-    settings.rtol = next->tolerance > 0.0 && next->parameter_given[SR_P_rtol] == 0.0 ? next->tolerance
-                                                                                   : next->parameter[SR_P_rtol];
-    for (int i = 0; i < SR_NX; i++) settings.atol[i] = settings.rtol;
-    settings.max_steps = SR_MAX_SOLVER_STEPS;
-    settings.h_min = 1e-14 * fmax(1.0, fabs(current_time));
+    sr_solver_settings(next->tolerance, next->parameter_given[SR_P_rtol] != 0.0, next->parameter[SR_P_rtol],
+                       current_time, SR_MAX_SOLVER_STEPS, &settings);
     /* inputs jump between communication points: the solver restarts there
        with a small step rather than one sized for the smooth part before */
     SR_ModelMemory *m = &next->memory;
@@ -170,7 +168,7 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
     const double steps_before = m->solver.n_steps;
     StepContext ctx = {next, &report->warnings};
     const SR_SolverStatus st = sr_rosenbrock_integrate(rhs_cb, jac_cb, observe_cb, &ctx, next->x, h,
-                                                       &settings, &m->solver, &mst);
+                                                       &settings, &m->solver, &mst, NULL);
     if (st != SR_SOLVER_OK) {
         const char *why =
             st == SR_SOLVER_MAX_STEPS ? "the embedded solver exceeded its work limit" :

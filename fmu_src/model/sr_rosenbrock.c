@@ -95,7 +95,7 @@ SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, SR_ObserveFn
                                         double x_io[SR_NX], double span,
                                         const SR_SolverSettings *s,
                                         SR_SolverMemory *mem,
-                                        SR_ModelStatus *model_status)
+                                        SR_ModelStatus *model_status, double *t_reached)
 {
     Work w;
     double x[SR_NX], f0[SR_NX];
@@ -116,7 +116,12 @@ SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, SR_ObserveFn
             mem->n_rhs += 1;
             if (st != SR_OK) { *model_status = st; return SR_SOLVER_MODEL_FAILURE; }
             have_f0 = 1;
-            if (observe) observe(ctx, t, x, f0);
+            if (observe && observe(ctx, t, x, f0) != 0) {
+                mem->h = h;
+                memcpy(x_io, x, sizeof(x));
+                if (t_reached) *t_reached = t;
+                return SR_SOLVER_STOPPED;
+            }
         }
         if (!have_jac) {
             SR_ModelStatus st = jac(ctx, x, w.J);
@@ -151,5 +156,33 @@ SR_SolverStatus sr_rosenbrock_integrate(SR_RhsFn rhs, SR_JacFn jac, SR_ObserveFn
     mem->h = h;
     *model_status = SR_OK;
     memcpy(x_io, x, sizeof(x));
+    if (t_reached) *t_reached = span;
     return SR_SOLVER_OK;
+}
+
+SR_SolverStatus sr_rosenbrock_step(SR_RhsFn rhs, SR_JacFn jac, void *ctx, const double x[SR_NX], double h,
+                                   double x_out[SR_NX], const SR_SolverSettings *s,
+                                   SR_SolverMemory *mem, SR_ModelStatus *model_status)
+{
+    Work w;
+    double f0[SR_NX];
+    *model_status = rhs(ctx, x, f0);
+    mem->n_rhs += 1;
+    if (*model_status != SR_OK) return SR_SOLVER_MODEL_FAILURE;
+    *model_status = jac(ctx, x, w.J);
+    mem->n_jac += 1;
+    if (*model_status != SR_OK) return SR_SOLVER_MODEL_FAILURE;
+    if (rodas_step(rhs, ctx, x, f0, h, s, &w, mem, model_status) < 0.0) return SR_SOLVER_MODEL_FAILURE;
+    *model_status = SR_OK;
+    memcpy(x_out, w.x_new, sizeof(w.x_new));
+    return SR_SOLVER_OK;
+}
+
+void sr_solver_settings(double importer_tolerance, int rtol_given, double rtol, double start_time,
+                        long max_steps, SR_SolverSettings *s)
+{
+    s->rtol = importer_tolerance > 0.0 && !rtol_given ? importer_tolerance : rtol;
+    for (int i = 0; i < SR_NX; i++) s->atol[i] = s->rtol;
+    s->max_steps = max_steps;
+    s->h_min = 1e-14 * fmax(1.0, fabs(start_time));
 }

@@ -62,10 +62,11 @@ class Engine(Protocol):
                  sample_dt: float, **options) -> Trajectory: ...
 
 
-def output_names(model: str = "paper") -> list[str]:
-    """Every output of a model, in the variable table's order: what the FMU engines record
-    by default."""
-    return [v.name for v in variables.model(model).variables if v.causality == "output"]
+def output_names(model: str | variables.Model = "paper") -> list[str]:
+    """Every output of a model (a robot's key, or an FMU's table), in the variable table's
+    order: what the FMU engines record by default."""
+    table = model if isinstance(model, variables.Model) else variables.model(model)
+    return [v.name for v in table.variables if v.causality == "output"]
 
 
 def step_of(step: float | None, sample_dt: float) -> float:

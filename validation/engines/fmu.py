@@ -13,10 +13,17 @@ from ..model.trajectory import Trajectory
 from .contract import Target, on_samples, output_names, step_of
 
 
-def model_of(fmu_path) -> str:
-    """The key of the model an FMU archive (or a loaded fmi.FMU) holds, from its modelDescription."""
+def table_of(fmu_path) -> variables.Model:
+    """The variable table of the FMU an archive (or a loaded fmi.FMU) holds, from its modelDescription."""
     md = fmu_path.md if isinstance(fmu_path, fmi.FMU) else fmpy.read_model_description(str(fmu_path))
-    return variables.model_of_fmu(md.modelName).key
+    return variables.model_of_fmu(md.modelName)
+
+
+def model_of(fmu_path) -> str:
+    """The key of the robot an FMU archive (or a loaded fmi.FMU) holds, on either floor (its
+    rolling model's key: paper, free_yoke)."""
+    table = table_of(fmu_path)
+    return table.base or table.key
 
 
 def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, step=0.01,
@@ -27,9 +34,9 @@ def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, ste
     that receives the text of each warning the FMU logs (logStatusWarning: where its model
     leaves its domain, at the solver's own points), with logging on, and the trajectory's
     info["warnings"] holds them too; None: logging off."""
-    model = model_of(fmu_path)
-    outputs = output_names(model) if outputs is None else outputs
-    p = scenario.with_parameters(params or {}, model=model)
+    table = table_of(fmu_path)
+    outputs = output_names(table) if outputs is None else outputs
+    p = scenario.with_parameters(params or {}, model=table)
     if rtol is not None:
         p["rtol"] = rtol
     n = int(round(scenario.t_end / step))
@@ -110,15 +117,19 @@ def input_table(scenario: Scenario) -> np.ndarray:
 def simulate_me(fmu_path, scenario: Scenario, params: dict | None = None, *, output_interval=0.01,
                 rtol=1e-10, outputs=None) -> Trajectory:
     """Model Exchange with FMPy's CVODE. outputs: default every output of the FMU's model."""
-    model = model_of(fmu_path)
-    outputs = output_names(model) if outputs is None else outputs
-    p = scenario.with_parameters(params or {}, model=model)
+    table = table_of(fmu_path)
+    outputs = output_names(table) if outputs is None else outputs
+    p = scenario.with_parameters(params or {}, model=table)
     start = dict(p)
     start.update(scenario.initial)
     res = fmpy.simulate_fmu(fmu_path, fmi_type="ModelExchange", stop_time=scenario.t_end,
                             output_interval=output_interval, relative_tolerance=rtol,
                             start_values=start, input=input_table(scenario), output=list(outputs))
-    # FMPy records both sides of an input event at the same time: keep one
-    # row per time (the states are continuous across it)
-    _, keep = np.unique(res["time"], return_index=True)
+    # FMPy records both sides of an input event at the same time: keep one row per time (the
+    # states are continuous across it); and a row at each state event (the Coulomb floor's
+    # switches), off the output grid: keep the grid's
+    grid = res["time"] / output_interval
+    on_grid = np.nonzero(np.abs(grid - np.round(grid)) <= 1e-9 * np.maximum(1.0, grid))[0]
+    _, first = np.unique(np.round(grid[on_grid]), return_index=True)
+    keep = on_grid[first]
     return Trajectory(res["time"][keep], {name: res[name][keep] for name in outputs})

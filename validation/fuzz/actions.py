@@ -525,7 +525,9 @@ class Actions:
         self._me_get(inst, "GetNominalsOfContinuousStates", "nominal")
 
     def get_event_indicators(self, inst):
-        n = 0 if self.rng.random() < 0.7 else self.rng.randint(1, 3)
+        # mostly the declared count, else a wrong one (which the FMU must refuse, not read past)
+        nz = self.table.nz
+        n = nz if self.rng.random() < 0.7 else self.rng.choice([k for k in range(4) if k != nz])
         name = "GetEventIndicators"
         with Heap() as heap:
             out = heap.array(c_double, n)
@@ -566,7 +568,7 @@ class Actions:
         n = c_size_t(99)
         name = self.rng.choice(("GetNumberOfContinuousStates", "GetNumberOfEventIndicators"))
         st = self.call(inst, name, inst.handle, byref(n))
-        want = self.table.nx if name == "GetNumberOfContinuousStates" else 0
+        want = self.table.nx if name == "GetNumberOfContinuousStates" else self.table.nz
         if st <= 1 and n.value != want:
             full = fmi.function_name(3, name)
             raise FuzzFinding(f"{full} returned {n.value}, but the modelDescription declares {want}",

@@ -19,6 +19,7 @@ class Table:
         self.model = model
         self.state_names = [v.name for v in model.slot_members("state")]
         self.nx = len(self.state_names)
+        self.nz = len(model.indicators)     # event indicators (the Coulomb floor's)
         self.var_by_vr = {v.vr: v for v in model.variables}
         self.float_vrs = [v.vr for v in model.variables if v.type == "Float64"]
         self.boolean_vrs = [v.vr for v in model.variables if v.type == "Boolean"]

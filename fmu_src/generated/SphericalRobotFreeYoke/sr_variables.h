@@ -71,6 +71,9 @@ enum {
     SR_Y_COUNT = 9
 };
 
+/* event indicators: SR_NZ outputs from SR_Y_INDICATORS on (0: the model has no events) */
+#define SR_NZ 0
+
 #define SR_NX SR_X_COUNT
 #define SR_NU SR_IN_COUNT
 #define SR_NY SR_Y_COUNT

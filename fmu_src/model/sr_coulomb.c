@@ -1,0 +1,313 @@
+/* A robot on the Coulomb floor behind the core: sr_hooks.h's hooks over the floor's law
+   (sr_floor.c) and the embedded RODASP (sr_rosenbrock.c), with the floor's switches as events:
+   Model Exchange hands the importer the indicators and switches in the event update,
+   Co-Simulation finds each switch inside DoStep and restarts the solver there. */
+/* MinGW: its own C99 printf family (%zu, %g as glibc prints them), not msvcrt's; the
+   define must precede the first standard header. */
+#if defined(__MINGW32__) && !defined(__USE_MINGW_ANSI_STDIO)
+#define __USE_MINGW_ANSI_STDIO 1
+#endif
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "sr_hooks.h"
+
+/* Work bounds of one DoStep: solver steps per segment between events, events per DoStep and
+   events in a row without time passing (more is a contact that chatters: a Zeno switching
+   the floor's law cannot resolve), switches at one instant, the iterations locating one
+   event (each halves its bracket at least every other one). */
+#define SR_MAX_SOLVER_STEPS 50000L      /* over the whole DoStep: a sliding step costs eight rolling ones */
+#define SR_MAX_EVENTS_PER_STEP 1000L
+#define SR_MAX_EVENTS_AT_ONE_TIME 20L
+#define SR_MAX_SWITCHES_AT_ONCE 8
+#define SR_MAX_LOCATE_ITERATIONS 200
+
+static const char *const MODE_NAMES[3] = {"rolling", "sliding", "flight"};
+
+static const char *mode_name(double mode)
+{
+    const int m = (int)mode;
+    return m >= 0 && m < 3 ? MODE_NAMES[m] : "unknown";
+}
+
+static void outputs(const SR_Data *d, const SR_FloorEval *ev, double y[SR_NY])
+{
+    const double *p = d->parameter, *x = d->x;
+    const double N = ev->F[1];
+    y[SR_Y_X_dot] = ev->centre[0];
+    y[SR_Y_Z_dot] = ev->centre[2];
+    y[SR_Y_energy] = sr_floor_energy(p, x);
+    y[SR_Y_T_s_applied] = ev->rolling.T_applied[0];
+    y[SR_Y_T_p_applied] = ev->rolling.T_applied[1];
+    y[SR_Y_normal_force] = N;
+    y[SR_Y_friction_ratio] = N > 0.0 ? hypot(ev->F[0], ev->F[2]) / N : 0.0;
+    y[SR_Y_T_s_saturated] = ev->rolling.saturated[0];
+    y[SR_Y_T_p_saturated] = ev->rolling.saturated[1];
+    y[SR_Y_slip_speed] = hypot(x[SR_X_slip_x], x[SR_X_slip_z]);
+    y[SR_Y_contact_mode] = d->memory.contact.mode;
+    y[SR_Y_impact_loss] = d->memory.impact_loss;
+    for (int i = 0; i < SR_NZ; i++) y[SR_Y_INDICATORS + i] = ev->z[i];
+}
+
+SR_ModelStatus sr_model_update(SR_Data *d)
+{
+    double dx[SR_NX], y[SR_NY];
+    SR_FloorEval ev;
+    const SR_ModelStatus st = sr_floor_derivatives(d->parameter, d->input, d->x, &d->memory.contact, dx, &ev);
+    if (st != SR_OK) return st;
+    outputs(d, &ev, y);
+    for (int i = 0; i < SR_NY; i++) {
+        if (!isfinite(y[i])) return SR_NONFINITE;
+    }
+    memcpy(d->dx, dx, sizeof(dx));
+    memcpy(d->y, y, sizeof(y));
+    return SR_OK;
+}
+
+SR_ModelStatus sr_model_start(SR_Data *d)
+{
+    memset(&d->memory, 0, sizeof(d->memory));
+    return sr_floor_start(d->parameter, d->input, d->x, &d->memory.contact, &d->memory.impact_loss);
+}
+
+void sr_model_accepted(SR_Data *d, SR_Warnings *warnings)
+{
+    (void)d;    /* the floor's law covers what the rolling robots warn of */
+    (void)warnings;
+}
+
+/* Switch where an indicator is 0 or below at d (the event's state), until every one is
+   positive: a switch can land in a mode that ends at once (a landing at the cone's edge). */
+static SR_ModelStatus switch_modes(SR_Data *d, int *values_changed, int *switched)
+{
+    SR_ModelMemory *m = &d->memory;
+    for (int i = 0; i < SR_MAX_SWITCHES_AT_ONCE; i++) {
+        const SR_Contact before = m->contact;
+        int changed = 0;
+        const SR_ModelStatus st = sr_floor_switch(d->parameter, d->input, d->x, &m->contact,
+                                                  &m->impact_loss, &changed);
+        if (st != SR_OK) return st;
+        if (!changed && memcmp(&before, &m->contact, sizeof(before)) == 0) return SR_OK;
+        *values_changed |= changed;
+        *switched = 1;
+        m->n_events += 1.0;
+    }
+    return SR_OK;
+}
+
+SR_ModelStatus sr_model_event_update(SR_Data *d, int *values_changed)
+{
+    int switched = 0;
+    *values_changed = 0;
+    return switch_modes(d, values_changed, &switched);
+}
+
+/* What the solver's callbacks see of a Co-Simulation step: the data at the step's start
+   (inputs held, the contact of the segment under way), and the last point the solver
+   passed through, where an event's bracket begins. */
+typedef struct {
+    const SR_Data *d;
+    double t_last;
+    double x_last[SR_NX];
+} StepContext;
+
+static SR_ModelStatus rhs_cb(void *ctx, const double x[SR_NX], double dx[SR_NX])
+{
+    const SR_Data *d = ((const StepContext *)ctx)->d;
+    SR_FloorEval ev;
+    return sr_floor_derivatives(d->parameter, d->input, x, &d->memory.contact, dx, &ev);
+}
+
+static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX])
+{
+    const SR_Data *d = ((const StepContext *)ctx)->d;
+    return sr_floor_jacobian(d->parameter, d->input, x, &d->memory.contact, J);
+}
+
+/* min over the mode's indicators at x: the first to fall through 0 ends the mode */
+static SR_ModelStatus lowest_indicator(const SR_Data *d, const double x[SR_NX], double *g)
+{
+    double dx[SR_NX];
+    SR_FloorEval ev;
+    const SR_ModelStatus st = sr_floor_derivatives(d->parameter, d->input, x, &d->memory.contact, dx, &ev);
+    *g = fmin(ev.z[0], ev.z[1]);
+    return st;
+}
+
+/* Stop at the first accepted point past an event; the segment's start (t = 0) is positive
+   (switch_modes saw to it). */
+static int observe_cb(void *ctx, double t, const double x[SR_NX], const double dx[SR_NX])
+{
+    StepContext *c = ctx;
+    (void)dx;
+    double g;
+    if (t > 0.0 && lowest_indicator(c->d, x, &g) == SR_OK && !(g > 0.0)) return 1;
+    c->t_last = t;
+    memcpy(c->x_last, x, sizeof(c->x_last));
+    return 0;
+}
+
+/* The event between (ctx->t_last, x_last), where every indicator is positive, and span_end,
+   where one is not: Illinois on the fraction theta of the step from x_last, each trial that
+   step (sr_rosenbrock_step), to `resolution` seconds; the state at the bracket's far side
+   (the indicator through 0) into x, the event's time from the segment's start into *t_event. */
+static SR_ModelStatus locate(StepContext *c, double span_end, double resolution, const SR_SolverSettings *settings,
+                             SR_SolverMemory *mem, double x[SR_NX], double *t_event)
+{
+    const double H = span_end - c->t_last;
+    double a = 0.0, b = 1.0, fa, fb, xb[SR_NX], xt[SR_NX];
+    SR_ModelStatus st = lowest_indicator(c->d, c->x_last, &fa);
+    if (st != SR_OK) return st;
+    if (sr_rosenbrock_step(rhs_cb, jac_cb, c, c->x_last, H, xb, settings, mem, &st) != SR_SOLVER_OK) return st;
+    st = lowest_indicator(c->d, xb, &fb);
+    if (st != SR_OK) return st;
+    int side = 0;
+    for (int it = 0; it < SR_MAX_LOCATE_ITERATIONS && (b - a) * H > resolution && fb < 0.0; it++) {
+        double theta = b - fb * (b - a) / (fb - fa);
+        if (!(theta > a && theta < b)) theta = 0.5 * (a + b);
+        if (sr_rosenbrock_step(rhs_cb, jac_cb, c, c->x_last, theta * H, xt, settings, mem, &st) != SR_SOLVER_OK) {
+            return st;
+        }
+        double ft;
+        st = lowest_indicator(c->d, xt, &ft);
+        if (st != SR_OK) return st;
+        if (ft > 0.0) {
+            a = theta;
+            fa = ft;
+            if (side == 1) fb *= 0.5;
+            side = 1;
+        } else {
+            b = theta;
+            fb = ft;
+            memcpy(xb, xt, sizeof(xb));
+            if (side == -1) fa *= 0.5;
+            side = -1;
+        }
+    }
+    memcpy(x, xb, sizeof(xb));
+    *t_event = c->t_last + b * H;
+    return SR_OK;
+}
+
+static int step_failed(SR_StepReport *report, double t, const char *what, SR_ModelStatus st, const SR_Data *d)
+{
+    char model[512] = "";
+    if (st != SR_OK) sr_explain_failure(st, d->parameter, d->x, model, sizeof(model));
+    snprintf(report->text, sizeof(report->text), "at t = %.17g s in %s: %s%s%s", t, mode_name(d->memory.contact.mode),
+             what, st != SR_OK ? ": " : "", model);
+    return -1;
+}
+
+int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
+{
+    const double start_time = next->time;
+    SR_SolverSettings settings;
+    sr_solver_settings(next->tolerance, next->parameter_given[SR_P_rtol] != 0.0, next->parameter[SR_P_rtol],
+                       start_time, SR_MAX_SOLVER_STEPS, &settings);
+    const double resolution = 1e-12 * fmax(1.0, fabs(start_time + h));
+    SR_ModelMemory *m = &next->memory;
+    if (memcmp(m->step_input, next->input, sizeof(next->input)) != 0) {
+        m->solver.h = 0.0;
+        memcpy(m->step_input, next->input, sizeof(next->input));
+    }
+    const double steps_before = m->solver.n_steps, events_before = m->n_events;
+    double t = 0.0, t_previous_event = -HUGE_VAL;
+    long events_at_one_time = 0;
+    for (long segment = 0;; segment++) {
+        /* a switch due where the segment starts: the inputs have jumped, or an event is here */
+        int changed = 0, switched = 0;
+        SR_ModelStatus st = switch_modes(next, &changed, &switched);
+        if (st != SR_OK) return step_failed(report, start_time + t, "the floor's switch failed", st, next);
+        double g;
+        st = lowest_indicator(next, next->x, &g);
+        if (st != SR_OK) return step_failed(report, start_time + t, "the model could not be evaluated", st, next);
+        if (!(g > 0.0)) {
+            return step_failed(report, start_time + t, "the contact chatters: its switches end where they begin",
+                               SR_OK, next);
+        }
+        if (switched) m->solver.h = 0.0;    /* the right-hand side jumps here */
+        if (segment > SR_MAX_EVENTS_PER_STEP) {
+            return step_failed(report, start_time + t, "the contact chatters: more events in one step than "
+                               "the work limit allows", SR_OK, next);
+        }
+        if (!(h - t > resolution)) break;
+        StepContext ctx;
+        ctx.d = next;
+        ctx.t_last = 0.0;
+        memcpy(ctx.x_last, next->x, sizeof(ctx.x_last));
+        double x[SR_NX], reached = 0.0, span_end;
+        memcpy(x, next->x, sizeof(x));
+        SR_ModelStatus mst;
+        settings.max_steps = SR_MAX_SOLVER_STEPS - (long)(m->solver.n_steps - steps_before);
+        const SR_SolverStatus sst = settings.max_steps <= 0 ? SR_SOLVER_MAX_STEPS : sr_rosenbrock_integrate(rhs_cb, jac_cb, observe_cb, &ctx, x, h - t, &settings,
+                                                            &m->solver, &mst, &reached);
+        if (sst == SR_SOLVER_OK) {
+            st = lowest_indicator(next, x, &g);
+            if (st != SR_OK) return step_failed(report, start_time + h, "the model could not be evaluated", st, next);
+            if (g > 0.0) {
+                memcpy(next->x, x, sizeof(x));
+                break;
+            }
+            span_end = h - t;
+        } else if (sst == SR_SOLVER_STOPPED) {
+            span_end = reached;
+        } else {
+            const char *why =
+                sst == SR_SOLVER_MAX_STEPS ? "the embedded solver exceeded its work limit" :
+                sst == SR_SOLVER_STEP_TOO_SMALL ? "the embedded solver could not meet rtol" :
+                "the model could not be evaluated";
+            return step_failed(report, start_time + t, why, mst, next);
+        }
+        double t_event = 0.0;
+        st = locate(&ctx, span_end, resolution, &settings, &m->solver, x, &t_event);
+        if (st != SR_OK) return step_failed(report, start_time + t, "the event could not be located", st, next);
+        memcpy(next->x, x, sizeof(x));
+        t += t_event;
+        events_at_one_time = t - t_previous_event <= resolution ? events_at_one_time + 1 : 0;
+        t_previous_event = t;
+        if (events_at_one_time > SR_MAX_EVENTS_AT_ONE_TIME) {
+            return step_failed(report, start_time + t, "the contact chatters: its switches repeat without "
+                               "time passing", SR_OK, next);
+        }
+    }
+    next->time = start_time + h;
+    if (report->note_wanted) {
+        report->category = SR_LOG_logSolver;
+        snprintf(report->text, sizeof(report->text), "reached t = %.17g s in %.0f steps (%.0f rejected in total), "
+                 "%.0f events, now %s", next->time, m->solver.n_steps - steps_before, m->solver.n_rejected,
+                 m->n_events - events_before, mode_name(m->contact.mode));
+    }
+    return 0;
+}
+
+int sr_model_check(const double p[SR_P_COUNT], char *why, size_t size)
+{
+    return sr_check_physical(p, why, size);
+}
+
+void sr_model_explain(SR_ModelStatus st, const double p[SR_P_COUNT], const double *x, char *text, size_t size)
+{
+    if (st == SR_BELOW_FLOOR) {
+        char where[64] = "Y";
+        if (x) snprintf(where, sizeof(where), "Y = %.9g m", x[SR_X_Y]);
+        snprintf(text, size, "%s is below R_s = %.9g m: the hull would be inside the floor (Y = R_s is on "
+                 "the floor, above it the robot drops)", where, p[SR_P_R_s]);
+    } else if (st == SR_IMPACT) {
+        snprintf(text, size, "the landing's impulse cannot be found with mu = %g: the contact point's fall "
+                 "does not stop along the friction cone's edge", p[SR_P_mu]);
+    } else {
+        sr_explain_failure(st, p, x, text, size);
+    }
+}
+
+void sr_model_summary(const SR_Data *d, char *text, size_t size)
+{
+    snprintf(text, size, "energy %.9g J, %s", d->y[SR_Y_energy], mode_name(d->memory.contact.mode));
+}
+
+void sr_model_statistics(const SR_Data *d, char *text, size_t size)
+{
+    const SR_SolverMemory *m = &d->memory.solver;
+    snprintf(text, size, "solver statistics: %.0f steps, %.0f rejected, %.0f rhs evaluations, %.0f Jacobians, "
+             "%.0f events", m->n_steps, m->n_rejected, m->n_rhs, m->n_jac, d->memory.n_events);
+}

@@ -1,0 +1,499 @@
+/* The Coulomb floor's law (sr_floor.h; validation/model/floor.py is its Python twin, and
+   tests/test_floor_fmu.py holds the two to each other). */
+#include <math.h>
+#include <string.h>
+#include "sr_floor.h"
+#include "sr_linalg.h"
+#include "sr_equations.h"
+
+enum { NV = SR_NQ + 3, CENTRE = 3 };   /* v = (X_dot, Y_dot, Z_dot, u) */
+
+static int all_finite(const double *v, int n)
+{
+    for (int i = 0; i < n; i++) if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* The contact point's velocity J v = (slip_x, Y_dot, slip_z) and its rate J v_dot + b: the
+   rolling velocity is linear in u, so its rate is dv/dq u + dv/du u_dot. */
+static void contact_jacobian(const double p[SR_P_COUNT], const double *q, const double *u,
+                             double J[3 * NV], double b[3])
+{
+    double dv[2 * 2 * SR_NQ];
+    sr_eq_rolling_jacobian(p, q, u, dv);
+    memset(J, 0, 3 * NV * sizeof(double));
+    J[0 * NV + 0] = J[1 * NV + 1] = J[2 * NV + 2] = 1.0;
+    b[0] = b[1] = b[2] = 0.0;
+    for (int k = 0; k < SR_NQ; k++) {
+        J[0 * NV + CENTRE + k] = -dv[0 * 2 * SR_NQ + SR_NQ + k];
+        J[2 * NV + CENTRE + k] = -dv[1 * 2 * SR_NQ + SR_NQ + k];
+        b[0] -= dv[0 * 2 * SR_NQ + k] * u[k];
+        b[2] -= dv[1 * 2 * SR_NQ + k] * u[k];
+    }
+}
+
+/* v = (the centre's velocity: rolling's plus the slip, Y_dot; u) */
+static void velocities(const double p[SR_P_COUNT], const double x[SR_NX], double v[NV])
+{
+    double rolling[2];
+    sr_eq_rolling(p, &x[SR_X_phi], &x[SR_X_phi_dot], rolling);
+    v[0] = rolling[0] + x[SR_X_slip_x];
+    v[1] = x[SR_X_Y_dot];
+    v[2] = rolling[1] + x[SR_X_slip_z];
+    for (int k = 0; k < SR_NQ; k++) v[CENTRE + k] = x[SR_X_phi_dot + k];
+}
+
+/* M_c and f_c + B T, with T the motors' torques at x */
+static void free_dynamics(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                          double M[NV * NV], double rhs[NV], SR_Eval *ev)
+{
+    sr_eq_free_dynamics(p, &x[SR_X_phi], &x[SR_X_phi_dot], M, rhs);
+    sr_motor_torques(p, in, x, ev->T_applied, ev->saturated);
+    rhs[CENTRE + SR_Q_psi] += ev->T_applied[0];
+    rhs[CENTRE + SR_Q_beta] += ev->T_applied[1];
+}
+
+/* The direction d of a slide's friction -mu N d: (s + SR_SLIP_SCALE anchor) normalised. A
+   slide starts from zero slip, where s / |s| has no direction and a solver's perturbations
+   would turn it at will; with the anchor the law is smooth there and keeps to s / |s| within
+   SR_SLIP_SCALE / |s| once the slip is under way. */
+static void friction_direction(const double s[2], const double anchor[2], double d[2])
+{
+    d[0] = s[0] + SR_SLIP_SCALE * anchor[0];
+    d[1] = s[1] + SR_SLIP_SCALE * anchor[1];
+    const double n = hypot(d[0], d[1]);
+    d[0] /= n;
+    d[1] /= n;
+}
+
+/* Sliding: Y_ddot = 0 with F = N (-mu d_x, 1, -mu d_z), N unknown; v_dot = M^-1 (rhs + J^T w N). */
+static SR_ModelStatus slide_accelerations(const double M[NV * NV], const double rhs[NV], const double J[3 * NV],
+                                          double mu, const double d[2], double v_dot[NV], double F[3])
+{
+    const double w[3] = {-mu * d[0], 1.0, -mu * d[1]};
+    double B[NV * 2];
+    for (int j = 0; j < NV; j++) {
+        B[j * 2] = rhs[j];
+        B[j * 2 + 1] = J[0 * NV + j] * w[0] + J[1 * NV + j] * w[1] + J[2 * NV + j] * w[2];
+    }
+    if (sr_spd_solve_many(NV, M, B, 2) != 0) return SR_SINGULAR;
+    /* the normal row of J is e_Y and its bias 0: Y_ddot = a_Y + N g_Y = 0 */
+    const double g_Y = B[1 * 2 + 1];
+    if (!(g_Y > 0.0)) return SR_SINGULAR;
+    const double N = -B[1 * 2] / g_Y;
+    for (int j = 0; j < NV; j++) v_dot[j] = B[j * 2] + N * B[j * 2 + 1];
+    v_dot[1] = 0.0;     /* Y stays on the floor exactly, not to the solve's rounding */
+    for (int i = 0; i < 3; i++) F[i] = N * w[i];
+    return SR_OK;
+}
+
+SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
+                                    const double x[SR_NX], const SR_Contact *contact,
+                                    double dx[SR_NX], SR_FloorEval *ev)
+{
+    const double mu = p[SR_P_mu];
+    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
+    memset(dx, 0, SR_NX * sizeof(double));
+    if (contact->mode == SR_ROLLING) {
+        /* the paper's model: its own reduced dynamics, and the force its rolling needs */
+        const SR_ModelStatus st = sr_derivatives(p, in, x, dx, &ev->rolling);
+        if (st != SR_OK) return st;
+        sr_contact_force(p, x, ev->rolling.u_dot, ev->F);
+        dx[SR_X_X] += s[0];
+        dx[SR_X_Z] += s[1];
+        dx[SR_X_Y] = x[SR_X_Y_dot];
+        ev->centre[0] = ev->rolling.v_rolling[0] + s[0];
+        ev->centre[1] = x[SR_X_Y_dot];
+        ev->centre[2] = ev->rolling.v_rolling[1] + s[1];
+        ev->z[0] = ev->F[1];
+        ev->z[1] = mu * ev->F[1] - hypot(ev->F[0], ev->F[2]);
+        dx[SR_X_friction_work] = -(ev->F[0] * s[0] + ev->F[2] * s[1]);
+        return all_finite(dx, SR_NX) && all_finite(ev->z, 2) ? SR_OK : SR_NONFINITE;
+    }
+    if (sr_at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
+    double M[NV * NV], rhs[NV], J[3 * NV], b[3], v[NV], v_dot[NV];
+    free_dynamics(p, in, x, M, rhs, &ev->rolling);
+    contact_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], J, b);
+    velocities(p, x, v);
+    if (contact->mode == SR_FLIGHT) {
+        if (sr_spd_solve(NV, M, rhs, v_dot) != 0) return all_finite(x, SR_NX) ? SR_SINGULAR : SR_NONFINITE;
+        ev->F[0] = ev->F[1] = ev->F[2] = 0.0;
+        ev->z[0] = x[SR_X_Y] - p[SR_P_R_s] + SR_TOUCHDOWN_MARGIN;
+        ev->z[1] = 1.0;
+    } else {
+        double d[2];
+        friction_direction(s, contact->anchor, d);
+        const SR_ModelStatus st = slide_accelerations(M, rhs, J, mu, d, v_dot, ev->F);
+        if (st != SR_OK) return all_finite(x, SR_NX) ? st : SR_NONFINITE;
+        ev->z[0] = ev->F[1];
+        ev->z[1] = s[0] * contact->anchor[0] + s[1] * contact->anchor[1] + SR_STICK_MARGIN;
+    }
+    for (int k = 0; k < SR_NQ; k++) {
+        dx[SR_X_phi + k] = x[SR_X_phi_dot + k];
+        dx[SR_X_phi_dot + k] = v_dot[CENTRE + k];
+    }
+    dx[SR_X_X] = v[0];
+    dx[SR_X_Y] = v[1];
+    dx[SR_X_Z] = v[2];
+    dx[SR_X_Y_dot] = v_dot[1];
+    double a[3];
+    for (int i = 0; i < 3; i++) {
+        a[i] = b[i];
+        for (int j = 0; j < NV; j++) a[i] += J[i * NV + j] * v_dot[j];
+    }
+    dx[SR_X_slip_x] = a[0];
+    dx[SR_X_slip_z] = a[2];
+    dx[SR_X_actuator_work] = ev->rolling.T_applied[0] * x[SR_X_psi_dot] + ev->rolling.T_applied[1] * x[SR_X_beta_dot];
+    /* the friction's power, exactly: energy + friction_work + impact_loss - actuator_work holds */
+    dx[SR_X_friction_work] = -(ev->F[0] * s[0] + ev->F[2] * s[1]);
+    for (int i = 0; i < 3; i++) ev->centre[i] = v[i];
+    return all_finite(dx, SR_NX) && all_finite(ev->z, 2) ? SR_OK : SR_NONFINITE;
+}
+
+SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                                 const double x[SR_NX], const SR_Contact *contact,
+                                 double J[SR_NX * SR_NX])
+{
+    if (contact->mode == SR_ROLLING) {
+        const SR_ModelStatus st = sr_jacobian(p, in, x, J, NULL);
+        if (st != SR_OK) return st;
+        J[SR_X_X * SR_NX + SR_X_slip_x] = 1.0;
+        J[SR_X_Z * SR_NX + SR_X_slip_z] = 1.0;
+        J[SR_X_Y * SR_NX + SR_X_Y_dot] = 1.0;
+        return SR_OK;
+    }
+    double f0[SR_NX], f1[SR_NX], xp[SR_NX];
+    SR_FloorEval ev;
+    SR_ModelStatus st = sr_floor_derivatives(p, in, x, contact, f0, &ev);
+    if (st != SR_OK) return st;
+    memset(J, 0, SR_NX * SR_NX * sizeof(double));
+    memcpy(xp, x, sizeof(xp));
+    for (int k = 0; k < SR_NX; k++) {
+        /* the positions and the works enter no derivative */
+        if (k == SR_X_X || k == SR_X_Y || k == SR_X_Z || k == SR_X_actuator_work || k == SR_X_friction_work) {
+            continue;
+        }
+        const double h = 1e-8 * fmax(1.0, fabs(x[k]));
+        xp[k] = x[k] + h;
+        st = sr_floor_derivatives(p, in, xp, contact, f1, &ev);
+        xp[k] = x[k];
+        if (st != SR_OK) return st;
+        const double step = (x[k] + h) - x[k];
+        for (int i = 0; i < SR_NX; i++) J[i * SR_NX + k] = (f1[i] - f0[i]) / step;
+    }
+    return SR_OK;
+}
+
+double sr_floor_energy(const double p[SR_P_COUNT], const double x[SR_NX])
+{
+    double M[NV * NV], f[NV], v[NV], E[2];
+    sr_eq_free_dynamics(p, &x[SR_X_phi], &x[SR_X_phi_dot], M, f);
+    velocities(p, x, v);
+    double K = 0.0;
+    for (int i = 0; i < NV; i++) {
+        double Mv = 0.0;
+        for (int j = 0; j < NV; j++) Mv += M[i * NV + j] * v[j];
+        K += 0.5 * v[i] * Mv;
+    }
+    sr_eq_energy(p, &x[SR_X_phi], &x[SR_X_phi_dot], E);
+    const double weight = (p[SR_P_m_H] + p[SR_P_m_Y] + p[SR_P_m_P]) * p[SR_P_g];
+    return K + E[1] + weight * (x[SR_X_Y] - p[SR_P_R_s]);
+}
+
+/* ------------------------------------------------------------ the switches --- */
+
+static SR_ModelStatus evaluate(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                               int mode, const double anchor[2], SR_FloorEval *ev)
+{
+    SR_Contact c = {(double)mode, {anchor ? anchor[0] : 0.0, anchor ? anchor[1] : 0.0}};
+    double dx[SR_NX];
+    return sr_floor_derivatives(p, in, x, &c, dx, ev);
+}
+
+/* sliding along d from x, or flight where sliding's normal force is not positive */
+static SR_ModelStatus slide(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                            const double d[2], SR_Contact *contact)
+{
+    SR_FloorEval ev;
+    const SR_ModelStatus st = evaluate(p, in, x, SR_SLIDING, d, &ev);
+    if (st != SR_OK) return st;
+    contact->mode = ev.F[1] <= 0.0 ? SR_FLIGHT : SR_SLIDING;
+    contact->anchor[0] = contact->mode == SR_SLIDING ? d[0] : 0.0;
+    contact->anchor[1] = contact->mode == SR_SLIDING ? d[1] : 0.0;
+    return SR_OK;
+}
+
+/* (a_s x d, a_s . d) with a_s the slip's acceleration sliding against d = (cos, sin)(angle)
+   from zero slip */
+static SR_ModelStatus turn(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                           double angle, double out[2])
+{
+    const double d[2] = {cos(angle), sin(angle)};
+    SR_Contact c = {SR_SLIDING, {d[0], d[1]}};
+    double dx[SR_NX];
+    SR_FloorEval ev;
+    const SR_ModelStatus st = sr_floor_derivatives(p, in, x, &c, dx, &ev);
+    if (st != SR_OK) return st;
+    const double a[2] = {dx[SR_X_slip_x], dx[SR_X_slip_z]};
+    out[0] = d[0] * a[1] - d[1] * a[0];
+    out[1] = a[0] * d[0] + a[1] * d[1];
+    return SR_OK;
+}
+
+/* The direction a slide starts in from zero slip (floor.py's slide_direction): one whose
+   friction makes the slip grow along it, where the slip's direction is stable; of those the
+   nearest to guess (the direction rolling's friction pulls against at the cone's edge). The
+   candidates are the sign changes of a_s(d) x d over 72 angles, each refined by bisection. */
+#define SR_SLIDE_ANGLES 72
+static SR_ModelStatus slide_direction(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                      const double guess[2], double d[2])
+{
+    const double two_pi = 6.283185307179586;
+    double values[SR_SLIDE_ANGLES + 1][2];
+    for (int i = 0; i <= SR_SLIDE_ANGLES; i++) {
+        const SR_ModelStatus st = turn(p, in, x, two_pi * i / SR_SLIDE_ANGLES, values[i]);
+        if (st != SR_OK) return st;
+    }
+    double best = -HUGE_VAL;
+    d[0] = guess[0];
+    d[1] = guess[1];
+    for (int i = 0; i < SR_SLIDE_ANGLES; i++) {
+        const double v0 = values[i][0], v1 = values[i + 1][0];
+        if (!((v0 > 0.0 && v1 <= 0.0) || (v0 == 0.0 && v1 < 0.0))) continue;
+        double lo = two_pi * i / SR_SLIDE_ANGLES, hi = two_pi * (i + 1) / SR_SLIDE_ANGLES, root = lo;
+        double at[2] = {values[i][0], values[i][1]};
+        if (v0 != 0.0) {
+            if (v1 == 0.0) {
+                root = hi;
+            } else {
+                /* a_s x d falls through zero in (lo, hi) */
+                for (int it = 0; it < 60 && hi - lo > 1e-14; it++) {
+                    const double mid = 0.5 * (lo + hi);
+                    const SR_ModelStatus st = turn(p, in, x, mid, at);
+                    if (st != SR_OK) return st;
+                    if (at[0] > 0.0) lo = mid; else hi = mid;
+                }
+                root = 0.5 * (lo + hi);
+            }
+            const SR_ModelStatus st = turn(p, in, x, root, at);
+            if (st != SR_OK) return st;
+        }
+        if (!(at[1] > 0.0)) continue;
+        const double c[2] = {cos(root), sin(root)};
+        const double along = c[0] * guess[0] + c[1] * guess[1];
+        if (along > best) {
+            best = along;
+            d[0] = c[0];
+            d[1] = c[1];
+        }
+    }
+    return SR_OK;
+}
+
+/* Rolling's friction has left the cone at x (zero slip): sliding, or flight. */
+static SR_ModelStatus start_slide(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                  SR_Contact *contact)
+{
+    SR_FloorEval ev;
+    SR_ModelStatus st = evaluate(p, in, x, SR_ROLLING, NULL, &ev);
+    if (st != SR_OK) return st;
+    const double t = hypot(ev.F[0], ev.F[2]);
+    const double guess[2] = {t > 0.0 ? -ev.F[0] / t : 1.0, t > 0.0 ? -ev.F[2] / t : 0.0};
+    double d[2];
+    st = slide_direction(p, in, x, guess, d);
+    if (st != SR_OK) return st;
+    return slide(p, in, x, d, contact);
+}
+
+/* On the floor (Y = R_s, Y_dot = 0): sliding where the contact point slides faster than
+   stick_speed; else, its slip gone (what that takes of the energy in *loss), rolling where
+   rolling's friction lies in the cone, else sliding where it then pulls; flight where the
+   floor would have to pull. */
+static SR_ModelStatus settle(const double p[SR_P_COUNT], const double in[SR_NU], double x[SR_NX],
+                             double stick_speed, SR_Contact *contact, double *loss, int *values_changed)
+{
+    const double speed = hypot(x[SR_X_slip_x], x[SR_X_slip_z]);
+    if (speed > stick_speed) {
+        const double d[2] = {x[SR_X_slip_x] / speed, x[SR_X_slip_z] / speed};
+        return slide(p, in, x, d, contact);
+    }
+    if (speed > 0.0) {
+        const double before = sr_floor_energy(p, x);
+        x[SR_X_slip_x] = x[SR_X_slip_z] = 0.0;
+        *loss += before - sr_floor_energy(p, x);
+        *values_changed = 1;
+    }
+    SR_FloorEval ev;
+    const SR_ModelStatus st = evaluate(p, in, x, SR_ROLLING, NULL, &ev);
+    if (st != SR_OK) return st;
+    contact->anchor[0] = contact->anchor[1] = 0.0;
+    if (ev.F[1] <= 0.0) {
+        contact->mode = SR_FLIGHT;
+        return SR_OK;
+    }
+    if (hypot(ev.F[0], ev.F[2]) <= p[SR_P_mu] * ev.F[1]) {
+        contact->mode = SR_ROLLING;
+        return SR_OK;
+    }
+    return start_slide(p, in, x, contact);
+}
+
+/* Darboux-Keller: d(w)/dP_n = W (-mu d_x, 1, -mu d_z), d the slip's direction, from w0 until the
+   normal velocity w[1] reaches zero; where the slip stops on the way and the cone holds it, the
+   rest of the compression sticks (floor.py's _sliding_impulse). */
+static SR_ModelStatus sliding_impulse(const double W[9], const double w0[3], double mu, double P[3])
+{
+    double w[3] = {w0[0], w0[1], w0[2]};
+    P[0] = P[1] = P[2] = 0.0;
+    const double scale = 1.0 + fabs(w0[1]);
+    for (long it = 0; it < 100000; it++) {
+        const double s[2] = {w[0], w[2]};
+        const double speed = hypot(s[0], s[1]);
+        double d[2];
+        if (speed <= 1e-9 * scale) {
+            /* the slip stopped: stick for the rest where the cone holds */
+            double A[9], rest[3] = {0.0, -w[1], 0.0};
+            int pivot[3];
+            memcpy(A, W, sizeof(A));
+            if (sr_lu_factor(A, 3, pivot) != 0) return SR_IMPACT;
+            sr_lu_solve(A, 3, pivot, rest);
+            if (rest[1] >= 0.0 && hypot(rest[0], rest[2]) <= mu * rest[1]) {
+                for (int i = 0; i < 3; i++) P[i] += rest[i];
+                return SR_OK;
+            }
+            /* else the slip restarts the way the contact pulls it */
+            const double n = fmax(hypot(W[0 * 3 + 1], W[2 * 3 + 1]), 1e-300);
+            d[0] = W[0 * 3 + 1] / n;
+            d[1] = W[2 * 3 + 1] / n;
+        } else {
+            d[0] = s[0] / speed;
+            d[1] = s[1] / speed;
+        }
+        const double e[3] = {-mu * d[0], 1.0, -mu * d[1]};
+        double dw[3];
+        for (int i = 0; i < 3; i++) dw[i] = W[i * 3 + 0] * e[0] + W[i * 3 + 1] * e[1] + W[i * 3 + 2] * e[2];
+        if (!(dw[1] > 0.0)) return SR_IMPACT;
+        /* a step that ends the compression, or stops the slip, or turns its direction by at
+           most 1e-3 rad */
+        double h = -w[1] / dw[1];
+        const double ds[2] = {dw[0], dw[2]};
+        const double rate = hypot(ds[0], ds[1]);
+        if (speed > 0.0 && rate > 0.0) {
+            const double along = -(s[0] * ds[0] + s[1] * ds[1]) / (rate * rate);
+            if (along > 0.0 && along < h) h = along;
+            const double turning = fabs(s[0] * ds[1] - s[1] * ds[0]) / speed;
+            if (turning > 0.0) h = fmin(h, 1e-3 * speed / turning);
+        }
+        for (int i = 0; i < 3; i++) {
+            P[i] += h * e[i];
+            w[i] += h * dw[i];
+        }
+        if (w[1] >= -1e-15 * scale) return SR_OK;
+    }
+    return SR_IMPACT;
+}
+
+/* The plastic landing at x (Y = R_s): the impulse that stops the contact point's normal
+   velocity and, where the cone holds it, its slip; else it slides through the impulse. */
+static SR_ModelStatus land(const double p[SR_P_COUNT], double x[SR_NX])
+{
+    double M[NV * NV], f[NV], J[3 * NV], b[3], v[NV], B[NV * 3], W[9], LU[9], w0[3], P[3];
+    int pivot[3];
+    sr_eq_free_dynamics(p, &x[SR_X_phi], &x[SR_X_phi_dot], M, f);
+    contact_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], J, b);
+    velocities(p, x, v);
+    for (int j = 0; j < NV; j++) {
+        for (int i = 0; i < 3; i++) B[j * 3 + i] = J[i * NV + j];
+    }
+    if (sr_spd_solve_many(NV, M, B, 3) != 0) return SR_SINGULAR;     /* B = M^-1 J^T */
+    for (int i = 0; i < 3; i++) {
+        w0[i] = 0.0;
+        for (int j = 0; j < NV; j++) w0[i] += J[i * NV + j] * v[j];
+        for (int k = 0; k < 3; k++) {
+            double s = 0.0;
+            for (int j = 0; j < NV; j++) s += J[i * NV + j] * B[j * 3 + k];
+            W[i * 3 + k] = s;   /* the contact's inverse inertia (Delassus) */
+        }
+    }
+    memcpy(LU, W, sizeof(LU));
+    if (sr_lu_factor(LU, 3, pivot) != 0) return SR_SINGULAR;
+    for (int i = 0; i < 3; i++) P[i] = -w0[i];
+    sr_lu_solve(LU, 3, pivot, P);
+    const double mu = p[SR_P_mu];
+    if (!(P[1] >= 0.0 && hypot(P[0], P[2]) <= mu * P[1])) {
+        const SR_ModelStatus st = sliding_impulse(W, w0, mu, P);
+        if (st != SR_OK) return st;
+    }
+    for (int j = 0; j < NV; j++) v[j] += B[j * 3 + 0] * P[0] + B[j * 3 + 1] * P[1] + B[j * 3 + 2] * P[2];
+    for (int k = 0; k < SR_NQ; k++) x[SR_X_phi_dot + k] = v[CENTRE + k];
+    double rolling[2];
+    sr_eq_rolling(p, &x[SR_X_phi], &x[SR_X_phi_dot], rolling);
+    x[SR_X_slip_x] = v[0] - rolling[0];
+    x[SR_X_slip_z] = v[2] - rolling[1];
+    x[SR_X_Y_dot] = 0.0;
+    return all_finite(x, SR_NX) ? SR_OK : SR_NONFINITE;
+}
+
+/* Touchdown at x: on the floor, the landing's impulse, then the mode it lands in. */
+static SR_ModelStatus touchdown(const double p[SR_P_COUNT], const double in[SR_NU], double x[SR_NX],
+                                SR_Contact *contact, double *impact_loss)
+{
+    const double before = sr_floor_energy(p, x);
+    x[SR_X_Y] = p[SR_P_R_s];
+    const SR_ModelStatus st = land(p, x);
+    if (st != SR_OK) return st;
+    double loss = 0.0;
+    int changed = 0;
+    const SR_ModelStatus settled = settle(p, in, x, SR_STICK_SPEED, contact, &loss, &changed);
+    if (settled != SR_OK) return settled;
+    *impact_loss += before - sr_floor_energy(p, x);
+    return SR_OK;
+}
+
+SR_ModelStatus sr_floor_switch(const double p[SR_P_COUNT], const double in[SR_NU],
+                               double x[SR_NX], SR_Contact *contact, double *impact_loss,
+                               int *values_changed)
+{
+    double dx[SR_NX];
+    SR_FloorEval ev;
+    SR_ModelStatus st = sr_floor_derivatives(p, in, x, contact, dx, &ev);
+    if (st != SR_OK) return st;
+    if (ev.z[0] > 0.0 && ev.z[1] > 0.0) return SR_OK;
+    const int mode = (int)contact->mode;
+    if (mode == SR_FLIGHT) {
+        *values_changed = 1;
+        return touchdown(p, in, x, contact, impact_loss);
+    }
+    if (ev.z[0] <= 0.0) {       /* the floor would have to pull: lift-off */
+        contact->mode = SR_FLIGHT;
+        contact->anchor[0] = contact->anchor[1] = 0.0;
+        return SR_OK;
+    }
+    if (mode == SR_ROLLING) return start_slide(p, in, x, contact);
+    /* sliding, and the slip has stopped along the slide's direction */
+    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
+    if (hypot(s[0], s[1]) > SR_STICK_SPEED) {
+        /* the slip has turned: slide on along it */
+        double d[2];
+        friction_direction(s, contact->anchor, d);
+        contact->anchor[0] = d[0];
+        contact->anchor[1] = d[1];
+        return SR_OK;
+    }
+    /* the last of the slip goes at once; what it takes of the energy is the friction's */
+    return settle(p, in, x, SR_STICK_SPEED, contact, &x[SR_X_friction_work], values_changed);
+}
+
+SR_ModelStatus sr_floor_start(const double p[SR_P_COUNT], const double in[SR_NU],
+                              double x[SR_NX], SR_Contact *contact, double *impact_loss)
+{
+    const double Y = x[SR_X_Y], R_s = p[SR_P_R_s];
+    contact->mode = SR_FLIGHT;
+    contact->anchor[0] = contact->anchor[1] = 0.0;
+    if (!(Y >= R_s)) return isfinite(Y) ? SR_BELOW_FLOOR : SR_NONFINITE;
+    if (Y > R_s || x[SR_X_Y_dot] > 0.0) return SR_OK;
+    if (x[SR_X_Y_dot] < 0.0) return touchdown(p, in, x, contact, impact_loss);
+    double loss = 0.0;
+    int changed = 0;
+    return settle(p, in, x, 0.0, contact, &loss, &changed);
+}

@@ -1,0 +1,197 @@
+"""The robot FMUs on the Coulomb floor (SphericalRobotCoulomb, SphericalRobotFreeYokeCoulomb:
+fmu_src/model/sr_floor.c, sr_coulomb.c): the closed-form answers of tests/test_floor.py through
+the FMI interface, Co-Simulation locating each event inside DoStep and Model Exchange under
+FMPy's CVODE from the declared event indicators; the paper's manoeuvre on a real floor equal
+to the independent Python reference (engines/hybrid.py); the rolling floor where nothing
+slides or lifts; the energy books closed; the FMU state across a slide."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from spherical_robot.codegen import variables
+from spherical_robot.engines import fmu as fmu_engine
+from spherical_robot.engines import hybrid
+from spherical_robot.fmu import fmi
+from spherical_robot.model import motors
+from spherical_robot.model.floor import FLIGHT, ROLLING, SLIDING
+from spherical_robot.model.scenarios import INPUT_NAMES, SCENARIOS, Scenario, parameter_defaults
+
+ROBOTS = ("paper", "free_yoke")
+
+
+def _coulomb(all_fmus, model, version=3):
+    return all_fmus[variables.on_floor(model, "coulomb").key][version]
+
+
+def _balance(run):
+    return run["energy"] + run["friction_work"] + run["impact_loss"] - run["actuator_work"]
+
+
+@pytest.mark.parametrize("model", ROBOTS)
+def test_the_coulomb_fmus_declare_their_events_and_grow_the_rolling_state(model):
+    rolling, coulomb = variables.model(model), variables.on_floor(model, "coulomb")
+    states = [v.name for v in coulomb.slot_members("state")]
+    assert states[:len(rolling.slot_members("state"))] == [v.name for v in rolling.slot_members("state")]
+    assert states[-5:] == ["Y", "Y_dot", "slip_x", "slip_z", "friction_work"]
+    assert coulomb.indicators == ("event_contact", "event_slip")
+    assert coulomb.by_name["Y"].start == coulomb.by_name["R_s"].start
+
+
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("interface", ["CoSimulation", "ModelExchange"])
+def test_a_dropped_robot_lands_inside_a_step_after_sqrt_2h_over_g_losing_m_g_h(all_fmus, version, interface):
+    """Dropped 5 cm, servo off: it flies sqrt(2 h / g) = 100.96 ms, inside the communication
+    step from 100 to 110 ms, and the plastic landing takes M g h = 0.981 J. Co-Simulation
+    locates the touchdown to 1e-12 s (the loss exact to 1e-12); Model Exchange is as close as
+    CVODE's root finding puts it."""
+    p = parameter_defaults("paper")
+    h = 0.05
+    r = fmu_engine.fmpy.simulate_fmu(
+        str(_coulomb(all_fmus, "paper", version)), fmi_type=interface, stop_time=0.2, output_interval=0.01,
+        start_values={"Y": p["R_s"] + h}, output=["Y", "Y_dot", "contact_mode", "impact_loss", "energy"],
+        relative_tolerance=1e-10)
+    t_flight = math.sqrt(2 * h / p["g"])
+    M = p["m_H"] + p["m_Y"] + p["m_P"]
+    grid = np.isclose(r["time"] / 0.01, np.round(r["time"] / 0.01))
+    time, mode, loss = r["time"][grid], r["contact_mode"][grid], r["impact_loss"][grid]
+    np.testing.assert_array_equal(mode, np.where(time < t_flight, FLIGHT, ROLLING))
+    assert 0.10 < t_flight < 0.11
+    rel = 1e-12 if interface == "CoSimulation" else 1e-8
+    assert loss[-1] == pytest.approx(M * p["g"] * h, rel=rel)
+    assert r["Y"][-1] == p["R_s"] and r["Y_dot"][-1] == 0.0
+    # the energy lost is the landing's, nothing else (in flight, to the integrator's accuracy)
+    assert r["energy"][0] - r["energy"][-1] == pytest.approx(loss[-1], rel=1e-12 if interface == "CoSimulation" else 1e-8)
+
+
+def _spin_answer(p, w0):
+    """tests/test_floor.py's: the angular momentum about the contact point I_H w0 is kept."""
+    I_H = 2.0 / 3.0 * p["m_H"] * p["R_s"] ** 2
+    M = p["m_H"] + p["m_Y"] + p["m_P"]
+    w_end = I_H * w0 / (I_H + M * p["R_s"] ** 2)
+    return w_end, -p["R_s"] * w_end, I_H, M
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_spinning_hull_set_down_slides_then_rolls_at_the_speed_momentum_gives(all_fmus, version):
+    """psi_dot 10 rad/s with the centre at rest (slip_x = R_s psi_dot) on mu 0.3: it slides for
+    |X_dot_end| / (mu g) = 84.947 ms, then rolls at X_dot_end = -0.25 m/s; friction takes the
+    kinetic energy lost."""
+    w0, mu = 10.0, 0.3
+    p = parameter_defaults("paper") | {"mu": mu}
+    w_end, X_dot_end, I_H, M = _spin_answer(p, w0)
+    t_stick = abs(X_dot_end) / (mu * p["g"])
+    set_down = Scenario("spin", "", 0.3, {"mu": mu}, {"psi_dot": w0, "slip_x": p["R_s"] * w0}, ())
+    run = fmu_engine.simulate_cs(_coulomb(all_fmus, "paper", version), set_down, step=0.001, rtol=1e-10)
+    np.testing.assert_array_equal(run["contact_mode"], np.where(run.time < t_stick, SLIDING, ROLLING))
+    assert run["X_dot"][0] == pytest.approx(0.0, abs=1e-15)
+    assert run["psi_dot"][-1] == pytest.approx(w_end, rel=1e-9)
+    assert run["X_dot"][-1] == pytest.approx(X_dot_end, rel=1e-9)
+    lost = 0.5 * I_H * w0**2 - 0.5 * I_H * w_end**2 - 0.5 * M * X_dot_end**2
+    assert run["friction_work"][-1] == pytest.approx(lost, rel=1e-9)
+    assert np.ptp(_balance(run)) < 1e-9
+
+
+# what the FMU (CS at rtol 1e-8, 10 ms steps; ME under CVODE at 1e-10) may differ from the
+# reference (Radau, rtol 1e-10) by in heading, wobble [rad] and position [m]: measured in CS
+# 6.9e-8 rad (paper), 7.1e-7 rad (free yoke) of heading
+AGREEMENT = {"paper": 5e-7, "free_yoke": 3e-6}
+
+
+@pytest.mark.parametrize("model", ROBOTS)
+def test_the_papers_manoeuvre_on_mu_0_8_is_the_python_references(all_fmus, model):
+    """The turning manoeuvre with the ideal servo at mu 0.8 slides at each kick (and the paper's
+    robot hops at 20 s): Co-Simulation equals the event-driven Python reference through the
+    slides and the hop, and so does Model Exchange (FMI 2 and 3) under CVODE, and the energy books
+    close within 1e-6 J in both."""
+    turning = SCENARIOS["turning"]
+    ref = hybrid.simulate(turning, {"mu": 0.8}, model=model)
+    cs = fmu_engine.simulate_cs(_coulomb(all_fmus, model), turning, {"mu": 0.8}, rtol=1e-8)
+    for name in ("phi", "theta", "X", "Z"):
+        assert np.max(np.abs(cs[name] - ref[name])) < AGREEMENT[model], name
+    assert cs["friction_work"][-1] == pytest.approx(ref["friction_work"][-1], rel=1e-4)
+    assert cs["impact_loss"][-1] == pytest.approx(ref["impact_loss"][-1], rel=1e-3, abs=1e-9)
+    assert (cs["impact_loss"][-1] > 0.0) == (model == "paper")     # the paper's robot hops
+    assert np.ptp(_balance(cs)) < 1e-6
+    for version in (2, 3):
+        me = fmu_engine.simulate_me(_coulomb(all_fmus, model, version), turning, {"mu": 0.8}, rtol=1e-10)
+        for name in ("phi", "theta", "X", "Z"):
+            assert np.max(np.abs(me[name] - ref[name])) < AGREEMENT[model], (version, name)
+        assert np.ptp(_balance(me)) < 1e-6
+
+
+@pytest.mark.parametrize("model, rtol", [("paper", 1e-10), ("free_yoke", 1e-11)])
+def test_where_nothing_slides_or_lifts_the_coulomb_fmu_is_the_rolling_fmu(all_fmus, model, rtol):
+    """mu 100 with the plausible motors: nothing slides or lifts, and the Coulomb FMU follows
+    the rolling FMU to 1e-9 (the two solvers' error control differs by the grown state)."""
+    p = dict(motors.PLAUSIBLE, mu=100.0)
+    turning = SCENARIOS["turning"]
+    rolling = fmu_engine.simulate_cs(all_fmus[model][3], turning, p, rtol=rtol)
+    coulomb = fmu_engine.simulate_cs(_coulomb(all_fmus, model), turning, p, rtol=rtol)
+    assert set(coulomb["contact_mode"]) == {ROLLING}
+    for name in ("phi", "theta", "X", "Z", "energy", "normal_force"):
+        assert np.max(np.abs(coulomb[name] - rolling[name])) < 1e-9 * max(1.0, np.max(np.abs(rolling[name]))), name
+
+
+def _refusal(path, values, initialize=False, messages=None):
+    """(status, messages) of setting values (then initializing) a fresh instance."""
+    messages = [] if messages is None else messages
+    inst = fmi.Instance(fmi.FMU(path), logging_on=True, logger=lambda status, category, text: messages.append(text))
+    try:
+        status = inst.set(values)
+        if initialize and status <= fmi.WARNING:
+            status = inst.initialize()
+    finally:
+        inst.free()
+    return status, messages
+
+
+@pytest.mark.parametrize("value", [0.0, -0.1])
+def test_a_friction_coefficient_of_zero_or_less_is_refused_naming_it(all_fmus, value):
+    """At ExitInitializationMode, as every range (Set checks only that a value is finite)."""
+    messages = []
+    with pytest.raises(fmi.FMICallError, match="ExitInitializationMode returned Error"):
+        _refusal(_coulomb(all_fmus, "paper"), {"mu": value}, initialize=True, messages=messages)
+    assert any(f"mu = {value:g} is invalid: expected a finite value > 0" in m for m in messages), messages
+
+
+def test_a_start_below_the_floor_is_refused_naming_y_and_r_s(all_fmus):
+    # Y keeps its start, the default robot's radius 0.15 m
+    messages = []
+    with pytest.raises(fmi.FMICallError, match="ExitInitializationMode returned Error"):
+        _refusal(_coulomb(all_fmus, "paper"), {"R_s": 0.25}, initialize=True, messages=messages)
+    assert any("Y = 0.15 m is below R_s = 0.25 m" in m for m in messages), messages
+
+
+def test_the_fmu_state_keeps_the_slide(all_fmus):
+    """An FMU state taken while the hull slides holds the mode and the slide's direction:
+    restored, the run from it repeats bit for bit."""
+    turning = SCENARIOS["turning"]
+    inst = fmi.Instance(fmi.FMU(_coulomb(all_fmus, "paper")))
+    try:
+        inst.set(turning.with_parameters({"mu": 0.8}, model=variables.on_floor("paper", "coulomb")))
+        inst.set(turning.inputs_at(0.0))
+        inst.initialize()
+        loop = inst.step_loop(INPUT_NAMES, ["contact_mode", "slip_speed", "phi", "psi_dot"])
+        loop.set_inputs([turning.inputs_at(0.0)[n] for n in INPUT_NAMES])
+        loop.do_step(0.0, 0.005)
+        assert loop.get_outputs()[0] == SLIDING
+        state = inst.get_state()
+
+        def rest():
+            rows = []
+            for k in range(5):
+                loop.do_step(0.005 + 0.005 * k, 0.005)
+                rows.append(loop.get_outputs().copy())
+            return np.array(rows)
+        first = rest()
+        inst.set_state(state)
+        second = rest()
+        assert first[0, 0] == SLIDING and first[-1, 0] == ROLLING
+        np.testing.assert_array_equal(first, second)
+        inst.free_state(state)
+        inst.terminate()
+    finally:
+        inst.free()
