@@ -47,8 +47,35 @@ SCENARIO_HELP = ("the manoeuvre: turning (the paper's), straight, free, rocking 
                  "random:SEED:INDEX, a drawn one (docs/campaigns.md#drawn-manoeuvres)")
 
 
-def parse_sets(items, model: str = "paper"):
-    """--set NAME=VALUE items: parameters and start values of the model."""
+FLOOR_HELP = ("the floor: rolling (the paper's: it never lets go nor slides) or coulomb (sliding with the friction "
+              "coefficient mu, lift-off, flight and plastic landings: the FMUs SphericalRobotCoulomb, "
+              "SphericalRobotFreeYokeCoulomb, docs/model.md#the-coulomb-floor-lifting-off-flying-landing-and-sliding); "
+              "default rolling, or the floor of --fmu")
+
+
+def add_floor_option(p) -> None:
+    from ..codegen import variables
+    p.add_argument("--floor", choices=variables.FLOORS, help=FLOOR_HELP)
+
+
+def table_of_args(args):
+    """The FMU's variable table the command runs: --model (or --fmu's) on --floor (or --fmu's);
+    they must agree with --fmu."""
+    from ..codegen import variables
+    from ..engines import fmu as fmu_engine
+    model = model_of_args(args)
+    floor = getattr(args, "floor", None)
+    if getattr(args, "fmu", None):
+        held = fmu_engine.table_of(args.fmu)
+        if floor not in (None, held.floor):
+            raise SystemExit(f"--floor {floor}: the FMU {args.fmu} is on the {held.floor} floor ({held.identifier})")
+        return held
+    return variables.on_floor(model, floor or "rolling")
+
+
+def parse_sets(items, model="paper"):
+    """--set NAME=VALUE items: parameters and start values of the model (a robot's key or an
+    FMU's table)."""
     from ..model.scenarios import parameter_defaults, state_names
     known = list(parameter_defaults(model)) + state_names(model)
     values = {}
@@ -83,12 +110,13 @@ def scenario_and_parameters(name, sets, model: str = "paper"):
     return scenario, params
 
 
-def fmu_or_build(args, out: Path, version: int = 3, model: str = "paper") -> Path:
+def fmu_or_build(args, out: Path, version: int = 3, model="paper") -> Path:
     """--fmu if given, else every model's FMUs built under OUT/fmus and the path of this
-    model's, of this version."""
+    model's (a robot's key, or an FMU's table: a floor's), of this version."""
     from ..fmu import build
     from ..codegen import variables
-    return Path(args.fmu) if args.fmu else build.build(out / "fmus")[variables.model(model).key][version]
+    key = model.key if isinstance(model, variables.Model) else variables.model(model).key
+    return Path(args.fmu) if args.fmu else build.build(out / "fmus")[key][version]
 
 
 def model_of_args(args) -> str:

@@ -6,8 +6,8 @@ import sys
 from pathlib import Path
 
 
-from .common import (fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets, refuse,
-                     scenario_and_parameters, scenario_epilog, scenario_option, SCENARIO_HELP)
+from .common import (add_floor_option, fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets,
+                     refuse, scenario_and_parameters, scenario_epilog, scenario_option, table_of_args, SCENARIO_HELP)
 
 # The exit status of each verdict (crosscheck.verdict.VERDICTS): 2 is the CLI's own, bad input.
 # A report of several runs exits with its worst verdict's (verdict.worst: fail, inconclusive,
@@ -38,9 +38,10 @@ def cmd_crosscheck(args) -> int:
     from .. import crosscheck
     out = Path(args.out)
     model = model_of_args(args)
-    scenario, params = scenario_and_parameters(args.scenario, args.set, model)
+    table = table_of_args(args)
+    scenario, params = scenario_and_parameters(args.scenario, args.set, table)
     explain = _explain_names(args, model)
-    fmu = fmu_or_build(args, out, model=model)
+    fmu = fmu_or_build(args, out, model=table)
     mujoco_only = parse_sets(args.mujoco_set, model)
     result, recording = crosscheck.check(fmu, scenario, out, params, mujoco_overrides=mujoco_only,
                                          workers=args.workers)
@@ -148,8 +149,10 @@ def add_parsers(sub) -> None:
                         "equivalent model) or free-yoke (spherical_robot_free_yoke.xml); default: "
                         "paper, or the model of --fmu")
     p.add_argument("--fmu", help="the FMU to check, of that model (default: build one)")
+    add_floor_option(p)
     p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE",
-                   help="parameter or start value, applied to both engines")
+                   help="parameter or start value, applied to both engines (on the Coulomb floor mu is "
+                        "MuJoCo's friction too)")
     p.add_argument("--mujoco-set", action="extend", nargs="+", metavar="NAME=VALUE",
                    help="parameter given to MuJoCo only: shows how the check reacts to a wrong model")
     p.add_argument("--workers", type=_workers, default=1, metavar="N",

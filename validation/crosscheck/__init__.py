@@ -33,13 +33,14 @@ def head(run: Trajectory, n: int) -> Trajectory:
 
 
 def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str,
-           rtols=FMU_RTOLS) -> dict:
+           rtols=FMU_RTOLS, floor: str = "rolling") -> dict:
     """The FMU (at rtols[0]; fmu_fine at rtols[1]) against the ladder's reference: the
     metrics (metrics.measure's, with the error arrays), `reference`, `domain`,
-    `error_budget`, `verdict`, `verdict_reasons`, and `passed` (True for a pass only)."""
+    `error_budget`, `verdict`, `verdict_reasons`, and `passed` (True for a pass only).
+    floor: the FMU's (verdict.domain)."""
     est = lad.estimate
     m = metrics.measure(fmu, est.reference, model)
-    dom = verdict.domain(fmu, lad.levels[-1], est.steps[-1])
+    dom = verdict.domain(fmu, lad.levels[-1], est.steps[-1], floor)
     trusted = {s: est.signal_trusted(s) for s, e in est.signals.items() if e.tolerance is not None}
     # MuJoCo's lift-off is believed where its contact is: not where it slides whatever the
     # step (a soft contact bounces off the floor at every servo kick); the FMU's always, and
@@ -67,20 +68,36 @@ def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str
     return m
 
 
+def contact_for(fmu_path, scenario: Scenario, params: dict | None = None,
+                contact: ContactSettings | None = None) -> ContactSettings:
+    """MuJoCo's contact for the FMU's: the cross-check's setting for its model
+    (CROSSCHECK_CONTACT) unless given, with the floor's friction coefficient where the FMU is
+    on the Coulomb floor (its mu: the run's, or the table's start), so that both engines'
+    floors have the same friction."""
+    table = fmu_engine.table_of(fmu_path)
+    model = table.base or table.key
+    contact = contact or CROSSCHECK_CONTACT[model]
+    if table.floor == "coulomb":
+        mu = float(scenario.with_parameters(dict(params or {}), model=table)["mu"])
+        contact = dataclasses.replace(contact, friction=(mu, *contact.friction[1:]))
+    return contact
+
+
 def judge(fmu_path, scenario: Scenario, params: dict | None = None, contact: ContactSettings | None = None,
           progress=False, mujoco_overrides: dict | None = None, workers: int = 1):
     """The cross-check without its files: (FMU run, ladder, metrics (assess()'s), wall times);
     what check() reports and what a campaign's run records. Arguments as check()'s."""
     params = dict(params or {})
-    model = fmu_engine.model_of(fmu_path)
-    contact = contact or CROSSCHECK_CONTACT[model]
+    table = fmu_engine.table_of(fmu_path)
+    model = table.base or table.key
+    contact = contact_for(fmu_path, scenario, params, contact)
     (fmu, fmu_fine), fmu_walls = run_fmu(fmu_path, scenario, params, FMU_RTOLS)
     bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress is True else (progress or None)
     lad = ladder.run(scenario, {**params, **(mujoco_overrides or {})}, model, contact, SAMPLE_DT,
-                     workers=workers, progress=bar)
+                     workers=workers, progress=bar, floor=table.floor)
     walls = {"fmu_wall_s": fmu_walls[0], "fmu_fine_wall_s": fmu_walls[1],
              "mujoco_wall_s": lad.wall_s}
-    return fmu, lad, assess(fmu, fmu_fine, lad, model), walls
+    return fmu, lad, assess(fmu, fmu_fine, lad, model, floor=table.floor), walls
 
 
 def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
@@ -113,11 +130,12 @@ def check(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
-    model = fmu_engine.model_of(fmu_path)
-    contact = contact or CROSSCHECK_CONTACT[model]
+    table = fmu_engine.table_of(fmu_path)
+    model = table.base or table.key
+    contact = contact_for(fmu_path, scenario, params, contact)
     fmu, lad, m, walls = judge(fmu_path, scenario, params, contact, progress, mujoco_overrides, workers)
     mj = lad.estimate.reference
-    p = {**scenario.with_parameters(params, model=model), "rtol": FMU_RTOL}
+    p = {**scenario.with_parameters(params, model=table), "rtol": FMU_RTOL}
     pictures = [out / "eight_panels.png", out / "discrepancy.png", out / "convergence.png"]
     eight_panels({"FMU": fmu, f"MuJoCo ({MJCF_NAMES[model]}, extrapolated)": mj}, pictures[0],
                          title=f"{scenario.name}: FMU and MuJoCo")
@@ -126,7 +144,8 @@ def check(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
     summary = report.markdown(scenario, model, p, contact, m, walls, pictures, mujoco_overrides, mj)
     (out / "report.md").write_text(summary)
     result = {k: v for k, v in m.items() if k != "errors"}
-    result.update(scenario=scenario.name, model=model, mujoco_model=MODEL_FILES[model].name, parameters=p,
+    result.update(scenario=scenario.name, model=model, floor=table.floor, fmu_model=table.identifier,
+                  mujoco_model=MODEL_FILES[model].name, parameters=p,
                   mujoco_overrides=dict(mujoco_overrides or {}),
                   contact=dataclasses.asdict(contact), **walls)
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=float))

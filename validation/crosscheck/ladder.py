@@ -240,9 +240,11 @@ class Estimate:
 
 
 def estimate(levels: list[Trajectory], steps: list[float], model: str,
-             tolerances: dict | None = None) -> Estimate:
+             tolerances: dict | None = None, floor: str = "rolling") -> Estimate:
     """The ladder's estimate from its runs (coarsest first, each step half the one before)
-    on one grid. tolerances: default the model's (metrics.MODEL_TOLERANCES)."""
+    on one grid. tolerances: default the model's (metrics.MODEL_TOLERANCES). floor: the FMU's
+    (variables.FLOORS); on the Coulomb floor MuJoCo's slip is the robot's, which the FMU has
+    too, not the contact's compliance: its slip distances are kept, not held to a bar."""
     if len(levels) < 2 or len(levels) != len(steps):
         raise ValueError(f"a ladder needs two levels or more, one step each; got {len(levels)}, {len(steps)}")
     for level in levels[1:]:
@@ -265,7 +267,8 @@ def estimate(levels: list[Trajectory], steps: list[float], model: str,
             signals[s] = judge_signal(s, tolerances.get(s), diffs, errors, remaining)
     reference = Trajectory(finest.time, {**finest.signals, **extrapolated},
                            {**finest.info, "timesteps": list(steps)})
-    return Estimate(list(steps), signals, reference, *compliance(levels, tolerances))
+    slips, left, reasons = compliance(levels, tolerances)
+    return Estimate(list(steps), signals, reference, slips, left, reasons if floor == "rolling" else [])
 
 
 # --------------------------------------------------------------------------- running
@@ -306,7 +309,7 @@ class Ladder:
 
 def run(scenario: Scenario, params: dict, model: str, contact, sample_dt: float, *,
         tolerances: dict | None = None, workers: int = 1, progress=None,
-        first=FIRST_DIVISORS, finest: int = FINEST_DIVISOR) -> Ladder:
+        first=FIRST_DIVISORS, finest: int = FINEST_DIVISOR, floor: str = "rolling") -> Ladder:
     """MuJoCo at contact's step divided by each of `first` (default h, h/2, h/4), then
     halved again while a judged signal's reference is untrusted, down to h / finest.
 
@@ -343,16 +346,19 @@ def run(scenario: Scenario, params: dict, model: str, contact, sample_dt: float,
         for k in divisors:
             level_done(*_simulate(scenario, params, model, contact, h / k, sample_dt,
                                   lambda f, _k=k: report(f, _k)), k)
-    est = estimate(levels, [h / k for k in divisors], model, tolerances)
-    # a finer step removes step error, not the contact's compliance, nor a lift-off
-    while not est.step_trusted and 2 * divisors[-1] <= (
-            min(finest, LIFT_OFF_FINEST_DIVISOR) if all(map(leaves_the_floor, levels)) else finest):
+    est = estimate(levels, [h / k for k in divisors], model, tolerances, floor)
+    # a finer step removes step error, not the contact's compliance, nor a lift-off outside the
+    # FMU's domain (on the Coulomb floor a hop is the FMU's too: the ladder refines it as any other)
+    def finest_now():
+        lifts_off = floor == "rolling" and all(map(leaves_the_floor, levels))
+        return min(finest, LIFT_OFF_FINEST_DIVISOR) if lifts_off else finest
+    while not est.step_trusted and 2 * divisors[-1] <= finest_now():
         k = 2 * divisors[-1]
         divisors.append(k)
         planned += k
         level_done(*_simulate(scenario, params, model, contact, h / k, sample_dt,
                               lambda f, _k=k: report(f, _k)), k)
-        est = estimate(levels, [h / k for k in divisors], model, tolerances)
+        est = estimate(levels, [h / k for k in divisors], model, tolerances, floor)
     if progress:
         progress(1.0)
     return Ladder(levels, walls, est, time.perf_counter() - t0)

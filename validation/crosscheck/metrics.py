@@ -37,6 +37,16 @@ def angle_difference(a, b):
     return (a - b + np.pi) % (2 * np.pi) - np.pi
 
 
+def fmu_balance(fmu):
+    """energy - actuator_work, plus what the Coulomb floor dissipates where the FMU has it
+    (friction_work, impact_loss): constant where the books close."""
+    books = np.asarray(fmu["energy"], float) - np.asarray(fmu["actuator_work"], float)
+    for dissipated in ("friction_work", "impact_loss"):
+        if dissipated in fmu:
+            books = books + np.asarray(fmu[dissipated], float)
+    return books
+
+
 def measure(fmu: Trajectory, mj: Trajectory, model: str = "paper", tolerances: dict | None = None) -> dict:
     """Errors of the model's signals, their maxima and RMS, MuJoCo's slip, both
     engines' energy balance, the checks against the model's tolerances (or those
@@ -61,8 +71,7 @@ def measure(fmu: Trajectory, mj: Trajectory, model: str = "paper", tolerances: d
         "max_slip_speed": float(np.max(mj["slip_speed_max"])),
         "rms_slip_speed": float(np.sqrt(np.mean(mj["slip_speed"] ** 2))),
         "mujoco_energy_drift": float(np.max(np.abs(balance))),
-        "fmu_energy_drift": float(np.max(np.abs(fmu["energy"] - fmu["energy"][0]
-                                                - (fmu["actuator_work"] - fmu["actuator_work"][0])))),
+        "fmu_energy_drift": float(np.max(np.abs(fmu_balance(fmu) - fmu_balance(fmu)[0]))),
         "tolerances": dict(tolerances),
         "checks": checks,
         "passed": bool(all(checks.values())),

@@ -200,15 +200,21 @@ def mujoco_lift_off(mj, timestep: float) -> list[dict]:
     return out
 
 
-def domain(fmu, mj, timestep: float) -> dict:
+def domain(fmu, mj, timestep: float, floor: str = "rolling") -> dict:
     """metrics.json's `domain`. fmu: the FMU's trajectory; mj: MuJoCo's finest level, run at
     `timestep`. source: whose normal force and friction ratio the minimum and maximum are
     ("fmu": its outputs, at the samples and, where its run kept its warnings, at the embedded
     solver's points in a lift-off (fmu_points "solver", else "samples"); "mujoco": the minimum
     over every step, the ratio at the samples). lift_off: the merged [start, end] of both engines' lift-off [s];
     lift_off_detail: each engine's intervals; slip: where the FMU warned that rolling needs more
-    friction than its mu (fmu_warned_slip; none where mu is 0 or the run kept no warnings)."""
+    friction than its mu (fmu_warned_slip; none where mu is 0 or the run kept no warnings).
+    floor: the FMU's (variables.FLOORS); on the Coulomb floor the FMU lifts off and slides as
+    MuJoCo does, so neither leaves its domain: MuJoCo's intervals without contact are kept as
+    `flight`, not as lift-offs."""
     spans = mujoco_lift_off(mj, timestep)
+    flight = []
+    if floor == "coulomb":
+        flight, spans = spans, []
     if "normal_force" in fmu:
         source = "fmu"
         normal_min = fmu_normal_force_min(fmu)
@@ -228,4 +234,5 @@ def domain(fmu, mj, timestep: float) -> dict:
             "normal_force_min": normal_min, "friction_ratio_max": ratio,
             "friction_ratio_source": ratio_source, "lift_off": _merge(spans),
             "slip": fmu_warned_slip(fmu.info.get("warnings", [])),
-            "lift_off_detail": sorted(spans, key=lambda d: (d["start"], d["by"]))}
+            "lift_off_detail": sorted(spans, key=lambda d: (d["start"], d["by"])), "floor": floor,
+            "flight": flight}

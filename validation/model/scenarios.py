@@ -20,8 +20,10 @@ def parameter_defaults(model: str | variables.Model = "paper") -> dict:
     return {v.name: (bool(v.start) if v.type == "Boolean" else v.start) for v in table.slot_members("parameter")}
 
 
-def state_names(model: str = "paper") -> list[str]:
-    return [v.name for v in variables.model(model).slot_members("state")]
+def state_names(model: str | variables.Model = "paper") -> list[str]:
+    """The states of a model (a robot's key, or any FMU's table: the Coulomb floor's has more)."""
+    table = model if isinstance(model, variables.Model) else variables.model(model)
+    return [v.name for v in table.slot_members("state")]
 
 
 # the paper's model; the inputs are the same in every model

@@ -1,0 +1,71 @@
+"""The MuJoCo cross-check on the Coulomb floor (`crosscheck --floor coulomb`): the Coulomb FMU
+against MuJoCo with the floor's friction coefficient, judged through the slides and the hop
+by the same ladder, extrapolation and error budget; MuJoCo's hop is in the FMU's domain there,
+not outside it."""
+import json
+
+import pytest
+
+from spherical_robot import cli, crosscheck
+from spherical_robot.codegen import variables
+from spherical_robot.cli.crosscheck import EXIT_STATUS
+from spherical_robot.model import scenarios
+
+
+def _coulomb(all_fmus, model):
+    return all_fmus[variables.on_floor(model, "coulomb").key][3]
+
+
+@pytest.mark.slow
+def test_the_papers_manoeuvre_on_mu_0_8_passes_against_mujoco_at_the_same_friction(all_fmus, tmp_path):
+    """The paper's robot with the ideal servo on mu 0.8: it slides at 0, 5 and 20 s and hops for
+    about a millisecond at 20 s, in both engines; the check passes at 0.1 deg / 1 cm with MuJoCo
+    refined to 0.0625 ms (the hop does not cap the ladder on this floor) and agrees to what the
+    independent Python reference agreed (tests/test_floor.py): 0.0016 deg of heading, 0.0060 deg
+    of wobble, 0.003 cm. The energy books close (friction and landings counted)."""
+    out = tmp_path / "cc"
+    code = cli.main(["crosscheck", "--floor", "coulomb", "--set", "mu=0.8", "--fmu",
+                     str(_coulomb(all_fmus, "paper")), "--out", str(out), "--workers", "2"])
+    m = json.loads((out / "metrics.json").read_text())
+    assert code == EXIT_STATUS["pass"] and m["verdict"] == "pass", m["verdict_reasons"]
+    assert m["floor"] == "coulomb" and m["fmu_model"] == "SphericalRobotCoulomb"
+    assert m["contact"]["friction"][0] == 0.8
+    assert m["reference"]["timesteps"][-1] == pytest.approx(6.25e-5)
+    err = m["max_abs_error"]
+    assert err["phi"] < 0.005 * 3.14159 / 180 and err["theta"] < 0.01 * 3.14159 / 180 and err["X"] < 1e-4
+    dom = m["domain"]
+    assert dom["lift_off"] == [] and dom["slip"] == []
+    assert any(19.9 <= f["start"] <= 20.1 for f in dom["flight"])      # MuJoCo's hop, in the domain
+    assert m["fmu_energy_drift"] < 1e-6
+
+
+@pytest.mark.slow
+def test_the_free_yoke_on_mu_0_8_is_inconclusive_where_mujoco_does_not_converge(all_fmus, tmp_path):
+    """The free yoke on mu 0.8: MuJoCo's levels do not settle at first order down to 0.03125 ms
+    (observed orders outside [0.5, 2]), so the check cannot decide; it says so and why, and
+    does not call the run outside the domain nor fail it on an untrusted reference."""
+    result, _ = crosscheck.check(_coulomb(all_fmus, "free_yoke"), scenarios.TURNING, tmp_path, {"mu": 0.8},
+                                 progress=False, workers=2)
+    assert result["verdict"] == "inconclusive", result["verdict_reasons"]
+    assert any("observed order" in r or "remaining error" in r for r in result["verdict_reasons"])
+    assert result["domain"]["lift_off"] == []
+    assert max(result["max_abs_error"][s] for s in ("phi", "theta")) < 0.2 * 3.14159 / 180
+
+
+def test_the_floor_must_be_the_fmus(all_fmus, tmp_path):
+    with pytest.raises(SystemExit, match="is on the coulomb floor"):
+        cli.main(["crosscheck", "--floor", "rolling", "--fmu", str(_coulomb(all_fmus, "paper")),
+                  "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="Y: unknown"):
+        cli.main(["crosscheck", "--floor", "rolling", "--out", str(tmp_path), "--set", "Y=0.2"])
+
+
+def test_simulate_runs_the_coulomb_fmu_and_says_what_the_floor_took(all_fmus, tmp_path, capsys):
+    """`simulate --floor coulomb`: a drop of 5 cm onto the floor, the start height a --set start value."""
+    code = cli.main(["simulate", "--floor", "coulomb", "--scenario", "straight", "--set", "Y=0.2",
+                     "--fmu", str(_coulomb(all_fmus, "paper")), "--out", str(tmp_path)])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert "on the Coulomb floor (mu = 0.8)" in text and "impact_loss = 0.981" in text
+    header = (tmp_path / "straight.csv").read_text().splitlines()[0].split(",")
+    assert {"Y", "contact_mode", "slip_speed", "friction_work", "impact_loss"} <= set(header)
