@@ -69,3 +69,17 @@ def test_simulate_runs_the_coulomb_fmu_and_says_what_the_floor_took(all_fmus, tm
     assert "on the Coulomb floor (mu = 0.8)" in text and "impact_loss = 0.981" in text
     header = (tmp_path / "straight.csv").read_text().splitlines()[0].split(",")
     assert {"Y", "contact_mode", "slip_speed", "friction_work", "impact_loss"} <= set(header)
+
+
+@pytest.mark.slow
+def test_the_campaigns_corner_robot_on_mu_0_6_is_inconclusive_not_outside_the_domain(all_fmus, tmp_path):
+    """The corner robot of issue 29 (free yoke, m_H 0.3, m_Y 0.2, m_P 2.0, R_s 0.25, R_p 0.2, on
+    mu 0.6; the hull starts on its own floor, Y = R_s, without being told): outside the rolling
+    FMU's domain, inside the Coulomb one's. MuJoCo does not converge there, so the check is
+    inconclusive, naming the orders it measured; it neither fails it nor calls it outside."""
+    robot = {"mu": 0.6, "m_H": 0.3, "m_Y": 0.2, "m_P": 2.0, "R_s": 0.25, "R_p": 0.2}
+    result, _ = crosscheck.check(_coulomb(all_fmus, "free_yoke"), scenarios.TURNING, tmp_path, robot,
+                                 progress=False, workers=2)
+    assert result["verdict"] == "inconclusive", result["verdict_reasons"]
+    assert any("observed order" in r for r in result["verdict_reasons"])
+    assert result["domain"]["lift_off"] == [] and result["domain"]["slip"] == []

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..engines import fmu as fmu_engine
 from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, MODEL_FILES, ContactSettings
+from ..model import floor
 from ..model.scenarios import Scenario
 from ..model.trajectory import Trajectory
 from ..report.figures import eight_panels
@@ -93,7 +94,11 @@ def judge(fmu_path, scenario: Scenario, params: dict | None = None, contact: Con
     contact = contact_for(fmu_path, scenario, params, contact)
     (fmu, fmu_fine), fmu_walls = run_fmu(fmu_path, scenario, params, FMU_RTOLS)
     bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress is True else (progress or None)
-    lad = ladder.run(scenario, {**params, **(mujoco_overrides or {})}, model, contact, SAMPLE_DT,
+    mujoco_scenario = scenario
+    if table.floor == "coulomb":    # MuJoCo's twin starts on the floor, rolling
+        p = scenario.with_parameters(params, model=table)
+        mujoco_scenario = dataclasses.replace(scenario, initial=floor.rolling_start(scenario.initial, p))
+    lad = ladder.run(mujoco_scenario, {**params, **(mujoco_overrides or {})}, model, contact, SAMPLE_DT,
                      workers=workers, progress=bar, floor=table.floor)
     walls = {"fmu_wall_s": fmu_walls[0], "fmu_fine_wall_s": fmu_walls[1],
              "mujoco_wall_s": lad.wall_s}

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..fmu import fmi
 from ..codegen import variables
+from ..model import floor
 from ..model.scenarios import INPUT_NAMES, Scenario
 from ..model.trajectory import Trajectory
 from .contract import Target, on_samples, output_names, step_of
@@ -17,6 +18,12 @@ def table_of(fmu_path) -> variables.Model:
     """The variable table of the FMU an archive (or a loaded fmi.FMU) holds, from its modelDescription."""
     md = fmu_path.md if isinstance(fmu_path, fmi.FMU) else fmpy.read_model_description(str(fmu_path))
     return variables.model_of_fmu(md.modelName)
+
+
+def start_values(table: variables.Model, scenario: Scenario, p: dict) -> dict:
+    """The scenario's start values for the FMU of `table`: on the Coulomb floor the hull starts on
+    the floor of the run's robot (p's R_s) unless Y is given."""
+    return floor.fmu_start(scenario.initial, p) if table.floor == "coulomb" else dict(scenario.initial)
 
 
 def model_of(fmu_path) -> str:
@@ -50,7 +57,7 @@ def simulate_cs(fmu_path, scenario: Scenario, params: dict | None = None, *, ste
                         logger=collect if warnings is not None else None)
     try:
         inst.set(p)
-        inst.set(scenario.initial)
+        inst.set(start_values(table, scenario, p))
         inst.set(scenario.inputs_at(0.0))
         inst.initialize()
         loop = inst.step_loop(INPUT_NAMES, outputs)
@@ -121,7 +128,7 @@ def simulate_me(fmu_path, scenario: Scenario, params: dict | None = None, *, out
     outputs = output_names(table) if outputs is None else outputs
     p = scenario.with_parameters(params or {}, model=table)
     start = dict(p)
-    start.update(scenario.initial)
+    start.update(start_values(table, scenario, p))
     res = fmpy.simulate_fmu(fmu_path, fmi_type="ModelExchange", stop_time=scenario.t_end,
                             output_interval=output_interval, relative_tolerance=rtol,
                             start_values=start, input=input_table(scenario), output=list(outputs))

@@ -38,6 +38,8 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from ..codegen import variables
+from ..errors import InvalidValue
 from . import equations
 
 ROLLING, SLIDING, FLIGHT = 0, 1, 2
@@ -48,6 +50,28 @@ MODES = ("rolling", "sliding", "flight")
 #: what ends each mode: the names of its indicators (FloorLaw.indicators), in that order
 INDICATORS = {ROLLING: ("lift_off", "slip"), SLIDING: ("lift_off", "stick"), FLIGHT: ("touchdown",)}
 CENTRE = 3      # v[:3] is the hull centre's velocity, v[3:] the angles' rates u
+
+
+#: the states the Coulomb FMUs add to the rolling model's (the variable table's)
+FLOOR_STATES = tuple(name for name, *_ in variables.COULOMB_STATES)
+
+
+def fmu_start(initial: dict, p: dict) -> dict:
+    """A scenario's start values for a Coulomb FMU: the hull on the floor (Y = R_s of the
+    run's robot, p) unless Y is given, as the reference starts it (hybrid.HybridModel.start)."""
+    return {"Y": p["R_s"], **initial}
+
+
+def rolling_start(initial: dict, p: dict) -> dict:
+    """A scenario's start values for an engine whose robot starts on the floor, rolling (MuJoCo's
+    twin): the Coulomb floor's states dropped where they say just that (Y = R_s, no vertical
+    speed, no slip, no work yet); any other value is refused, naming it."""
+    on_floor = {"Y": p["R_s"], "Y_dot": 0.0, "slip_x": 0.0, "slip_z": 0.0, "friction_work": 0.0}
+    for name in FLOOR_STATES:
+        if name in initial and initial[name] != on_floor[name]:
+            raise InvalidValue(name, initial[name], f"{on_floor[name]!r} (MuJoCo's robot starts on the floor, "
+                               "rolling: a drop or a slip at the start is the FMU's and the reference's only)")
+    return {k: v for k, v in initial.items() if k not in FLOOR_STATES}
 
 
 class FloorLaw:
