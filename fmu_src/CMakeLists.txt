@@ -22,7 +22,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-# SR_FMUS, SR_ROBOTS, SR_CORE_SOURCES, SR_LAYER_SOURCES_2/3, SR_SOURCES_<model>: generated
+# SR_FMUS, SR_ROBOTS, SR_ROBOT_FMUS, SR_CORE_SOURCES, SR_LAYER_SOURCES_2/3, SR_SOURCES_<model>: generated
 # from the lists the FMU archives ship (fmu_src/codegen/interface.py), so a build cannot use
 # other files. Every model compiles the same core against its own sources.
 include(generated/sr_sources.cmake)
@@ -121,10 +121,11 @@ if(CMAKE_CROSSCOMPILING)
 endif()
 
 # Drivers, per model: sr_drive_<model>, a C master that loads the FMI 3.0 binary with dlopen
-# (checks, threads, leaks, native timing; it reads the model's variable table), and
-# sr_rhs_cost_<model>, the cost of one right-hand-side evaluation.
+# (checks, threads, leaks, native timing; it reads the model's variable table), for every robot
+# FMU (either floor), and sr_rhs_cost_<model>, the cost of one right-hand-side evaluation of the
+# rolling models.
 find_package(Threads REQUIRED)
-function(sr_drivers model)
+function(sr_drive model)
   add_executable(sr_drive_${model} drivers/sr_drive.c drivers/fmi3_import.c drivers/sr_settings.c
                  generated/${model}/sr_variables.c)
   target_include_directories(sr_drive_${model} PRIVATE generated/${model})
@@ -132,7 +133,9 @@ function(sr_drivers model)
   target_compile_options(sr_drive_${model} PRIVATE ${SR_WARNINGS})
   target_link_libraries(sr_drive_${model} PRIVATE ${CMAKE_DL_LIBS} Threads::Threads m)
   sr_sanitize(sr_drive_${model})
+endfunction()
 
+function(sr_drivers model)
   add_executable(sr_rhs_cost_${model} drivers/sr_rhs_cost.c model/sr_model.c model/sr_linalg.c
                  generated/${model}/sr_equations.c generated/${model}/sr_variables.c)
   target_include_directories(sr_rhs_cost_${model} PRIVATE model generated/${model})
@@ -144,6 +147,9 @@ endfunction()
 foreach(model ${SR_ROBOTS})
   sr_drivers(${model})
   sr_portable_master(${model})
+endforeach()
+foreach(model ${SR_ROBOT_FMUS})
+  sr_drive(${model})
 endforeach()
 
 # C unit test of the dense solvers (run by tests/test_native_checks.py)

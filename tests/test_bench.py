@@ -110,7 +110,13 @@ def test_the_mujoco_runner_against_mj_step_alone(quick, model):
 @BENCH_GROUP
 def test_targets_and_table(quick):
     targets = {t["target"]: t for t in quick["targets"]}
-    assert len(targets) == 12 and all(isinstance(t["met"], bool) for t in targets.values())
+    assert len(targets) == 14 and all(isinstance(t["met"], bool) for t in targets.values())
+    # issue 29's: the Coulomb FMU at mu 0.8, 1000 times faster than real time, its error beside it
+    floor = targets["free_yoke: fmu_native on the Coulomb floor (mu 0.8) realtime factor >= 1000"]
+    row = quick["models"]["free_yoke"]["coulomb_floor"]
+    assert floor["measured"] == row["realtime_factor"] and row["identifier"] == "SphericalRobotFreeYokeCoulomb"
+    assert f"{row['max_error_phi_rad']:.2e} rad" in floor["note"]
+    assert row["solver"]["steps"] > 0
     # the issue's target for the free yoke, with its heading error printed beside it
     free = targets["free_yoke: fmu_native realtime factor >= 1000"]
     native = quick["models"]["free_yoke"]["engines"]["fmu_native"]
@@ -133,6 +139,7 @@ def test_one_model_only(fmu_dir, tmp_path):
     assert list(r["models"]) == ["free_yoke"]
     assert [t["target"] for t in r["targets"]] == [
         "free_yoke: fmu_native realtime factor >= 1000",
+        "free_yoke: fmu_native on the Coulomb floor (mu 0.8) realtime factor >= 1000",
         "free_yoke: MuJoCo runner time per step / mj_step alone <= 1.5",
         f"campaign parallel efficiency on {r['campaign']['workers']} workers >= 0.8",
         "campaign overhead / runs' time < 0.05"]

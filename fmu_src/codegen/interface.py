@@ -581,6 +581,7 @@ def emit_cmake_sources():
     lines = [f"# {HEADER_NOTE}",
              "set(SR_FMUS " + " ".join(m.identifier for m in FMUS.values()) + ")",
              "set(SR_ROBOTS " + " ".join(m.identifier for m in MODELS.values()) + ")",
+             "set(SR_ROBOT_FMUS " + " ".join(m.identifier for m in FMUS.values() if m.role == "robot") + ")",
              "set(SR_CORE_SOURCES " + " ".join(CORE_SOURCES) + ")"]
     for version, sources in LAYER_SOURCES.items():
         lines.append(f"set(SR_LAYER_SOURCES_{version} " + " ".join(sources) + ")")

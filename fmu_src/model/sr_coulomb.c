@@ -107,6 +107,7 @@ SR_ModelStatus sr_model_event_update(SR_Data *d, int *values_changed)
    passed through, where an event's bracket begins. */
 typedef struct {
     const SR_Data *d;
+    int at_start;           /* observe stopped the solver where it started: a switch is due */
     double t_last;
     double x_last[SR_NX];
 } StepContext;
@@ -114,34 +115,64 @@ typedef struct {
 static SR_ModelStatus rhs_cb(void *ctx, const double x[SR_NX], double dx[SR_NX])
 {
     const SR_Data *d = ((const StepContext *)ctx)->d;
-    SR_FloorEval ev;
-    return sr_floor_derivatives(d->parameter, d->input, x, &d->memory.contact, dx, &ev);
+    return sr_floor_rates(d->parameter, d->input, x, &d->memory.contact, dx);
+}
+
+/* The states that move while the hull rolls: the rolling model's, which come first (the floor's
+   stay at Y = R_s, no vertical speed, no slip, its friction doing no work). The solver then
+   works on the rolling model's size: a rolling step costs what the rolling FMU's does. */
+enum { N_ROLLING = SR_X_Y };
+typedef char floor_states_come_last[(SR_X_Y == SR_NX - 5 && SR_X_Y_dot > SR_X_Y && SR_X_slip_x > SR_X_Y &&
+                                      SR_X_slip_z > SR_X_Y && SR_X_friction_work > SR_X_Y) ? 1 : -1];
+
+static int moving_states(const SR_Contact *contact)
+{
+    return contact->mode == SR_ROLLING ? N_ROLLING : SR_NX;
 }
 
 static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX])
 {
     const SR_Data *d = ((const StepContext *)ctx)->d;
-    return sr_floor_jacobian(d->parameter, d->input, x, &d->memory.contact, J);
+    const SR_ModelStatus st = sr_floor_jacobian(d->parameter, d->input, x, &d->memory.contact, J);
+    const int n = moving_states(&d->memory.contact);
+    if (st != SR_OK || n == SR_NX) return st;
+    /* the first n rows and columns, at stride n (in place: row i moves to an earlier place) */
+    for (int i = 0; i < n; i++) {
+        for (int k = 0; k < n; k++) J[i * n + k] = J[i * SR_NX + k];
+    }
+    return SR_OK;
 }
 
-/* min over the mode's indicators at x: the first to fall through 0 ends the mode */
-static SR_ModelStatus lowest_indicator(const SR_Data *d, const double x[SR_NX], double *g)
+/* min over the mode's indicators at x (dx there: NULL where not known): the first to fall
+   through 0 ends the mode */
+static SR_ModelStatus lowest_indicator_at(const SR_Data *d, const double x[SR_NX], const double *dx, double *g)
 {
-    double dx[SR_NX];
-    SR_FloorEval ev;
-    const SR_ModelStatus st = sr_floor_derivatives(d->parameter, d->input, x, &d->memory.contact, dx, &ev);
-    *g = fmin(ev.z[0], ev.z[1]);
+    double rates[SR_NX], z[2];
+    if (!dx) {
+        const SR_ModelStatus st = sr_floor_rates(d->parameter, d->input, x, &d->memory.contact, rates);
+        if (st != SR_OK) return st;
+        dx = rates;
+    }
+    const SR_ModelStatus st = sr_floor_indicators(d->parameter, d->input, x, &d->memory.contact, dx, z);
+    *g = fmin(z[0], z[1]);
     return st;
 }
 
-/* Stop at the first accepted point past an event; the segment's start (t = 0) is positive
-   (switch_modes saw to it). */
+static SR_ModelStatus lowest_indicator(const SR_Data *d, const double x[SR_NX], double *g)
+{
+    return lowest_indicator_at(d, x, NULL, g);
+}
+
+/* Stop at the first accepted point past an event, or at the segment's start where an
+   indicator is not positive there (the inputs have jumped: the switch comes first). */
 static int observe_cb(void *ctx, double t, const double x[SR_NX], const double dx[SR_NX])
 {
     StepContext *c = ctx;
-    (void)dx;
     double g;
-    if (t > 0.0 && lowest_indicator(c->d, x, &g) == SR_OK && !(g > 0.0)) return 1;
+    if (lowest_indicator_at(c->d, x, dx, &g) == SR_OK && !(g > 0.0)) {
+        c->at_start = !(t > 0.0);
+        return 1;
+    }
     c->t_last = t;
     memcpy(c->x_last, x, sizeof(c->x_last));
     return 0;
@@ -213,19 +244,23 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
     const double steps_before = m->solver.n_steps, events_before = m->n_events;
     double t = 0.0, t_previous_event = -HUGE_VAL;
     long events_at_one_time = 0;
+    int switch_due = 0;     /* an indicator is at or below 0 where the segment starts */
     for (long segment = 0;; segment++) {
-        /* a switch due where the segment starts: the inputs have jumped, or an event is here */
-        int changed = 0, switched = 0;
-        SR_ModelStatus st = switch_modes(next, &changed, &switched);
-        if (st != SR_OK) return step_failed(report, start_time + t, "the floor's switch failed", st, next);
-        double g;
-        st = lowest_indicator(next, next->x, &g);
-        if (st != SR_OK) return step_failed(report, start_time + t, "the model could not be evaluated", st, next);
-        if (!(g > 0.0)) {
-            return step_failed(report, start_time + t, "the contact chatters: its switches end where they begin",
-                               SR_OK, next);
+        if (switch_due) {
+            /* an event here, or the inputs have jumped: the switch, which leaves every indicator positive */
+            int changed = 0, switched = 0;
+            double g;
+            SR_ModelStatus st = switch_modes(next, &changed, &switched);
+            if (st != SR_OK) return step_failed(report, start_time + t, "the floor's switch failed", st, next);
+            st = lowest_indicator(next, next->x, &g);
+            if (st != SR_OK) return step_failed(report, start_time + t, "the model could not be evaluated", st, next);
+            if (!(g > 0.0)) {
+                return step_failed(report, start_time + t, "the contact chatters: its switches end where they "
+                                   "begin", SR_OK, next);
+            }
+            m->solver.h = 0.0;    /* the right-hand side jumps here */
+            switch_due = 0;
         }
-        if (switched) m->solver.h = 0.0;    /* the right-hand side jumps here */
         if (segment > SR_MAX_EVENTS_PER_STEP) {
             return step_failed(report, start_time + t, "the contact chatters: more events in one step than "
                                "the work limit allows", SR_OK, next);
@@ -233,14 +268,22 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
         if (!(h - t > resolution)) break;
         StepContext ctx;
         ctx.d = next;
+        ctx.at_start = 0;
         ctx.t_last = 0.0;
         memcpy(ctx.x_last, next->x, sizeof(ctx.x_last));
         double x[SR_NX], reached = 0.0, span_end;
         memcpy(x, next->x, sizeof(x));
         SR_ModelStatus mst;
+        settings.n = moving_states(&m->contact);
         settings.max_steps = SR_MAX_SOLVER_STEPS - (long)(m->solver.n_steps - steps_before);
         const SR_SolverStatus sst = settings.max_steps <= 0 ? SR_SOLVER_MAX_STEPS : sr_rosenbrock_integrate(rhs_cb, jac_cb, observe_cb, &ctx, x, h - t, &settings,
                                                             &m->solver, &mst, &reached);
+        SR_ModelStatus st;
+        double g;
+        if (sst == SR_SOLVER_STOPPED && ctx.at_start) {
+            switch_due = 1;
+            continue;
+        }
         if (sst == SR_SOLVER_OK) {
             st = lowest_indicator(next, x, &g);
             if (st != SR_OK) return step_failed(report, start_time + h, "the model could not be evaluated", st, next);

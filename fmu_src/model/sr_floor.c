@@ -87,6 +87,67 @@ static SR_ModelStatus slide_accelerations(const double M[NV * NV], const double 
     return SR_OK;
 }
 
+/* Rolling's indicators from its floor force F. */
+static void rolling_indicators(double mu, const double F[3], double z[2])
+{
+    z[0] = F[1];
+    z[1] = mu * F[1] - hypot(F[0], F[2]);
+}
+
+/* Rolling: the paper's model, its own reduced dynamics (the slip and Y_dot stay 0, so the
+   friction does no work); the force its rolling needs only where asked for (force). */
+static SR_ModelStatus rolling_derivatives(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                          double dx[SR_NX], SR_FloorEval *ev, int force)
+{
+    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
+    const SR_ModelStatus st = sr_derivatives(p, in, x, dx, &ev->rolling);
+    if (st != SR_OK) return st;
+    dx[SR_X_X] += s[0];
+    dx[SR_X_Z] += s[1];
+    dx[SR_X_Y] = x[SR_X_Y_dot];
+    ev->centre[0] = ev->rolling.v_rolling[0] + s[0];
+    ev->centre[1] = x[SR_X_Y_dot];
+    ev->centre[2] = ev->rolling.v_rolling[1] + s[1];
+    if (!force) return SR_OK;
+    sr_contact_force(p, x, ev->rolling.u_dot, ev->F);
+    rolling_indicators(p[SR_P_mu], ev->F, ev->z);
+    dx[SR_X_friction_work] = -(ev->F[0] * s[0] + ev->F[2] * s[1]);
+    return all_finite(dx, SR_NX) && all_finite(ev->z, 2) ? SR_OK : SR_NONFINITE;
+}
+
+SR_ModelStatus sr_floor_rates(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                              const SR_Contact *contact, double dx[SR_NX])
+{
+    SR_FloorEval ev;
+    if (contact->mode == SR_ROLLING) {
+        memset(dx, 0, SR_NX * sizeof(double));
+        return rolling_derivatives(p, in, x, dx, &ev, 0);
+    }
+    return sr_floor_derivatives(p, in, x, contact, dx, &ev);
+}
+
+SR_ModelStatus sr_floor_indicators(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                   const SR_Contact *contact, const double dx[SR_NX], double z[2])
+{
+    if (contact->mode == SR_ROLLING) {
+        double F[3];
+        sr_contact_force(p, x, &dx[SR_X_phi_dot], F);
+        rolling_indicators(p[SR_P_mu], F, z);
+        return all_finite(z, 2) ? SR_OK : SR_NONFINITE;
+    }
+    if (contact->mode == SR_FLIGHT) {
+        z[0] = x[SR_X_Y] - p[SR_P_R_s] + SR_TOUCHDOWN_MARGIN;
+        z[1] = 1.0;
+        return SR_OK;
+    }
+    double rates[SR_NX];
+    SR_FloorEval ev;
+    const SR_ModelStatus st = sr_floor_derivatives(p, in, x, contact, rates, &ev);
+    z[0] = ev.z[0];
+    z[1] = ev.z[1];
+    return st;
+}
+
 SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
                                     const double x[SR_NX], const SR_Contact *contact,
                                     double dx[SR_NX], SR_FloorEval *ev)
@@ -94,22 +155,7 @@ SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[
     const double mu = p[SR_P_mu];
     const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
     memset(dx, 0, SR_NX * sizeof(double));
-    if (contact->mode == SR_ROLLING) {
-        /* the paper's model: its own reduced dynamics, and the force its rolling needs */
-        const SR_ModelStatus st = sr_derivatives(p, in, x, dx, &ev->rolling);
-        if (st != SR_OK) return st;
-        sr_contact_force(p, x, ev->rolling.u_dot, ev->F);
-        dx[SR_X_X] += s[0];
-        dx[SR_X_Z] += s[1];
-        dx[SR_X_Y] = x[SR_X_Y_dot];
-        ev->centre[0] = ev->rolling.v_rolling[0] + s[0];
-        ev->centre[1] = x[SR_X_Y_dot];
-        ev->centre[2] = ev->rolling.v_rolling[1] + s[1];
-        ev->z[0] = ev->F[1];
-        ev->z[1] = mu * ev->F[1] - hypot(ev->F[0], ev->F[2]);
-        dx[SR_X_friction_work] = -(ev->F[0] * s[0] + ev->F[2] * s[1]);
-        return all_finite(dx, SR_NX) && all_finite(ev->z, 2) ? SR_OK : SR_NONFINITE;
-    }
+    if (contact->mode == SR_ROLLING) return rolling_derivatives(p, in, x, dx, ev, 1);
     if (sr_at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
     double M[NV * NV], rhs[NV], J[3 * NV], b[3], v[NV], v_dot[NV];
     free_dynamics(p, in, x, M, rhs, &ev->rolling);
@@ -163,8 +209,7 @@ SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_
         return SR_OK;
     }
     double f0[SR_NX], f1[SR_NX], xp[SR_NX];
-    SR_FloorEval ev;
-    SR_ModelStatus st = sr_floor_derivatives(p, in, x, contact, f0, &ev);
+    SR_ModelStatus st = sr_floor_rates(p, in, x, contact, f0);
     if (st != SR_OK) return st;
     memset(J, 0, SR_NX * SR_NX * sizeof(double));
     memcpy(xp, x, sizeof(xp));
@@ -175,7 +220,7 @@ SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_
         }
         const double h = 1e-8 * fmax(1.0, fabs(x[k]));
         xp[k] = x[k] + h;
-        st = sr_floor_derivatives(p, in, xp, contact, f1, &ev);
+        st = sr_floor_rates(p, in, xp, contact, f1);
         xp[k] = x[k];
         if (st != SR_OK) return st;
         const double step = (x[k] + h) - x[k];
@@ -186,6 +231,11 @@ SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_
 
 double sr_floor_energy(const double p[SR_P_COUNT], const double x[SR_NX])
 {
+    /* on the floor without slip the free-centre energy is the rolling model's (and its
+       evaluation a fraction of M_c's) */
+    if (x[SR_X_Y] == p[SR_P_R_s] && x[SR_X_Y_dot] == 0.0 && x[SR_X_slip_x] == 0.0 && x[SR_X_slip_z] == 0.0) {
+        return sr_energy(p, x);
+    }
     double M[NV * NV], f[NV], v[NV], E[2];
     sr_eq_free_dynamics(p, &x[SR_X_phi], &x[SR_X_phi_dot], M, f);
     velocities(p, x, v);

@@ -48,6 +48,16 @@ SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[
                                     const double x[SR_NX], const SR_Contact *contact,
                                     double dx[SR_NX], SR_FloorEval *ev);
 
+/* dx alone, what the solver needs: in rolling without the floor's force (which dx does not
+   need there: the slip and Y_dot stay 0, the friction does no work); else as above. */
+SR_ModelStatus sr_floor_rates(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                              const SR_Contact *contact, double dx[SR_NX]);
+
+/* The mode's event indicators at x where dx = sr_floor_rates there is known: rolling's from
+   the accelerations in dx (no second evaluation of the dynamics), flight's from x. */
+SR_ModelStatus sr_floor_indicators(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                   const SR_Contact *contact, const double dx[SR_NX], double z[2]);
+
 /* J = d dx / dx in the contact's mode: rolling's analytic (sr_jacobian), else forward
    differences of sr_floor_derivatives. */
 SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],

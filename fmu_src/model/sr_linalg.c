@@ -68,6 +68,8 @@ int sr_spd_solve(int n, const double *A, const double *b, double *x)
     switch (n) {
     case 4: return spd_solve(4, A, b, x);
     case 5: return spd_solve(5, A, b, x);
+    case 7: return spd_solve(7, A, b, x);      /* the free-centre models (the Coulomb floor) */
+    case 8: return spd_solve(8, A, b, x);
     default: return n >= 1 && n <= SR_SPD_MAX ? spd_solve(n, A, b, x) : -1;
     }
 }
@@ -77,6 +79,8 @@ int sr_spd_solve_many(int n, const double *A, double *B, int nrhs)
     switch (n) {
     case 4: return spd_solve_many(4, A, B, nrhs);
     case 5: return spd_solve_many(5, A, B, nrhs);
+    case 7: return spd_solve_many(7, A, B, nrhs);
+    case 8: return spd_solve_many(8, A, B, nrhs);
     default: return n >= 1 && n <= SR_SPD_MAX ? spd_solve_many(n, A, B, nrhs) : -1;
     }
 }

@@ -173,28 +173,38 @@ SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
             J[(SR_X_X + r) * SR_NX + SR_X_phi_dot + k] = dv_dx[r * 2 * NQ + NQ + k];
         }
     }
-    /* d u_dot/dx_k = M^-1 (df/dx_k + B dT/dx_k - dM/dx_k u_dot): one
-       Cholesky solve with SR_NX (+ SR_NU) right-hand sides. */
-    double R[NQ * (SR_NX + SR_NU)];
-    const int nrhs = SR_NX + SR_NU;
+    /* d u_dot/dx_k = M^-1 (df/dx_k + B dT/dx_k - dM/dx_k u_dot): one Cholesky solve with a
+       right-hand side per angle and rate (nothing else of the state enters u_dot, and each
+       column's solve is the same arithmetic whatever the others) and, for Ju, per input. */
+    enum { NC = 2 * NQ };
+    double R[NQ * (NC + SR_NU)];
+    const int nrhs = NC + (Ju ? SR_NU : 0);
     memset(R, 0, sizeof(R));
     for (int i = 0; i < NQ; i++) {
         for (int k = 0; k < NQ; k++) {
             double dMa = 0.0;
             for (int j = 0; j < NQ; j++) dMa += dM_dq[k * NQ2 + i * NQ + j] * ev.u_dot[j];
-            R[i * nrhs + SR_X_phi + k] = df_dq[i * NQ + k] - dMa;
-            R[i * nrhs + SR_X_phi_dot + k] = df_du[i * NQ + k];
+            R[i * nrhs + k] = df_dq[i * NQ + k] - dMa;
+            R[i * nrhs + NQ + k] = df_du[i * NQ + k];
         }
     }
     /* B: T_s acts on psi, T_p on beta */
     const int torque_row[2] = {SR_Q_psi, SR_Q_beta};
     for (int j = 0; j < 2; j++) {
-        for (int k = 0; k < SR_NX; k++) R[torque_row[j] * nrhs + k] += dT[j * SR_NX + k];
-        for (int k = 0; k < SR_NU; k++) R[torque_row[j] * nrhs + SR_NX + k] += dTu[j * SR_NU + k];
+        for (int k = 0; k < NQ; k++) {
+            R[torque_row[j] * nrhs + k] += dT[j * SR_NX + SR_X_phi + k];
+            R[torque_row[j] * nrhs + NQ + k] += dT[j * SR_NX + SR_X_phi_dot + k];
+        }
+        if (Ju) {
+            for (int k = 0; k < SR_NU; k++) R[torque_row[j] * nrhs + NC + k] += dTu[j * SR_NU + k];
+        }
     }
     if (sr_spd_solve_many(NQ, ev.M, R, nrhs) != 0) return SR_SINGULAR;
     for (int i = 0; i < NQ; i++) {
-        for (int k = 0; k < SR_NX; k++) J[(SR_X_phi_dot + i) * SR_NX + k] = R[i * nrhs + k];
+        for (int k = 0; k < NQ; k++) {
+            J[(SR_X_phi_dot + i) * SR_NX + SR_X_phi + k] = R[i * nrhs + k];
+            J[(SR_X_phi_dot + i) * SR_NX + SR_X_phi_dot + k] = R[i * nrhs + NQ + k];
+        }
     }
     /* actuator power T_s psi_dot + T_p beta_dot */
     const double psi_dot = x[SR_X_psi_dot], beta_dot = x[SR_X_beta_dot];
@@ -206,7 +216,7 @@ SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
     if (Ju) {
         memset(Ju, 0, SR_NX * SR_NU * sizeof(double));
         for (int i = 0; i < NQ; i++) {
-            for (int k = 0; k < SR_NU; k++) Ju[(SR_X_phi_dot + i) * SR_NU + k] = R[i * nrhs + SR_NX + k];
+            for (int k = 0; k < SR_NU; k++) Ju[(SR_X_phi_dot + i) * SR_NU + k] = R[i * nrhs + NC + k];
         }
         for (int k = 0; k < SR_NU; k++) {
             Ju[SR_X_actuator_work * SR_NU + k] = dTu[k] * psi_dot + dTu[SR_NU + k] * beta_dot;

@@ -46,10 +46,13 @@ static double rodas_step(SR_RhsFn rhs, void *ctx, const double x[SR_NX], const d
                          double h, const SR_SolverSettings *s, Work *w, SR_SolverMemory *mem,
                          SR_ModelStatus *model_status)
 {
+    const int n = s->n;
     const double inv_gh = 1.0 / (GAMMA * h);
-    for (int i = 0; i < SR_NX * SR_NX; i++) w->W[i] = -w->J[i];
-    for (int i = 0; i < SR_NX; i++) w->W[i * SR_NX + i] += inv_gh;
-    if (sr_lu_factor(w->W, SR_NX, w->pivot) != 0) { *model_status = SR_SINGULAR; return -1.0; }
+    for (int i = 0; i < n * n; i++) w->W[i] = -w->J[i];
+    for (int i = 0; i < n; i++) w->W[i * n + i] += inv_gh;
+    if (sr_lu_factor(w->W, n, w->pivot) != 0) { *model_status = SR_SINGULAR; return -1.0; }
+    /* the states past n stay as they are at every stage */
+    memcpy(w->xs, x, sizeof(w->xs));
 
     for (int stage = 0; stage < 6; stage++) {
         const double *fx;
@@ -58,13 +61,13 @@ static double rodas_step(SR_RhsFn rhs, void *ctx, const double x[SR_NX], const d
         } else {
             /* stage point: x + sum a_ij k_j; stage 6 adds k5 on top of stage 5's */
             if (stage < 5) {
-                for (int i = 0; i < SR_NX; i++) {
+                for (int i = 0; i < n; i++) {
                     double v = x[i];
                     for (int j = 0; j < stage; j++) v += A[stage][j] * w->k[j][i];
                     w->xs[i] = v;
                 }
             } else {
-                for (int i = 0; i < SR_NX; i++) w->xs[i] += w->k[4][i];
+                for (int i = 0; i < n; i++) w->xs[i] += w->k[4][i];
             }
             const SR_ModelStatus st = rhs(ctx, w->xs, w->fs);
             mem->n_rhs += 1;
@@ -72,21 +75,22 @@ static double rodas_step(SR_RhsFn rhs, void *ctx, const double x[SR_NX], const d
             fx = w->fs;
         }
         double *kk = w->k[stage];
-        for (int i = 0; i < SR_NX; i++) {
+        for (int i = 0; i < n; i++) {
             double v = 0.0;
             for (int j = 0; j < stage; j++) v += C[stage][j] * w->k[j][i];
             kk[i] = fx[i] + v / h;
         }
-        sr_lu_solve(w->W, SR_NX, w->pivot, kk);
+        sr_lu_solve(w->W, n, w->pivot, kk);
     }
     double err = 0.0;
-    for (int i = 0; i < SR_NX; i++) {
+    memcpy(w->x_new, x, sizeof(w->x_new));
+    for (int i = 0; i < n; i++) {
         w->x_new[i] = w->xs[i] + w->k[5][i];
         const double scale = s->atol[i] + s->rtol * fmax(fabs(x[i]), fabs(w->x_new[i]));
         const double e = w->k[5][i] / scale;
         err += e * e;
     }
-    err = sqrt(err / SR_NX);
+    err = sqrt(err / n);
     if (!isfinite(err)) { *model_status = SR_NONFINITE; return -1.0; }
     return err;
 }
@@ -181,6 +185,7 @@ SR_SolverStatus sr_rosenbrock_step(SR_RhsFn rhs, SR_JacFn jac, void *ctx, const 
 void sr_solver_settings(double importer_tolerance, int rtol_given, double rtol, double start_time,
                         long max_steps, SR_SolverSettings *s)
 {
+    s->n = SR_NX;
     s->rtol = importer_tolerance > 0.0 && !rtol_given ? importer_tolerance : rtol;
     for (int i = 0; i < SR_NX; i++) s->atol[i] = s->rtol;
     s->max_steps = max_steps;

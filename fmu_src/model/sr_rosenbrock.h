@@ -11,6 +11,7 @@
 #include "sr_model.h"
 
 typedef SR_ModelStatus (*SR_RhsFn)(void *ctx, const double x[SR_NX], double dx[SR_NX]);
+/* J: settings->n x settings->n, row-major (stride n): the Jacobian of the first n states. */
 typedef SR_ModelStatus (*SR_JacFn)(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX]);
 /* Told of each point the solution passes through that the solver has evaluated: the start
    of the span and the end of each accepted step but the last (the caller has the end
@@ -19,6 +20,7 @@ typedef SR_ModelStatus (*SR_JacFn)(void *ctx, const double x[SR_NX], double J[SR
 typedef int (*SR_ObserveFn)(void *ctx, double t, const double x[SR_NX], const double dx[SR_NX]);
 
 typedef struct {
+    int n;              /* the first n states move (<= SR_NX); the rest stay as they are */
     double rtol;
     double atol[SR_NX];
     long max_steps;     /* bound on the work of one call */
@@ -27,7 +29,7 @@ typedef struct {
 
 /* The settings of a Co-Simulation step from start_time: the importer's tolerance (0 where it
    defined none) unless the parameter rtol was set (rtol_given), else rtol (docs/solver.md);
-   atol = rtol on every state; h_min 1e-14 of the time. */
+   atol = rtol on every state; h_min 1e-14 of the time; every state moves (n = SR_NX). */
 void sr_solver_settings(double importer_tolerance, int rtol_given, double rtol, double start_time,
                         long max_steps, SR_SolverSettings *settings);
 

@@ -48,6 +48,7 @@ SAMPLE_DT = 0.01           # accuracy is compared on this grid
 REFERENCE_RTOL = 1e-11     # the model's FMU, native, at this rtol is its reference...
 CHECK_RTOL = 1e-10         # ...checked against scipy Radau at this one
 RECORD = ("phi", "theta")
+FLOOR_MU = 0.8             # the Coulomb floor's friction in its row (issue 29's speed target)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -239,9 +240,24 @@ class Bench:
         return rows
 
     # -- all -------------------------------------------------------------
+    def coulomb_floor(self) -> dict:
+        """The model on the Coulomb floor: its Coulomb FMU under sr_drive (10 ms) on the
+        manoeuvre with the ideal servo at mu FLOOR_MU (it slides at each kick; the paper's
+        robot hops at 20 s), against itself at REFERENCE_RTOL."""
+        key = variables.on_floor(self.model, "coulomb").key
+        params = {"rtol": self.rtol, "mu": FLOOR_MU}
+        result, run = native.simulate(self.build_dir, self.scenario, params, step=0.01, outputs=RECORD,
+                                      repeats=self.c.repeats, model=key)
+        _, ref = native.simulate(self.build_dir, self.scenario, {**params, "rtol": REFERENCE_RTOL}, step=0.01,
+                                 outputs=RECORD, model=key)
+        wall = statistics.median(result["wall_s"])
+        return {"identifier": variables.fmu(key).identifier, "mu": FLOOR_MU, "step_s": 0.01, "rtol": self.rtol,
+                "wall_s": wall, "walls_s": result["wall_s"], "realtime_factor": self.c.t_end / wall,
+                "solver": result["solver"], "reference_rtol": REFERENCE_RTOL, **_errors(run, ref)}
+
     def run(self) -> dict:
         """This model's part of the figures: reference, engines, rhs cost,
-        work-precision, growth."""
+        work-precision, growth, the Coulomb floor."""
         ref, ref_info = self.reference()
         # the MuJoCo runner compiles its C control callback at its first run in a process:
         # here, not inside a timing
@@ -264,7 +280,8 @@ class Bench:
         self.say("growth with duration and instances ...")
         return {"identifier": variables.model(self.model).identifier, "rtol": self.rtol,
                 "reference": ref_info, "engines": engines, "mujoco_runner": runner, "rhs_cost": rhs, "work_precision": precision,
-                "duration_scaling": self.duration_scaling(), "instance_scaling": self.instance_scaling()}
+                "duration_scaling": self.duration_scaling(), "instance_scaling": self.instance_scaling(),
+                "coulomb_floor": self.coulomb_floor()}
 
 
 def machine() -> dict:
@@ -296,6 +313,10 @@ def targets(r: dict) -> list[dict]:
         rows.append((f"{key}: fmu_native realtime factor", nat["realtime_factor"], ">=", 1000.0,
                      f"max heading error against the converged run at rtol {m['reference']['rtol']:g}: "
                      f"{nat['max_error_phi_rad']:.2e} rad"))
+        fl = m["coulomb_floor"]
+        rows.append((f"{key}: fmu_native on the Coulomb floor (mu {fl['mu']:g}) realtime factor", fl["realtime_factor"],
+                     ">=", 1000.0, f"max heading error against its run at rtol {fl['reference_rtol']:g}: "
+                                   f"{fl['max_error_phi_rad']:.2e} rad"))
         mr = m["mujoco_runner"]
         rows.append((f"{key}: MuJoCo runner time per step / mj_step alone", mr["ratio"], "<=", 1.5,
                      f"{mr['runner_us_per_step']:.1f} us against {mr['mj_step_us_per_step']:.1f} us per step"))
@@ -351,6 +372,12 @@ def format_table(r: dict) -> str:
         s = mr["engines"]["fmu_native"]["solver"]
         lines.append(f"  {key}: {s['steps']:.0f} steps, {s['rejected']:.0f} rejected, "
                      f"{s['rhs_evaluations']:.0f} rhs evaluations, {s['jacobians']:.0f} Jacobians")
+    lines.append(f"on the Coulomb floor (native, 10 ms, the turning manoeuvre with the ideal servo):")
+    for key, mr in models.items():
+        fl, s = mr["coulomb_floor"], mr["coulomb_floor"]["solver"]
+        lines.append(f"  {key}: {fl['identifier']} at mu {fl['mu']:g}: {fl['wall_s']:.4f} s, "
+                     f"{fl['realtime_factor']:.0f} x real time, {s['steps']:.0f} steps, {s['rejected']:.0f} rejected; "
+                     f"max heading error {fl['max_error_phi_rad']:.2e} rad against rtol {fl['reference_rtol']:g}")
     lines.append("MuJoCo runner, time per step against mj_step alone on the same model (best of "
                  "interleaved repeats):")
     for key, m in models.items():

@@ -14,6 +14,7 @@ from pathlib import Path
 from ..codegen import variables
 from ..model.scenarios import Scenario
 from ..model.trajectory import Trajectory
+from . import fmu as fmu_engine
 from .contract import Target, on_samples, output_names, step_of
 
 
@@ -23,7 +24,7 @@ class DriverError(RuntimeError):
 
 def binary(build_dir: Path, model: str = "paper") -> Path:
     """The FMI 3.0 shared library of a model in a CMake build folder."""
-    return Path(build_dir) / "fmi3" / f"{variables.model(model).identifier}.so"
+    return Path(build_dir) / "fmi3" / f"{variables.fmu(model).identifier}.so"
 
 
 def scenario_args(scenario: Scenario, params: dict | None = None, *, step: float,
@@ -31,8 +32,9 @@ def scenario_args(scenario: Scenario, params: dict | None = None, *, step: float
     """sr_drive options that run `scenario` (parameters, start values, input switches)."""
     t_end = scenario.t_end if t_end is None else t_end
     args = ["--step", repr(step), "--stop", repr(t_end)]
-    values = scenario.with_parameters(params or {}, model=model)
-    values.update(scenario.initial)
+    table = variables.fmu(model)
+    values = scenario.with_parameters(params or {}, model=table)
+    values.update(fmu_engine.start_values(table, scenario, values))
     for name, value in values.items():
         text = ("true" if value else "false") if isinstance(value, bool) else repr(float(value))
         args += ["--set", f"{name}={text}"]
@@ -49,7 +51,7 @@ def run(build_dir: Path, command: str, args: list[str] = (), *, wrapper: list[st
     valgrind); returns its JSON. Raises DriverError with its stderr when it
     fails, so that a failed check says why."""
     build_dir = Path(build_dir)
-    driver = build_dir / f"sr_drive_{variables.model(model).identifier}"
+    driver = build_dir / f"sr_drive_{variables.fmu(model).identifier}"
     cmd = [*wrapper, str(driver), str(binary(build_dir, model)), command, *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if proc.returncode != 0:
