@@ -15,6 +15,7 @@ from spherical_robot.campaign import runs as campaign, cluster, maps as wobble_m
 from spherical_robot.analysis import claims
 from spherical_robot import cli
 from spherical_robot.cli.campaign import parse_range
+from spherical_robot.cli.crosscheck import EXIT_STATUS as EXIT
 from spherical_robot.errors import InvalidValue
 from spherical_robot.model import population, scenarios
 from spherical_robot.engines import fmu as fmu_engine
@@ -404,3 +405,64 @@ def test_map_refuses_an_axis_it_cannot_sweep(tmp_path, capsys):
     assert "--psi-dot, which then takes one value, not 2" in capsys.readouterr().err
     assert cli.main(["map", "--beta", "15", "--psi-dot", "1", "--axis", "torque=1,2", "--out", str(tmp_path)]) == 2
     assert "--axis torque: expected a numeric parameter of the model" in capsys.readouterr().err
+
+
+def test_a_campaign_on_the_coulomb_floor_draws_mu_per_robot_and_reruns_each_row(fmu3_of, tmp_path):
+    """--floor coulomb --draw mu=0.5:1.0: each run is its model's Coulomb FMU against MuJoCo at
+    the same friction; mu is drawn per robot from (seed, robot) apart from the robot's own draw
+    (the robots are a rolling campaign's), the row records floor and mu, nothing leaves the
+    domain, and the report's command reruns the row bit for bit."""
+    fmu_dir = fmu3_of["paper"].parent.parent
+    out = tmp_path / "c"
+    assert cli.main(["campaign", "--n", "2", "--seed", "7", "--model", "all", "--scenarios", "straight",
+                     "--floor", "coulomb", "--draw", "mu=0.5:1.0", "--out", str(out), "--fmu-dir", str(fmu_dir),
+                     "--serial"]) == 0
+    spec = json.loads((out / "campaign.json").read_text())
+    assert spec["floor"] == "coulomb" and spec["draws"] == [["mu", 0.5, 1.0]]
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    mus = {}
+    for row in rows:
+        robot = population.draw(7, row["robot"], row["model"])
+        assert all(row[k] == robot[k] for k in population.PARAMETERS)     # the robot as without the draw
+        assert row["floor"] == "coulomb" and 0.5 <= row["mu"] <= 1.0
+        mus.setdefault(row["robot"], set()).add(row["mu"])
+        assert row["verdict"] in ("pass", "inconclusive") and row["lift_off_start"] is None, row["verdict_reason"]
+    assert all(len(m) == 1 for m in mus.values()) and mus[0] != mus[1]   # one mu per robot, each its own
+    assert "on the Coulomb floor" in (out / "report.md").read_text()
+    row = rows[-1]
+    argv = shlex.split(campaign.command(row, out=str(tmp_path / "rerun")))
+    assert "--floor coulomb" in " ".join(argv) and f"--set mu={row['mu']!r}" in " ".join(argv)
+    assert cli.main(argv[1:] + ["--fmu", str(fmu3_of[variables.on_floor(row["model"], "coulomb").key])]) == EXIT[row["verdict"]]
+    again = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
+    for s, value in again["max_abs_error"].items():
+        assert value == row[f"max_{s}"], s
+
+
+def test_a_draw_outside_the_parameters_range_is_refused_naming_it(tmp_path, capsys):
+    for draw, message in (("mu=-0.1:0.5", "--draw mu -0.1:0.5: expected LOW:HIGH with LOW <= HIGH inside mu's range"),
+                          ("mu=0.9:0.5", "--draw mu 0.9:0.5: expected LOW:HIGH"),
+                          ("Y=0.2:0.3", "--draw Y: expected a numeric parameter"),
+                          ("mu=0.5", "--draw mu=0.5: expected NAME=LOW:HIGH")):
+        code = cli.main(["campaign", "--n", "1", "--floor", "coulomb", "--draw", draw, "--out", str(tmp_path)])
+        assert code == 2 and message in capsys.readouterr().err, draw
+
+
+def test_a_map_on_the_coulomb_floor_runs_the_coulomb_fmus(fmu3_of, tmp_path):
+    """map --floor coulomb: each point on its model's Coulomb FMU; with the plausible motors on
+    mu 100 (nothing slides or lifts) its measures are the rolling map's; with the ideal servo on
+    mu 0.8 the paper's robot no longer needs the floor to pull (its normal force stays >= 0)."""
+    from spherical_robot.model import motors
+    fmu_dir = fmu3_of["paper"].parent.parent
+    gentle = dict(motors.PLAUSIBLE, mu=100.0)
+    coulomb = {m: fmu3_of[variables.on_floor(m, "coulomb").key] for m in ("paper",)}
+    on_floor = wobble_map.run(["paper"], [15.0], [1.0], {"paper": gentle}, coulomb, progress=False)[0]
+    rolling = wobble_map.run(["paper"], [15.0], [1.0], {"paper": gentle}, fmu3_of, progress=False)[0]
+    for column, _, _ in wobble_map.MEASURES:
+        if isinstance(rolling[column], float) and math.isfinite(rolling[column]):
+            assert on_floor[column] == pytest.approx(rolling[column], rel=1e-4, abs=1e-6), column
+    out = tmp_path / "m"
+    assert cli.main(["map", "--beta", "15", "--psi-dot", "1.0", "--floor", "coulomb", "--set", "mu=0.8",
+                     "--serial", "--fmu-dir", str(fmu_dir), "--out", str(out)]) == 0
+    row = pq.read_table(out / "map.parquet").to_pylist()[0]
+    assert row["error"] is None and row["normal_force_min_N"] >= 0.0
+    assert "on the Coulomb floor" in (out / "map.md").read_text()

@@ -179,3 +179,21 @@ def test_a_motor_set_that_is_not_one_is_refused_by_name(tmp_path, capsys):
     assert cli.main(["compare-models", "--out", str(tmp_path / "out"), "--limits", str(bad)]) == 2
     err = capsys.readouterr().err
     assert f"--limits {bad}" in err and "'T_max'" in err, err
+
+
+@pytest.mark.parametrize("limits", [[], ["--limits", "plausible"]], ids=["ideal", "plausible"])
+def test_the_claims_on_the_coulomb_floor(fmu_dir, tmp_path, limits):
+    """compare-models --floor coulomb --set mu=0.8: both robots' Coulomb FMUs, with the ideal
+    servo (which slides at every kick and, for the paper's robot, hops at 20 s) and with the
+    plausible motors: the claims that hold on the rolling floor hold here too, every one for
+    the paper's model and all but heading_averages_out for the free yoke."""
+    out = tmp_path / "floor"
+    assert cli.main(["compare-models", "--floor", "coulomb", "--set", "mu=0.8", "--out", str(out),
+                     "--fmu-dir", str(fmu_dir), *limits]) == 0
+    result = json.loads((out / "comparison.json").read_text())
+    assert result["floor"] == "coulomb"
+    assert all(p["mu"] == 0.8 for p in result["parameters"].values())
+    holds = {key: [c["key"] for c in v if not c["holds"]] for key, v in result["claims"].items()}
+    assert holds == {"paper": [], "free_yoke": ["heading_averages_out"]}
+    report = (out / "report.md").read_text()
+    assert "`SphericalRobotCoulomb`" in report and "`SphericalRobotFreeYokeCoulomb`" in report

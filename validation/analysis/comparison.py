@@ -41,11 +41,12 @@ LIMITS_STEP = 0.001
 
 
 def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None,
-            limits: dict | None = None) -> dict:
-    """Run both models (fmus: {model key: FMI 3.0 FMU}) and write the report,
-    comparison.json, the figures and comparison.rrd into out_dir; returns the
-    figures of comparison.json. limits: a motor set (model.motors), under which the
-    claims are judged, each robot also run without it for the section on the motors."""
+            limits: dict | None = None, floor: str = "rolling") -> dict:
+    """Run both models (fmus: {model key: FMI 3.0 FMU}, each the model's on `floor`: its
+    rolling FMU or its Coulomb one) and write the report, comparison.json, the figures and
+    comparison.rrd into out_dir; returns the figures of comparison.json. limits: a motor set
+    (model.motors), under which the claims are judged, each robot also run without it for the
+    section on the motors."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     params = dict(params or {})
@@ -64,15 +65,17 @@ def compare(fmus: dict, scenario: Scenario, out_dir, params: dict | None = None,
     phases = _phases(scenario)
     verdicts = {key: claims.evaluate(run, scenario) for key, run in runs.items()} if phases else {}
     robots = _robots(runs, scenario)
-    p = {key: {**scenario.with_parameters({**params, **(limits or {})}, model=key), "rtol": FMU_RTOL}
+    tables = {key: variables.on_floor(key, floor) for key in runs}
+    p = {key: {**scenario.with_parameters({**params, **(limits or {})}, model=tables[key]), "rtol": FMU_RTOL}
          for key in runs}
-    result = {"scenario": scenario.name, "communication_step_s": step, "rtol": FMU_RTOL, "motor_limits": motors,
+    result = {"scenario": scenario.name, "floor": floor, "communication_step_s": step, "rtol": FMU_RTOL,
+              "motor_limits": motors,
               "fmus": {key: str(path) for key, path in fmus.items()}, "wall_s": walls, "parameters": p,
               "claims": {key: [c.as_dict() for c in v.values()] for key, v in verdicts.items()},
               "robots": robots}
     (out / "comparison.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
 
-    labels = {key: variables.MODELS[key].identifier for key in runs}
+    labels = {key: tables[key].identifier for key in runs}
     by_label = {labels[key]: run for key, run in runs.items()}
     pictures = [out / "eight_panels.png", out / "models.png"]
     eight_panels(by_label, pictures[0], title=f"{scenario.name}: the paper's model and the free yoke")

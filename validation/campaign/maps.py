@@ -236,7 +236,8 @@ def write(rows, out: Path, models, betas, speeds, meta: dict, axis: Axis | None 
                       if axis else f"psi_dot_ref {meta['psi_dot']} rad/s ({len(speeds)} values)")
                    + f", the turning manoeuvre's switch times; {len(rows)} runs "
                    f"({len(failed)} failed) on {meta['where']} in {meta['wall_s']:.1f} s wall. "
-                   f"Settings: {meta['sets'] or 'the defaults'}."),
+                   f"Settings: {meta['sets'] or 'the defaults'}"
+                   + ("; on the Coulomb floor (the robots' Coulomb FMUs)." if meta.get("floor") == "coulomb" else ".")),
              ("table", ("measure", "unit", "what"), [m for m in MEASURES])]
     for r in failed[:10]:
         parts.append(("p", f"point {r['point']} ({name_of(r['model'])}, beta {r['beta_deg']:g} deg, "

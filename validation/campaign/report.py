@@ -145,7 +145,12 @@ def _motors_text(meta: dict) -> str:
     text = ("the paper's ideal motors" if limits is None else
             "the plausible set scaled to each robot" if limits == "scaled" else f"the motor set {limits}")
     sets = meta.get("sets") or {}
-    return text + (f"; set for every run: {', '.join(f'{k} = {v:g}' for k, v in sets.items())}" if sets else "")
+    text += f"; set for every run: {', '.join(f'{k} = {v:g}' for k, v in sets.items())}" if sets else ""
+    if meta.get("floor", "rolling") == "coulomb":
+        text += "; on the Coulomb floor (the robots' Coulomb FMUs: sliding, lift-off and landings)"
+    draws = meta.get("draws") or []
+    return text + (f"; drawn for each robot: {', '.join(f'{n} in [{lo:g}, {hi:g}]' for n, lo, hi in draws)}"
+                   if draws else "")
 
 
 def blocks(rows, meta: dict, pictures: dict) -> list[tuple]:

@@ -17,6 +17,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from ..codegen import variables
 from ..errors import InvalidValue
 from ..report.progress import ProgressBar
 from . import cluster, table
@@ -38,11 +41,12 @@ RESULT_COLUMNS = (tuple(f"max_{s}" for s in SIGNALS) + tuple(f"rms_{s}" for s in
                      "slip_start", "passed", "error"))
 WALL_COLUMNS = ("fmu_wall_s", "mujoco_wall_s", "load_s", "run_wall_s", "worker")
 #: what each run ran with besides the drawn robot: the motor set (its name or file, and the
-#: values of its limits, 0 for none), the floor's friction coefficient, the other --set values
-SETTING_COLUMNS = ("limits",) + motors.NAMES + ("mu", "sets")
+#: values of its limits, 0 for none), the floor (rolling or coulomb) and its friction
+#: coefficient (set or drawn), the other --set values
+SETTING_COLUMNS = ("limits",) + motors.NAMES + ("floor", "mu", "sets")
 COLUMNS = KEY_COLUMNS + population.PARAMETERS + SETTING_COLUMNS + RESULT_COLUMNS + WALL_COLUMNS
 TABLE = Table(COLUMNS, {"run": "int64", "seed": "int64", "robot": "int64", "model": "string", "scenario": "string",
-                        "limits": "string", "sets": "string",
+                        "limits": "string", "floor": "string", "sets": "string",
                         "worst_signal": "string", "verdict": "string", "verdict_reason": "string",
                         "passed": "bool_", "error": "string", "worker": "string"},
               WALL_COLUMNS)
@@ -59,12 +63,52 @@ class Run:
     scenario: str
     sets: tuple = ()      # ((name, value), ...): parameters set for every run, over the drawn ones
     limits: str | None = None   # a motor set (motors.check_spec's), or None: the ideal motors
+    floor: str = "rolling"      # variables.FLOORS: the FMU it runs is the model's on this floor
+    draws: tuple = ()     # ((name, low, high), ...): parameters drawn per robot, uniform in [low, high]
+
+    @property
+    def fmu_key(self) -> str:
+        """The FMU it runs: its model's on its floor (a key of variables.FMUS)."""
+        return variables.on_floor(self.model, self.floor).key
 
 
-def runs(n: int, seed: int, models, scenarios, sets: dict | None = None, limits: str | None = None) -> list[Run]:
+#: the draws' random streams are apart from the robot's (population.draw), so that drawing mu
+#: leaves every robot as it was
+DRAW_STREAM = 0x6d75
+
+
+def check_draws(draws, models, floor: str = "rolling") -> tuple:
+    """((name, low, high), ...) of --draw, checked: parameters of every model on the floor, low
+    <= high, both within the variable table's range."""
+    out = []
+    for name, low, high in draws:
+        for m in models:
+            table = variables.on_floor(m, floor)
+            v = table.by_name.get(name)
+            if v is None or v.causality != "parameter" or v.type != "Float64":
+                raise InvalidValue("draw", name, f"a numeric parameter of {table.identifier}")
+            inside = [(v.min is None or (x > v.min if v.open_bounds else x >= v.min))
+                      and (v.max is None or (x < v.max if v.open_bounds else x <= v.max)) for x in (low, high)]
+            if not (math.isfinite(low) and math.isfinite(high) and low <= high and all(inside)):
+                lo, hi = ("(" if v.open_bounds else "[") + f"{v.min!r}", f"{v.max!r}" + (")" if v.open_bounds else "]")
+                raise InvalidValue(f"draw {name}", f"{low!r}:{high!r}",
+                                   f"LOW:HIGH with LOW <= HIGH inside {name}'s range {lo}, {hi}")
+        out.append((name, float(low), float(high)))
+    return tuple(out)
+
+
+def runs(n: int, seed: int, models, scenarios, sets: dict | None = None, limits: str | None = None,
+         floor: str = "rolling", draws=()) -> list[Run]:
     """Robot by robot, every model and scenario of each: the campaign's runs in row order.
     sets: parameters over the drawn ones and the motor set (every run); limits: a motor set
-    (motors.check_spec's: plausible, scaled to each robot, or a JSON file)."""
+    (motors.check_spec's: plausible, scaled to each robot, or a JSON file); floor: the FMUs'
+    (variables.FLOORS); draws: ((name, low, high), ...), parameters drawn per robot."""
+    if floor not in variables.FLOORS:
+        raise InvalidValue("floor", floor, f"one of {', '.join(variables.FLOORS)}")
+    draws = check_draws(draws, models, floor)
+    both = sorted({name for name, *_ in draws} & set(sets or {}))
+    if both:
+        raise InvalidValue("draw", both[0], "a parameter either drawn (--draw) or set (--set), not both")
     if n < 1:
         raise InvalidValue("n", n, "a count >= 1")
     if seed < 0:
@@ -79,7 +123,7 @@ def runs(n: int, seed: int, models, scenarios, sets: dict | None = None, limits:
     for robot in range(n):
         for model in models:
             for scenario in scenarios:
-                out.append(Run(len(out), seed, robot, model, scenario, settings, limits))
+                out.append(Run(len(out), seed, robot, model, scenario, settings, limits, floor, draws))
     return out
 
 
@@ -99,6 +143,8 @@ def parameters_of(spec: Run) -> dict:
     p = population.draw(spec.seed, spec.robot, spec.model)
     if spec.limits is not None:
         p.update(motors.for_robot(spec.limits, p, spec.model))
+    for index, (name, low, high) in enumerate(spec.draws):
+        p[name] = float(np.random.default_rng([spec.seed, spec.robot, DRAW_STREAM, index]).uniform(low, high))
     p.update(dict(spec.sets))
     return p
 
@@ -107,9 +153,10 @@ def empty_row(spec: Run) -> dict:
     row = dict.fromkeys(COLUMNS)
     row.update({k: getattr(spec, k) for k in KEY_COLUMNS})
     p = parameters_of(spec)
-    defaults = scenario_of(spec).with_parameters({}, model=spec.model)
+    defaults = scenario_of(spec).with_parameters({}, model=variables.fmu(spec.fmu_key))
     row.update({k: float(p.get(k, defaults[k])) for k in PARAMETER_COLUMNS})
     row["limits"] = spec.limits
+    row["floor"] = spec.floor
     others = {k: v for k, v in spec.sets if k not in PARAMETER_COLUMNS}
     row["sets"] = " ".join(f"{k}={v!r}" for k, v in others.items()) or None
     return row
@@ -123,7 +170,7 @@ def run_one(shipped: dict, spec: Run) -> dict:
     row["worker"] = cluster.where()
     try:
         loads = cluster.loads()
-        fmu = cluster.fmu(shipped, spec.model)
+        fmu = cluster.fmu(shipped, spec.fmu_key)
         row["load_s"] = time.perf_counter() - t0 if cluster.loads() > loads else 0.0
         params = parameters_of(spec)
         # the cross-check itself: MuJoCo's ladder, the extrapolated reference, the verdict
@@ -167,21 +214,22 @@ def failed(row: dict) -> bool:
 
 
 def run(n: int, seed: int, models, scenarios, fmus: dict, *, sets: dict | None = None, limits: str | None = None,
-        client=None, progress=True, task=run_one, checkpoint: Path | None = None,
+        floor: str = "rolling", draws=(), client=None, progress=True, task=run_one, checkpoint: Path | None = None,
         done: list[dict] = ()) -> list[dict]:
-    """Every run's row, in run order. fmus: {model: FMI 3.0 archive}; sets, limits: runs()'s;
+    """Every run's row, in run order. fmus: {FMU key: FMI 3.0 archive}, the runs' FMUs among
+    them (the models' on the floor); sets, limits, floor, draws: runs()'s;
     client: a Dask client (None: one after the other in this process). checkpoint: a Parquet
     file rewritten with every row finished so far as each one finishes (what resume()
     continues from); done: rows of an earlier, interrupted run of the same campaign, kept as
     they are (finished()'s)."""
-    specs = runs(n, seed, models, scenarios, sets, limits)
+    specs = runs(n, seed, models, scenarios, sets, limits, floor, draws)
     rows = {r["run"]: r for r in done}
     for r in rows.values():
         if r["run"] >= len(specs) or any(r[k] != getattr(specs[r["run"]], k) for k in KEY_COLUMNS):
             raise InvalidValue("done", f"run {r['run']}", f"a row of this campaign (n {n}, seed {seed}, models "
                                                             f"{', '.join(models)}, scenarios {', '.join(scenarios)})")
     todo = [s for s in specs if s.run not in rows]
-    shipped = cluster.blobs({m: fmus[m] for m in models})
+    shipped = cluster.blobs({key: fmus[key] for key in dict.fromkeys(s.fmu_key for s in specs)})
     bar = None
     if progress:
         bar = ProgressBar("campaign", len(todo)).tick if todo else None
@@ -221,13 +269,15 @@ def command(row: dict, out: str | None = None) -> str:
     with its motor set's values, its friction and the campaign's other --set values."""
     from ..codegen.variables import name_of
     scenario = scenario_name(row["scenario"], row["seed"], row["robot"])
-    defaults = scenario_table.named(scenario).with_parameters({}, model=row["model"])
+    floor = row.get("floor") or "rolling"
+    defaults = scenario_table.named(scenario).with_parameters({}, model=variables.on_floor(row["model"], floor))
     settings = [k for k in motors.NAMES + ("mu",) if row[k] != defaults[k]]
     sets = " ".join(f"--set {k}={row[k]!r}" for k in population.PARAMETERS + tuple(settings))
     if row.get("sets"):
         sets += " " + " ".join(f"--set {item}" for item in row["sets"].split())
     out = out or f"out/campaign-run-{row['run']}"
-    return (f"spherical-robot crosscheck --model {name_of(row['model'])} --scenario {scenario} "
+    on_floor = " --floor coulomb" if floor == "coulomb" else ""
+    return (f"spherical-robot crosscheck --model {name_of(row['model'])}{on_floor} --scenario {scenario} "
             f"{sets} --out {out}")
 
 

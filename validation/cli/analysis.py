@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from .common import fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets
+from .common import add_floor_option, fmu_or_build, fmus_for, model_of_args, model_option, model_options, parse_sets
 
 
 def cmd_compare_models(args) -> int:
@@ -12,9 +12,20 @@ def cmd_compare_models(args) -> int:
     from ..model.scenarios import SCENARIOS
     out = Path(args.out)
     from ..model import motors
+    from ..codegen import variables
+    from ..model.scenarios import state_names
     limits = motors.load(args.limits) if args.limits else None      # before a minute of building
-    fmus = fmus_for(args, out)
-    comparison.compare(fmus, SCENARIOS[args.scenario], out, limits=limits)
+    floor = args.floor or "rolling"
+    params = {}
+    for key in variables.MODELS:
+        params.update(parse_sets(args.set, variables.on_floor(key, floor)))
+    states = [k for k in params if k in state_names(variables.on_floor("paper", floor))]
+    if states:
+        raise SystemExit(f"spherical-robot compare-models: --set {states[0]}: a start value; compare-models "
+                         "sets parameters only")
+    every = fmus_for(args, out, every=True)
+    fmus = {key: every[variables.on_floor(key, floor).key] for key in variables.MODELS}
+    comparison.compare(fmus, SCENARIOS[args.scenario], out, params, limits=limits, floor=floor)
     print((out / "report.md").read_text())
     print(f"wrote {out / 'report.md'}, {out / 'comparison.json'}, figures and {out / 'comparison.rrd'}")
     return 0
@@ -184,6 +195,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--limits", metavar="SET", help="judge the claims with a motor set: 'plausible' (the set "
                    "docs/model.md argues) or a JSON file of T_s_max, T_p_max, psi_dot_max, beta_dot_ref_max; "
                    "each robot is also run without it, for the peak torques and the smallest normal force")
+    add_floor_option(p)
+    p.add_argument("--set", action="extend", nargs="+", metavar="NAME=VALUE",
+                   help="a parameter of both robots (e.g. mu=0.8 with --floor coulomb)")
     p.set_defaults(func=cmd_compare_models)
 
     p = sub.add_parser("controller-design", help="the heading controller's gains from the paper's robot FMU's "

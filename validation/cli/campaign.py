@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import check_workers, fmus_for, model_option, model_options, models_of_args, parse_sets, refuse
+from .common import (add_floor_option, check_workers, fmus_for, model_option, model_options, models_of_args, parse_sets,
+                     refuse)
 
 
 def parse_range(text: str, option: str) -> list[float]:
@@ -66,16 +67,33 @@ def _where(args, client) -> str:
     return args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes"
 
 
-CAMPAIGN_FILE = "campaign.json"     # what a campaign is (n, seed, models, scenarios, sets, limits): --resume reads it
-DEFINITION = ("n", "seed", "scenarios", "model", "set", "limits")
+CAMPAIGN_FILE = "campaign.json"     # what a campaign is (n, seed, models, scenarios, sets, limits, floor, draws)
+DEFINITION = ("n", "seed", "scenarios", "model", "set", "limits", "floor", "draw")
 
 
-def _parameter_sets(items, models) -> dict:
+def _draws(items, models, floor) -> list:
+    """--draw NAME=LOW:HIGH items: [(name, low, high)], checked (runs.check_draws)."""
+    from ..campaign import runs as campaign
+    out = []
+    for item in items or []:
+        name, _, bounds = item.partition("=")
+        low, sep, high = bounds.partition(":")
+        try:
+            out.append((name, float(low), float(high)))
+        except ValueError:
+            refuse("campaign", f"--draw {item}: expected NAME=LOW:HIGH (e.g. mu=0.3:1.0)")
+        if not sep:
+            refuse("campaign", f"--draw {item}: expected NAME=LOW:HIGH (e.g. mu=0.3:1.0)")
+    return [list(d) for d in campaign.check_draws(out, models, floor)]
+
+
+def _parameter_sets(items, models, floor="rolling") -> dict:
     """--set NAME=VALUE of a campaign: parameters only (every run of every model)."""
+    from ..codegen import variables
     from ..model.scenarios import parameter_defaults
     values = {}
     for m in models:
-        values.update(parse_sets(items, m))
+        values.update(parse_sets(items, variables.on_floor(m, floor)))
     states = [k for k in values if k not in parameter_defaults(models[0])]
     if states:
         refuse("campaign", f"--set {states[0]}: a start value; a campaign sets parameters only")
@@ -89,8 +107,9 @@ def _limits(text):
 
 
 def _definition(args):
-    """(out, n, seed, models, scenarios, sets, limits, rows done): a new campaign's from its
-    options, or, with --resume DIR, the one DIR holds and the rows its checkpoint has finished."""
+    """(out, n, seed, models, scenarios, sets, limits, floor, draws, rows done): a new campaign's
+    from its options, or, with --resume DIR, the one DIR holds and the rows its checkpoint has
+    finished."""
     import json
     from ..campaign import runs as campaign
     if args.resume:
@@ -106,14 +125,15 @@ def _definition(args):
         checkpoint = out / "results.parquet"
         done = campaign.finished(campaign.read_parquet(checkpoint)) if checkpoint.is_file() else []
         return (out, spec["n"], spec["seed"], spec["models"], spec["scenarios"], spec.get("sets", {}),
-                spec.get("limits"), done)
+                spec.get("limits"), spec.get("floor", "rolling"), spec.get("draws", []), done)
     if args.n is None:
         raise SystemExit("spherical-robot campaign: --n is required (or --resume DIR)")
     args.model = args.model or "paper"
     scenarios = [s.strip() for s in (args.scenarios or "turning").split(",") if s.strip()]
     models = models_of_args(args)
+    floor = args.floor or "rolling"
     return (Path(args.out), args.n, 0 if args.seed is None else args.seed, models, scenarios,
-            _parameter_sets(args.set, models), _limits(args.limits), [])
+            _parameter_sets(args.set, models, floor), _limits(args.limits), floor, _draws(args.draw, models, floor), [])
 
 
 def _axis(text, models, speeds):
@@ -142,20 +162,21 @@ def cmd_campaign(args) -> int:
     import time
     from ..campaign import runs as campaign, report as campaign_report, cluster
     cluster.require()
-    out, n, seed, models, scenarios, sets, limits, done = _definition(args)
+    out, n, seed, models, scenarios, sets, limits, floor, draws, done = _definition(args)
     check_workers(args)
-    campaign.runs(n, seed, models, scenarios, sets, limits)      # refuses bad input before the build
+    campaign.runs(n, seed, models, scenarios, sets, limits, floor, draws)     # refuses bad input before the build
     out.mkdir(parents=True, exist_ok=True)
     (out / CAMPAIGN_FILE).write_text(json.dumps({"n": n, "seed": seed, "models": models, "scenarios": scenarios,
-                                                 "sets": sets, "limits": limits}))
-    fmus = fmus_for(args, out)
+                                                 "sets": sets, "limits": limits, "floor": floor, "draws": draws}))
+    fmus = fmus_for(args, out, every=True)
     t0 = time.perf_counter()
     with _cluster(args) as client:
         where = _where(args, client)
-        rows = campaign.run(n, seed, models, scenarios, fmus, sets=sets, limits=limits, client=client,
-                            checkpoint=out / "results.parquet", done=done)
+        rows = campaign.run(n, seed, models, scenarios, fmus, sets=sets, limits=limits, floor=floor, draws=draws,
+                            client=client, checkpoint=out / "results.parquet", done=done)
     meta = {"n": n, "seed": seed, "models": models, "scenarios": scenarios, "sets": sets, "limits": limits,
-            "where": where, "wall_s": time.perf_counter() - t0, "resumed": len(done)}
+            "floor": floor, "draws": draws, "where": where, "wall_s": time.perf_counter() - t0,
+            "resumed": len(done)}
     result = campaign_report.write(rows, out, meta)
     for s in result["summary"]:
         print(f"{model_option(s['model'])} {s['scenario']}: {s['passed']}/{s['runs']} passed "
@@ -186,19 +207,23 @@ def cmd_map(args) -> int:
         raise SystemExit(f"spherical-robot map: {e}")
     axis = _axis(args.axis, models, speeds)
     check_workers(args)
-    sets = {m: parse_sets(args.set, m) for m in models}
+    from ..codegen import variables
+    floor = args.floor or "rolling"
+    sets = {m: parse_sets(args.set, variables.on_floor(m, floor)) for m in models}
     if args.limits is not None:
         from ..model import motors
         from ..model.scenarios import parameter_defaults
         spec = _limits(args.limits)
         # the motor set for each model's robot (scaled: to the robot --set describes); --set over it
         sets = {m: motors.for_robot(spec, parameter_defaults(m) | sets[m], m) | sets[m] for m in models}
-    fmus = fmus_for(args, out)
+    every = fmus_for(args, out, every=True)
+    fmus = {m: every[variables.on_floor(m, floor).key] for m in models}    # each model's FMU on the floor
     t0 = time.perf_counter()
     with _cluster(args) as client:
         where = _where(args, client)
         rows = wobble_map.run(models, betas, speeds, sets, fmus, axis=axis, client=client)
     meta = {"beta": args.beta, "psi_dot": args.psi_dot, "where": where, "wall_s": time.perf_counter() - t0,
+            "floor": floor,
             "axis": args.axis.split("=", 1)[1] if args.axis else None,
             "sets": " ".join([f"--set {s}" for s in args.set or []] + ([f"--limits {args.limits}"] if args.limits else []))}
     wobble_map.write(rows, out, models, betas, speeds, meta, axis=axis)
@@ -239,6 +264,10 @@ def add_parsers(sub) -> None:
                    help="a parameter for every run, over the drawn robot and its motor set (e.g. mu=0.8: a run "
                         "whose rolling needs more friction is outside the domain)")
     p.add_argument("--limits", metavar="SET", help=LIMITS_HELP)
+    add_floor_option(p)
+    p.add_argument("--draw", action="extend", nargs="+", metavar="NAME=LOW:HIGH",
+                   help="a parameter drawn for each robot, uniform in [LOW, HIGH], from the run's seed and robot "
+                        "(apart from the robot's own draw), e.g. mu=0.3:1.0 with --floor coulomb")
     p.add_argument("--out", default="out/campaign",
                    help="the campaign's folder: results.parquet (rewritten as each run finishes), the reports")
     p.add_argument("--resume", metavar="DIR",
@@ -258,6 +287,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--axis", metavar="NAME=RANGE",
                    help="a parameter swept across the map in place of psi_dot_ref (--psi-dot then one value), "
                         "e.g. T_s_max=0.1:1.0:10 with --limits plausible: where the motors lose the manoeuvre")
+    add_floor_option(p)
     p.add_argument("--out", default="out/map")
     _cluster_options(p)
     p.set_defaults(func=cmd_map)
