@@ -50,6 +50,7 @@ def test_the_free_yoke_on_mu_0_8_is_inconclusive_where_mujoco_does_not_converge(
     assert any("observed order" in r or "remaining error" in r for r in result["verdict_reasons"])
     assert result["domain"]["lift_off"] == []
     assert max(result["max_abs_error"][s] for s in ("phi", "theta")) < 0.2 * 3.14159 / 180
+    assert result["agree_until_s"] > 5.0      # 14.8 s measured
 
 
 def test_the_floor_must_be_the_fmus(all_fmus, tmp_path):
@@ -83,3 +84,10 @@ def test_the_campaigns_corner_robot_on_mu_0_6_is_inconclusive_not_outside_the_do
     assert result["verdict"] == "inconclusive", result["verdict_reasons"]
     assert any("observed order" in r for r in result["verdict_reasons"])
     assert result["domain"]["lift_off"] == [] and result["domain"]["slip"] == []
+    # and how long the two engines agree (10.07 s measured: past the kick at 5 s)
+    assert 5.0 < result["agree_until_s"] < 30.0
+    assert f"the engines agree within every tolerance up to t = {result['agree_until_s']:g} s" in result["verdict_reasons"]
+    # and how sensitive the FMU's own trajectory is (0.0122 deg of heading for 1e-6 of m_P, measured)
+    sens = result["fmu_sensitivity"]
+    assert sens["parameter"] == "m_P" and sens["relative_change"] == 1e-6 and sens["max_change"]["phi"] > 0.0
+    assert any("its sensitivity" in r for r in result["verdict_reasons"])

@@ -102,7 +102,32 @@ def judge(fmu_path, scenario: Scenario, params: dict | None = None, contact: Con
                      workers=workers, progress=bar, floor=table.floor)
     walls = {"fmu_wall_s": fmu_walls[0], "fmu_fine_wall_s": fmu_walls[1],
              "mujoco_wall_s": lad.wall_s}
-    return fmu, lad, assess(fmu, fmu_fine, lad, model, floor=table.floor), walls
+    m = assess(fmu, fmu_fine, lad, model, floor=table.floor)
+    if m["verdict"] == verdict.INCONCLUSIVE:
+        # how sensitive the FMU's own trajectory is: what the engines' disagreement can be
+        # made of where MuJoCo's cannot be pinned down (a chaotic run moves a lot)
+        m["fmu_sensitivity"] = sensitivity(fmu_path, scenario, params, fmu)
+        s = m["fmu_sensitivity"]
+        m["verdict_reasons"].append(
+            f"the FMU's own trajectory moves by {metrics.display(s['max_change']['phi'], 'phi')} of heading and "
+            f"{metrics.display(s['max_change']['X'], 'X')} of X under a {s['relative_change']:g} relative change "
+            f"of {s['parameter']} (its sensitivity)")
+    return fmu, lad, m, walls
+
+
+#: the parameter and the relative change the FMU's sensitivity is measured with
+SENSITIVITY = ("m_P", 1e-6)
+
+
+def sensitivity(fmu_path, scenario: Scenario, params: dict, run: Trajectory) -> dict:
+    """The FMU run again with SENSITIVITY's parameter changed by its relative step: the largest
+    change of each judged signal over the run."""
+    name, rel = SENSITIVITY
+    p = scenario.with_parameters(params, model=fmu_engine.table_of(fmu_path))
+    (moved,), _ = run_fmu(fmu_path, scenario, {**params, name: p[name] * (1.0 + rel)}, FMU_RTOLS[:1])
+    signals = ("phi", "theta", "X", "Z")
+    return {"parameter": name, "relative_change": rel,
+            "max_change": {s: float(np.max(np.abs(ladder.difference(moved[s], run[s], s)))) for s in signals}}
 
 
 def crosscheck(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,

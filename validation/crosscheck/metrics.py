@@ -64,7 +64,14 @@ def measure(fmu: Trajectory, mj: Trajectory, model: str = "paper", tolerances: d
     balance = mj["energy"] - mj["energy"][0] - work
     tolerances = MODEL_TOLERANCES[model] if tolerances is None else tolerances
     checks = {s: max_abs[s] <= tol for s, tol in tolerances.items()}
+    # the time up to which every judged discrepancy stays within its tolerance (the run's end
+    # where none leaves it): where an inconclusive run's engines still agree
+    over = np.zeros(len(fmu.time), bool)
+    for s, tol in tolerances.items():
+        over |= np.abs(np.asarray(errors[s], float)) > tol
+    agree_until = float(fmu.time[-1]) if not over.any() else float(fmu.time[max(int(np.argmax(over)) - 1, 0)])
     return {
+        "agree_until_s": agree_until,
         "errors": errors,
         "max_abs_error": max_abs,
         "rms_error": rms,

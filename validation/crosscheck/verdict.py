@@ -88,6 +88,8 @@ def reasons(verdict: str, m: dict, estimate, lift_off: list, slip: list = ()) ->
             out.append(f"{s}: discrepancy {metrics.display(m['max_abs_error'][s], s)} > tolerance "
                        f"{metrics.display(m['tolerances'][s], s)} (reference error {ref})")
     out += estimate.reasons
+    if verdict == INCONCLUSIVE and "agree_until_s" in m:
+        out.append(f"the engines agree within every tolerance up to t = {m['agree_until_s']:g} s")
     if verdict == OUTSIDE_DOMAIN:
         out += [f"lift-off {a:g}-{b:g} s: the FMU's rolling constraint holds the ball on the floor, "
                 "a contact lets it go" for a, b in lift_off]
