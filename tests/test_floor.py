@@ -16,6 +16,8 @@ from spherical_robot.model import floor, motors
 from spherical_robot.model.floor import FLIGHT, ROLLING, SLIDING
 from spherical_robot.model.scenarios import SCENARIOS, Scenario, parameter_defaults
 
+import floor_reference
+
 MODELS = ("paper", "free_yoke")
 
 
@@ -207,6 +209,7 @@ ROLLING_OFF = {"paper": 0.1, "free_yoke": 1.0}
 
 
 @pytest.mark.slow
+@floor_reference.GROUP
 @pytest.mark.parametrize("model, expected", [
     # (start, switch): the slides at the 0, 5 and 20 s kicks, and the paper's robot's hop at 20 s
     ("paper", [(SLIDING, 0.0), (ROLLING, 0.0182), (SLIDING, 5.0), (ROLLING, 5.0110), (FLIGHT, 20.0),
@@ -225,8 +228,7 @@ def test_the_papers_manoeuvre_on_a_real_floor_slides_hops_and_agrees_with_mujoco
     from spherical_robot.engines import mujoco
 
     turning = SCENARIOS["turning"]
-    t_eval = np.arange(3001) * 0.01
-    run = hybrid.simulate(turning, {"mu": 0.8}, t_eval=t_eval, model=model)
+    run = floor_reference.turning(model)
     got = [(run.info["start_mode"], 0.0)] + [(after, t) for t, _, after, _ in run.info["switches"]]
     assert [m for m, _ in got] == [m for m, _ in expected]
     np.testing.assert_allclose([t for _, t in got], [t for _, t in expected], rtol=0, atol=1e-4)

@@ -13,11 +13,12 @@ import pytest
 
 from spherical_robot.codegen import variables
 from spherical_robot.engines import fmu as fmu_engine
-from spherical_robot.engines import hybrid
 from spherical_robot.fmu import fmi
 from spherical_robot.model import motors
 from spherical_robot.model.floor import FLIGHT, ROLLING, SLIDING
 from spherical_robot.model.scenarios import INPUT_NAMES, SCENARIOS, Scenario, parameter_defaults
+
+import floor_reference
 
 ROBOTS = ("paper", "free_yoke")
 
@@ -100,6 +101,7 @@ def test_a_spinning_hull_set_down_slides_then_rolls_at_the_speed_momentum_gives(
 AGREEMENT = {"paper": 5e-7, "free_yoke": 3e-6}
 
 
+@floor_reference.GROUP
 @pytest.mark.parametrize("model", ROBOTS)
 def test_the_papers_manoeuvre_on_mu_0_8_is_the_python_references(all_fmus, model):
     """The turning manoeuvre with the ideal servo at mu 0.8 slides at each kick (and the paper's
@@ -107,7 +109,7 @@ def test_the_papers_manoeuvre_on_mu_0_8_is_the_python_references(all_fmus, model
     slides and the hop, and so does Model Exchange (FMI 2 and 3) under CVODE, and the energy books
     close within 1e-6 J in both."""
     turning = SCENARIOS["turning"]
-    ref = hybrid.simulate(turning, {"mu": 0.8}, model=model)
+    ref = floor_reference.turning(model)
     cs = fmu_engine.simulate_cs(_coulomb(all_fmus, model), turning, {"mu": 0.8}, rtol=1e-8)
     for name in ("phi", "theta", "X", "Z"):
         assert np.max(np.abs(cs[name] - ref[name])) < AGREEMENT[model], name
