@@ -200,7 +200,7 @@ def test_fmu_state_restores_the_sample_clock(make, version):
 
 
 # ------------------------------------------------------------- rejected ---
-BAD_PARAMETERS = [("beta_max", 0.0), ("beta_max", 2.0), ("beta_min", 0.1), ("beta_min", -2.0),
+BAD_PARAMETERS = [("beta_max", -0.01), ("beta_max", 2.0), ("beta_min", 0.1), ("beta_min", -2.0),
                   ("sample_step", 0.0), ("sample_step", -0.01), ("speed", 0.0), ("speed", -1.0)]
 
 

@@ -156,7 +156,7 @@ def test_a_friction_coefficient_of_zero_or_less_is_refused_naming_it(all_fmus, v
     messages = []
     with pytest.raises(fmi.FMICallError, match="ExitInitializationMode returned Error"):
         _refusal(_coulomb(all_fmus, "paper"), {"mu": value}, initialize=True, messages=messages)
-    assert any(f"mu = {value:g} is invalid: expected a finite value > 0" in m for m in messages), messages
+    assert any(f"mu = {value:g} is invalid: expected a finite value >= 1e-06" in m for m in messages), messages
 
 
 def test_a_start_below_the_floor_is_refused_naming_y_and_r_s(all_fmus):

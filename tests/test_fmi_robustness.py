@@ -58,17 +58,18 @@ NON_FINITE = [math.nan, math.inf, -math.inf]
 # states its allowed range (the initialization check and the setter word it
 # differently, "> 0" or "(0, inf)": either names the range), values outside it,
 # and for the tunable ones a value inside it that Step Mode takes.
-POSITIVE = r"> ?0\b|\(0, inf\)"
 NON_NEGATIVE = r">= ?0\b|\[0, inf\]"
-ALLOWED_RANGE = {"m_H": POSITIVE, "m_Y": POSITIVE, "m_P": POSITIVE, "R_s": POSITIVE, "R_p": POSITIVE,
+# a mass or length: the smallest the FMU takes, its declared min
+POSITIVE = {n: rf">= {variables.PAPER.by_name[n].min:g}\b" for n in ("m_H", "m_Y", "m_P", "R_s", "R_p")}
+ALLOWED_RANGE = {**POSITIVE,
                  "g": NON_NEGATIVE, "k_psi_dot": NON_NEGATIVE, "k_beta": NON_NEGATIVE,
-                 "d_beta": NON_NEGATIVE, "rtol": r"\(0, 1\)", "k_alpha": NON_NEGATIVE,
+                 "d_beta": NON_NEGATIVE, "rtol": r"\[1e-12, 0\.1\]", "k_alpha": NON_NEGATIVE,
                  "d_alpha": NON_NEGATIVE, "mu": NON_NEGATIVE, "T_s_max": NON_NEGATIVE,
                  "T_p_max": NON_NEGATIVE, "psi_dot_max": NON_NEGATIVE, "beta_dot_ref_max": NON_NEGATIVE}
-OUT_OF_RANGE = {**{n: (0.0, -1.0) for n in ("m_H", "m_Y", "m_P", "R_s", "R_p")}, "g": (-9.81,),
+OUT_OF_RANGE = {**{n: (0.0, -1.0, 9e-7) for n in ("m_H", "m_Y", "m_P", "R_s", "R_p")}, "g": (-9.81,),
                 **{n: (-1.0,) for n in ("k_psi_dot", "k_beta", "d_beta", "k_alpha", "d_alpha", "mu", "T_s_max",
                                         "T_p_max", "psi_dot_max", "beta_dot_ref_max")},
-                "rtol": (0.0, 1.0, 1.5, -1.0)}
+                "rtol": (0.0, 9e-13, 0.11, 1.0, 1.5, -1.0)}
 IN_RANGE = {"k_psi_dot": 10.0, "k_beta": 0.0, "d_beta": 5.0, "rtol": 1e-8, "k_alpha": 2.0, "d_alpha": 0.1,
             "mu": 0.5, "T_s_max": 2.0, "T_p_max": 1.5, "psi_dot_max": 30.0, "beta_dot_ref_max": 3.0}
 
@@ -461,9 +462,11 @@ def test_parameter_table_is_covered(unzipped, model, version):
     assert declared <= set(ALLOWED_RANGE) and declared <= set(OUT_OF_RANGE), declared - set(ALLOWED_RANGE)
     assert {n for n in declared if md_vars[n].variability == "tunable"} == set(tunable_parameters(model))
     assert set(tunable_parameters(model)) <= set(IN_RANGE)
+    table = model.by_name
     for name in declared:
-        assert float(md_vars[name].min) == 0.0, name
-    assert float(md_vars["rtol"].max) == 1.0
+        assert float(md_vars[name].min) == table[name].min, name
+        assert (md_vars[name].max is None) == (table[name].max is None), name
+    assert float(md_vars["rtol"].max) == table["rtol"].max == variables.LARGEST_RTOL
 
 
 def test_the_expectations_name_only_parameters_of_a_model():
@@ -482,6 +485,25 @@ def test_out_of_range_parameter_is_rejected_at_exit_initialization(make, version
     robot.take_log()
     assert_reported(robot.exit_init(), robot.take_log(), ERROR, "ExitInitializationMode",
                     names_value(name, value), ALLOWED_RANGE[name])
+
+
+def _declared_bounds(model):
+    """Every declared bound of every Float64 parameter: (name, bound)."""
+    return [pytest.param(v.name, bound, id=f"{v.name}={bound:g}") for v in model.slot_members("parameter")
+            if v.type == "Float64" for bound in (v.min, v.max) if bound is not None]
+
+
+@versions
+@pytest.mark.parametrize("model, name, value", model_params(_declared_bounds))
+def test_every_declared_bound_is_accepted(make, version, name, value):
+    """A parameter dialog offers only what the FMU takes (issue 32, item 4): each declared min
+    and max passes ExitInitializationMode, the others at their defaults (R_s at its smallest
+    with R_p below it: the parameters against each other stay sr_check_physical's)."""
+    robot = make(version)
+    values = {name: value, **({"R_p": variables.SMALLEST_LENGTH} if name == "R_s" else {})}
+    assert_ok(robot, robot.set(**values), "Set")
+    assert_ok(robot, robot.enter_init(), "EnterInitializationMode")
+    assert_ok(robot, robot.exit_init(), "ExitInitializationMode")
 
 
 @versions
@@ -647,9 +669,11 @@ STEP_DEADLINE = 60.0                           # s: far beyond any DoStep of the
 # resists its spin): the FMU's handling of a singular configuration, which default
 # parameters never reach. The message must say what is singular, where, and the
 # parameter that makes it so (not theta = 90 deg as the cause).
-SINGULAR_HULL = {"m_H": 1e-14}
-SINGULAR_MESSAGE = ("singular mass matrix", names_value("theta", math.pi / 2), names_value("m_H", 1e-14),
-                    "negligible")
+# (the hull at its smallest declared mass, the pendulum heavy enough that the hull's spin
+# inertia falls below the Cholesky's pivot tolerance)
+SINGULAR_HULL = {"m_H": variables.SMALLEST_MASS, "m_P": 1e7}
+SINGULAR_MESSAGE = ("singular mass matrix", names_value("theta", math.pi / 2),
+                    names_value("m_H", variables.SMALLEST_MASS), "negligible")
 # The free-yoke model: theta = +-90 deg is a singularity of its coordinates (phi and
 # alpha turn about one axis there) with any parameters; the message names the
 # configuration: the angle, its value where known, and why it is singular.
@@ -785,7 +809,7 @@ def test_tumbling_through_theta_90_deg_never_returns_garbage(make, version):
 
 @versions
 def test_solver_work_is_bounded(make, model, version):
-    """rtol = 1e-14 and a communication step of 1000 s: the step is discarded
+    """rtol at its smallest (1e-12) and a communication step of 1000 s: the step is discarded
     after a bounded amount of work, not a hang, and leaves no trace."""
     timing = {}
 
@@ -794,8 +818,9 @@ def test_solver_work_is_bounded(make, model, version):
         return status
 
     assert_rejected_without_trace(make, version, "Step Mode", bad_call, r"work limit|could not meet rtol",
-                                  expected=DISCARD, start={**run_start(model), "rtol": 1e-14})
-    print(f"FMI {version}: DoStep with rtol = 1e-14 over 1000 s discarded after {timing['s']:.2f} s")
+                                  expected=DISCARD, start={**run_start(model), "rtol": variables.SMALLEST_RTOL})
+    print(f"FMI {version}: DoStep with rtol = {variables.SMALLEST_RTOL:g} over 1000 s discarded after "
+          f"{timing['s']:.2f} s")
     assert timing["s"] < 20.0, f"the discarded step took {timing['s']:.1f} s"
 
 

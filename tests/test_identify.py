@@ -229,9 +229,9 @@ BAD_VALUES = [
     ({"fit": ["rtol"]}, "fit", "the solver's tolerance"),
     ({"fit": ["servo"]}, "fit", "Boolean"),
     ({"fit": []}, "fit", "one or more of"),
-    ({"sets": {"m_H": -0.1}}, "set", "m_H > 0 kg"),
-    ({"sets": {"rtol": 2.0}}, "set", "rtol in (0, 1)"),
-    ({"sets": {"m_H": math.nan}}, "set", "m_H > 0 kg"),
+    ({"sets": {"m_H": -0.1}}, "set", "m_H >= 1e-06 kg"),
+    ({"sets": {"rtol": 2.0}}, "set", "rtol in [1e-12, 0.1]"),
+    ({"sets": {"m_H": math.nan}}, "set", "m_H >= 1e-06 kg"),
     ({"sets": {"wheels": 2.0}}, "set", "a parameter, state or input"),
     ({"sets": {"beta_ref": 0.1}}, "set", "has a column beta_ref"),
     ({"signals": ["alpha"]}, "signals", "a measured column"),
@@ -264,7 +264,7 @@ def test_bad_input_fails_before_any_build_with_status_2(tmp_path, capsys, monkey
     for argv, message in ((["--data", str(path), "--fit", "m_P"], "--data"),
                           (["--data", str(path), "--fit", "m_P", "--set", "m_H"], "--set m_H: expected NAME=VALUE"),
                           (["--data", str(path), "--fit", "m_P", "--sigma", "theta=x"], "--sigma theta=x: expected a number"),
-                          (["--data", str(path), "--fit", "m_P", "--set", "m_H=-1"], "--set m_H=-1: expected m_H > 0 kg")):
+                          (["--data", str(path), "--fit", "m_P", "--set", "m_H=-1"], "--set m_H=-1: expected m_H >= 1e-06 kg")):
         assert cli.main(["identify", "--model", "paper", *argv, "--out", str(tmp_path / "out")]) == 2
         assert message in capsys.readouterr().err
 

@@ -59,7 +59,7 @@ def _table_symbol(v):
     (SymPy simplifies sqrt(R_s**2) and the like only for a positive R_s)."""
     if v.type == "Boolean" or v.min is None or v.min < 0:
         return sp.Symbol(v.name, real=True)
-    if v.min > 0 or v.open_bounds:
+    if v.min > 0:
         return sp.Symbol(v.name, positive=True)
     return sp.Symbol(v.name, nonnegative=True)
 

@@ -117,7 +117,6 @@ def emit_c(m: Model):
         "    int settable_start; /* initial=exact or a parameter/input: may be set before init */",
         "    double start;",
         "    double min, max;    /* -HUGE_VAL / HUGE_VAL where unbounded */",
-        "    int open_bounds;    /* min < value < max instead of min <= value <= max */",
         "} SR_Variable;",
         "",
         "extern const SR_Variable SR_VARIABLES[];",
@@ -144,7 +143,7 @@ def emit_c(m: Model):
         start = _fmt(v.start) if v.start is not None else "0.0"
         c.append(f'    {{{v.vr}, "{v.name}", "{v.unit}", SR_{v.type.upper()}, {caus[v.causality]}, '
                  f'{var[v.variability]}, SR_SLOT_{v.slot.upper()}, {index[v.name]}, {settable}, '
-                 f'{start}, {lo}, {hi}, {int(v.open_bounds)}}},')
+                 f'{start}, {lo}, {hi}}},')
     c += ["};", "", "const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);", "",
           "const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT] = {"]
     c += [f'    "{name}",' for name, _ in LOG_CATEGORIES]
@@ -448,7 +447,7 @@ def _unit_text(v):
 def _range_text(v):
     if v.min is None and v.max is None:
         return ""
-    lo, hi = ("<" if v.open_bounds else "<="), ("<" if v.open_bounds else "<=")
+    lo = hi = "<="
     parts = []
     if v.min is not None:
         parts.append(f"{v.min!r} {lo}")

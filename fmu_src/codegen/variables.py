@@ -107,7 +107,6 @@ class Var:
     initial: str | None = None
     min: float | None = None
     max: float | None = None
-    open_bounds: bool = False     # checked in C: min < value < max (else min <= value <= max)
     derivative_of: str | None = None
 
 
@@ -140,13 +139,21 @@ FREE_YOKE_STATES = [row for r in PAPER_STATES for row in (r, ALPHA_STATES.get(r[
 DERIVATIVE_UNIT = {"rad": "rad/s", "m": "m/s", "rad/s": "rad/s2", "m/s": "m/s2", "J": "W"}
 DERIVATIVE_VR_OFFSET = 20
 
+# Every declared bound is a value the FMU accepts (min <= value <= max): a quantity that must be
+# positive declares the smallest it takes, far below any robot and far above where its equations
+# lose precision; a parameter dialog then offers only what ExitInitializationMode takes (the
+# parameters against each other, R_p < R_s, are sr_check_physical's).
+SMALLEST_MASS = 1e-6        # kg
+SMALLEST_LENGTH = 1e-6      # m
+SMALLEST_RTOL, LARGEST_RTOL = 1e-12, 0.1
+
 PARAMETERS = [
-    _p("m_H", 1, "kg", 0.6, "hull mass", min=0.0, open_bounds=True),
-    _p("m_Y", 2, "kg", 0.4, "yoke mass", min=0.0, open_bounds=True),
-    _p("m_P", 3, "kg", 1.0, "pendulum mass", min=0.0, open_bounds=True),
-    _p("R_s", 4, "m", 0.15, "hull (sphere) radius", min=0.0, open_bounds=True),
+    _p("m_H", 1, "kg", 0.6, "hull mass", min=SMALLEST_MASS),
+    _p("m_Y", 2, "kg", 0.4, "yoke mass", min=SMALLEST_MASS),
+    _p("m_P", 3, "kg", 1.0, "pendulum mass", min=SMALLEST_MASS),
+    _p("R_s", 4, "m", 0.15, "hull (sphere) radius", min=2 * SMALLEST_LENGTH),     # room for R_p < R_s
     _p("R_p", 5, "m", 0.09, "pendulum centre of mass distance from the hull centre (< R_s)",
-       min=0.0, open_bounds=True),
+       min=SMALLEST_LENGTH),
     _p("g", 6, "m/s2", 9.81, "gravitational acceleration", min=0.0),
     _p("servo", 7, "1", 0.0, "enable the paper's inner loops (speed loop on T_s, PD plus "
        "gravity feed-forward on T_p)", type="Boolean"),
@@ -158,7 +165,7 @@ PARAMETERS = [
        variability="tunable", min=0.0),
     _p("rtol", 11, "1", 1e-6, "relative tolerance of the embedded Co-Simulation solver; where it is not set, "
        "the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one",
-       variability="tunable", min=0.0, max=1.0, open_bounds=True),
+       variability="tunable", min=SMALLEST_RTOL, max=LARGEST_RTOL),
 ]
 # The floor's friction coefficient, for the slip warning only (every robot; after the yoke-pitch
 # parameters, so that the free-yoke model's earlier rows keep their places).
@@ -376,8 +383,7 @@ COULOMB_STATES = [
 ]
 COULOMB_FRICTION = _p(
     "mu", 14, "1", 0.8, "the floor's Coulomb friction coefficient, for sticking and sliding alike: "
-    "the hull slides where rolling needs more friction than mu times the normal force", min=0.0,
-    open_bounds=True)
+    "the hull slides where rolling needs more friction than mu times the normal force", min=1e-6)
 _COULOMB_OUTPUT_TEXT = {
     "X_dot": "hull centre velocity, global X: rolling's plus slip_x",
     "Z_dot": "hull centre velocity, global Z: rolling's plus slip_z",
@@ -468,7 +474,7 @@ CONTROLLER_VARIABLES = (
     Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time"),
     _p("speed", 1, "rad/s", 1.0, "forward spin rate commanded (psi_dot_ref); the heading loop is "
        "scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls",
-       variability="tunable", min=0.0, open_bounds=True),
+       variability="tunable", min=1e-6),
     _p("k_phi", 2, "1", -1.154, "heading gain: the heading term is k_phi s wrap(phi_ref - phi), "
        "limited to [beta_min, beta_max]; s is the speed scale (docs/controller.md)",
        variability="tunable"),
@@ -476,12 +482,12 @@ CONTROLLER_VARIABLES = (
     _p("k_theta_dot", 4, "s", 0.4364, "wobble damping gain: beta_ref += k_theta_dot theta_dot",
        variability="tunable"),
     _p("beta_min", 5, "rad", -math.radians(15.0), "lower limit of beta_ref",
-       variability="tunable", min=-_HALF_PI, max=0.0, open_bounds=True),
+       variability="tunable", min=-_HALF_PI, max=0.0),
     _p("beta_max", 6, "rad", math.radians(15.0), "upper limit of beta_ref",
-       variability="tunable", min=0.0, max=_HALF_PI, open_bounds=True),
+       variability="tunable", min=0.0, max=_HALF_PI),
     _p("sample_step", 7, "s", 0.01, "sample step: the controller samples its inputs at the first "
        "communication point at or after each multiple of it (at most once per point)",
-       min=0.0, open_bounds=True),
+       min=1e-6),
     *(_measured(n) for n in MEASURED),
     Var("phi_ref", 64, "input", "continuous", "input", "rad", 0.0, "heading reference"),
     _command("psi_dot_ref", "speed-loop reference: speed"),

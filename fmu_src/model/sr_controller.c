@@ -116,7 +116,7 @@ void sr_model_accepted(SR_Data *d, SR_Warnings *warnings)
 
 int sr_model_check(const double p[SR_P_COUNT], char *why, size_t size)
 {
-    (void)p; (void)why; (void)size;     /* beta_min < 0 < beta_max: the table's ranges */
+    (void)p; (void)why; (void)size;     /* beta_min <= 0 <= beta_max: the table's ranges */
     return 0;
 }
 

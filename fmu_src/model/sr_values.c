@@ -79,21 +79,18 @@ static double *slot_ptr(SR_Data *d, const SR_Variable *v)
 
 static int in_range(const SR_Variable *v, double value)
 {
-    if (!isfinite(value)) return 0;
-    if (v->open_bounds) return value > v->min && value < v->max;
-    return value >= v->min && value <= v->max;
+    /* the declared bounds are accepted values: min <= value <= max (variables.py) */
+    return isfinite(value) && value >= v->min && value <= v->max;
 }
 
-/* "a finite value > 0", "a value in (0, 1)", ...: the declared range in words. */
+/* "a finite value >= 1e-06", "a finite value in [1e-12, 0.1]", ...: the declared range in words. */
 static void describe_range(const SR_Variable *v, char *text, size_t size)
 {
     const int low = isfinite(v->min), high = isfinite(v->max);
     if (low && high) {
-        snprintf(text, size, "a finite value in %s%g, %g%s", v->open_bounds ? "(" : "[", v->min, v->max,
-                 v->open_bounds ? ")" : "]");
+        snprintf(text, size, "a finite value in [%g, %g]", v->min, v->max);
     } else if (low || high) {
-        snprintf(text, size, "a finite value %s%s %g", low ? ">" : "<", v->open_bounds ? "" : "=",
-                 low ? v->min : v->max);
+        snprintf(text, size, "a finite value %s %g", low ? ">=" : "<=", low ? v->min : v->max);
     } else {
         snprintf(text, size, "a finite value");
     }

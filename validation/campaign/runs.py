@@ -87,12 +87,10 @@ def check_draws(draws, models, floor: str = "rolling") -> tuple:
             v = table.by_name.get(name)
             if v is None or v.causality != "parameter" or v.type != "Float64":
                 raise InvalidValue("draw", name, f"a numeric parameter of {table.identifier}")
-            inside = [(v.min is None or (x > v.min if v.open_bounds else x >= v.min))
-                      and (v.max is None or (x < v.max if v.open_bounds else x <= v.max)) for x in (low, high)]
+            inside = [(v.min is None or x >= v.min) and (v.max is None or x <= v.max) for x in (low, high)]
             if not (math.isfinite(low) and math.isfinite(high) and low <= high and all(inside)):
-                lo, hi = ("(" if v.open_bounds else "[") + f"{v.min!r}", f"{v.max!r}" + (")" if v.open_bounds else "]")
                 raise InvalidValue(f"draw {name}", f"{low!r}:{high!r}",
-                                   f"LOW:HIGH with LOW <= HIGH inside {name}'s range {lo}, {hi}")
+                                   f"LOW:HIGH with LOW <= HIGH inside {name}'s range [{v.min!r}, {v.max!r}]")
         out.append((name, float(low), float(high)))
     return tuple(out)
 

@@ -160,7 +160,6 @@ typedef struct {
     int settable_start; /* initial=exact or a parameter/input: may be set before init */
     double start;
     double min, max;    /* -HUGE_VAL / HUGE_VAL where unbounded */
-    int open_bounds;    /* min < value < max instead of min <= value <= max */
 } SR_Variable;
 
 extern const SR_Variable SR_VARIABLES[];

@@ -84,24 +84,24 @@ def relative(std: float, x: float, u: Unknown) -> float:
 
 
 def range_text(v: variables.Var) -> str:
-    """The variable table's range of a variable, as a condition: `m_H > 0 kg`, `rtol in (0, 1) 1`."""
+    """The variable table's range of a variable, as a condition: `m_H >= 1e-06 kg`, `rtol in
+    [1e-12, 0.1] 1` (its bounds are accepted values)."""
     lo, hi = v.min, v.max
     if lo is not None and hi is not None:
-        a, b = ("(", ")") if v.open_bounds else ("[", "]")
-        return f"{v.name} in {a}{lo:g}, {hi:g}{b} {v.unit}"
+        return f"{v.name} in [{lo:g}, {hi:g}] {v.unit}"
     if lo is not None:
-        return f"{v.name} {'>' if v.open_bounds else '>='} {lo:g} {v.unit}"
+        return f"{v.name} >= {lo:g} {v.unit}"
     if hi is not None:
-        return f"{v.name} {'<' if v.open_bounds else '<='} {hi:g} {v.unit}"
+        return f"{v.name} <= {hi:g} {v.unit}"
     return f"{v.name} a finite number in {v.unit}"
 
 
 def in_range(v: variables.Var, value: float) -> bool:
     if not math.isfinite(value):
         return False
-    if v.min is not None and (value <= v.min if v.open_bounds else value < v.min):
+    if v.min is not None and value < v.min:
         return False
-    return not (v.max is not None and (value >= v.max if v.open_bounds else value > v.max))
+    return not (v.max is not None and value > v.max)
 
 
 def check_values(model: str, values: dict) -> dict:

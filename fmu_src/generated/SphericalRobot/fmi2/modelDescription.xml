@@ -93,23 +93,23 @@
     </ScalarVariable>
     <!-- index 2 -->
     <ScalarVariable name="m_H" valueReference="1" description="hull mass" causality="parameter" variability="fixed">
-      <Real unit="kg" min="0.0" start="0.6"/>
+      <Real unit="kg" min="1e-06" start="0.6"/>
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="m_Y" valueReference="2" description="yoke mass" causality="parameter" variability="fixed">
-      <Real unit="kg" min="0.0" start="0.4"/>
+      <Real unit="kg" min="1e-06" start="0.4"/>
     </ScalarVariable>
     <!-- index 4 -->
     <ScalarVariable name="m_P" valueReference="3" description="pendulum mass" causality="parameter" variability="fixed">
-      <Real unit="kg" min="0.0" start="1.0"/>
+      <Real unit="kg" min="1e-06" start="1.0"/>
     </ScalarVariable>
     <!-- index 5 -->
     <ScalarVariable name="R_s" valueReference="4" description="hull (sphere) radius" causality="parameter" variability="fixed">
-      <Real unit="m" min="0.0" start="0.15"/>
+      <Real unit="m" min="2e-06" start="0.15"/>
     </ScalarVariable>
     <!-- index 6 -->
     <ScalarVariable name="R_p" valueReference="5" description="pendulum centre of mass distance from the hull centre (&lt; R_s)" causality="parameter" variability="fixed">
-      <Real unit="m" min="0.0" start="0.09"/>
+      <Real unit="m" min="1e-06" start="0.09"/>
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="g" valueReference="6" description="gravitational acceleration" causality="parameter" variability="fixed">
@@ -133,7 +133,7 @@
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="rtol" valueReference="11" description="relative tolerance of the embedded Co-Simulation solver; where it is not set, the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one" causality="parameter" variability="tunable">
-      <Real min="0.0" max="1.0" start="1e-06"/>
+      <Real min="1e-12" max="0.1" start="1e-06"/>
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="mu" valueReference="14" description="the floor's friction coefficient, for a warning only: with mu &gt; 0 the FMU logs a warning (logStatusWarning) where friction_ratio exceeds mu, the real robot would slip; 0: no such warning. The model always rolls without slipping" causality="parameter" variability="tunable">

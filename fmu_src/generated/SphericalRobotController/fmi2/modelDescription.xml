@@ -40,7 +40,7 @@
     </ScalarVariable>
     <!-- index 2 -->
     <ScalarVariable name="speed" valueReference="1" description="forward spin rate commanded (psi_dot_ref); the heading loop is scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls" causality="parameter" variability="tunable">
-      <Real unit="rad/s" displayUnit="deg/s" min="0.0" start="1.0"/>
+      <Real unit="rad/s" displayUnit="deg/s" min="1e-06" start="1.0"/>
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="k_phi" valueReference="2" description="heading gain: the heading term is k_phi s wrap(phi_ref - phi), limited to [beta_min, beta_max]; s is the speed scale (docs/controller.md)" causality="parameter" variability="tunable">
@@ -64,7 +64,7 @@
     </ScalarVariable>
     <!-- index 8 -->
     <ScalarVariable name="sample_step" valueReference="7" description="sample step: the controller samples its inputs at the first communication point at or after each multiple of it (at most once per point)" causality="parameter" variability="fixed">
-      <Real unit="s" min="0.0" start="0.01"/>
+      <Real unit="s" min="1e-06" start="0.01"/>
     </ScalarVariable>
     <!-- index 9 -->
     <ScalarVariable name="phi" valueReference="20" description="measured heading (precession): yoke rotation about the global vertical Y (the robot's output phi)" causality="input" variability="continuous">

@@ -25,13 +25,13 @@
   <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06" stepSize="0.01"/>
   <ModelVariables>
     <Float64 name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous" unit="s"/>
-    <Float64 name="speed" valueReference="1" description="forward spin rate commanded (psi_dot_ref); the heading loop is scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls" causality="parameter" variability="tunable" unit="rad/s" displayUnit="deg/s" min="0.0" start="1.0"/>
+    <Float64 name="speed" valueReference="1" description="forward spin rate commanded (psi_dot_ref); the heading loop is scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls" causality="parameter" variability="tunable" unit="rad/s" displayUnit="deg/s" min="1e-06" start="1.0"/>
     <Float64 name="k_phi" valueReference="2" description="heading gain: the heading term is k_phi s wrap(phi_ref - phi), limited to [beta_min, beta_max]; s is the speed scale (docs/controller.md)" causality="parameter" variability="tunable" start="-1.154"/>
     <Float64 name="k_theta" valueReference="3" description="tilt gain: beta_ref += k_theta theta" causality="parameter" variability="tunable" start="0.4298"/>
     <Float64 name="k_theta_dot" valueReference="4" description="wobble damping gain: beta_ref += k_theta_dot theta_dot" causality="parameter" variability="tunable" unit="s" start="0.4364"/>
     <Float64 name="beta_min" valueReference="5" description="lower limit of beta_ref" causality="parameter" variability="tunable" unit="rad" displayUnit="deg" min="-1.5707963267948966" max="0.0" start="-0.2617993877991494"/>
     <Float64 name="beta_max" valueReference="6" description="upper limit of beta_ref" causality="parameter" variability="tunable" unit="rad" displayUnit="deg" min="0.0" max="1.5707963267948966" start="0.2617993877991494"/>
-    <Float64 name="sample_step" valueReference="7" description="sample step: the controller samples its inputs at the first communication point at or after each multiple of it (at most once per point)" causality="parameter" variability="fixed" unit="s" min="0.0" start="0.01"/>
+    <Float64 name="sample_step" valueReference="7" description="sample step: the controller samples its inputs at the first communication point at or after each multiple of it (at most once per point)" causality="parameter" variability="fixed" unit="s" min="1e-06" start="0.01"/>
     <Float64 name="phi" valueReference="20" description="measured heading (precession): yoke rotation about the global vertical Y (the robot's output phi)" causality="input" variability="continuous" unit="rad" displayUnit="deg" start="0.0"/>
     <Float64 name="theta" valueReference="21" description="measured lateral tilt (wobble): rotation about the yoke x axis (the robot's output theta)" causality="input" variability="continuous" unit="rad" displayUnit="deg" start="0.0"/>
     <Float64 name="theta_dot" valueReference="27" description="measured wobble rate (the robot's output theta_dot)" causality="input" variability="continuous" unit="rad/s" displayUnit="deg/s" start="0.0"/>

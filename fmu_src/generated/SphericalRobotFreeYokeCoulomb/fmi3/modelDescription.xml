@@ -60,20 +60,20 @@
   <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>
   <ModelVariables>
     <Float64 name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous" unit="s"/>
-    <Float64 name="m_H" valueReference="1" description="hull mass" causality="parameter" variability="fixed" unit="kg" min="0.0" start="0.6"/>
-    <Float64 name="m_Y" valueReference="2" description="yoke mass" causality="parameter" variability="fixed" unit="kg" min="0.0" start="0.4"/>
-    <Float64 name="m_P" valueReference="3" description="pendulum mass" causality="parameter" variability="fixed" unit="kg" min="0.0" start="1.0"/>
-    <Float64 name="R_s" valueReference="4" description="hull (sphere) radius" causality="parameter" variability="fixed" unit="m" min="0.0" start="0.15"/>
-    <Float64 name="R_p" valueReference="5" description="pendulum centre of mass distance from the hull centre (&lt; R_s)" causality="parameter" variability="fixed" unit="m" min="0.0" start="0.09"/>
+    <Float64 name="m_H" valueReference="1" description="hull mass" causality="parameter" variability="fixed" unit="kg" min="1e-06" start="0.6"/>
+    <Float64 name="m_Y" valueReference="2" description="yoke mass" causality="parameter" variability="fixed" unit="kg" min="1e-06" start="0.4"/>
+    <Float64 name="m_P" valueReference="3" description="pendulum mass" causality="parameter" variability="fixed" unit="kg" min="1e-06" start="1.0"/>
+    <Float64 name="R_s" valueReference="4" description="hull (sphere) radius" causality="parameter" variability="fixed" unit="m" min="2e-06" start="0.15"/>
+    <Float64 name="R_p" valueReference="5" description="pendulum centre of mass distance from the hull centre (&lt; R_s)" causality="parameter" variability="fixed" unit="m" min="1e-06" start="0.09"/>
     <Float64 name="g" valueReference="6" description="gravitational acceleration" causality="parameter" variability="fixed" unit="m/s2" min="0.0" start="9.81"/>
     <Boolean name="servo" valueReference="7" description="enable the paper's inner loops (speed loop on T_s, PD plus gravity feed-forward on T_p)" causality="parameter" variability="fixed" start="false"/>
     <Float64 name="k_psi_dot" valueReference="8" description="speed-loop gain: T_s += k_psi_dot (psi_dot_ref - psi_dot)" causality="parameter" variability="tunable" unit="N.m.s/rad" min="0.0" start="50.0"/>
     <Float64 name="k_beta" valueReference="9" description="pendulum-loop stiffness: T_p += k_beta (beta_ref - beta)" causality="parameter" variability="tunable" unit="N.m/rad" min="0.0" start="400.0"/>
     <Float64 name="d_beta" valueReference="10" description="pendulum-loop damping: T_p -= d_beta beta_dot" causality="parameter" variability="tunable" unit="N.m.s/rad" min="0.0" start="40.0"/>
-    <Float64 name="rtol" valueReference="11" description="relative tolerance of the embedded Co-Simulation solver; where it is not set, the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one" causality="parameter" variability="tunable" min="0.0" max="1.0" start="1e-06"/>
+    <Float64 name="rtol" valueReference="11" description="relative tolerance of the embedded Co-Simulation solver; where it is not set, the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one" causality="parameter" variability="tunable" min="1e-12" max="0.1" start="1e-06"/>
     <Float64 name="k_alpha" valueReference="12" description="yoke-pitch spring about the drive axis: torque -k_alpha alpha on the yoke (large k_alpha tends to the paper's level yoke)" causality="parameter" variability="tunable" unit="N.m/rad" min="0.0" start="0.0"/>
     <Float64 name="d_alpha" valueReference="13" description="yoke-pitch damper about the drive axis: torque -d_alpha alpha_dot on the yoke" causality="parameter" variability="tunable" unit="N.m.s/rad" min="0.0" start="0.0"/>
-    <Float64 name="mu" valueReference="14" description="the floor's Coulomb friction coefficient, for sticking and sliding alike: the hull slides where rolling needs more friction than mu times the normal force" causality="parameter" variability="fixed" min="0.0" start="0.8"/>
+    <Float64 name="mu" valueReference="14" description="the floor's Coulomb friction coefficient, for sticking and sliding alike: the hull slides where rolling needs more friction than mu times the normal force" causality="parameter" variability="fixed" min="1e-06" start="0.8"/>
     <Float64 name="T_s_max" valueReference="15" description="hull motor's torque limit: the total torque on psi (input plus servo) is clamped to +-T_s_max, the side that drives the motion falling with its speed (psi_dot_max); 0: no limit" causality="parameter" variability="tunable" unit="N.m" min="0.0" start="0.0"/>
     <Float64 name="T_p_max" valueReference="16" description="pendulum motor's torque limit: the total torque on beta (input plus servo) is clamped to +-T_p_max; 0: no limit" causality="parameter" variability="tunable" unit="N.m" min="0.0" start="0.0"/>
     <Float64 name="psi_dot_max" valueReference="17" description="hull motor's no-load speed: the torque it can give in the direction of its motion falls linearly from T_s_max at rest to 0 at |psi_dot| = psi_dot_max (braking keeps T_s_max); needs T_s_max &gt; 0; 0: no speed limit" causality="parameter" variability="tunable" unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
