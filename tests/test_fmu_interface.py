@@ -1,6 +1,7 @@
 """The FMU archives of every model: static validity, every FMI function
 exported, the interface the issues ask for, and a source FMU that fmpy
 compile builds."""
+import ctypes
 import re
 import subprocess
 import sys
@@ -296,3 +297,35 @@ def test_every_declared_unit_is_used(fmu_model):
         declared = {u.get("name") for u in root.iter("Unit")}
         used = {e.get("unit") for e in root.iter() if e.get("unit")}
         assert declared == used, (fmu_model.identifier, version, declared ^ used)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_every_quantity_has_its_type_and_the_states_their_nominals(every_fmus, fmu_model, version):
+    """Each Float64 variable with a unit declares the type of its quantity (TypeDefinitions: one per
+    unit used, none unused), and the states' nominals (from the robot's scale: X and Z R_s, the
+    works M g R_s) are what GetNominalsOfContinuousStates gives."""
+    from spherical_robot.codegen import variables
+    from spherical_robot.fmu import fmi
+    md = read_model_description(str(every_fmus[version]))
+    types = {t.name: t for t in md.typeDefinitions}
+    for v in md.modelVariables:
+        if v.type in ("Real", "Float64") and v.unit:
+            t = types[v.declaredType.name if hasattr(v.declaredType, "name") else v.declaredType]
+            assert (t.unit, t.quantity) == (v.unit, variables.UNIT_BY_NAME[v.unit].quantity), v.name
+    used = {v.unit for v in md.modelVariables if v.unit}
+    assert {t.unit for t in types.values()} == used
+    states = fmu_model.slot_members("state")
+    if not states:
+        return
+    by_name = {v.name: v for v in md.modelVariables}
+    declared = [float(by_name[s.name].nominal or 1.0) for s in states]
+    R_s = fmu_model.by_name["R_s"].start
+    assert declared[[s.name for s in states].index("X")] == R_s
+    inst = fmi.Instance(str(every_fmus[version]), "me", "nominals")
+    try:
+        inst.initialize()
+        got = (ctypes.c_double * len(states))()
+        assert inst.call("GetNominalsOfContinuousStates", got, len(states)) == fmi.OK
+        assert list(got) == declared
+    finally:
+        inst.free()

@@ -17,7 +17,7 @@ from lxml import etree
 from rrd_reading import Recording
 
 from spherical_robot import cli
-from spherical_robot.cosim import master, system
+from spherical_robot.cosim import loops, master, system
 from spherical_robot.model import scenarios
 from spherical_robot.fmu import ssp
 from spherical_robot.codegen import variables
@@ -164,6 +164,22 @@ def test_the_heading_control_package_is_valid_and_wired_from_the_tables(heading_
         assert package.parameters[controller]["phi_ref"] == math.radians(system.PHI_REF_DEG)
         assert package.parameters[controller]["sample_step"] == system.SAMPLE_STEP
         assert (package.start_time, package.stop_time) == (0.0, variables.CONTROLLER.stop_time)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_heading_control_package_has_no_algebraic_loop(all_fmus, tmp_path, version):
+    """The robot's measured outputs depend on no input (their declared dependencies): the loop
+    robot -> controller -> robot has no direct feedthrough all round. Without the dependencies an
+    importer must assume every output depends on every input, and the loop is algebraic."""
+    package_path = system.write_ssp(all_fmus, tmp_path, version)
+    with ssp.read(package_path) as package:
+        assert loops.algebraic_loops(package) == []
+        undeclared = loops.algebraic_loops(package, declared=False)
+    robot, controller = system.ROBOT, system.CONTROLLER
+    connected = {f"{c.start_element}.{c.start_connector}" for c in package.connections} | {
+        f"{c.end_element}.{c.end_connector}" for c in package.connections}
+    assert undeclared == [sorted(connected)]       # every connected signal, at both ends
+    assert f"{robot}.phi" in connected and f"{controller}.beta_ref" in connected
 
 
 @pytest.mark.parametrize("version", [2, 3])

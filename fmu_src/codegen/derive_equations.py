@@ -48,7 +48,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 
-from . import interface, variables
+from . import dependencies, interface, variables
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -739,6 +739,11 @@ def generate(robots=None):
             if other.base == robot.model.key:
                 out = REPO / "fmu_src" / other.generated_dir
                 files.update({out / "sr_equations.h": h, out / "sr_equations.c": c})
+        # what each unknown depends on, on either floor (the modelDescriptions' dependencies)
+        for other in variables.ROBOT_FMUS.values():
+            if robot.model.key in (other.key, other.base):
+                out = REPO / "fmu_src" / other.generated_dir / dependencies.FILE_NAME
+                files[out] = dependencies.emit(robot, other)
     return files
 
 

@@ -15,9 +15,10 @@ import math
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from .variables import (CAUSALITIES, COMMANDS, CONTROLLER, CORE_SOURCES, DERIVATIVE_VR_OFFSET, DISPLAY, FMUS,
+from . import dependencies
+from .variables import (CAUSALITIES, COMMANDS, CONTROLLER, CONTROLLER_DEPENDENCIES, CORE_SOURCES, DERIVATIVE_VR_OFFSET, DISPLAY, FMUS,
                         FREE_YOKE, GENERATION_TOOL, LAYER_SOURCES, LICENSE_COPY, LICENSE_IN_ARCHIVE, LICENSE_SPDX,
-                        LOG_CATEGORIES, MEASURED, MODELS, PAPER, PAPER_REFERENCE, REPO, SRC, UNITS, VARIABILITIES,
+                        LOG_CATEGORIES, MEASURED, MODELS, PAPER, PAPER_REFERENCE, REPO, SRC, UNIT_BY_NAME, UNITS, VARIABILITIES,
                         VERSION, Model, Unit, fmu, model)
 
 def _c_ident(name):
@@ -53,6 +54,50 @@ def _fmt(x):
 
 
 # ------------------------------------------------------------------ C side ---
+# ---------------------------------------------------------- dependencies ---
+# Which knowns each list of the ModelStructure may name (FMI 2.0 and 3.0 alike): after
+# initialization the states and the inputs; in Initialization Mode the inputs and the
+# initial="exact" variables (the states' start values and the parameters).
+RUNNING, INITIAL = "running", "initial"
+
+
+def _is_known(v, phase):
+    if v.causality == "input":
+        return True
+    if phase == RUNNING:
+        return v.slot == "state"
+    return v.slot == "state" or v.causality == "parameter"
+
+
+def dependency_map(m: Model) -> dict:
+    """{unknown: {known: kind}} of FMU m: the derivation's for the robots
+    (generated/<model>/dependencies.json), the controller's law's for the controller."""
+    found = CONTROLLER_DEPENDENCIES if m.role == "controller" else dependencies.load(m)
+    if found is None:
+        raise RuntimeError(f"{m.identifier}: no {dependencies.FILE_NAME}: run python -m "
+                           "spherical_robot.codegen.derive_equations")
+    return found
+
+
+def unknowns(m: Model, phase: str) -> list:
+    """The unknowns of `phase` in table order: after initialization the outputs, the derivatives
+    and the event indicators; in Initialization Mode the outputs and derivatives the FMU
+    calculates there (initial="calculated"), as the standard lists them."""
+    if phase == RUNNING:
+        return [v for v in m.variables if v.causality == "output" or v.derivative_of or v.name in m.indicators]
+    return [v for v in m.variables if (v.causality == "output" and v.initial == "calculated") or v.derivative_of]
+
+
+def dependencies_of(m: Model, v, phase: str) -> list:
+    """[(known variable, kind)] of the unknown v in `phase`, in table order."""
+    found = dependency_map(m)
+    if v.name not in found:
+        raise RuntimeError(f"{m.identifier}: {dependencies.FILE_NAME} says nothing about {v.name}: "
+                           "run python -m spherical_robot.codegen.derive_equations")
+    return [(m.by_name[k], kind) for k, kind in found[v.name].items() if _is_known(m.by_name[k], phase)]
+
+
+
 def _indicator_defines(m: Model):
     """SR_NZ event indicators, kept as a run of outputs from SR_Y_INDICATORS on, which the
     model's update computes and GetEventIndicators hands over."""
@@ -105,6 +150,15 @@ def emit_c(m: Model):
         "typedef enum { SR_SLOT_TIME, SR_SLOT_PARAMETER, SR_SLOT_INPUT, SR_SLOT_STATE,",
         "               SR_SLOT_DERIVATIVE, SR_SLOT_OUTPUT } SR_Slot;",
         "",
+        "/* What an unknown depends on, as modelDescription.xml declares it (the same lists): after",
+        "   initialization (SR_DEPENDS_RUNNING: states and inputs) and in Initialization Mode",
+        "   (SR_DEPENDS_INITIAL: inputs and initial=\"exact\" variables); a run of count knowns from",
+        "   first in SR_DEPENDENCIES, count 0 where the variable is no unknown of the phase. */",
+        "typedef enum { SR_DEPENDS_RUNNING, SR_DEPENDS_INITIAL } SR_DependsPhase;",
+        "typedef enum { SR_DEPENDENCY_CONSTANT, SR_DEPENDENCY_DEPENDENT } SR_DependencyKind;",
+        "typedef struct { unsigned vr; SR_DependencyKind kind; } SR_Dependency;",
+        "typedef struct { int first, count; } SR_DependencyRun;",
+        "",
         "typedef struct {",
         "    unsigned vr;",
         "    const char *name;",
@@ -117,9 +171,13 @@ def emit_c(m: Model):
         "    int settable_start; /* initial=exact or a parameter/input: may be set before init */",
         "    double start;",
         "    double min, max;    /* -HUGE_VAL / HUGE_VAL where unbounded */",
+        "    SR_DependencyRun dependencies[2];   /* by SR_DependsPhase: its knowns in SR_DEPENDENCIES */",
         "} SR_Variable;",
         "",
         "extern const SR_Variable SR_VARIABLES[];",
+        "extern const SR_Dependency SR_DEPENDENCIES[];",
+        "/* the states' nominal values, as modelDescription.xml declares them (GetNominalsOfContinuousStates) */",
+        "extern const double SR_STATE_NOMINALS[];",
         "extern const size_t SR_VARIABLE_COUNT;",
         "/* Names as modelDescription.xml writes them, indexed by the enums above. */",
         "extern const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT];",
@@ -136,15 +194,29 @@ def emit_c(m: Model):
     for v in m.variables:
         members = m.slot_members(v.slot) if v.slot != "time" else [v]
         index[v.name] = members.index(v)
+    kinds = {dependencies.CONSTANT: "SR_DEPENDENCY_CONSTANT", dependencies.DEPENDENT: "SR_DEPENDENCY_DEPENDENT"}
+    known_rows, runs = [], {}
+    for phase in (RUNNING, INITIAL):
+        for v in unknowns(m, phase):
+            deps = sorted(dependencies_of(m, v, phase), key=lambda d: d[0].vr)
+            runs[v.name, phase] = (len(known_rows), len(deps))
+            known_rows += [f"    {{{k.vr}, {kinds[kind]}}},   /* {v.name} ({phase}): {k.name} */" for k, kind in deps]
     for v in sorted(m.variables, key=lambda v: v.vr):
         settable = int(v.causality in ("parameter", "input") or v.initial == "exact")
         lo = "-HUGE_VAL" if v.min is None else _fmt(v.min)
         hi = "HUGE_VAL" if v.max is None else _fmt(v.max)
         start = _fmt(v.start) if v.start is not None else "0.0"
+        depends = ", ".join("{%d, %d}" % runs.get((v.name, phase), (0, 0)) for phase in (RUNNING, INITIAL))
         c.append(f'    {{{v.vr}, "{v.name}", "{v.unit}", SR_{v.type.upper()}, {caus[v.causality]}, '
                  f'{var[v.variability]}, SR_SLOT_{v.slot.upper()}, {index[v.name]}, {settable}, '
-                 f'{start}, {lo}, {hi}}},')
+                 f'{start}, {lo}, {hi}, {{{depends}}}}},')
     c += ["};", "", "const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);", "",
+          f"const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH({len(known_rows)})] = {{"]
+    c += known_rows or ["    {0, SR_DEPENDENCY_DEPENDENT}   /* none: C has no arrays of length 0 */"]
+    states = m.slot_members("state")
+    c += ["};", "", "const double SR_STATE_NOMINALS[SR_ARRAY_LENGTH(SR_NX)] = {"]
+    c += [f"    {_fmt(m.nominal(v) or 1.0)},   /* {v.name} */" for v in states] or ["    1.0   /* no states */"]
+    c += ["};", "",
           "const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT] = {"]
     c += [f'    "{name}",' for name, _ in LOG_CATEGORIES]
     c += ["};", ""]
@@ -170,28 +242,44 @@ def _attrs(**kw):
     return "".join(f" {k}={quoteattr(str(v))}" for k, v in kw.items() if v is not None)
 
 
-def _unit_definitions(m, version):
-    """The units the model's variables use (a dimensionless variable, unit "1", names none)."""
+def _used_units(m):
+    """The units the model's Float64 variables use, in UNITS' order (a dimensionless variable,
+    unit "1", names none)."""
     used = {v.unit for v in m.variables if v.type != "Boolean" and v.unit != "1"}
+    return [u for u in UNITS if u.name in used]
+
+
+def _unit_definitions(m):
+    """The units the model's variables use (the same element in FMI 2.0 and 3.0)."""
     lines = ["  <UnitDefinitions>"]
-    for u in (u for u in UNITS if u.name in used):
-        base = _attrs(**u.base)
-        if version == 2:
-            lines.append(f"    <Unit name={quoteattr(u.name)}>")
-            lines.append(f"      <BaseUnit{base}/>")
-            if u.display:
-                lines.append(f"      <DisplayUnit name={quoteattr(u.display[0])} "
-                             f"factor=\"{u.display[1]!r}\"/>")
-            lines.append("    </Unit>")
-        else:
-            lines.append(f"    <Unit name={quoteattr(u.name)}>")
-            lines.append(f"      <BaseUnit{base}/>")
-            if u.display:
-                lines.append(f"      <DisplayUnit name={quoteattr(u.display[0])} "
-                             f"factor=\"{u.display[1]!r}\"/>")
-            lines.append("    </Unit>")
+    for u in _used_units(m):
+        lines.append(f"    <Unit name={quoteattr(u.name)}>")
+        lines.append(f"      <BaseUnit{_attrs(**u.base)}/>")
+        if u.display:
+            lines.append(f"      <DisplayUnit name={quoteattr(u.display[0])} factor=\"{u.display[1]!r}\"/>")
+        lines.append("    </Unit>")
     lines.append("  </UnitDefinitions>")
     return lines
+
+
+def _type_definitions(m, version):
+    """One type per unit used, named by its quantity, which the variables of that unit declare."""
+    lines = ["  <TypeDefinitions>"]
+    for u in _used_units(m):
+        a = _attrs(quantity=u.quantity, unit=u.name, displayUnit=DISPLAY.get(u.name))
+        if version == 2:
+            lines += [f"    <SimpleType name={quoteattr(u.quantity)}>", f"      <Real{a}/>", "    </SimpleType>"]
+        else:
+            lines.append(f"    <Float64Type name={quoteattr(u.quantity)}{a}/>")
+    lines.append("  </TypeDefinitions>")
+    return lines
+
+
+def _real_attrs(m, v, unit):
+    """The Real / Float64 attributes of v that both versions write the same way."""
+    return dict(declaredType=UNIT_BY_NAME[unit].quantity if unit else None, unit=unit,
+                displayUnit=DISPLAY.get(v.unit) if unit else None,
+                nominal=repr(m.nominal(v)) if m.nominal(v) is not None else None)
 
 
 def _log_categories():
@@ -240,7 +328,8 @@ def emit_fmi2(m: Model):
              *([f"  <ModelExchange{_attrs(**cap)}>", *src, "  </ModelExchange>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', canInterpolateInputs='false', maxOutputDerivativeOrder=0)}>",
              *src, "  </CoSimulation>"]
-    lines += _unit_definitions(m, 2)
+    lines += _unit_definitions(m)
+    lines += _type_definitions(m, 2)
     lines += _log_categories()
     lines.append(_default_experiment(m))
     lines.append("  <ModelVariables>")
@@ -252,7 +341,7 @@ def emit_fmi2(m: Model):
             start = _start_text(v) if v.start is not None else None
             lines.append(f"      <Boolean{_attrs(start=start)}/>")
         else:
-            ta = dict(unit=unit, displayUnit=DISPLAY.get(v.unit) if unit else None)
+            ta = _real_attrs(m, v, unit)
             if v.derivative_of:
                 ta["derivative"] = idx[v.derivative_of]
             if v.min is not None:
@@ -265,16 +354,17 @@ def emit_fmi2(m: Model):
         lines.append("    </ScalarVariable>")
     lines.append("  </ModelVariables>")
     lines.append("  <ModelStructure>")
-    outputs = [v for v in order if v.causality == "output"]
-    ders = [v for v in order if v.derivative_of]
-    initial = [v for v in order if (v.causality == "output" and v.initial == "calculated")
-               or v.derivative_of]
-    for tag, vs in (("Outputs", outputs), ("Derivatives", ders), ("InitialUnknowns", initial)):
+    running = unknowns(m, RUNNING)
+    outputs = [v for v in running if v.causality == "output"]
+    ders = [v for v in running if v.derivative_of]
+    for tag, vs, phase in (("Outputs", outputs, RUNNING), ("Derivatives", ders, RUNNING),
+                           ("InitialUnknowns", unknowns(m, INITIAL), INITIAL)):
         if not vs:      # the schema wants at least one Unknown in each list it is given
             continue
         lines.append(f"    <{tag}>")
         for v in sorted(vs, key=lambda v: idx[v.name]):
-            lines.append(f"      <Unknown index=\"{idx[v.name]}\"/>")
+            deps = sorted(dependencies_of(m, v, phase), key=lambda d: idx[d[0].name])
+            lines.append(f"      <Unknown{_attrs(index=idx[v.name], dependencies=' '.join(str(idx[k.name]) for k, _ in deps), dependenciesKind=' '.join(kind for _, kind in deps))}/>")
         lines.append(f"    </{tag}>")
     lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
@@ -291,7 +381,8 @@ def emit_fmi3(m: Model):
              # CompletedIntegratorStep: FMI 3.0's default is that an importer need not call it
              *([f"  <ModelExchange{_attrs(**cap, needsCompletedIntegratorStep='true')}/>"] if m.model_exchange else []),
              f"  <CoSimulation{_attrs(**cap, canHandleVariableCommunicationStepSize='true', hasEventMode='false', canReturnEarlyAfterIntermediateUpdate='false', providesIntermediateUpdate='false', maxOutputDerivativeOrder=0)}/>"]
-    lines += _unit_definitions(m, 3)
+    lines += _unit_definitions(m)
+    lines += _type_definitions(m, 3)
     lines += _log_categories()
     lines.append(_default_experiment(m))
     lines.append("  <ModelVariables>")
@@ -301,8 +392,7 @@ def emit_fmi3(m: Model):
             a["start"] = _start_text(v)
             lines.append(f"    <Boolean{_attrs(**a)}/>")
             continue
-        a["unit"] = unit
-        a["displayUnit"] = DISPLAY.get(v.unit) if unit else None
+        a.update(_real_attrs(m, v, unit))
         if v.derivative_of:
             a["derivative"] = m.by_name[v.derivative_of].vr
         if v.min is not None:
@@ -314,17 +404,15 @@ def emit_fmi3(m: Model):
         lines.append(f"    <Float64{_attrs(**a)}/>")
     lines.append("  </ModelVariables>")
     lines.append("  <ModelStructure>")
-    for v in m.variables:
-        if v.causality == "output":
-            lines.append(f"    <Output valueReference=\"{v.vr}\"/>")
-    for v in m.variables:
-        if v.derivative_of:
-            lines.append(f"    <ContinuousStateDerivative valueReference=\"{v.vr}\"/>")
-    for v in m.variables:
-        if (v.causality == "output" and v.initial == "calculated") or v.derivative_of:
-            lines.append(f"    <InitialUnknown valueReference=\"{v.vr}\"/>")
-    for name in m.indicators:
-        lines.append(f"    <EventIndicator valueReference=\"{m.by_name[name].vr}\"/>")
+    running = unknowns(m, RUNNING)
+
+    def unknown(tag, v, phase):
+        deps = sorted(dependencies_of(m, v, phase), key=lambda d: d[0].vr)
+        return (f"    <{tag}{_attrs(valueReference=v.vr, dependencies=' '.join(str(k.vr) for k, _ in deps), dependenciesKind=' '.join(kind for _, kind in deps))}/>")
+    lines += [unknown("Output", v, RUNNING) for v in running if v.causality == "output"]
+    lines += [unknown("ContinuousStateDerivative", v, RUNNING) for v in running if v.derivative_of]
+    lines += [unknown("InitialUnknown", v, INITIAL) for v in unknowns(m, INITIAL)]
+    lines += [unknown("EventIndicator", m.by_name[name], RUNNING) for name in m.indicators]
     lines += ["  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
 
@@ -377,6 +465,14 @@ def emit_markdown_table():
              "the Coulomb floor, [model.md](model.md#the-coulomb-floor-lifting-off-flying-landing-and-sliding)) "
              "have their rolling model's rows, with these added or changed:", ""] + head
     rows += [_markdown_row(v) for v in changed]
+    rows += ["", "Direct feedthrough, as the modelDescriptions declare it ([below](#what-depends-on-what)): "
+             "the outputs that depend on an input; every other output depends on the states alone.", "",
+             "| FMU | output: the inputs it depends on |", "|---|---|"]
+    for m in (m for m in FMUS.values() if m.role == "robot"):
+        through = [(v.name, [k.name for k, _ in dependencies_of(m, v, RUNNING) if k.causality == "input"])
+                   for v in unknowns(m, RUNNING) if v.causality == "output"]
+        rows.append(f"| `{m.identifier}` | " + "; ".join(
+            f"`{name}`: {', '.join(ins)}" for name, ins in through if ins) + " |")
     return "\n".join([TABLE_BEGIN] + rows + [TABLE_END])
 
 
@@ -410,18 +506,17 @@ SIGN_CONVENTIONS = (
     "positive torque drives psi and beta positive.",
 )
 LIMITATIONS = (      # of every FMU
-    "fmi3GetVariableDependencies returns Error: the modelDescription declares no dependencies "
-    "(every unknown may depend on every known), which is correct but not sparse.",
     "A rejected call returns Error but does not move the instance into the standard's error "
     "state: it changes nothing, so the master may go on or restore an FMU state.",
     "The archive's binaries/ folder holds the platforms it was built for; on others, build it "
     "from sources/ (it is also a source FMU), for example with fmpy compile.",
 )
 ROBOT_LIMITATIONS = (
-    "Rolling without slipping on level ground: no slip, no bouncing, no contact model.",
-    "The FMI tolerance argument is ignored: the embedded Co-Simulation solver (RODASP) uses the "
-    "parameter rtol. Co-Simulation holds inputs over a step (canInterpolateInputs = false); "
-    "the model has no events.",
+    "The embedded Co-Simulation solver (RODASP) works to the parameter rtol where it is set, else "
+    "to the importer's tolerance where it gives one. Co-Simulation holds inputs over a step "
+    "(canInterpolateInputs = false).",
+    "The declared dependencies cover every mode and setting (servo on or off, the motors' "
+    "limits, the floor's modes): an entry may be zero where the FMU is.",
     "Finite but meaningless start values (for example theta = 1e300 rad) are accepted; steps "
     "from there are bounded by a work limit (Discard) but may take seconds each.",
     "The paper gives no numbers: the default parameters and gains describe a plausible indoor "
@@ -524,6 +619,8 @@ def _controller_sections(m):
 
 SECTIONS = {"robot": _robot_sections, "controller": _controller_sections}
 LIMITATIONS_OF_ROLE = {"robot": ROBOT_LIMITATIONS, "controller": ()}
+LIMITATIONS_OF_FLOOR = {"rolling": ("Rolling without slipping on level ground: no slip, no bouncing, no "
+                                    "contact model; no events.",), "coulomb": ()}
 
 
 def emit_documentation(m: Model):
@@ -567,7 +664,8 @@ def emit_documentation(m: Model):
                                              "description"], rows)
     lines += SECTIONS[m.role](m)
     lines += ['<h2 id="limitations">Limitations</h2>', "<ul>"]
-    lines += [f"<li>{_e(t)}</li>" for t in m.limitations + LIMITATIONS_OF_ROLE[m.role] + LIMITATIONS]
+    lines += [f"<li>{_e(t)}</li>" for t in m.limitations + (LIMITATIONS_OF_FLOOR[m.floor] if m.role == "robot" else ())
+                                               + LIMITATIONS_OF_ROLE[m.role] + LIMITATIONS]
     lines += ["</ul>", '<h2 id="licence">Licence</h2>',
               f"<p>{_e(LICENSE_SPDX)}: the full text is in the archive at "
               f"{_e(LICENSE_IN_ARCHIVE[3])} (FMI 3.0) or {_e(LICENSE_IN_ARCHIVE[2])} (FMI 2.0).</p>",

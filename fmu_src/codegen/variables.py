@@ -66,23 +66,26 @@ class Unit:
     name: str
     base: dict            # SI base-unit exponents, e.g. {"kg": 1, "m": 2, "s": -2}
     display: tuple = ()   # (name, factor) so that display = factor * value
+    # the physical quantity (the modelDescription's type of this unit, TypeDefinitions): N.m is a
+    # torque and J an energy though their base units are the same
+    quantity: str = ""
 
 
 UNITS = [
-    Unit("s", {"s": 1}),
-    Unit("kg", {"kg": 1}),
-    Unit("m", {"m": 1}),
-    Unit("m/s", {"m": 1, "s": -1}),
-    Unit("m/s2", {"m": 1, "s": -2}),
-    Unit("N", {"kg": 1, "m": 1, "s": -2}),
-    Unit("rad", {"rad": 1}, ("deg", 180.0 / math.pi)),
-    Unit("rad/s", {"rad": 1, "s": -1}, ("deg/s", 180.0 / math.pi)),
-    Unit("rad/s2", {"rad": 1, "s": -2}, ("deg/s2", 180.0 / math.pi)),
-    Unit("N.m", {"kg": 1, "m": 2, "s": -2}),
-    Unit("J", {"kg": 1, "m": 2, "s": -2}),
-    Unit("W", {"kg": 1, "m": 2, "s": -3}),
-    Unit("N.m/rad", {"kg": 1, "m": 2, "s": -2, "rad": -1}),
-    Unit("N.m.s/rad", {"kg": 1, "m": 2, "s": -1, "rad": -1}),
+    Unit("s", {"s": 1}, quantity="Time"),
+    Unit("kg", {"kg": 1}, quantity="Mass"),
+    Unit("m", {"m": 1}, quantity="Length"),
+    Unit("m/s", {"m": 1, "s": -1}, quantity="Velocity"),
+    Unit("m/s2", {"m": 1, "s": -2}, quantity="Acceleration"),
+    Unit("N", {"kg": 1, "m": 1, "s": -2}, quantity="Force"),
+    Unit("rad", {"rad": 1}, ("deg", 180.0 / math.pi), quantity="Angle"),
+    Unit("rad/s", {"rad": 1, "s": -1}, ("deg/s", 180.0 / math.pi), quantity="AngularVelocity"),
+    Unit("rad/s2", {"rad": 1, "s": -2}, ("deg/s2", 180.0 / math.pi), quantity="AngularAcceleration"),
+    Unit("N.m", {"kg": 1, "m": 2, "s": -2}, quantity="Torque"),
+    Unit("J", {"kg": 1, "m": 2, "s": -2}, quantity="Energy"),
+    Unit("W", {"kg": 1, "m": 2, "s": -3}, quantity="Power"),
+    Unit("N.m/rad", {"kg": 1, "m": 2, "s": -2, "rad": -1}, quantity="RotationalStiffness"),
+    Unit("N.m.s/rad", {"kg": 1, "m": 2, "s": -1, "rad": -1}, quantity="RotationalDamping"),
     Unit("1", {}),
 ]
 UNIT_BY_NAME = {u.name: u for u in UNITS}
@@ -285,6 +288,21 @@ class Model:
     floor: str = "rolling"
     base: str | None = None
     indicators: tuple = ()    # the event indicators' names (local outputs, in this order)
+
+    def nominal(self, v: Var) -> float | None:
+        """The nominal value of a continuous variable (what a Model Exchange integrator scales its
+        absolute tolerance by), from the default robot's scale: lengths R_s, speeds R_s per second
+        (rolling at 1 rad/s), accelerations g, forces the weight M g, torques m_P g R_p (what
+        holds the pendulum level), energies M g R_s, powers m_P g R_p per second; angles and
+        rates 1. None where it is 1 (the standard's default) or the model is no robot."""
+        if self.role != "robot" or v.variability != "continuous" or v.type != "Float64" or v.slot == "time":
+            return None
+        p = {n: self.by_name[n].start for n in ("m_H", "m_Y", "m_P", "R_s", "R_p", "g")}
+        weight = (p["m_H"] + p["m_Y"] + p["m_P"]) * p["g"]
+        hold = p["m_P"] * p["g"] * p["R_p"]
+        scale = {"m": p["R_s"], "m/s": p["R_s"], "m/s2": p["g"], "N": weight, "N.m": hold,
+                 "J": weight * p["R_s"], "W": hold}.get(v.unit)
+        return None if scale is None else float(f"{scale:.3g}")
 
     def slot_members(self, slot):
         return [v for v in self.variables if v.slot == slot]
@@ -494,6 +512,15 @@ CONTROLLER_VARIABLES = (
     _command("beta_ref", "pendulum reference: heading loop plus wobble damping, limited to "
              "[beta_min, beta_max]"),
 )
+
+# What the controller's outputs depend on, read off its law (sr_controller.c; the robots' come
+# from their derivation, dependencies.py): psi_dot_ref is the parameter speed; beta_ref reads every
+# measured input, phi_ref, the speed and the gains and limits. tests/test_dependencies.py checks it.
+CONTROLLER_DEPENDENCIES = {
+    "psi_dot_ref": {"speed": "constant"},
+    "beta_ref": {n: "dependent" for n in ("speed", "k_phi", "k_theta", "k_theta_dot", "beta_min", "beta_max")
+                 + MEASURED + ("phi_ref",)},
+}
 
 CONTROLLER = Model(
     "controller", "SphericalRobotController",

@@ -229,8 +229,12 @@ fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueR
                                                size_t *nDependencies)
 {
     BEGIN(SR_PHASE_ANY);
-    (void)valueReference; (void)nDependencies;
-    return (fmi3Status)sr_not_supported(inst, SR_NO_VARIABLE_DEPENDENCIES);
+    const SR_Dependency *known;
+    size_t n;
+    const SR_Status st = sr_variable_dependencies(inst, valueReference, SR_ANY_LENGTH, nDependencies != NULL,
+                                                  &known, &n);
+    if (st == SR_STATUS_OK) *nDependencies = n;
+    return (fmi3Status)st;
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
@@ -239,9 +243,18 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
                                        fmi3DependencyKind dependencyKinds[], size_t nDependencies)
 {
     BEGIN(SR_PHASE_ANY);
-    (void)dependent; (void)elementIndicesOfDependent; (void)independents;
-    (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
-    return (fmi3Status)sr_not_supported(inst, SR_NO_VARIABLE_DEPENDENCIES);
+    const SR_Dependency *known;
+    size_t n;
+    const int arrays = elementIndicesOfDependent && independents && elementIndicesOfIndependents && dependencyKinds;
+    const SR_Status st = sr_variable_dependencies(inst, dependent, nDependencies, arrays, &known, &n);
+    if (st != SR_STATUS_OK) return (fmi3Status)st;
+    for (size_t i = 0; i < n; i++) {
+        elementIndicesOfDependent[i] = 0;           /* every variable is a scalar */
+        independents[i] = known[i].vr;
+        elementIndicesOfIndependents[i] = 0;
+        dependencyKinds[i] = known[i].kind == SR_DEPENDENCY_CONSTANT ? fmi3Constant : fmi3Dependent;
+    }
+    return fmi3OK;
 }
 
 /* ------------------------------------------------------------- FMU state --- */

@@ -44,8 +44,6 @@ static const char *unsupported_reason(SR_Unsupported what)
     case SR_NO_INPUT_DERIVATIVES: return "canInterpolateInputs = false: inputs are held over a step";
     case SR_NO_OUTPUT_DERIVATIVES: return "maxOutputDerivativeOrder = 0";
     case SR_NO_CONFIGURATION_MODE: return "the model has no structural parameters";
-    case SR_NO_VARIABLE_DEPENDENCIES:
-        return "the modelDescription declares no dependencies: every unknown may depend on every known";
     case SR_NO_CO_SIMULATION_EVENT_MODE: return "Co-Simulation event mode (hasEventMode = false)";
     case SR_NO_INTERMEDIATE_UPDATE: return "intermediate variables (providesIntermediateUpdate = false)";
     case SR_NO_SCHEDULED_EXECUTION:
@@ -420,7 +418,7 @@ SR_Status sr_get_derivatives(SR_Instance *inst, double dx[], size_t n)
 SR_Status sr_get_nominals_of_continuous_states(SR_Instance *inst, double nominal[], size_t n)
 {
     if (!state_vector_valid(inst, nominal, n)) return SR_STATUS_ERROR;
-    for (size_t i = 0; i < n; i++) nominal[i] = 1.0;
+    for (size_t i = 0; i < n; i++) nominal[i] = SR_STATE_NOMINALS[i];
     return SR_STATUS_OK;
 }
 

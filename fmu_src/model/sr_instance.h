@@ -127,6 +127,16 @@ SR_Status sr_get_adjoint_derivative(SR_Instance *inst, const unsigned unknown[],
                                     const unsigned known[], size_t n_known, const double seed[],
                                     size_t n_seed, double sensitivity[], size_t n_sensitivity);
 
+/* What the unknown vr depends on, as modelDescription.xml declares it for the instance's phase
+   (up to Initialization Mode its InitialUnknown list, after it its Output, derivative or event
+   indicator list): *n_known knowns from *known, 0 where vr is no unknown of the phase (a
+   parameter, an input). n_arrays is the length of the importer's arrays, which must be *n_known
+   (SR_ANY_LENGTH where it asks for the count only); arrays_given: they (or the count's pointer)
+   are not NULL. */
+#define SR_ANY_LENGTH ((size_t)-1)
+SR_Status sr_variable_dependencies(SR_Instance *inst, unsigned vr, size_t n_arrays, int arrays_given,
+                                   const SR_Dependency **known, size_t *n_known);
+
 /* -------------------------------------------------------- model exchange --- */
 
 SR_Status sr_enter_event_mode(SR_Instance *inst);
@@ -196,7 +206,6 @@ typedef enum {
     SR_NO_INPUT_DERIVATIVES,        /* canInterpolateInputs = false */
     SR_NO_OUTPUT_DERIVATIVES,       /* maxOutputDerivativeOrder = 0 */
     SR_NO_CONFIGURATION_MODE,       /* no structural parameters */
-    SR_NO_VARIABLE_DEPENDENCIES,    /* none declared: every unknown may depend on every known */
     SR_NO_CO_SIMULATION_EVENT_MODE, /* hasEventMode = false */
     SR_NO_INTERMEDIATE_UPDATE,      /* providesIntermediateUpdate = false */
     SR_NO_SCHEDULED_EXECUTION,      /* Model Exchange and Co-Simulation only */

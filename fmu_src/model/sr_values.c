@@ -341,3 +341,26 @@ SR_Status sr_get_adjoint_derivative(SR_Instance *inst, const unsigned unknown[],
     return partial_derivative(inst, unknown, n_unknown, known, n_known, seed, n_seed, sensitivity,
                               n_sensitivity, 1);
 }
+
+/* --------------------------------------------------------- dependencies --- */
+
+SR_Status sr_variable_dependencies(SR_Instance *inst, unsigned vr, size_t n_arrays, int arrays_given,
+                                   const SR_Dependency **known, size_t *n_known)
+{
+    const SR_Variable *v = sr_variable(vr);
+    if (!v) return sr_error(&inst->log, "unknown value reference %u", vr);
+    const SR_DependsPhase phase = (inst->d.phase & SR_PHASE_INIT_OR_BEFORE) ? SR_DEPENDS_INITIAL : SR_DEPENDS_RUNNING;
+    const SR_DependencyRun run = v->dependencies[phase];
+    if (n_arrays != SR_ANY_LENGTH && n_arrays != (size_t)run.count) {
+        return sr_error(&inst->log, "nDependencies = %zu, but %s (value reference %u) depends on %d knowns %s "
+                        "(the number GetNumberOfVariableDependencies gives)", n_arrays, v->name, vr, run.count,
+                        phase == SR_DEPENDS_INITIAL ? "in Initialization Mode" : "after initialization");
+    }
+    if (n_arrays == SR_ANY_LENGTH && !arrays_given) return sr_error(&inst->log, "NULL pointer for the count");
+    if (n_arrays != SR_ANY_LENGTH && run.count > 0 && !arrays_given) {
+        return sr_error(&inst->log, "NULL array for the %d dependencies of %s", run.count, v->name);
+    }
+    *known = &SR_DEPENDENCIES[run.first];
+    *n_known = (size_t)run.count;
+    return SR_STATUS_OK;
+}

@@ -19,7 +19,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from . import closed_loop, master
+from . import closed_loop, loops, master
 from ..fmu import ssp
 from ..codegen import variables
 from ..model.scenarios import parameter_defaults
@@ -133,6 +133,12 @@ def figure(run: Trajectory, path) -> Path:
     return Path(path)
 
 
+def _loops_text(ssp_path) -> str:
+    with ssp.read(ssp_path) as package:
+        found = loops.algebraic_loops(package)
+    return "none" if not found else "; ".join(" -> ".join(c) for c in found)
+
+
 def report(ssp_path, run: Trajectory, m: dict, step: float) -> str:
     window = "{:g}-{:g} s".format(*m["window_s"])
     return "\n".join([
@@ -144,6 +150,9 @@ def report(ssp_path, run: Trajectory, m: dict, step: float) -> str:
         "connected outputs are read at t_k + h and the inputs set from them, so the robot steps over "
         "[t_k, t_k + h) with the command the controller gave right after its own step to t_k "
         "(docs/system.md).",
+        "",
+        f"Algebraic loops (the FMUs' declared direct feedthrough around the connections): "
+        f"{_loops_text(ssp_path)}.",
         "",
         "| measure | value |", "|---|---|",
         f"| heading reference phi_ref | {m['phi_ref_deg']:.3f} deg |",

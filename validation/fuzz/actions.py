@@ -575,8 +575,9 @@ class Actions:
                               (full, "count"))
 
     def unsupported(self, inst):
-        """Functions of features the FMU does not have (clocks, binaries,
-        dependencies, input/output derivatives, ...): they must say so, not crash."""
+        """Functions of features the FMU does not have (clocks, binaries, input/output
+        derivatives, ...): they must say so, not crash; and the dependency queries, with
+        counts drawn at random (a wrong one is an Error)."""
         rng = self.rng
         n = rng.choice((0, 1, 1, 2))
         float_vrs, invalid_vrs = self.table.float_vrs, self.table.invalid_vrs

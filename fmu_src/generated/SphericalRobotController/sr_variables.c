@@ -3,24 +3,48 @@
 #include "sr_variables.h"
 
 const SR_Variable SR_VARIABLES[] = {
-    {0, "time", "s", SR_FLOAT64, SR_CAUSALITY_INDEPENDENT, SR_CONTINUOUS, SR_SLOT_TIME, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {1, "speed", "rad/s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 0, 1, 1.0, 1e-06, HUGE_VAL},
-    {2, "k_phi", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 1, 1, -1.154, -HUGE_VAL, HUGE_VAL},
-    {3, "k_theta", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 2, 1, 0.4298, -HUGE_VAL, HUGE_VAL},
-    {4, "k_theta_dot", "s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 3, 1, 0.4364, -HUGE_VAL, HUGE_VAL},
-    {5, "beta_min", "rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 4, 1, -0.2617993877991494, -1.5707963267948966, 0.0},
-    {6, "beta_max", "rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 5, 1, 0.2617993877991494, 0.0, 1.5707963267948966},
-    {7, "sample_step", "s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 6, 1, 0.01, 1e-06, HUGE_VAL},
-    {20, "phi", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {21, "theta", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {27, "theta_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {28, "psi_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {64, "phi_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 4, 1, 0.0, -HUGE_VAL, HUGE_VAL},
+    {0, "time", "s", SR_FLOAT64, SR_CAUSALITY_INDEPENDENT, SR_CONTINUOUS, SR_SLOT_TIME, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {1, "speed", "rad/s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 0, 1, 1.0, 1e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {2, "k_phi", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 1, 1, -1.154, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {3, "k_theta", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 2, 1, 0.4298, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {4, "k_theta_dot", "s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 3, 1, 0.4364, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {5, "beta_min", "rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 4, 1, -0.2617993877991494, -1.5707963267948966, 0.0, {{0, 0}, {0, 0}}},
+    {6, "beta_max", "rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 5, 1, 0.2617993877991494, 0.0, 1.5707963267948966, {{0, 0}, {0, 0}}},
+    {7, "sample_step", "s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 6, 1, 0.01, 1e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {20, "phi", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {21, "theta", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {27, "theta_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {28, "psi_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {5, 1}}},
+    {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 5}, {6, 11}}},
+    {64, "phi_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 4, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
 };
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
+
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(17)] = {
+    {20, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (running): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (running): psi_dot */
+    {64, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (running): phi_ref */
+    {1, SR_DEPENDENCY_CONSTANT},   /* psi_dot_ref (initial): speed */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): speed */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): k_phi */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): k_theta */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): k_theta_dot */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): beta_min */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): beta_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): psi_dot */
+    {64, SR_DEPENDENCY_DEPENDENT},   /* beta_ref (initial): phi_ref */
+};
+
+const double SR_STATE_NOMINALS[SR_ARRAY_LENGTH(SR_NX)] = {
+    1.0   /* no states */
+};
 
 const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT] = {
     "logEvents",

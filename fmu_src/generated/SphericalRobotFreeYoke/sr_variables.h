@@ -158,6 +158,15 @@ typedef enum { SR_FIXED, SR_TUNABLE, SR_CONTINUOUS, SR_DISCRETE } SR_Variability
 typedef enum { SR_SLOT_TIME, SR_SLOT_PARAMETER, SR_SLOT_INPUT, SR_SLOT_STATE,
                SR_SLOT_DERIVATIVE, SR_SLOT_OUTPUT } SR_Slot;
 
+/* What an unknown depends on, as modelDescription.xml declares it (the same lists): after
+   initialization (SR_DEPENDS_RUNNING: states and inputs) and in Initialization Mode
+   (SR_DEPENDS_INITIAL: inputs and initial="exact" variables); a run of count knowns from
+   first in SR_DEPENDENCIES, count 0 where the variable is no unknown of the phase. */
+typedef enum { SR_DEPENDS_RUNNING, SR_DEPENDS_INITIAL } SR_DependsPhase;
+typedef enum { SR_DEPENDENCY_CONSTANT, SR_DEPENDENCY_DEPENDENT } SR_DependencyKind;
+typedef struct { unsigned vr; SR_DependencyKind kind; } SR_Dependency;
+typedef struct { int first, count; } SR_DependencyRun;
+
 typedef struct {
     unsigned vr;
     const char *name;
@@ -170,9 +179,13 @@ typedef struct {
     int settable_start; /* initial=exact or a parameter/input: may be set before init */
     double start;
     double min, max;    /* -HUGE_VAL / HUGE_VAL where unbounded */
+    SR_DependencyRun dependencies[2];   /* by SR_DependsPhase: its knowns in SR_DEPENDENCIES */
 } SR_Variable;
 
 extern const SR_Variable SR_VARIABLES[];
+extern const SR_Dependency SR_DEPENDENCIES[];
+/* the states' nominal values, as modelDescription.xml declares them (GetNominalsOfContinuousStates) */
+extern const double SR_STATE_NOMINALS[];
 extern const size_t SR_VARIABLE_COUNT;
 /* Names as modelDescription.xml writes them, indexed by the enums above. */
 extern const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT];

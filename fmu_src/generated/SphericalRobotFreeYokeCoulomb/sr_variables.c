@@ -3,82 +3,963 @@
 #include "sr_variables.h"
 
 const SR_Variable SR_VARIABLES[] = {
-    {0, "time", "s", SR_FLOAT64, SR_CAUSALITY_INDEPENDENT, SR_CONTINUOUS, SR_SLOT_TIME, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {1, "m_H", "kg", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 0, 1, 0.6, 1e-06, HUGE_VAL},
-    {2, "m_Y", "kg", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 1, 1, 0.4, 1e-06, HUGE_VAL},
-    {3, "m_P", "kg", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 2, 1, 1.0, 1e-06, HUGE_VAL},
-    {4, "R_s", "m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 3, 1, 0.15, 2e-06, HUGE_VAL},
-    {5, "R_p", "m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 4, 1, 0.09, 1e-06, HUGE_VAL},
-    {6, "g", "m/s2", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 5, 1, 9.81, 0.0, HUGE_VAL},
-    {7, "servo", "1", SR_BOOLEAN, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 6, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {8, "k_psi_dot", "N.m.s/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 7, 1, 50.0, 0.0, HUGE_VAL},
-    {9, "k_beta", "N.m/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 8, 1, 400.0, 0.0, HUGE_VAL},
-    {10, "d_beta", "N.m.s/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 9, 1, 40.0, 0.0, HUGE_VAL},
-    {11, "rtol", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 10, 1, 1e-06, 1e-12, 0.1},
-    {12, "k_alpha", "N.m/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 11, 1, 0.0, 0.0, HUGE_VAL},
-    {13, "d_alpha", "N.m.s/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 12, 1, 0.0, 0.0, HUGE_VAL},
-    {14, "mu", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 13, 1, 0.8, 1e-06, HUGE_VAL},
-    {15, "T_s_max", "N.m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 14, 1, 0.0, 0.0, HUGE_VAL},
-    {16, "T_p_max", "N.m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 15, 1, 0.0, 0.0, HUGE_VAL},
-    {17, "psi_dot_max", "rad/s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 16, 1, 0.0, 0.0, HUGE_VAL},
-    {18, "beta_dot_ref_max", "rad/s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 17, 1, 0.0, 0.0, HUGE_VAL},
-    {20, "phi", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {21, "theta", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {22, "psi", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {23, "beta", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 4, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {24, "X", "m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 5, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {25, "Z", "m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 6, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {26, "phi_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 7, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {27, "theta_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 8, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {28, "psi_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 10, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {29, "beta_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 11, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {30, "actuator_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 12, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {31, "alpha", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {32, "alpha_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 9, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {33, "Y", "m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 13, 1, 0.15, -HUGE_VAL, HUGE_VAL},
-    {34, "Y_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 14, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {35, "slip_x", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 15, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {36, "slip_z", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 16, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {37, "friction_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 17, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {51, "der(alpha)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL},
-    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {77, "T_s_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {78, "T_p_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {82, "event_contact", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL},
-    {83, "event_slip", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL},
+    {0, "time", "s", SR_FLOAT64, SR_CAUSALITY_INDEPENDENT, SR_CONTINUOUS, SR_SLOT_TIME, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {1, "m_H", "kg", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 0, 1, 0.6, 1e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {2, "m_Y", "kg", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 1, 1, 0.4, 1e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {3, "m_P", "kg", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 2, 1, 1.0, 1e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {4, "R_s", "m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 3, 1, 0.15, 2e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {5, "R_p", "m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 4, 1, 0.09, 1e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {6, "g", "m/s2", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 5, 1, 9.81, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {7, "servo", "1", SR_BOOLEAN, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 6, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {8, "k_psi_dot", "N.m.s/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 7, 1, 50.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {9, "k_beta", "N.m/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 8, 1, 400.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {10, "d_beta", "N.m.s/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 9, 1, 40.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {11, "rtol", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 10, 1, 1e-06, 1e-12, 0.1, {{0, 0}, {0, 0}}},
+    {12, "k_alpha", "N.m/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 11, 1, 0.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {13, "d_alpha", "N.m.s/rad", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 12, 1, 0.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {14, "mu", "1", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_FIXED, SR_SLOT_PARAMETER, 13, 1, 0.8, 1e-06, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {15, "T_s_max", "N.m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 14, 1, 0.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {16, "T_p_max", "N.m", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 15, 1, 0.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {17, "psi_dot_max", "rad/s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 16, 1, 0.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {18, "beta_dot_ref_max", "rad/s", SR_FLOAT64, SR_CAUSALITY_PARAMETER, SR_TUNABLE, SR_SLOT_PARAMETER, 17, 1, 0.0, 0.0, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {20, "phi", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 1}, {0, 0}}},
+    {21, "theta", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{1, 1}, {0, 0}}},
+    {22, "psi", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{3, 1}, {0, 0}}},
+    {23, "beta", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 4, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{4, 1}, {0, 0}}},
+    {24, "X", "m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 5, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{5, 1}, {0, 0}}},
+    {25, "Z", "m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 6, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{6, 1}, {0, 0}}},
+    {26, "phi_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 7, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{7, 1}, {0, 0}}},
+    {27, "theta_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 8, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{8, 1}, {0, 0}}},
+    {28, "psi_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 10, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{10, 1}, {0, 0}}},
+    {29, "beta_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 11, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{11, 1}, {0, 0}}},
+    {30, "actuator_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 12, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{12, 1}, {0, 0}}},
+    {31, "alpha", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{2, 1}, {0, 0}}},
+    {32, "alpha_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 9, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{9, 1}, {0, 0}}},
+    {33, "Y", "m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 13, 1, 0.15, -HUGE_VAL, HUGE_VAL, {{13, 1}, {0, 0}}},
+    {34, "Y_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 14, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{14, 1}, {0, 0}}},
+    {35, "slip_x", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 15, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{15, 1}, {0, 0}}},
+    {36, "slip_z", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 16, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{16, 1}, {0, 0}}},
+    {37, "friction_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 17, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{17, 1}, {0, 0}}},
+    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{18, 1}, {320, 1}}},
+    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 1}, {321, 1}}},
+    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{21, 1}, {323, 1}}},
+    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{22, 1}, {324, 1}}},
+    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 6}, {325, 7}}},
+    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{29, 6}, {332, 7}}},
+    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{35, 15}, {339, 32}}},
+    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{50, 15}, {371, 32}}},
+    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{80, 15}, {435, 32}}},
+    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{95, 15}, {467, 32}}},
+    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{110, 9}, {499, 20}}},
+    {51, "der(alpha)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{20, 1}, {322, 1}}},
+    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{65, 15}, {403, 32}}},
+    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{119, 1}, {519, 1}}},
+    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{120, 15}, {520, 32}}},
+    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{135, 15}, {552, 32}}},
+    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{150, 15}, {584, 32}}},
+    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{165, 15}, {616, 32}}},
+    {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
+    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{180, 6}, {648, 7}}},
+    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{186, 6}, {655, 7}}},
+    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{192, 13}, {662, 19}}},
+    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{205, 3}, {681, 7}}},
+    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 6}, {688, 14}}},
+    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{214, 15}, {702, 32}}},
+    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{229, 15}, {734, 32}}},
+    {77, "T_s_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{244, 3}, {766, 7}}},
+    {78, "T_p_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{247, 6}, {773, 14}}},
+    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{253, 2}, {787, 2}}},
+    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{255, 17}, {789, 34}}},
+    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{272, 17}, {823, 34}}},
+    {82, "event_contact", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{289, 16}, {0, 0}}},
+    {83, "event_slip", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{305, 15}, {0, 0}}},
 };
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
+
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(857)] = {
+    {20, SR_DEPENDENCY_CONSTANT},   /* phi (running): phi */
+    {21, SR_DEPENDENCY_CONSTANT},   /* theta (running): theta */
+    {31, SR_DEPENDENCY_CONSTANT},   /* alpha (running): alpha */
+    {22, SR_DEPENDENCY_CONSTANT},   /* psi (running): psi */
+    {23, SR_DEPENDENCY_CONSTANT},   /* beta (running): beta */
+    {24, SR_DEPENDENCY_CONSTANT},   /* X (running): X */
+    {25, SR_DEPENDENCY_CONSTANT},   /* Z (running): Z */
+    {26, SR_DEPENDENCY_CONSTANT},   /* phi_dot (running): phi_dot */
+    {27, SR_DEPENDENCY_CONSTANT},   /* theta_dot (running): theta_dot */
+    {32, SR_DEPENDENCY_CONSTANT},   /* alpha_dot (running): alpha_dot */
+    {28, SR_DEPENDENCY_CONSTANT},   /* psi_dot (running): psi_dot */
+    {29, SR_DEPENDENCY_CONSTANT},   /* beta_dot (running): beta_dot */
+    {30, SR_DEPENDENCY_CONSTANT},   /* actuator_work (running): actuator_work */
+    {33, SR_DEPENDENCY_CONSTANT},   /* Y (running): Y */
+    {34, SR_DEPENDENCY_CONSTANT},   /* Y_dot (running): Y_dot */
+    {35, SR_DEPENDENCY_CONSTANT},   /* slip_x (running): slip_x */
+    {36, SR_DEPENDENCY_CONSTANT},   /* slip_z (running): slip_z */
+    {37, SR_DEPENDENCY_CONSTANT},   /* friction_work (running): friction_work */
+    {26, SR_DEPENDENCY_CONSTANT},   /* der(phi) (running): phi_dot */
+    {27, SR_DEPENDENCY_CONSTANT},   /* der(theta) (running): theta_dot */
+    {32, SR_DEPENDENCY_CONSTANT},   /* der(alpha) (running): alpha_dot */
+    {28, SR_DEPENDENCY_CONSTANT},   /* der(psi) (running): psi_dot */
+    {29, SR_DEPENDENCY_CONSTANT},   /* der(beta) (running): beta_dot */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(X) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(X) (running): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(X) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(X) (running): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(X) (running): alpha_dot */
+    {35, SR_DEPENDENCY_CONSTANT},   /* der(X) (running): slip_x */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (running): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (running): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (running): alpha_dot */
+    {36, SR_DEPENDENCY_CONSTANT},   /* der(Z) (running): slip_z */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (running): beta_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): beta */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): alpha */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (running): beta_ref */
+    {34, SR_DEPENDENCY_CONSTANT},   /* der(Y) (running): Y_dot */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* X_dot (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* X_dot (running): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* X_dot (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* X_dot (running): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* X_dot (running): alpha_dot */
+    {35, SR_DEPENDENCY_CONSTANT},   /* X_dot (running): slip_x */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (running): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (running): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (running): alpha_dot */
+    {36, SR_DEPENDENCY_CONSTANT},   /* Z_dot (running): slip_z */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* energy (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* energy (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* energy (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* energy (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* energy (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* energy (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* energy (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* energy (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* energy (running): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* energy (running): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* energy (running): Y_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* energy (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* energy (running): slip_z */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (running): psi_dot_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (running): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* normal_force (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (running): beta_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (running): psi_dot_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): beta_ref */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* slip_speed (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* slip_speed (running): slip_z */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): Y_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): Y_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): Y */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_contact (running): beta_ref */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): beta_ref */
+    {26, SR_DEPENDENCY_CONSTANT},   /* der(phi) (initial): phi_dot */
+    {27, SR_DEPENDENCY_CONSTANT},   /* der(theta) (initial): theta_dot */
+    {32, SR_DEPENDENCY_CONSTANT},   /* der(alpha) (initial): alpha_dot */
+    {28, SR_DEPENDENCY_CONSTANT},   /* der(psi) (initial): psi_dot */
+    {29, SR_DEPENDENCY_CONSTANT},   /* der(beta) (initial): beta_dot */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(X) (initial): R_s */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(X) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(X) (initial): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(X) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(X) (initial): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(X) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_CONSTANT},   /* der(X) (initial): slip_x */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (initial): R_s */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (initial): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (initial): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(Z) (initial): alpha_dot */
+    {36, SR_DEPENDENCY_CONSTANT},   /* der(Z) (initial): slip_z */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): beta_ref */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): m_P */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): d_beta */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): beta_dot_ref_max */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): beta */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): alpha */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(actuator_work) (initial): beta_ref */
+    {34, SR_DEPENDENCY_CONSTANT},   /* der(Y) (initial): Y_dot */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): beta_ref */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* X_dot (initial): R_s */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* X_dot (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* X_dot (initial): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* X_dot (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* X_dot (initial): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* X_dot (initial): alpha_dot */
+    {35, SR_DEPENDENCY_CONSTANT},   /* X_dot (initial): slip_x */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (initial): R_s */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (initial): theta */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (initial): psi_dot */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* Z_dot (initial): alpha_dot */
+    {36, SR_DEPENDENCY_CONSTANT},   /* Z_dot (initial): slip_z */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): g */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): Y_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* energy (initial): slip_z */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (initial): k_psi_dot */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (initial): T_s_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (initial): psi_dot_max */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (initial): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (initial): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* T_s_applied (initial): psi_dot_ref */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): m_P */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): servo */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): d_beta */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): T_p_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): beta_dot_ref_max */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* T_p_applied (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): alpha_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): beta_ref */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (initial): k_psi_dot */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (initial): T_s_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (initial): psi_dot_max */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (initial): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (initial): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* T_s_saturated (initial): psi_dot_ref */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): m_P */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): servo */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): d_beta */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): T_p_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): beta_dot_ref_max */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (initial): beta_ref */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* slip_speed (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* slip_speed (initial): slip_z */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): Y_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* contact_mode (initial): beta_ref */
+    {1, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): m_H */
+    {2, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): m_Y */
+    {3, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): m_P */
+    {4, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): R_s */
+    {5, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): R_p */
+    {6, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): g */
+    {7, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): servo */
+    {8, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): k_psi_dot */
+    {9, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): k_beta */
+    {10, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): d_beta */
+    {12, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): k_alpha */
+    {13, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): d_alpha */
+    {14, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): mu */
+    {15, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): T_s_max */
+    {16, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): T_p_max */
+    {17, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): psi_dot_max */
+    {18, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): beta_dot_ref_max */
+    {20, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): phi */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): beta */
+    {26, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): phi_dot */
+    {27, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): theta_dot */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): psi_dot */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): alpha */
+    {32, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): Y_dot */
+    {35, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): slip_x */
+    {36, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): slip_z */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): T_s */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): T_p */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): psi_dot_ref */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* impact_loss (initial): beta_ref */
+};
+
+const double SR_STATE_NOMINALS[SR_ARRAY_LENGTH(SR_NX)] = {
+    1.0,   /* phi */
+    1.0,   /* theta */
+    1.0,   /* alpha */
+    1.0,   /* psi */
+    1.0,   /* beta */
+    0.15,   /* X */
+    0.15,   /* Z */
+    1.0,   /* phi_dot */
+    1.0,   /* theta_dot */
+    1.0,   /* alpha_dot */
+    1.0,   /* psi_dot */
+    1.0,   /* beta_dot */
+    2.94,   /* actuator_work */
+    0.15,   /* Y */
+    0.15,   /* Y_dot */
+    0.15,   /* slip_x */
+    0.15,   /* slip_z */
+    2.94,   /* friction_work */
+};
 
 const char *const SR_LOG_CATEGORY_NAMES[SR_LOG_CATEGORY_COUNT] = {
     "logEvents",

@@ -25,6 +25,17 @@
       <DisplayUnit name="deg/s" factor="57.29577951308232"/>
     </Unit>
   </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Time">
+      <Real quantity="Time" unit="s"/>
+    </SimpleType>
+    <SimpleType name="Angle">
+      <Real quantity="Angle" unit="rad" displayUnit="deg"/>
+    </SimpleType>
+    <SimpleType name="AngularVelocity">
+      <Real quantity="AngularVelocity" unit="rad/s" displayUnit="deg/s"/>
+    </SimpleType>
+  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="lifecycle: instantiation, initialization, termination, state get/set"/>
     <Category name="logStatusWarning" description="warnings"/>
@@ -36,11 +47,11 @@
   <ModelVariables>
     <!-- index 1 -->
     <ScalarVariable name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous">
-      <Real unit="s"/>
+      <Real declaredType="Time" unit="s"/>
     </ScalarVariable>
     <!-- index 2 -->
     <ScalarVariable name="speed" valueReference="1" description="forward spin rate commanded (psi_dot_ref); the heading loop is scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls" causality="parameter" variability="tunable">
-      <Real unit="rad/s" displayUnit="deg/s" min="1e-06" start="1.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" min="1e-06" start="1.0"/>
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="k_phi" valueReference="2" description="heading gain: the heading term is k_phi s wrap(phi_ref - phi), limited to [beta_min, beta_max]; s is the speed scale (docs/controller.md)" causality="parameter" variability="tunable">
@@ -52,57 +63,57 @@
     </ScalarVariable>
     <!-- index 5 -->
     <ScalarVariable name="k_theta_dot" valueReference="4" description="wobble damping gain: beta_ref += k_theta_dot theta_dot" causality="parameter" variability="tunable">
-      <Real unit="s" start="0.4364"/>
+      <Real declaredType="Time" unit="s" start="0.4364"/>
     </ScalarVariable>
     <!-- index 6 -->
     <ScalarVariable name="beta_min" valueReference="5" description="lower limit of beta_ref" causality="parameter" variability="tunable">
-      <Real unit="rad" displayUnit="deg" min="-1.5707963267948966" max="0.0" start="-0.2617993877991494"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" min="-1.5707963267948966" max="0.0" start="-0.2617993877991494"/>
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="beta_max" valueReference="6" description="upper limit of beta_ref" causality="parameter" variability="tunable">
-      <Real unit="rad" displayUnit="deg" min="0.0" max="1.5707963267948966" start="0.2617993877991494"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" min="0.0" max="1.5707963267948966" start="0.2617993877991494"/>
     </ScalarVariable>
     <!-- index 8 -->
     <ScalarVariable name="sample_step" valueReference="7" description="sample step: the controller samples its inputs at the first communication point at or after each multiple of it (at most once per point)" causality="parameter" variability="fixed">
-      <Real unit="s" min="1e-06" start="0.01"/>
+      <Real declaredType="Time" unit="s" min="1e-06" start="0.01"/>
     </ScalarVariable>
     <!-- index 9 -->
     <ScalarVariable name="phi" valueReference="20" description="measured heading (precession): yoke rotation about the global vertical Y (the robot's output phi)" causality="input" variability="continuous">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 10 -->
     <ScalarVariable name="theta" valueReference="21" description="measured lateral tilt (wobble): rotation about the yoke x axis (the robot's output theta)" causality="input" variability="continuous">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="theta_dot" valueReference="27" description="measured wobble rate (the robot's output theta_dot)" causality="input" variability="continuous">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="psi_dot" valueReference="28" description="measured forward spin rate (the robot's output psi_dot)" causality="input" variability="continuous">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="phi_ref" valueReference="64" description="heading reference" causality="input" variability="continuous">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="psi_dot_ref" valueReference="62" description="speed-loop reference: speed (to the robot's input psi_dot_ref)" causality="output" variability="discrete" initial="calculated">
-      <Real unit="rad/s" displayUnit="deg/s"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s"/>
     </ScalarVariable>
     <!-- index 15 -->
     <ScalarVariable name="beta_ref" valueReference="63" description="pendulum reference: heading loop plus wobble damping, limited to [beta_min, beta_max] (to the robot's input beta_ref)" causality="output" variability="discrete" initial="calculated">
-      <Real unit="rad" displayUnit="deg"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="14"/>
-      <Unknown index="15"/>
+      <Unknown index="14" dependencies="" dependenciesKind=""/>
+      <Unknown index="15" dependencies="9 10 11 12 13" dependenciesKind="dependent dependent dependent dependent dependent"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="14"/>
-      <Unknown index="15"/>
+      <Unknown index="14" dependencies="2" dependenciesKind="constant"/>
+      <Unknown index="15" dependencies="2 3 4 5 6 7 9 10 11 12 13" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

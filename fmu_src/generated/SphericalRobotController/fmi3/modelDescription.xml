@@ -15,6 +15,11 @@
       <DisplayUnit name="deg/s" factor="57.29577951308232"/>
     </Unit>
   </UnitDefinitions>
+  <TypeDefinitions>
+    <Float64Type name="Time" quantity="Time" unit="s"/>
+    <Float64Type name="Angle" quantity="Angle" unit="rad" displayUnit="deg"/>
+    <Float64Type name="AngularVelocity" quantity="AngularVelocity" unit="rad/s" displayUnit="deg/s"/>
+  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="lifecycle: instantiation, initialization, termination, state get/set"/>
     <Category name="logStatusWarning" description="warnings"/>
@@ -24,26 +29,26 @@
   </LogCategories>
   <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06" stepSize="0.01"/>
   <ModelVariables>
-    <Float64 name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous" unit="s"/>
-    <Float64 name="speed" valueReference="1" description="forward spin rate commanded (psi_dot_ref); the heading loop is scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls" causality="parameter" variability="tunable" unit="rad/s" displayUnit="deg/s" min="1e-06" start="1.0"/>
+    <Float64 name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous" declaredType="Time" unit="s"/>
+    <Float64 name="speed" valueReference="1" description="forward spin rate commanded (psi_dot_ref); the heading loop is scaled by psi_dot / speed, clipped to [0, 1], so that it acts once the robot rolls" causality="parameter" variability="tunable" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" min="1e-06" start="1.0"/>
     <Float64 name="k_phi" valueReference="2" description="heading gain: the heading term is k_phi s wrap(phi_ref - phi), limited to [beta_min, beta_max]; s is the speed scale (docs/controller.md)" causality="parameter" variability="tunable" start="-1.154"/>
     <Float64 name="k_theta" valueReference="3" description="tilt gain: beta_ref += k_theta theta" causality="parameter" variability="tunable" start="0.4298"/>
-    <Float64 name="k_theta_dot" valueReference="4" description="wobble damping gain: beta_ref += k_theta_dot theta_dot" causality="parameter" variability="tunable" unit="s" start="0.4364"/>
-    <Float64 name="beta_min" valueReference="5" description="lower limit of beta_ref" causality="parameter" variability="tunable" unit="rad" displayUnit="deg" min="-1.5707963267948966" max="0.0" start="-0.2617993877991494"/>
-    <Float64 name="beta_max" valueReference="6" description="upper limit of beta_ref" causality="parameter" variability="tunable" unit="rad" displayUnit="deg" min="0.0" max="1.5707963267948966" start="0.2617993877991494"/>
-    <Float64 name="sample_step" valueReference="7" description="sample step: the controller samples its inputs at the first communication point at or after each multiple of it (at most once per point)" causality="parameter" variability="fixed" unit="s" min="1e-06" start="0.01"/>
-    <Float64 name="phi" valueReference="20" description="measured heading (precession): yoke rotation about the global vertical Y (the robot's output phi)" causality="input" variability="continuous" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="theta" valueReference="21" description="measured lateral tilt (wobble): rotation about the yoke x axis (the robot's output theta)" causality="input" variability="continuous" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="theta_dot" valueReference="27" description="measured wobble rate (the robot's output theta_dot)" causality="input" variability="continuous" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="psi_dot" valueReference="28" description="measured forward spin rate (the robot's output psi_dot)" causality="input" variability="continuous" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="phi_ref" valueReference="64" description="heading reference" causality="input" variability="continuous" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="psi_dot_ref" valueReference="62" description="speed-loop reference: speed (to the robot's input psi_dot_ref)" causality="output" variability="discrete" initial="calculated" unit="rad/s" displayUnit="deg/s"/>
-    <Float64 name="beta_ref" valueReference="63" description="pendulum reference: heading loop plus wobble damping, limited to [beta_min, beta_max] (to the robot's input beta_ref)" causality="output" variability="discrete" initial="calculated" unit="rad" displayUnit="deg"/>
+    <Float64 name="k_theta_dot" valueReference="4" description="wobble damping gain: beta_ref += k_theta_dot theta_dot" causality="parameter" variability="tunable" declaredType="Time" unit="s" start="0.4364"/>
+    <Float64 name="beta_min" valueReference="5" description="lower limit of beta_ref" causality="parameter" variability="tunable" declaredType="Angle" unit="rad" displayUnit="deg" min="-1.5707963267948966" max="0.0" start="-0.2617993877991494"/>
+    <Float64 name="beta_max" valueReference="6" description="upper limit of beta_ref" causality="parameter" variability="tunable" declaredType="Angle" unit="rad" displayUnit="deg" min="0.0" max="1.5707963267948966" start="0.2617993877991494"/>
+    <Float64 name="sample_step" valueReference="7" description="sample step: the controller samples its inputs at the first communication point at or after each multiple of it (at most once per point)" causality="parameter" variability="fixed" declaredType="Time" unit="s" min="1e-06" start="0.01"/>
+    <Float64 name="phi" valueReference="20" description="measured heading (precession): yoke rotation about the global vertical Y (the robot's output phi)" causality="input" variability="continuous" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="theta" valueReference="21" description="measured lateral tilt (wobble): rotation about the yoke x axis (the robot's output theta)" causality="input" variability="continuous" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="theta_dot" valueReference="27" description="measured wobble rate (the robot's output theta_dot)" causality="input" variability="continuous" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="psi_dot" valueReference="28" description="measured forward spin rate (the robot's output psi_dot)" causality="input" variability="continuous" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="phi_ref" valueReference="64" description="heading reference" causality="input" variability="continuous" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="psi_dot_ref" valueReference="62" description="speed-loop reference: speed (to the robot's input psi_dot_ref)" causality="output" variability="discrete" initial="calculated" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s"/>
+    <Float64 name="beta_ref" valueReference="63" description="pendulum reference: heading loop plus wobble damping, limited to [beta_min, beta_max] (to the robot's input beta_ref)" causality="output" variability="discrete" initial="calculated" declaredType="Angle" unit="rad" displayUnit="deg"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="62"/>
-    <Output valueReference="63"/>
-    <InitialUnknown valueReference="62"/>
-    <InitialUnknown valueReference="63"/>
+    <Output valueReference="62" dependencies="" dependenciesKind=""/>
+    <Output valueReference="63" dependencies="20 21 27 28 64" dependenciesKind="dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="62" dependencies="1" dependenciesKind="constant"/>
+    <InitialUnknown valueReference="63" dependencies="1 2 3 4 5 6 20 21 27 28 64" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
   </ModelStructure>
 </fmiModelDescription>

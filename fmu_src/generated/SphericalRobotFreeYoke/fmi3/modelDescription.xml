@@ -50,6 +50,22 @@
       <BaseUnit kg="1" m="2" s="-1" rad="-1"/>
     </Unit>
   </UnitDefinitions>
+  <TypeDefinitions>
+    <Float64Type name="Time" quantity="Time" unit="s"/>
+    <Float64Type name="Mass" quantity="Mass" unit="kg"/>
+    <Float64Type name="Length" quantity="Length" unit="m"/>
+    <Float64Type name="Velocity" quantity="Velocity" unit="m/s"/>
+    <Float64Type name="Acceleration" quantity="Acceleration" unit="m/s2"/>
+    <Float64Type name="Force" quantity="Force" unit="N"/>
+    <Float64Type name="Angle" quantity="Angle" unit="rad" displayUnit="deg"/>
+    <Float64Type name="AngularVelocity" quantity="AngularVelocity" unit="rad/s" displayUnit="deg/s"/>
+    <Float64Type name="AngularAcceleration" quantity="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2"/>
+    <Float64Type name="Torque" quantity="Torque" unit="N.m"/>
+    <Float64Type name="Energy" quantity="Energy" unit="J"/>
+    <Float64Type name="Power" quantity="Power" unit="W"/>
+    <Float64Type name="RotationalStiffness" quantity="RotationalStiffness" unit="N.m/rad"/>
+    <Float64Type name="RotationalDamping" quantity="RotationalDamping" unit="N.m.s/rad"/>
+  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="lifecycle: instantiation, initialization, termination, state get/set"/>
     <Category name="logStatusWarning" description="warnings"/>
@@ -59,122 +75,122 @@
   </LogCategories>
   <DefaultExperiment startTime="0.0" stopTime="30.0" tolerance="1e-06"/>
   <ModelVariables>
-    <Float64 name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous" unit="s"/>
-    <Float64 name="m_H" valueReference="1" description="hull mass" causality="parameter" variability="fixed" unit="kg" min="1e-06" start="0.6"/>
-    <Float64 name="m_Y" valueReference="2" description="yoke mass" causality="parameter" variability="fixed" unit="kg" min="1e-06" start="0.4"/>
-    <Float64 name="m_P" valueReference="3" description="pendulum mass" causality="parameter" variability="fixed" unit="kg" min="1e-06" start="1.0"/>
-    <Float64 name="R_s" valueReference="4" description="hull (sphere) radius" causality="parameter" variability="fixed" unit="m" min="2e-06" start="0.15"/>
-    <Float64 name="R_p" valueReference="5" description="pendulum centre of mass distance from the hull centre (&lt; R_s)" causality="parameter" variability="fixed" unit="m" min="1e-06" start="0.09"/>
-    <Float64 name="g" valueReference="6" description="gravitational acceleration" causality="parameter" variability="fixed" unit="m/s2" min="0.0" start="9.81"/>
+    <Float64 name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous" declaredType="Time" unit="s"/>
+    <Float64 name="m_H" valueReference="1" description="hull mass" causality="parameter" variability="fixed" declaredType="Mass" unit="kg" min="1e-06" start="0.6"/>
+    <Float64 name="m_Y" valueReference="2" description="yoke mass" causality="parameter" variability="fixed" declaredType="Mass" unit="kg" min="1e-06" start="0.4"/>
+    <Float64 name="m_P" valueReference="3" description="pendulum mass" causality="parameter" variability="fixed" declaredType="Mass" unit="kg" min="1e-06" start="1.0"/>
+    <Float64 name="R_s" valueReference="4" description="hull (sphere) radius" causality="parameter" variability="fixed" declaredType="Length" unit="m" min="2e-06" start="0.15"/>
+    <Float64 name="R_p" valueReference="5" description="pendulum centre of mass distance from the hull centre (&lt; R_s)" causality="parameter" variability="fixed" declaredType="Length" unit="m" min="1e-06" start="0.09"/>
+    <Float64 name="g" valueReference="6" description="gravitational acceleration" causality="parameter" variability="fixed" declaredType="Acceleration" unit="m/s2" min="0.0" start="9.81"/>
     <Boolean name="servo" valueReference="7" description="enable the paper's inner loops (speed loop on T_s, PD plus gravity feed-forward on T_p)" causality="parameter" variability="fixed" start="false"/>
-    <Float64 name="k_psi_dot" valueReference="8" description="speed-loop gain: T_s += k_psi_dot (psi_dot_ref - psi_dot)" causality="parameter" variability="tunable" unit="N.m.s/rad" min="0.0" start="50.0"/>
-    <Float64 name="k_beta" valueReference="9" description="pendulum-loop stiffness: T_p += k_beta (beta_ref - beta)" causality="parameter" variability="tunable" unit="N.m/rad" min="0.0" start="400.0"/>
-    <Float64 name="d_beta" valueReference="10" description="pendulum-loop damping: T_p -= d_beta beta_dot" causality="parameter" variability="tunable" unit="N.m.s/rad" min="0.0" start="40.0"/>
+    <Float64 name="k_psi_dot" valueReference="8" description="speed-loop gain: T_s += k_psi_dot (psi_dot_ref - psi_dot)" causality="parameter" variability="tunable" declaredType="RotationalDamping" unit="N.m.s/rad" min="0.0" start="50.0"/>
+    <Float64 name="k_beta" valueReference="9" description="pendulum-loop stiffness: T_p += k_beta (beta_ref - beta)" causality="parameter" variability="tunable" declaredType="RotationalStiffness" unit="N.m/rad" min="0.0" start="400.0"/>
+    <Float64 name="d_beta" valueReference="10" description="pendulum-loop damping: T_p -= d_beta beta_dot" causality="parameter" variability="tunable" declaredType="RotationalDamping" unit="N.m.s/rad" min="0.0" start="40.0"/>
     <Float64 name="rtol" valueReference="11" description="relative tolerance of the embedded Co-Simulation solver; where it is not set, the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one" causality="parameter" variability="tunable" min="1e-12" max="0.1" start="1e-06"/>
-    <Float64 name="k_alpha" valueReference="12" description="yoke-pitch spring about the drive axis: torque -k_alpha alpha on the yoke (large k_alpha tends to the paper's level yoke)" causality="parameter" variability="tunable" unit="N.m/rad" min="0.0" start="0.0"/>
-    <Float64 name="d_alpha" valueReference="13" description="yoke-pitch damper about the drive axis: torque -d_alpha alpha_dot on the yoke" causality="parameter" variability="tunable" unit="N.m.s/rad" min="0.0" start="0.0"/>
+    <Float64 name="k_alpha" valueReference="12" description="yoke-pitch spring about the drive axis: torque -k_alpha alpha on the yoke (large k_alpha tends to the paper's level yoke)" causality="parameter" variability="tunable" declaredType="RotationalStiffness" unit="N.m/rad" min="0.0" start="0.0"/>
+    <Float64 name="d_alpha" valueReference="13" description="yoke-pitch damper about the drive axis: torque -d_alpha alpha_dot on the yoke" causality="parameter" variability="tunable" declaredType="RotationalDamping" unit="N.m.s/rad" min="0.0" start="0.0"/>
     <Float64 name="mu" valueReference="14" description="the floor's friction coefficient, for a warning only: with mu &gt; 0 the FMU logs a warning (logStatusWarning) where friction_ratio exceeds mu, the real robot would slip; 0: no such warning. The model always rolls without slipping" causality="parameter" variability="tunable" min="0.0" start="0.0"/>
-    <Float64 name="T_s_max" valueReference="15" description="hull motor's torque limit: the total torque on psi (input plus servo) is clamped to +-T_s_max, the side that drives the motion falling with its speed (psi_dot_max); 0: no limit" causality="parameter" variability="tunable" unit="N.m" min="0.0" start="0.0"/>
-    <Float64 name="T_p_max" valueReference="16" description="pendulum motor's torque limit: the total torque on beta (input plus servo) is clamped to +-T_p_max; 0: no limit" causality="parameter" variability="tunable" unit="N.m" min="0.0" start="0.0"/>
-    <Float64 name="psi_dot_max" valueReference="17" description="hull motor's no-load speed: the torque it can give in the direction of its motion falls linearly from T_s_max at rest to 0 at |psi_dot| = psi_dot_max (braking keeps T_s_max); needs T_s_max &gt; 0; 0: no speed limit" causality="parameter" variability="tunable" unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
-    <Float64 name="beta_dot_ref_max" valueReference="18" description="slew limit of the pendulum servo: its stiffness term k_beta (beta_ref - beta) is clamped to +-d_beta beta_dot_ref_max, so that it drives the pendulum toward its reference at most at this speed; needs d_beta &gt; 0; 0: no limit" causality="parameter" variability="tunable" unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
-    <Float64 name="phi" valueReference="20" description="heading (precession): yoke rotation about the global vertical Y" causality="output" variability="continuous" initial="exact" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="theta" valueReference="21" description="lateral tilt (wobble): rotation about the yoke x axis" causality="output" variability="continuous" initial="exact" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="alpha" valueReference="31" description="yoke pitch about the drive axis (the yoke z axis) from the level yoke: 0 is the paper's model" causality="output" variability="continuous" initial="exact" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="psi" valueReference="22" description="forward spin: hull rotation about the yoke z axis" causality="output" variability="continuous" initial="exact" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="beta" valueReference="23" description="pendulum angle relative to the yoke, about the yoke x axis" causality="output" variability="continuous" initial="exact" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="X" valueReference="24" description="hull centre, global X" causality="output" variability="continuous" initial="exact" unit="m" start="0.0"/>
-    <Float64 name="Z" valueReference="25" description="hull centre, global Z" causality="output" variability="continuous" initial="exact" unit="m" start="0.0"/>
-    <Float64 name="phi_dot" valueReference="26" description="heading rate" causality="output" variability="continuous" initial="exact" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="theta_dot" valueReference="27" description="wobble rate" causality="output" variability="continuous" initial="exact" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="alpha_dot" valueReference="32" description="yoke pitch rate" causality="output" variability="continuous" initial="exact" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="psi_dot" valueReference="28" description="forward spin rate" causality="output" variability="continuous" initial="exact" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="beta_dot" valueReference="29" description="pendulum rate relative to the yoke" causality="output" variability="continuous" initial="exact" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="actuator_work" valueReference="30" description="work done by both motors: integral of T_s psi_dot + T_p beta_dot" causality="output" variability="continuous" initial="exact" unit="J" start="0.0"/>
-    <Float64 name="der(phi)" valueReference="40" description="time derivative of phi" causality="local" variability="continuous" initial="calculated" unit="rad/s" displayUnit="deg/s" derivative="20"/>
-    <Float64 name="der(theta)" valueReference="41" description="time derivative of theta" causality="local" variability="continuous" initial="calculated" unit="rad/s" displayUnit="deg/s" derivative="21"/>
-    <Float64 name="der(alpha)" valueReference="51" description="time derivative of alpha" causality="local" variability="continuous" initial="calculated" unit="rad/s" displayUnit="deg/s" derivative="31"/>
-    <Float64 name="der(psi)" valueReference="42" description="time derivative of psi" causality="local" variability="continuous" initial="calculated" unit="rad/s" displayUnit="deg/s" derivative="22"/>
-    <Float64 name="der(beta)" valueReference="43" description="time derivative of beta" causality="local" variability="continuous" initial="calculated" unit="rad/s" displayUnit="deg/s" derivative="23"/>
-    <Float64 name="der(X)" valueReference="44" description="time derivative of X" causality="local" variability="continuous" initial="calculated" unit="m/s" derivative="24"/>
-    <Float64 name="der(Z)" valueReference="45" description="time derivative of Z" causality="local" variability="continuous" initial="calculated" unit="m/s" derivative="25"/>
-    <Float64 name="der(phi_dot)" valueReference="46" description="time derivative of phi_dot" causality="local" variability="continuous" initial="calculated" unit="rad/s2" displayUnit="deg/s2" derivative="26"/>
-    <Float64 name="der(theta_dot)" valueReference="47" description="time derivative of theta_dot" causality="local" variability="continuous" initial="calculated" unit="rad/s2" displayUnit="deg/s2" derivative="27"/>
-    <Float64 name="der(alpha_dot)" valueReference="52" description="time derivative of alpha_dot" causality="local" variability="continuous" initial="calculated" unit="rad/s2" displayUnit="deg/s2" derivative="32"/>
-    <Float64 name="der(psi_dot)" valueReference="48" description="time derivative of psi_dot" causality="local" variability="continuous" initial="calculated" unit="rad/s2" displayUnit="deg/s2" derivative="28"/>
-    <Float64 name="der(beta_dot)" valueReference="49" description="time derivative of beta_dot" causality="local" variability="continuous" initial="calculated" unit="rad/s2" displayUnit="deg/s2" derivative="29"/>
-    <Float64 name="der(actuator_work)" valueReference="50" description="time derivative of actuator_work" causality="local" variability="continuous" initial="calculated" unit="W" derivative="30"/>
-    <Float64 name="T_s" valueReference="60" description="hull motor torque, hull relative to yoke about the drive axis (added to the servo's); positive drives psi up, which at phi = 0 rolls the robot towards negative X" causality="input" variability="continuous" unit="N.m" start="0.0"/>
-    <Float64 name="T_p" valueReference="61" description="pendulum motor torque, pendulum relative to yoke (added to the servo's); positive drives beta up, the pendulum turning about the yoke x axis" causality="input" variability="continuous" unit="N.m" start="0.0"/>
-    <Float64 name="psi_dot_ref" valueReference="62" description="speed-loop reference (used when servo = true)" causality="input" variability="continuous" unit="rad/s" displayUnit="deg/s" start="0.0"/>
-    <Float64 name="beta_ref" valueReference="63" description="pendulum-loop reference (used when servo = true)" causality="input" variability="continuous" unit="rad" displayUnit="deg" start="0.0"/>
-    <Float64 name="X_dot" valueReference="70" description="hull centre velocity, global X (rolling constraint)" causality="output" variability="continuous" initial="calculated" unit="m/s"/>
-    <Float64 name="Z_dot" valueReference="71" description="hull centre velocity, global Z (rolling constraint)" causality="output" variability="continuous" initial="calculated" unit="m/s"/>
-    <Float64 name="energy" valueReference="72" description="kinetic plus potential energy, potential datum at the sphere centre" causality="output" variability="continuous" initial="calculated" unit="J"/>
-    <Float64 name="T_s_applied" valueReference="73" description="hull motor torque applied (input plus servo, within the motor's limits)" causality="output" variability="continuous" initial="calculated" unit="N.m"/>
-    <Float64 name="T_p_applied" valueReference="74" description="pendulum motor torque applied (input plus servo, within the motor's limits)" causality="output" variability="continuous" initial="calculated" unit="N.m"/>
-    <Float64 name="normal_force" valueReference="75" description="the floor's vertical reaction that rolling on the floor needs, positive pushing up: the weight plus the rate of the vertical momentum; below 0 the real robot would lift off (the FMU logs a warning)" causality="output" variability="continuous" initial="calculated" unit="N"/>
+    <Float64 name="T_s_max" valueReference="15" description="hull motor's torque limit: the total torque on psi (input plus servo) is clamped to +-T_s_max, the side that drives the motion falling with its speed (psi_dot_max); 0: no limit" causality="parameter" variability="tunable" declaredType="Torque" unit="N.m" min="0.0" start="0.0"/>
+    <Float64 name="T_p_max" valueReference="16" description="pendulum motor's torque limit: the total torque on beta (input plus servo) is clamped to +-T_p_max; 0: no limit" causality="parameter" variability="tunable" declaredType="Torque" unit="N.m" min="0.0" start="0.0"/>
+    <Float64 name="psi_dot_max" valueReference="17" description="hull motor's no-load speed: the torque it can give in the direction of its motion falls linearly from T_s_max at rest to 0 at |psi_dot| = psi_dot_max (braking keeps T_s_max); needs T_s_max &gt; 0; 0: no speed limit" causality="parameter" variability="tunable" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
+    <Float64 name="beta_dot_ref_max" valueReference="18" description="slew limit of the pendulum servo: its stiffness term k_beta (beta_ref - beta) is clamped to +-d_beta beta_dot_ref_max, so that it drives the pendulum toward its reference at most at this speed; needs d_beta &gt; 0; 0: no limit" causality="parameter" variability="tunable" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
+    <Float64 name="phi" valueReference="20" description="heading (precession): yoke rotation about the global vertical Y" causality="output" variability="continuous" initial="exact" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="theta" valueReference="21" description="lateral tilt (wobble): rotation about the yoke x axis" causality="output" variability="continuous" initial="exact" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="alpha" valueReference="31" description="yoke pitch about the drive axis (the yoke z axis) from the level yoke: 0 is the paper's model" causality="output" variability="continuous" initial="exact" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="psi" valueReference="22" description="forward spin: hull rotation about the yoke z axis" causality="output" variability="continuous" initial="exact" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="beta" valueReference="23" description="pendulum angle relative to the yoke, about the yoke x axis" causality="output" variability="continuous" initial="exact" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="X" valueReference="24" description="hull centre, global X" causality="output" variability="continuous" initial="exact" declaredType="Length" unit="m" nominal="0.15" start="0.0"/>
+    <Float64 name="Z" valueReference="25" description="hull centre, global Z" causality="output" variability="continuous" initial="exact" declaredType="Length" unit="m" nominal="0.15" start="0.0"/>
+    <Float64 name="phi_dot" valueReference="26" description="heading rate" causality="output" variability="continuous" initial="exact" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="theta_dot" valueReference="27" description="wobble rate" causality="output" variability="continuous" initial="exact" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="alpha_dot" valueReference="32" description="yoke pitch rate" causality="output" variability="continuous" initial="exact" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="psi_dot" valueReference="28" description="forward spin rate" causality="output" variability="continuous" initial="exact" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="beta_dot" valueReference="29" description="pendulum rate relative to the yoke" causality="output" variability="continuous" initial="exact" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="actuator_work" valueReference="30" description="work done by both motors: integral of T_s psi_dot + T_p beta_dot" causality="output" variability="continuous" initial="exact" declaredType="Energy" unit="J" nominal="2.94" start="0.0"/>
+    <Float64 name="der(phi)" valueReference="40" description="time derivative of phi" causality="local" variability="continuous" initial="calculated" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="20"/>
+    <Float64 name="der(theta)" valueReference="41" description="time derivative of theta" causality="local" variability="continuous" initial="calculated" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="21"/>
+    <Float64 name="der(alpha)" valueReference="51" description="time derivative of alpha" causality="local" variability="continuous" initial="calculated" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="31"/>
+    <Float64 name="der(psi)" valueReference="42" description="time derivative of psi" causality="local" variability="continuous" initial="calculated" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="22"/>
+    <Float64 name="der(beta)" valueReference="43" description="time derivative of beta" causality="local" variability="continuous" initial="calculated" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="23"/>
+    <Float64 name="der(X)" valueReference="44" description="time derivative of X" causality="local" variability="continuous" initial="calculated" declaredType="Velocity" unit="m/s" nominal="0.15" derivative="24"/>
+    <Float64 name="der(Z)" valueReference="45" description="time derivative of Z" causality="local" variability="continuous" initial="calculated" declaredType="Velocity" unit="m/s" nominal="0.15" derivative="25"/>
+    <Float64 name="der(phi_dot)" valueReference="46" description="time derivative of phi_dot" causality="local" variability="continuous" initial="calculated" declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="26"/>
+    <Float64 name="der(theta_dot)" valueReference="47" description="time derivative of theta_dot" causality="local" variability="continuous" initial="calculated" declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="27"/>
+    <Float64 name="der(alpha_dot)" valueReference="52" description="time derivative of alpha_dot" causality="local" variability="continuous" initial="calculated" declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="32"/>
+    <Float64 name="der(psi_dot)" valueReference="48" description="time derivative of psi_dot" causality="local" variability="continuous" initial="calculated" declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="28"/>
+    <Float64 name="der(beta_dot)" valueReference="49" description="time derivative of beta_dot" causality="local" variability="continuous" initial="calculated" declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="29"/>
+    <Float64 name="der(actuator_work)" valueReference="50" description="time derivative of actuator_work" causality="local" variability="continuous" initial="calculated" declaredType="Power" unit="W" nominal="0.883" derivative="30"/>
+    <Float64 name="T_s" valueReference="60" description="hull motor torque, hull relative to yoke about the drive axis (added to the servo's); positive drives psi up, which at phi = 0 rolls the robot towards negative X" causality="input" variability="continuous" declaredType="Torque" unit="N.m" nominal="0.883" start="0.0"/>
+    <Float64 name="T_p" valueReference="61" description="pendulum motor torque, pendulum relative to yoke (added to the servo's); positive drives beta up, the pendulum turning about the yoke x axis" causality="input" variability="continuous" declaredType="Torque" unit="N.m" nominal="0.883" start="0.0"/>
+    <Float64 name="psi_dot_ref" valueReference="62" description="speed-loop reference (used when servo = true)" causality="input" variability="continuous" declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
+    <Float64 name="beta_ref" valueReference="63" description="pendulum-loop reference (used when servo = true)" causality="input" variability="continuous" declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
+    <Float64 name="X_dot" valueReference="70" description="hull centre velocity, global X (rolling constraint)" causality="output" variability="continuous" initial="calculated" declaredType="Velocity" unit="m/s" nominal="0.15"/>
+    <Float64 name="Z_dot" valueReference="71" description="hull centre velocity, global Z (rolling constraint)" causality="output" variability="continuous" initial="calculated" declaredType="Velocity" unit="m/s" nominal="0.15"/>
+    <Float64 name="energy" valueReference="72" description="kinetic plus potential energy, potential datum at the sphere centre" causality="output" variability="continuous" initial="calculated" declaredType="Energy" unit="J" nominal="2.94"/>
+    <Float64 name="T_s_applied" valueReference="73" description="hull motor torque applied (input plus servo, within the motor's limits)" causality="output" variability="continuous" initial="calculated" declaredType="Torque" unit="N.m" nominal="0.883"/>
+    <Float64 name="T_p_applied" valueReference="74" description="pendulum motor torque applied (input plus servo, within the motor's limits)" causality="output" variability="continuous" initial="calculated" declaredType="Torque" unit="N.m" nominal="0.883"/>
+    <Float64 name="normal_force" valueReference="75" description="the floor's vertical reaction that rolling on the floor needs, positive pushing up: the weight plus the rate of the vertical momentum; below 0 the real robot would lift off (the FMU logs a warning)" causality="output" variability="continuous" initial="calculated" declaredType="Force" unit="N" nominal="19.6"/>
     <Float64 name="friction_ratio" valueReference="76" description="the floor's tangential (friction) reaction over normal_force, the friction coefficient rolling without slip needs; 1e6 where normal_force &lt;= 0 or the ratio would exceed 1e6 (no friction holds the contact)" causality="output" variability="continuous" initial="calculated"/>
     <Float64 name="T_s_saturated" valueReference="77" description="1 where the hull motor gives less torque than its law asks (at T_s_max or its speed line), else 0" causality="output" variability="continuous" initial="calculated"/>
     <Float64 name="T_p_saturated" valueReference="78" description="1 where the pendulum motor gives less torque than its law asks (at T_p_max), else 0" causality="output" variability="continuous" initial="calculated"/>
   </ModelVariables>
   <ModelStructure>
-    <Output valueReference="20"/>
-    <Output valueReference="21"/>
-    <Output valueReference="31"/>
-    <Output valueReference="22"/>
-    <Output valueReference="23"/>
-    <Output valueReference="24"/>
-    <Output valueReference="25"/>
-    <Output valueReference="26"/>
-    <Output valueReference="27"/>
-    <Output valueReference="32"/>
-    <Output valueReference="28"/>
-    <Output valueReference="29"/>
-    <Output valueReference="30"/>
-    <Output valueReference="70"/>
-    <Output valueReference="71"/>
-    <Output valueReference="72"/>
-    <Output valueReference="73"/>
-    <Output valueReference="74"/>
-    <Output valueReference="75"/>
-    <Output valueReference="76"/>
-    <Output valueReference="77"/>
-    <Output valueReference="78"/>
-    <ContinuousStateDerivative valueReference="40"/>
-    <ContinuousStateDerivative valueReference="41"/>
-    <ContinuousStateDerivative valueReference="51"/>
-    <ContinuousStateDerivative valueReference="42"/>
-    <ContinuousStateDerivative valueReference="43"/>
-    <ContinuousStateDerivative valueReference="44"/>
-    <ContinuousStateDerivative valueReference="45"/>
-    <ContinuousStateDerivative valueReference="46"/>
-    <ContinuousStateDerivative valueReference="47"/>
-    <ContinuousStateDerivative valueReference="52"/>
-    <ContinuousStateDerivative valueReference="48"/>
-    <ContinuousStateDerivative valueReference="49"/>
-    <ContinuousStateDerivative valueReference="50"/>
-    <InitialUnknown valueReference="40"/>
-    <InitialUnknown valueReference="41"/>
-    <InitialUnknown valueReference="51"/>
-    <InitialUnknown valueReference="42"/>
-    <InitialUnknown valueReference="43"/>
-    <InitialUnknown valueReference="44"/>
-    <InitialUnknown valueReference="45"/>
-    <InitialUnknown valueReference="46"/>
-    <InitialUnknown valueReference="47"/>
-    <InitialUnknown valueReference="52"/>
-    <InitialUnknown valueReference="48"/>
-    <InitialUnknown valueReference="49"/>
-    <InitialUnknown valueReference="50"/>
-    <InitialUnknown valueReference="70"/>
-    <InitialUnknown valueReference="71"/>
-    <InitialUnknown valueReference="72"/>
-    <InitialUnknown valueReference="73"/>
-    <InitialUnknown valueReference="74"/>
-    <InitialUnknown valueReference="75"/>
-    <InitialUnknown valueReference="76"/>
-    <InitialUnknown valueReference="77"/>
-    <InitialUnknown valueReference="78"/>
+    <Output valueReference="20" dependencies="20" dependenciesKind="constant"/>
+    <Output valueReference="21" dependencies="21" dependenciesKind="constant"/>
+    <Output valueReference="31" dependencies="31" dependenciesKind="constant"/>
+    <Output valueReference="22" dependencies="22" dependenciesKind="constant"/>
+    <Output valueReference="23" dependencies="23" dependenciesKind="constant"/>
+    <Output valueReference="24" dependencies="24" dependenciesKind="constant"/>
+    <Output valueReference="25" dependencies="25" dependenciesKind="constant"/>
+    <Output valueReference="26" dependencies="26" dependenciesKind="constant"/>
+    <Output valueReference="27" dependencies="27" dependenciesKind="constant"/>
+    <Output valueReference="32" dependencies="32" dependenciesKind="constant"/>
+    <Output valueReference="28" dependencies="28" dependenciesKind="constant"/>
+    <Output valueReference="29" dependencies="29" dependenciesKind="constant"/>
+    <Output valueReference="30" dependencies="30" dependenciesKind="constant"/>
+    <Output valueReference="70" dependencies="20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent"/>
+    <Output valueReference="71" dependencies="20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent"/>
+    <Output valueReference="72" dependencies="21 23 26 27 28 29 31 32" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <Output valueReference="73" dependencies="28 60 62" dependenciesKind="dependent dependent dependent"/>
+    <Output valueReference="74" dependencies="21 23 29 31 61 63" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+    <Output valueReference="75" dependencies="21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <Output valueReference="76" dependencies="20 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <Output valueReference="77" dependencies="28 60 62" dependenciesKind="dependent dependent dependent"/>
+    <Output valueReference="78" dependencies="21 23 29 31 61 63" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="40" dependencies="26" dependenciesKind="constant"/>
+    <ContinuousStateDerivative valueReference="41" dependencies="27" dependenciesKind="constant"/>
+    <ContinuousStateDerivative valueReference="51" dependencies="32" dependenciesKind="constant"/>
+    <ContinuousStateDerivative valueReference="42" dependencies="28" dependenciesKind="constant"/>
+    <ContinuousStateDerivative valueReference="43" dependencies="29" dependenciesKind="constant"/>
+    <ContinuousStateDerivative valueReference="44" dependencies="20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="45" dependencies="20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="46" dependencies="21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="47" dependencies="21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="52" dependencies="21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="48" dependencies="21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="49" dependencies="21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <ContinuousStateDerivative valueReference="50" dependencies="21 23 28 29 31 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="40" dependencies="26" dependenciesKind="constant"/>
+    <InitialUnknown valueReference="41" dependencies="27" dependenciesKind="constant"/>
+    <InitialUnknown valueReference="51" dependencies="32" dependenciesKind="constant"/>
+    <InitialUnknown valueReference="42" dependencies="28" dependenciesKind="constant"/>
+    <InitialUnknown valueReference="43" dependencies="29" dependenciesKind="constant"/>
+    <InitialUnknown valueReference="44" dependencies="4 20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="45" dependencies="4 20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="46" dependencies="1 2 3 4 5 6 7 8 9 10 12 13 15 16 17 18 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="47" dependencies="1 2 3 4 5 6 7 8 9 10 12 13 15 16 17 18 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="52" dependencies="1 2 3 4 5 6 7 8 9 10 12 13 15 16 17 18 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="48" dependencies="1 2 3 4 5 6 7 8 9 10 12 13 15 16 17 18 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="49" dependencies="1 2 3 4 5 6 7 8 9 10 12 13 15 16 17 18 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="50" dependencies="3 5 6 7 8 9 10 15 16 17 18 21 23 28 29 31 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="70" dependencies="4 20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="71" dependencies="4 20 21 27 28 32" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="72" dependencies="1 2 3 4 5 6 21 23 26 27 28 29 31 32" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="73" dependencies="7 8 15 17 28 60 62" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="74" dependencies="3 5 6 7 9 10 16 18 21 23 29 31 61 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="75" dependencies="1 2 3 4 5 6 7 8 9 10 12 13 15 16 17 18 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="76" dependencies="1 2 3 4 5 6 7 8 9 10 12 13 15 16 17 18 20 21 23 26 27 28 29 31 32 60 61 62 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="77" dependencies="7 8 15 17 28 60 62" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent"/>
+    <InitialUnknown valueReference="78" dependencies="3 5 6 7 9 10 16 18 21 23 29 31 61 63" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
   </ModelStructure>
 </fmiModelDescription>

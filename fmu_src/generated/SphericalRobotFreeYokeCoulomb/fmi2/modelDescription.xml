@@ -80,6 +80,50 @@
       <BaseUnit kg="1" m="2" s="-1" rad="-1"/>
     </Unit>
   </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Time">
+      <Real quantity="Time" unit="s"/>
+    </SimpleType>
+    <SimpleType name="Mass">
+      <Real quantity="Mass" unit="kg"/>
+    </SimpleType>
+    <SimpleType name="Length">
+      <Real quantity="Length" unit="m"/>
+    </SimpleType>
+    <SimpleType name="Velocity">
+      <Real quantity="Velocity" unit="m/s"/>
+    </SimpleType>
+    <SimpleType name="Acceleration">
+      <Real quantity="Acceleration" unit="m/s2"/>
+    </SimpleType>
+    <SimpleType name="Force">
+      <Real quantity="Force" unit="N"/>
+    </SimpleType>
+    <SimpleType name="Angle">
+      <Real quantity="Angle" unit="rad" displayUnit="deg"/>
+    </SimpleType>
+    <SimpleType name="AngularVelocity">
+      <Real quantity="AngularVelocity" unit="rad/s" displayUnit="deg/s"/>
+    </SimpleType>
+    <SimpleType name="AngularAcceleration">
+      <Real quantity="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2"/>
+    </SimpleType>
+    <SimpleType name="Torque">
+      <Real quantity="Torque" unit="N.m"/>
+    </SimpleType>
+    <SimpleType name="Energy">
+      <Real quantity="Energy" unit="J"/>
+    </SimpleType>
+    <SimpleType name="Power">
+      <Real quantity="Power" unit="W"/>
+    </SimpleType>
+    <SimpleType name="RotationalStiffness">
+      <Real quantity="RotationalStiffness" unit="N.m/rad"/>
+    </SimpleType>
+    <SimpleType name="RotationalDamping">
+      <Real quantity="RotationalDamping" unit="N.m.s/rad"/>
+    </SimpleType>
+  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="lifecycle: instantiation, initialization, termination, state get/set"/>
     <Category name="logStatusWarning" description="warnings"/>
@@ -91,31 +135,31 @@
   <ModelVariables>
     <!-- index 1 -->
     <ScalarVariable name="time" valueReference="0" description="simulation time" causality="independent" variability="continuous">
-      <Real unit="s"/>
+      <Real declaredType="Time" unit="s"/>
     </ScalarVariable>
     <!-- index 2 -->
     <ScalarVariable name="m_H" valueReference="1" description="hull mass" causality="parameter" variability="fixed">
-      <Real unit="kg" min="1e-06" start="0.6"/>
+      <Real declaredType="Mass" unit="kg" min="1e-06" start="0.6"/>
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="m_Y" valueReference="2" description="yoke mass" causality="parameter" variability="fixed">
-      <Real unit="kg" min="1e-06" start="0.4"/>
+      <Real declaredType="Mass" unit="kg" min="1e-06" start="0.4"/>
     </ScalarVariable>
     <!-- index 4 -->
     <ScalarVariable name="m_P" valueReference="3" description="pendulum mass" causality="parameter" variability="fixed">
-      <Real unit="kg" min="1e-06" start="1.0"/>
+      <Real declaredType="Mass" unit="kg" min="1e-06" start="1.0"/>
     </ScalarVariable>
     <!-- index 5 -->
     <ScalarVariable name="R_s" valueReference="4" description="hull (sphere) radius" causality="parameter" variability="fixed">
-      <Real unit="m" min="2e-06" start="0.15"/>
+      <Real declaredType="Length" unit="m" min="2e-06" start="0.15"/>
     </ScalarVariable>
     <!-- index 6 -->
     <ScalarVariable name="R_p" valueReference="5" description="pendulum centre of mass distance from the hull centre (&lt; R_s)" causality="parameter" variability="fixed">
-      <Real unit="m" min="1e-06" start="0.09"/>
+      <Real declaredType="Length" unit="m" min="1e-06" start="0.09"/>
     </ScalarVariable>
     <!-- index 7 -->
     <ScalarVariable name="g" valueReference="6" description="gravitational acceleration" causality="parameter" variability="fixed">
-      <Real unit="m/s2" min="0.0" start="9.81"/>
+      <Real declaredType="Acceleration" unit="m/s2" min="0.0" start="9.81"/>
     </ScalarVariable>
     <!-- index 8 -->
     <ScalarVariable name="servo" valueReference="7" description="enable the paper's inner loops (speed loop on T_s, PD plus gravity feed-forward on T_p)" causality="parameter" variability="fixed">
@@ -123,15 +167,15 @@
     </ScalarVariable>
     <!-- index 9 -->
     <ScalarVariable name="k_psi_dot" valueReference="8" description="speed-loop gain: T_s += k_psi_dot (psi_dot_ref - psi_dot)" causality="parameter" variability="tunable">
-      <Real unit="N.m.s/rad" min="0.0" start="50.0"/>
+      <Real declaredType="RotationalDamping" unit="N.m.s/rad" min="0.0" start="50.0"/>
     </ScalarVariable>
     <!-- index 10 -->
     <ScalarVariable name="k_beta" valueReference="9" description="pendulum-loop stiffness: T_p += k_beta (beta_ref - beta)" causality="parameter" variability="tunable">
-      <Real unit="N.m/rad" min="0.0" start="400.0"/>
+      <Real declaredType="RotationalStiffness" unit="N.m/rad" min="0.0" start="400.0"/>
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="d_beta" valueReference="10" description="pendulum-loop damping: T_p -= d_beta beta_dot" causality="parameter" variability="tunable">
-      <Real unit="N.m.s/rad" min="0.0" start="40.0"/>
+      <Real declaredType="RotationalDamping" unit="N.m.s/rad" min="0.0" start="40.0"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="rtol" valueReference="11" description="relative tolerance of the embedded Co-Simulation solver; where it is not set, the importer's tolerance (SetupExperiment, EnterInitializationMode) where it gives one" causality="parameter" variability="tunable">
@@ -139,11 +183,11 @@
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="k_alpha" valueReference="12" description="yoke-pitch spring about the drive axis: torque -k_alpha alpha on the yoke (large k_alpha tends to the paper's level yoke)" causality="parameter" variability="tunable">
-      <Real unit="N.m/rad" min="0.0" start="0.0"/>
+      <Real declaredType="RotationalStiffness" unit="N.m/rad" min="0.0" start="0.0"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="d_alpha" valueReference="13" description="yoke-pitch damper about the drive axis: torque -d_alpha alpha_dot on the yoke" causality="parameter" variability="tunable">
-      <Real unit="N.m.s/rad" min="0.0" start="0.0"/>
+      <Real declaredType="RotationalDamping" unit="N.m.s/rad" min="0.0" start="0.0"/>
     </ScalarVariable>
     <!-- index 15 -->
     <ScalarVariable name="mu" valueReference="14" description="the floor's Coulomb friction coefficient, for sticking and sliding alike: the hull slides where rolling needs more friction than mu times the normal force" causality="parameter" variability="fixed">
@@ -151,203 +195,203 @@
     </ScalarVariable>
     <!-- index 16 -->
     <ScalarVariable name="T_s_max" valueReference="15" description="hull motor's torque limit: the total torque on psi (input plus servo) is clamped to +-T_s_max, the side that drives the motion falling with its speed (psi_dot_max); 0: no limit" causality="parameter" variability="tunable">
-      <Real unit="N.m" min="0.0" start="0.0"/>
+      <Real declaredType="Torque" unit="N.m" min="0.0" start="0.0"/>
     </ScalarVariable>
     <!-- index 17 -->
     <ScalarVariable name="T_p_max" valueReference="16" description="pendulum motor's torque limit: the total torque on beta (input plus servo) is clamped to +-T_p_max; 0: no limit" causality="parameter" variability="tunable">
-      <Real unit="N.m" min="0.0" start="0.0"/>
+      <Real declaredType="Torque" unit="N.m" min="0.0" start="0.0"/>
     </ScalarVariable>
     <!-- index 18 -->
     <ScalarVariable name="psi_dot_max" valueReference="17" description="hull motor's no-load speed: the torque it can give in the direction of its motion falls linearly from T_s_max at rest to 0 at |psi_dot| = psi_dot_max (braking keeps T_s_max); needs T_s_max &gt; 0; 0: no speed limit" causality="parameter" variability="tunable">
-      <Real unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
     </ScalarVariable>
     <!-- index 19 -->
     <ScalarVariable name="beta_dot_ref_max" valueReference="18" description="slew limit of the pendulum servo: its stiffness term k_beta (beta_ref - beta) is clamped to +-d_beta beta_dot_ref_max, so that it drives the pendulum toward its reference at most at this speed; needs d_beta &gt; 0; 0: no limit" causality="parameter" variability="tunable">
-      <Real unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" min="0.0" start="0.0"/>
     </ScalarVariable>
     <!-- index 20 -->
     <ScalarVariable name="phi" valueReference="20" description="heading (precession): yoke rotation about the global vertical Y" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 21 -->
     <ScalarVariable name="theta" valueReference="21" description="lateral tilt (wobble): rotation about the yoke x axis" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 22 -->
     <ScalarVariable name="alpha" valueReference="31" description="yoke pitch about the drive axis (the yoke z axis) from the level yoke: 0 is the paper's model" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 23 -->
     <ScalarVariable name="psi" valueReference="22" description="forward spin: hull rotation about the yoke z axis" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 24 -->
     <ScalarVariable name="beta" valueReference="23" description="pendulum angle relative to the yoke, about the yoke x axis" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 25 -->
     <ScalarVariable name="X" valueReference="24" description="hull centre, global X" causality="output" variability="continuous" initial="exact">
-      <Real unit="m" start="0.0"/>
+      <Real declaredType="Length" unit="m" nominal="0.15" start="0.0"/>
     </ScalarVariable>
     <!-- index 26 -->
     <ScalarVariable name="Z" valueReference="25" description="hull centre, global Z" causality="output" variability="continuous" initial="exact">
-      <Real unit="m" start="0.0"/>
+      <Real declaredType="Length" unit="m" nominal="0.15" start="0.0"/>
     </ScalarVariable>
     <!-- index 27 -->
     <ScalarVariable name="phi_dot" valueReference="26" description="heading rate" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 28 -->
     <ScalarVariable name="theta_dot" valueReference="27" description="wobble rate" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 29 -->
     <ScalarVariable name="alpha_dot" valueReference="32" description="yoke pitch rate" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 30 -->
     <ScalarVariable name="psi_dot" valueReference="28" description="forward spin rate" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 31 -->
     <ScalarVariable name="beta_dot" valueReference="29" description="pendulum rate relative to the yoke" causality="output" variability="continuous" initial="exact">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 32 -->
     <ScalarVariable name="actuator_work" valueReference="30" description="work done by both motors: integral of T_s psi_dot + T_p beta_dot" causality="output" variability="continuous" initial="exact">
-      <Real unit="J" start="0.0"/>
+      <Real declaredType="Energy" unit="J" nominal="2.94" start="0.0"/>
     </ScalarVariable>
     <!-- index 33 -->
     <ScalarVariable name="Y" valueReference="33" description="hull centre height above the floor: R_s on the floor; a start value above R_s drops the robot, one below it is refused" causality="output" variability="continuous" initial="exact">
-      <Real unit="m" start="0.15"/>
+      <Real declaredType="Length" unit="m" nominal="0.15" start="0.15"/>
     </ScalarVariable>
     <!-- index 34 -->
     <ScalarVariable name="Y_dot" valueReference="34" description="hull centre vertical velocity (0 on the floor)" causality="output" variability="continuous" initial="exact">
-      <Real unit="m/s" start="0.0"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15" start="0.0"/>
     </ScalarVariable>
     <!-- index 35 -->
     <ScalarVariable name="slip_x" valueReference="35" description="the contact point's slip, global X: the hull centre's velocity less rolling's (0 while rolling; a start value sets the robot down sliding)" causality="output" variability="continuous" initial="exact">
-      <Real unit="m/s" start="0.0"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15" start="0.0"/>
     </ScalarVariable>
     <!-- index 36 -->
     <ScalarVariable name="slip_z" valueReference="36" description="the contact point's slip, global Z" causality="output" variability="continuous" initial="exact">
-      <Real unit="m/s" start="0.0"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15" start="0.0"/>
     </ScalarVariable>
     <!-- index 37 -->
     <ScalarVariable name="friction_work" valueReference="37" description="energy the floor's friction has dissipated: integral of the friction force times the slip (&gt;= 0)" causality="output" variability="continuous" initial="exact">
-      <Real unit="J" start="0.0"/>
+      <Real declaredType="Energy" unit="J" nominal="2.94" start="0.0"/>
     </ScalarVariable>
     <!-- index 38 -->
     <ScalarVariable name="der(phi)" valueReference="40" description="time derivative of phi" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" displayUnit="deg/s" derivative="20"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="20"/>
     </ScalarVariable>
     <!-- index 39 -->
     <ScalarVariable name="der(theta)" valueReference="41" description="time derivative of theta" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" displayUnit="deg/s" derivative="21"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="21"/>
     </ScalarVariable>
     <!-- index 40 -->
     <ScalarVariable name="der(alpha)" valueReference="51" description="time derivative of alpha" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" displayUnit="deg/s" derivative="22"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="22"/>
     </ScalarVariable>
     <!-- index 41 -->
     <ScalarVariable name="der(psi)" valueReference="42" description="time derivative of psi" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" displayUnit="deg/s" derivative="23"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="23"/>
     </ScalarVariable>
     <!-- index 42 -->
     <ScalarVariable name="der(beta)" valueReference="43" description="time derivative of beta" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" displayUnit="deg/s" derivative="24"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" derivative="24"/>
     </ScalarVariable>
     <!-- index 43 -->
     <ScalarVariable name="der(X)" valueReference="44" description="time derivative of X" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s" derivative="25"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15" derivative="25"/>
     </ScalarVariable>
     <!-- index 44 -->
     <ScalarVariable name="der(Z)" valueReference="45" description="time derivative of Z" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s" derivative="26"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15" derivative="26"/>
     </ScalarVariable>
     <!-- index 45 -->
     <ScalarVariable name="der(phi_dot)" valueReference="46" description="time derivative of phi_dot" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s2" displayUnit="deg/s2" derivative="27"/>
+      <Real declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="27"/>
     </ScalarVariable>
     <!-- index 46 -->
     <ScalarVariable name="der(theta_dot)" valueReference="47" description="time derivative of theta_dot" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s2" displayUnit="deg/s2" derivative="28"/>
+      <Real declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="28"/>
     </ScalarVariable>
     <!-- index 47 -->
     <ScalarVariable name="der(alpha_dot)" valueReference="52" description="time derivative of alpha_dot" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s2" displayUnit="deg/s2" derivative="29"/>
+      <Real declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="29"/>
     </ScalarVariable>
     <!-- index 48 -->
     <ScalarVariable name="der(psi_dot)" valueReference="48" description="time derivative of psi_dot" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s2" displayUnit="deg/s2" derivative="30"/>
+      <Real declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="30"/>
     </ScalarVariable>
     <!-- index 49 -->
     <ScalarVariable name="der(beta_dot)" valueReference="49" description="time derivative of beta_dot" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s2" displayUnit="deg/s2" derivative="31"/>
+      <Real declaredType="AngularAcceleration" unit="rad/s2" displayUnit="deg/s2" derivative="31"/>
     </ScalarVariable>
     <!-- index 50 -->
     <ScalarVariable name="der(actuator_work)" valueReference="50" description="time derivative of actuator_work" causality="local" variability="continuous" initial="calculated">
-      <Real unit="W" derivative="32"/>
+      <Real declaredType="Power" unit="W" nominal="0.883" derivative="32"/>
     </ScalarVariable>
     <!-- index 51 -->
     <ScalarVariable name="der(Y)" valueReference="53" description="time derivative of Y" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s" derivative="33"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15" derivative="33"/>
     </ScalarVariable>
     <!-- index 52 -->
     <ScalarVariable name="der(Y_dot)" valueReference="54" description="time derivative of Y_dot" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s2" derivative="34"/>
+      <Real declaredType="Acceleration" unit="m/s2" nominal="9.81" derivative="34"/>
     </ScalarVariable>
     <!-- index 53 -->
     <ScalarVariable name="der(slip_x)" valueReference="55" description="time derivative of slip_x" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s2" derivative="35"/>
+      <Real declaredType="Acceleration" unit="m/s2" nominal="9.81" derivative="35"/>
     </ScalarVariable>
     <!-- index 54 -->
     <ScalarVariable name="der(slip_z)" valueReference="56" description="time derivative of slip_z" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s2" derivative="36"/>
+      <Real declaredType="Acceleration" unit="m/s2" nominal="9.81" derivative="36"/>
     </ScalarVariable>
     <!-- index 55 -->
     <ScalarVariable name="der(friction_work)" valueReference="57" description="time derivative of friction_work" causality="local" variability="continuous" initial="calculated">
-      <Real unit="W" derivative="37"/>
+      <Real declaredType="Power" unit="W" nominal="0.883" derivative="37"/>
     </ScalarVariable>
     <!-- index 56 -->
     <ScalarVariable name="T_s" valueReference="60" description="hull motor torque, hull relative to yoke about the drive axis (added to the servo's); positive drives psi up, which at phi = 0 rolls the robot towards negative X" causality="input" variability="continuous">
-      <Real unit="N.m" start="0.0"/>
+      <Real declaredType="Torque" unit="N.m" nominal="0.883" start="0.0"/>
     </ScalarVariable>
     <!-- index 57 -->
     <ScalarVariable name="T_p" valueReference="61" description="pendulum motor torque, pendulum relative to yoke (added to the servo's); positive drives beta up, the pendulum turning about the yoke x axis" causality="input" variability="continuous">
-      <Real unit="N.m" start="0.0"/>
+      <Real declaredType="Torque" unit="N.m" nominal="0.883" start="0.0"/>
     </ScalarVariable>
     <!-- index 58 -->
     <ScalarVariable name="psi_dot_ref" valueReference="62" description="speed-loop reference (used when servo = true)" causality="input" variability="continuous">
-      <Real unit="rad/s" displayUnit="deg/s" start="0.0"/>
+      <Real declaredType="AngularVelocity" unit="rad/s" displayUnit="deg/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 59 -->
     <ScalarVariable name="beta_ref" valueReference="63" description="pendulum-loop reference (used when servo = true)" causality="input" variability="continuous">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real declaredType="Angle" unit="rad" displayUnit="deg" start="0.0"/>
     </ScalarVariable>
     <!-- index 60 -->
     <ScalarVariable name="X_dot" valueReference="70" description="hull centre velocity, global X: rolling's plus slip_x" causality="output" variability="continuous" initial="calculated">
-      <Real unit="m/s"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15"/>
     </ScalarVariable>
     <!-- index 61 -->
     <ScalarVariable name="Z_dot" valueReference="71" description="hull centre velocity, global Z: rolling's plus slip_z" causality="output" variability="continuous" initial="calculated">
-      <Real unit="m/s"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15"/>
     </ScalarVariable>
     <!-- index 62 -->
     <ScalarVariable name="energy" valueReference="72" description="kinetic plus potential energy, potential datum at the sphere centre on the floor (Y = R_s); energy + friction_work + impact_loss - actuator_work stays constant" causality="output" variability="continuous" initial="calculated">
-      <Real unit="J"/>
+      <Real declaredType="Energy" unit="J" nominal="2.94"/>
     </ScalarVariable>
     <!-- index 63 -->
     <ScalarVariable name="T_s_applied" valueReference="73" description="hull motor torque applied (input plus servo, within the motor's limits)" causality="output" variability="continuous" initial="calculated">
-      <Real unit="N.m"/>
+      <Real declaredType="Torque" unit="N.m" nominal="0.883"/>
     </ScalarVariable>
     <!-- index 64 -->
     <ScalarVariable name="T_p_applied" valueReference="74" description="pendulum motor torque applied (input plus servo, within the motor's limits)" causality="output" variability="continuous" initial="calculated">
-      <Real unit="N.m"/>
+      <Real declaredType="Torque" unit="N.m" nominal="0.883"/>
     </ScalarVariable>
     <!-- index 65 -->
     <ScalarVariable name="normal_force" valueReference="75" description="the floor's normal force on the hull, positive pushing up; 0 in flight" causality="output" variability="continuous" initial="calculated">
-      <Real unit="N"/>
+      <Real declaredType="Force" unit="N" nominal="19.6"/>
     </ScalarVariable>
     <!-- index 66 -->
     <ScalarVariable name="friction_ratio" valueReference="76" description="the floor's friction force over normal_force: below mu while rolling, mu while sliding; 0 in flight" causality="output" variability="continuous" initial="calculated">
@@ -363,7 +407,7 @@
     </ScalarVariable>
     <!-- index 69 -->
     <ScalarVariable name="slip_speed" valueReference="79" description="the contact point's slip speed, the length of (slip_x, slip_z) (0 while rolling)" causality="output" variability="continuous" initial="calculated">
-      <Real unit="m/s"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.15"/>
     </ScalarVariable>
     <!-- index 70 -->
     <ScalarVariable name="contact_mode" valueReference="80" description="the floor's contact: 0 rolling, 1 sliding, 2 flight; it changes at events" causality="output" variability="discrete" initial="calculated">
@@ -371,7 +415,7 @@
     </ScalarVariable>
     <!-- index 71 -->
     <ScalarVariable name="impact_loss" valueReference="81" description="energy the landings have dissipated (plastic: &gt;= 0); it changes at landings" causality="output" variability="discrete" initial="calculated">
-      <Real unit="J"/>
+      <Real declaredType="Energy" unit="J"/>
     </ScalarVariable>
     <!-- index 72 -->
     <ScalarVariable name="event_contact" valueReference="82" description="event indicator: rolling and sliding: normal_force [N] (lift-off where it falls through 0); flight: Y - R_s plus 1e-12 m [m] (touchdown)" causality="local" variability="continuous" initial="calculated">
@@ -384,88 +428,88 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="20"/>
-      <Unknown index="21"/>
-      <Unknown index="22"/>
-      <Unknown index="23"/>
-      <Unknown index="24"/>
-      <Unknown index="25"/>
-      <Unknown index="26"/>
-      <Unknown index="27"/>
-      <Unknown index="28"/>
-      <Unknown index="29"/>
-      <Unknown index="30"/>
-      <Unknown index="31"/>
-      <Unknown index="32"/>
-      <Unknown index="33"/>
-      <Unknown index="34"/>
-      <Unknown index="35"/>
-      <Unknown index="36"/>
-      <Unknown index="37"/>
-      <Unknown index="60"/>
-      <Unknown index="61"/>
-      <Unknown index="62"/>
-      <Unknown index="63"/>
-      <Unknown index="64"/>
-      <Unknown index="65"/>
-      <Unknown index="66"/>
-      <Unknown index="67"/>
-      <Unknown index="68"/>
-      <Unknown index="69"/>
-      <Unknown index="70"/>
-      <Unknown index="71"/>
+      <Unknown index="20" dependencies="20" dependenciesKind="constant"/>
+      <Unknown index="21" dependencies="21" dependenciesKind="constant"/>
+      <Unknown index="22" dependencies="22" dependenciesKind="constant"/>
+      <Unknown index="23" dependencies="23" dependenciesKind="constant"/>
+      <Unknown index="24" dependencies="24" dependenciesKind="constant"/>
+      <Unknown index="25" dependencies="25" dependenciesKind="constant"/>
+      <Unknown index="26" dependencies="26" dependenciesKind="constant"/>
+      <Unknown index="27" dependencies="27" dependenciesKind="constant"/>
+      <Unknown index="28" dependencies="28" dependenciesKind="constant"/>
+      <Unknown index="29" dependencies="29" dependenciesKind="constant"/>
+      <Unknown index="30" dependencies="30" dependenciesKind="constant"/>
+      <Unknown index="31" dependencies="31" dependenciesKind="constant"/>
+      <Unknown index="32" dependencies="32" dependenciesKind="constant"/>
+      <Unknown index="33" dependencies="33" dependenciesKind="constant"/>
+      <Unknown index="34" dependencies="34" dependenciesKind="constant"/>
+      <Unknown index="35" dependencies="35" dependenciesKind="constant"/>
+      <Unknown index="36" dependencies="36" dependenciesKind="constant"/>
+      <Unknown index="37" dependencies="37" dependenciesKind="constant"/>
+      <Unknown index="60" dependencies="20 21 28 29 30 35" dependenciesKind="dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="61" dependencies="20 21 28 29 30 36" dependenciesKind="dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="62" dependencies="20 21 22 24 27 28 29 30 31 33 34 35 36" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="63" dependencies="30 56 58" dependenciesKind="dependent dependent dependent"/>
+      <Unknown index="64" dependencies="21 22 24 31 57 59" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="65" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="66" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="67" dependencies="30 56 58" dependenciesKind="dependent dependent dependent"/>
+      <Unknown index="68" dependencies="21 22 24 31 57 59" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="69" dependencies="35 36" dependenciesKind="dependent dependent"/>
+      <Unknown index="70" dependencies="20 21 22 24 27 28 29 30 31 33 34 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="71" dependencies="20 21 22 24 27 28 29 30 31 33 34 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
     </Outputs>
     <Derivatives>
-      <Unknown index="38"/>
-      <Unknown index="39"/>
-      <Unknown index="40"/>
-      <Unknown index="41"/>
-      <Unknown index="42"/>
-      <Unknown index="43"/>
-      <Unknown index="44"/>
-      <Unknown index="45"/>
-      <Unknown index="46"/>
-      <Unknown index="47"/>
-      <Unknown index="48"/>
-      <Unknown index="49"/>
-      <Unknown index="50"/>
-      <Unknown index="51"/>
-      <Unknown index="52"/>
-      <Unknown index="53"/>
-      <Unknown index="54"/>
-      <Unknown index="55"/>
+      <Unknown index="38" dependencies="27" dependenciesKind="constant"/>
+      <Unknown index="39" dependencies="28" dependenciesKind="constant"/>
+      <Unknown index="40" dependencies="29" dependenciesKind="constant"/>
+      <Unknown index="41" dependencies="30" dependenciesKind="constant"/>
+      <Unknown index="42" dependencies="31" dependenciesKind="constant"/>
+      <Unknown index="43" dependencies="20 21 28 29 30 35" dependenciesKind="dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="44" dependencies="20 21 28 29 30 36" dependenciesKind="dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="45" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="46" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="47" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="48" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="49" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="50" dependencies="21 22 24 30 31 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="51" dependencies="34" dependenciesKind="constant"/>
+      <Unknown index="52" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="53" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="54" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="55" dependencies="20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
     </Derivatives>
     <InitialUnknowns>
-      <Unknown index="38"/>
-      <Unknown index="39"/>
-      <Unknown index="40"/>
-      <Unknown index="41"/>
-      <Unknown index="42"/>
-      <Unknown index="43"/>
-      <Unknown index="44"/>
-      <Unknown index="45"/>
-      <Unknown index="46"/>
-      <Unknown index="47"/>
-      <Unknown index="48"/>
-      <Unknown index="49"/>
-      <Unknown index="50"/>
-      <Unknown index="51"/>
-      <Unknown index="52"/>
-      <Unknown index="53"/>
-      <Unknown index="54"/>
-      <Unknown index="55"/>
-      <Unknown index="60"/>
-      <Unknown index="61"/>
-      <Unknown index="62"/>
-      <Unknown index="63"/>
-      <Unknown index="64"/>
-      <Unknown index="65"/>
-      <Unknown index="66"/>
-      <Unknown index="67"/>
-      <Unknown index="68"/>
-      <Unknown index="69"/>
-      <Unknown index="70"/>
-      <Unknown index="71"/>
+      <Unknown index="38" dependencies="27" dependenciesKind="constant"/>
+      <Unknown index="39" dependencies="28" dependenciesKind="constant"/>
+      <Unknown index="40" dependencies="29" dependenciesKind="constant"/>
+      <Unknown index="41" dependencies="30" dependenciesKind="constant"/>
+      <Unknown index="42" dependencies="31" dependenciesKind="constant"/>
+      <Unknown index="43" dependencies="5 20 21 28 29 30 35" dependenciesKind="dependent dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="44" dependencies="5 20 21 28 29 30 36" dependenciesKind="dependent dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="45" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="46" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="47" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="48" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="49" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="50" dependencies="4 6 7 8 9 10 11 16 17 18 19 21 22 24 30 31 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="51" dependencies="34" dependenciesKind="constant"/>
+      <Unknown index="52" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="53" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="54" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="55" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="60" dependencies="5 20 21 28 29 30 35" dependenciesKind="dependent dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="61" dependencies="5 20 21 28 29 30 36" dependenciesKind="dependent dependent dependent dependent dependent dependent constant"/>
+      <Unknown index="62" dependencies="2 3 4 5 6 7 20 21 22 24 27 28 29 30 31 33 34 35 36" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="63" dependencies="8 9 16 18 30 56 58" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="64" dependencies="4 6 7 8 10 11 17 19 21 22 24 31 57 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="65" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="66" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="67" dependencies="8 9 16 18 30 56 58" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="68" dependencies="4 6 7 8 10 11 17 19 21 22 24 31 57 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="69" dependencies="35 36" dependenciesKind="dependent dependent"/>
+      <Unknown index="70" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 33 34 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="71" dependencies="2 3 4 5 6 7 8 9 10 11 13 14 15 16 17 18 19 20 21 22 24 27 28 29 30 31 33 34 35 36 56 57 58 59" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
