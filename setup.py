@@ -8,7 +8,7 @@ PACKAGE = "spherical_robot"
 FOLDERS = {"validation": PACKAGE, "fmu_src": f"{PACKAGE}.fmu_src", "fmu_src/codegen": f"{PACKAGE}.codegen",
            "mujoco_model": f"{PACKAGE}.mujoco_model"}
 # what of a data folder ships: sources, headers, build files, modelDescriptions, pages, licence
-DATA = ["*.c", "*.h", "*.cmake", "*.xml", "*.html", "*.txt", "CMakeLists.txt"]
+DATA = ["*.c", "*.h", "*.cmake", "*.xml", "*.html", "*.txt", "*.json", "CMakeLists.txt"]
 
 
 def packages():
