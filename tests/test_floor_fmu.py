@@ -37,7 +37,8 @@ def test_the_coulomb_fmus_declare_their_events_and_grow_the_rolling_state(model)
     states = [v.name for v in coulomb.slot_members("state")]
     assert states[:len(rolling.slot_members("state"))] == [v.name for v in rolling.slot_members("state")]
     assert states[-5:] == ["Y", "Y_dot", "slip_x", "slip_z", "friction_work"]
-    assert coulomb.indicators == ("event_contact", "event_slip")
+    assert coulomb.indicators == ("event_contact", "event_slip") + variables.MOTOR_INDICATOR_NAMES
+    assert rolling.indicators == variables.MOTOR_INDICATOR_NAMES
     assert coulomb.by_name["Y"].start == coulomb.by_name["R_s"].start
 
 

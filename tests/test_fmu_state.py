@@ -81,8 +81,8 @@ def test_directional_derivatives_match_finite_differences(model_fmus, model, ver
     nx = len(x0)
     u0 = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": psi_dot_ref, "beta_ref": 0.2}
     me.set(u0)
-    # the outputs that are not states, and one that is
-    outputs = [v.name for v in model.slot_members("output")] + ["theta"]
+    # the Float64 outputs that are not states (the event indicators among them), and one that is
+    outputs = [v.name for v in model.slot_members("output") if v.type == "Float64"] + ["theta"]
     unknown_names = [f"der({n})" for n in me.state_names] + outputs
     unknowns = [me.vr[n] for n in unknown_names]
     inputs = [me.vr[n] for n in u0]

@@ -120,3 +120,50 @@ def test_the_crosscheck_passes_with_limits(all_fmus, key, tmp_path):
     assert status == 0 and metrics["verdict"] == "pass", metrics["verdict"]
     assert all(v == PLAUSIBLE[k] for k, v in metrics["parameters"].items() if k in PLAUSIBLE)
     assert all(0.7 < p < 1.5 for p in metrics["reference"]["observed_order"].values()), metrics["reference"]
+
+
+@pytest.mark.parametrize("key", list(variables.ROBOT_FMUS))
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_saturation_flags_change_at_events_only(all_fmus, key, version):
+    """Model Exchange (issue 32, item 5): the flags are discrete Booleans that change where the
+    motors' indicators cross 0, in the importer's event handling, and never between two output
+    points without an event (FMPy records an event as two rows at one time). With the plausible
+    set's torque limits halved, on the paper's manoeuvre, both motors saturate and come free."""
+    import fmpy
+    from spherical_robot.engines import fmu as fmu_engine
+    m = variables.ROBOT_FMUS[key]
+    limits = {"T_s_max": 0.5, "T_p_max": 0.5, **({"mu": 0.8} if m.floor == "coulomb" else {})}
+    run = fmpy.simulate_fmu(all_fmus[key][version], fmi_type="ModelExchange", stop_time=21.0, output_interval=0.05,
+                            start_values=TURNING.with_parameters(limits), input=fmu_engine.input_table(TURNING),
+                            output=["T_s_saturated", "T_p_saturated", "event_T_s_upper", "event_T_p_lower"])
+    assert run["T_s_saturated"].dtype == bool
+    t = run["time"]
+    at_event = np.diff(t) == 0
+    for flag in ("T_s_saturated", "T_p_saturated"):
+        changes = np.diff(run[flag].astype(int)) != 0
+        assert changes.any(), flag
+        assert not (changes & ~at_event).any(), f"{flag} changes between output points without an event"
+    # and without limits the indicators are 1: no event, the flags false (until the 5 s kick: the
+    # ideal servo then slides the Coulomb robots)
+    free = fmpy.simulate_fmu(all_fmus[key][version], fmi_type="ModelExchange", stop_time=4.0, output_interval=0.05,
+                             start_values=TURNING.with_parameters({"mu": 0.8} if m.floor == "coulomb" else {}),
+                             input=fmu_engine.input_table(TURNING), output=["T_s_saturated", "event_T_s_upper"])
+    assert (free["event_T_s_upper"] == 1.0).all() and not free["T_s_saturated"].any()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_flags_are_held_between_communication_points(model_fmus, version):
+    """Co-Simulation: a flag is the state's at each communication point and holds there, whatever
+    a master sets meanwhile: an input that would saturate the motor shows at the next step's end."""
+    inst = fmi.Instance(model_fmus[version], "cs", "held-flags")
+    try:
+        inst.set({"T_s_max": 0.5})
+        inst.initialize()
+        assert inst.get(["T_s_saturated"])[0] == 0.0
+        inst.set({"T_s": 2.0})              # asks for more than T_s_max
+        assert inst.get(["T_s_saturated", "T_s_applied"])[0] == 0.0
+        assert inst.get(["event_T_s_upper"])[0] == pytest.approx(0.5 - 2.0)
+        inst.do_step(0.0, 0.01)
+        assert inst.get(["T_s_saturated"])[0] == 1.0
+    finally:
+        inst.free()

@@ -365,14 +365,13 @@ class Robot:
         return self.servo_torques[0].doit(), T_p
 
     @functools.cached_property
-    def motor_limits(self):
-        """(T, saturated): the torques the motors give, T_raw = (T_s_raw, T_p_raw) asked for
-        (input plus servo), within their limits, and 1 where a motor gives less than asked.
+    def motor_bounds(self):
+        """((T_max, upper, lower) of the hull motor, of the pendulum motor): the torques each can
+        give lie in [lower, upper]; T_max <= 0 is no limit.
 
         The hull motor has a torque-speed line: in the direction of its speed psi_dot it gives
         at most T_s_max (1 - |psi_dot| / psi_dot_max), nothing beyond the no-load speed, and
-        braking (against its speed) the full T_s_max; the pendulum motor +-T_p_max. A limit of
-        0 is none (T = T_raw exactly)."""
+        braking (against its speed) the full T_s_max; the pendulum motor +-T_p_max."""
         P = self.PARAMETER
         T_s_max, T_p_max, w_0 = P["T_s_max"], P["T_p_max"], P["psi_dot_max"]
 
@@ -380,17 +379,34 @@ class Robot:
             """The fraction of T_s_max the hull motor gives in the direction of `speed`."""
             return sp.Piecewise((1, w_0 <= 0), (1, speed <= 0), (0, speed >= w_0), (1 - speed / w_0, True))
 
+        w = self.psi_dot
+        return ((T_s_max, T_s_max * driving_fraction(w), -T_s_max * driving_fraction(-w)),
+                (T_p_max, T_p_max, -T_p_max))
+
+    @functools.cached_property
+    def motor_limits(self):
+        """(T, saturated): the torques the motors give, T_raw = (T_s_raw, T_p_raw) asked for
+        (input plus servo), within their limits (motor_bounds), and 1 where a motor gives less
+        than asked. A limit of 0 is none (T = T_raw exactly)."""
         def clamp(T_raw, T_max, upper, lower):
             limited = sp.Piecewise((T_raw, T_max <= 0), (upper, T_raw > upper), (lower, T_raw < lower),
                                    (T_raw, True))
             saturated = sp.Piecewise((0, T_max <= 0), (1, T_raw > upper), (1, T_raw < lower), (0, True))
             return limited, saturated
 
-        w = self.psi_dot
-        T_s, sat_s = clamp(self.T_RAW[0], T_s_max, T_s_max * driving_fraction(w),
-                           -T_s_max * driving_fraction(-w))
-        T_p, sat_p = clamp(self.T_RAW[1], T_p_max, T_p_max, -T_p_max)
+        (T_s, sat_s), (T_p, sat_p) = (clamp(T_raw, *bounds) for T_raw, bounds in zip(self.T_RAW, self.motor_bounds))
         return [T_s, T_p], [sat_s, sat_p]
+
+    @functools.cached_property
+    def motor_indicators(self):
+        """The motors' event indicators, (upper - T_raw, T_raw - lower) of each motor: a motor
+        saturates where one falls through 0 and is freed where it rises through it (its
+        saturated flag switches there, sr_eq_motor_limits' saturated); 1 where it has no limit."""
+        z = []
+        for T_raw, (T_max, upper, lower) in zip(self.T_RAW, self.motor_bounds):
+            z += [sp.Piecewise((1, T_max <= 0), (upper - T_raw, True)),
+                  sp.Piecewise((1, T_max <= 0), (T_raw - lower, True))]
+        return z
 
     def coordinate_margin(self):
         """With the yoke pitch, the coordinates are singular at theta = +-90 deg: R_X(theta)
@@ -440,6 +456,9 @@ class Robot:
         T_limited, saturated = self.motor_limits
         dT_limited_dT_raw = [t.diff(s) for t in T_limited for s in self.T_RAW]
         dT_limited_du = [t.diff(s) for t in T_limited for s in U]
+        z_motor = self.motor_indicators
+        dz_motor_dT_raw = [z.diff(s) for z in z_motor for s in self.T_RAW]
+        dz_motor_du = [z.diff(s) for z in z_motor for s in U]
         q_names = ", ".join(str(a) for a in A)
         M_c, f_c = self.free_centre_dynamics
         m = n + 3
@@ -504,6 +523,14 @@ class Robot:
                 f"dT_dT_raw[j*2 + k] = dT_j/dT_raw_k, dT_du[j*{n} + k] = dT_j/du_k of "
                 "sr_eq_motor_limits (the speed line's slope; 0 off the limits).",
                 [("dT_dT_raw", dT_limited_dT_raw), ("dT_du", dT_limited_du)], args=("p", "T_raw", "u")),
+            "sr_eq_motor_indicators": Block(
+                "The motors' event indicators z = (upper - T_raw, T_raw - lower) of the hull motor, "
+                "then of the pendulum motor, for T_raw asked of them: 0 where a motor's saturated "
+                "flag switches; 1 for a motor without a limit.", [("z", self.motor_indicators)],
+                args=("p", "T_raw", "u")),
+            "sr_eq_motor_indicators_jacobian": Block(
+                f"dz_dT_raw[j*2 + k] = dz_j/dT_raw_k, dz_du[j*{n} + k] = dz_j/du_k of sr_eq_motor_indicators.",
+                [("dz_dT_raw", dz_motor_dT_raw), ("dz_du", dz_motor_du)], args=("p", "T_raw", "u")),
             "sr_eq_gravity_feedforward": Block(
                 "tau_g = dV/dbeta, the gravity feed-forward in the servo's T_p, alone.",
                 [("tau_g", self.gravity_feedforward())], args=("p", "q"), c=False),

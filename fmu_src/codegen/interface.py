@@ -389,7 +389,7 @@ def emit_fmi3(m: Model):
     for v in m.variables:
         a, unit = _variable_attrs(v, 3)
         if v.type == "Boolean":
-            a["start"] = _start_text(v)
+            a["start"] = _start_text(v) if v.start is not None else None
             lines.append(f"    <Boolean{_attrs(**a)}/>")
             continue
         a.update(_real_attrs(m, v, unit))
@@ -620,7 +620,7 @@ def _controller_sections(m):
 SECTIONS = {"robot": _robot_sections, "controller": _controller_sections}
 LIMITATIONS_OF_ROLE = {"robot": ROBOT_LIMITATIONS, "controller": ()}
 LIMITATIONS_OF_FLOOR = {"rolling": ("Rolling without slipping on level ground: no slip, no bouncing, no "
-                                    "contact model; no events.",), "coulomb": ()}
+                                    "contact model.",), "coulomb": ()}
 
 
 def emit_documentation(m: Model):

@@ -229,13 +229,28 @@ INPUTS_AND_OUTPUTS = [
         "the floor's tangential (friction) reaction over normal_force, the friction coefficient "
         "rolling without slip needs; 1e6 where normal_force <= 0 or the ratio would exceed 1e6 "
         "(no friction holds the contact)", initial="calculated"),
-    Var("T_s_saturated", 77, "output", "continuous", "output", "1", None,
-        "1 where the hull motor gives less torque than its law asks (at T_s_max or its speed line), "
-        "else 0", initial="calculated"),
-    Var("T_p_saturated", 78, "output", "continuous", "output", "1", None,
-        "1 where the pendulum motor gives less torque than its law asks (at T_p_max), else 0",
-        initial="calculated"),
+    Var("T_s_saturated", 77, "output", "discrete", "output", "1", None,
+        "true where the hull motor gives less torque than its law asks (at T_s_max or its speed line); "
+        "it changes at events (Model Exchange: where event_T_s_upper or event_T_s_lower crosses 0; "
+        "Co-Simulation: at communication points)", type="Boolean", initial="calculated"),
+    Var("T_p_saturated", 78, "output", "discrete", "output", "1", None,
+        "true where the pendulum motor gives less torque than its law asks (at T_p_max); it changes "
+        "at events (where event_T_p_upper or event_T_p_lower crosses 0; Co-Simulation: at "
+        "communication points)", type="Boolean", initial="calculated"),
 ]
+# The motors' event indicators (locals, after every output; on the Coulomb floor after its own):
+# the torque a motor can give less the torque asked of it, on either side, 1 without a limit. The
+# torques themselves stay the continuous clamp: the events mark its kinks and switch the flags.
+MOTOR_INDICATORS = [
+    Var(f"event_{motor}_{side}", vr, "local", "continuous", "output", "N.m", None,
+        f"event indicator: {what}; 1 where {motor}_max = 0 (no limit)", initial="calculated")
+    for motor, side, vr, what in (
+        ("T_s", "upper", 84, "the hull motor's upper torque limit (T_s_max along its speed line) less the "
+                             "torque asked (input plus servo): below 0 it saturates"),
+        ("T_s", "lower", 85, "the torque asked less the hull motor's lower limit"),
+        ("T_p", "upper", 86, "T_p_max less the torque asked of the pendulum motor"),
+        ("T_p", "lower", 87, "the torque asked of the pendulum motor plus T_p_max"))]
+MOTOR_INDICATOR_NAMES = tuple(v.name for v in MOTOR_INDICATORS)
 LOG_CATEGORIES = [
     ("logEvents", "lifecycle: instantiation, initialization, termination, state get/set"),
     ("logStatusWarning", "warnings"),
@@ -245,7 +260,7 @@ LOG_CATEGORIES = [
 ]
 
 
-def _variables(parameters, states, outputs=tuple(INPUTS_AND_OUTPUTS)):
+def _variables(parameters, states, outputs=tuple(INPUTS_AND_OUTPUTS + MOTOR_INDICATORS)):
     rows = [Var("time", 0, "independent", "continuous", "time", "s", None, "simulation time")]
     rows += parameters
     rows += [Var(name, vr, "output", "continuous", "state", unit, 0.0, desc, initial="exact")
@@ -357,7 +372,7 @@ PAPER = Model(
     limitations=(
         "The yoke's x axis is held level (the paper's assumption); the physical robot's yoke may "
         "pitch about the drive axle: that is the model SphericalRobotFreeYoke.",
-    ))
+    ), indicators=MOTOR_INDICATOR_NAMES)
 FREE_YOKE = Model(
     "free_yoke", "SphericalRobotFreeYoke",
     "Pendulum-actuated spherical robot (Singhal et al.) with a yoke that may pitch about "
@@ -381,7 +396,7 @@ FREE_YOKE = Model(
         "configuration; a Co-Simulation step that approaches it slowly spends its work limit "
         "before the Discard.",
     ),
-    outputs_to_plot=("phi", "theta", "alpha", "X", "Z", "energy"))
+    outputs_to_plot=("phi", "theta", "alpha", "X", "Z", "energy"), indicators=MOTOR_INDICATOR_NAMES)
 
 
 # ------------------------------------------------------ the Coulomb floor ---
@@ -444,7 +459,8 @@ def _on_coulomb_floor(m: Model, identifier: str) -> Model:
     last_state = max(i for i, v in enumerate(rows) if v.slot == "state")
     last_der = max(i for i, v in enumerate(rows) if v.slot == "derivative")
     rows = rows[:last_state + 1] + states + rows[last_state + 1:last_der + 1] + ders + rows[last_der + 1:]
-    rows += COULOMB_OUTPUTS
+    # the floor's outputs before the motors' indicators, so that the indicators are one run
+    rows = [v for v in rows if v.name not in MOTOR_INDICATOR_NAMES] + COULOMB_OUTPUTS + MOTOR_INDICATORS
     return Model(
         f"{m.key}_coulomb", identifier,
         m.description.replace("rolling without slip", "on a floor with Coulomb friction: rolling, "
@@ -459,7 +475,7 @@ def _on_coulomb_floor(m: Model, identifier: str) -> Model:
             "The floor is rigid, flat and level; one point of contact, no rolling resistance, no "
             "restitution, one friction coefficient for sticking and sliding.",),
         outputs_to_plot=m.outputs_to_plot, directional_derivatives=False, sources=COULOMB_SOURCES,
-        headers=COULOMB_HEADERS, floor="coulomb", base=m.key, indicators=COULOMB_INDICATORS)
+        headers=COULOMB_HEADERS, floor="coulomb", base=m.key, indicators=COULOMB_INDICATORS + MOTOR_INDICATOR_NAMES)
 
 
 PAPER_COULOMB = _on_coulomb_floor(PAPER, "SphericalRobotCoulomb")

@@ -61,6 +61,7 @@ int sr_fmi3_load(const char *binary_path, SR_Fmi3Api *api, char *error, size_t e
     RESOLVE(set_float64, "fmi3SetFloat64");
     RESOLVE(get_float64, "fmi3GetFloat64");
     RESOLVE(set_boolean, "fmi3SetBoolean");
+    RESOLVE(get_boolean, "fmi3GetBoolean");
     RESOLVE(do_step, "fmi3DoStep");
     RESOLVE(terminate, "fmi3Terminate");
     return 0;

@@ -17,6 +17,7 @@ typedef struct {
     fmi3SetFloat64TYPE *set_float64;
     fmi3GetFloat64TYPE *get_float64;
     fmi3SetBooleanTYPE *set_boolean;
+    fmi3GetBooleanTYPE *get_boolean;
     fmi3DoStepTYPE *do_step;
     fmi3TerminateTYPE *terminate;
 } SR_Fmi3Api;

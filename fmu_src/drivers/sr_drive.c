@@ -175,12 +175,26 @@ static int sim_step(Sim *s, const Options *o)
     return 0;
 }
 
+/* The values of vars, Float64 as they are and Boolean as 0 and 1, in their order. */
 static int sim_get(Sim *s, const SR_Variable *const vars[], int n, double out[])
 {
-    fmi3ValueReference vr[MAX_RECORD];
-    for (int i = 0; i < n; i++) vr[i] = vars[i]->vr;
-    const fmi3Status st = s->api->get_float64(s->instance, vr, (size_t)n, out, (size_t)n);
-    return st > fmi3Warning ? fail("fmi3GetFloat64", st) : 0;
+    fmi3ValueReference vr[MAX_RECORD] = {0};
+    int n_float = 0;
+    for (int i = 0; i < n; i++) if (vars[i]->type == SR_FLOAT64) vr[n_float++] = vars[i]->vr;
+    double floats[MAX_RECORD] = {0};
+    fmi3Status st = s->api->get_float64(s->instance, vr, (size_t)n_float, floats, (size_t)n_float);
+    if (st > fmi3Warning) return fail("fmi3GetFloat64", st);
+    int n_bool = 0;
+    for (int i = 0; i < n; i++) if (vars[i]->type == SR_BOOLEAN) vr[n_bool++] = vars[i]->vr;
+    fmi3Boolean booleans[MAX_RECORD] = {0};
+    if (n_bool) {
+        st = s->api->get_boolean(s->instance, vr, (size_t)n_bool, booleans, (size_t)n_bool);
+        if (st > fmi3Warning) return fail("fmi3GetBoolean", st);
+    }
+    for (int i = 0, f = 0, b = 0; i < n; i++) {
+        out[i] = vars[i]->type == SR_FLOAT64 ? floats[f++] : (booleans[b++] ? 1.0 : 0.0);
+    }
+    return 0;
 }
 
 /* Terminate (with logSolver on, to receive the solver statistics) and free. */
@@ -482,8 +496,8 @@ static int parse(int argc, char **argv, Options *o)
             for (char *tok = strtok(names, ","); tok; tok = strtok(NULL, ",")) {
                 if (o->n_record == MAX_RECORD) return usage("too many --record names");
                 const SR_Variable *var = sr_variable_named(tok);
-                if (!var || var->type != SR_FLOAT64) {
-                    fprintf(stderr, "sr_drive: --record: \"%s\" is not a Float64 variable\n", tok);
+                if (!var) {
+                    fprintf(stderr, "sr_drive: --record: \"%s\" is not a variable of the model\n", tok);
                     return 2;
                 }
                 o->record[o->n_record++] = var;

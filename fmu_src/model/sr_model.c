@@ -49,6 +49,14 @@ void sr_motor_torques(const double p[SR_P_COUNT], const double in[SR_NU],
     }
 }
 
+void sr_motor_indicators(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                         double z[SR_MOTOR_INDICATORS])
+{
+    double asked[2];
+    asked_torques(p, in, x, asked);
+    sr_eq_motor_indicators(p, asked, &x[SR_X_phi_dot], z);
+}
+
 /* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k of asked_torques: the
    generated servo Jacobian, whose columns are (q, u), spread over the state. */
 static void asked_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
@@ -266,9 +274,10 @@ double sr_friction_ratio(const double F[3])
     return tangential < SR_FRICTION_RATIO_MAX * F[1] ? tangential / F[1] : SR_FRICTION_RATIO_MAX;
 }
 
-void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval *ev,
+void sr_outputs(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX], const SR_Eval *ev,
                 double y[SR_NY])
 {
+    sr_motor_indicators(p, in, x, &y[SR_Y_event_T_s_upper]);
     y[SR_Y_X_dot] = ev->v_rolling[0];
     y[SR_Y_Z_dot] = ev->v_rolling[1];
     y[SR_Y_energy] = sr_energy(p, x);
@@ -359,6 +368,18 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
     memcpy(&Yu[SR_Y_normal_force * SR_NU], &dFu[SR_NU], SR_NU * sizeof(double));
     friction_ratio_derivative(F, dF, SR_NX, &Yx[SR_Y_friction_ratio * SR_NX]);
     friction_ratio_derivative(F, dFu, SR_NU, &Yu[SR_Y_friction_ratio * SR_NU]);
+    /* the motors' indicators: the chain rule through the torques asked */
+    double asked[2], dA[2 * SR_NX], dAu[2 * SR_NU], dz_dT_raw[2 * SR_MOTOR_INDICATORS],
+           dz_du[SR_MOTOR_INDICATORS * NQ];
+    asked_torques(p, in, x, asked);
+    asked_torque_jacobian(p, in, x, dA, dAu);
+    sr_eq_motor_indicators_jacobian(p, asked, &x[SR_X_phi_dot], dz_dT_raw, dz_du);
+    for (int j = 0; j < SR_MOTOR_INDICATORS; j++) {
+        double *row = &Yx[(SR_Y_event_T_s_upper + j) * SR_NX], *row_u = &Yu[(SR_Y_event_T_s_upper + j) * SR_NU];
+        for (int k = 0; k < SR_NX; k++) row[k] = dz_dT_raw[j * 2] * dA[k] + dz_dT_raw[j * 2 + 1] * dA[SR_NX + k];
+        for (int k = 0; k < NQ; k++) row[SR_X_phi_dot + k] += dz_du[j * NQ + k];
+        for (int k = 0; k < SR_NU; k++) row_u[k] = dz_dT_raw[j * 2] * dAu[k] + dz_dT_raw[j * 2 + 1] * dAu[SR_NU + k];
+    }
 }
 
 int sr_check_physical(const double p[SR_P_COUNT], char *why, size_t why_size)

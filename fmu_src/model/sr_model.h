@@ -28,6 +28,18 @@ typedef struct {
 void sr_motor_torques(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
                       double T[2], double saturated[2]);
 
+/* The motors' event indicators at x (the outputs event_T_s_upper, event_T_s_lower,
+   event_T_p_upper, event_T_p_lower, the generated sr_eq_motor_indicators): the torque each
+   motor can give less the torque asked, on either side, 1 without a limit; a saturated flag
+   switches where one crosses 0. */
+#define SR_MOTOR_INDICATORS 4
+void sr_motor_indicators(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                         double z[SR_MOTOR_INDICATORS]);
+/* the indicators are a run of outputs in the table, event_T_s_upper first */
+typedef char sr_motor_indicators_are_a_run[(SR_Y_event_T_p_lower - SR_Y_event_T_s_upper == 3 &&
+                                            SR_Y_event_T_s_lower == SR_Y_event_T_s_upper + 1 &&
+                                            SR_Y_event_T_p_upper == SR_Y_event_T_s_upper + 2) ? 1 : -1];
+
 /* 1 where x is within SR_COORDINATE_MARGIN of the coordinates' singularity (the free yoke's
    theta = +-90 deg), where the equations lose their meaning before M turns singular. */
 int sr_at_coordinate_singularity(const double x[SR_NX]);
@@ -46,8 +58,9 @@ SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                            const double x[SR_NX], double J[SR_NX * SR_NX], double *Ju);
 
 /* Outputs X_dot, Z_dot, energy, T_s_applied, T_p_applied, normal_force, friction_ratio,
-   T_s_saturated, T_p_saturated. */
-void sr_outputs(const double p[SR_P_COUNT], const double x[SR_NX], const SR_Eval *ev,
+   T_s_saturated, T_p_saturated (as the state gives them: the hooks hand over the flags they
+   hold, which change at events only) and the motors' indicators. */
+void sr_outputs(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX], const SR_Eval *ev,
                 double y[SR_NY]);
 
 /* The floor's force on the robot F = (F_x, N, F_z) [N], world frame, Y up, at the state x

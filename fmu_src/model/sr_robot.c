@@ -21,7 +21,13 @@ SR_ModelStatus sr_model_update(SR_Data *d)
     const SR_ModelStatus st = sr_derivatives(d->parameter, d->input, d->x, dx, &ev);
     if (st != SR_OK) return st;
     double y[SR_NY];
-    sr_outputs(d->parameter, d->x, &ev, y);
+    sr_outputs(d->parameter, d->input, d->x, &ev, y);
+    /* the flags are discrete: once a run has started they change where the model holds them
+       (hold_flags), at events and steps' ends */
+    if (d->memory.flags_held != 0.0) {
+        y[SR_Y_T_s_saturated] = d->memory.saturated[0];
+        y[SR_Y_T_p_saturated] = d->memory.saturated[1];
+    }
     /* finite states can still overflow the energy (psi_dot = 1e300) */
     for (int i = 0; i < SR_NY; i++) {
         if (!isfinite(y[i])) return SR_NONFINITE;
@@ -31,8 +37,18 @@ SR_ModelStatus sr_model_update(SR_Data *d)
     return SR_OK;
 }
 
+/* The saturated flags as the state gives them, held until the next event or step's end. */
+static void hold_flags(SR_Data *d)
+{
+    double T[2];
+    sr_motor_torques(d->parameter, d->input, d->x, T, d->memory.saturated);
+    d->memory.flags_held = 1.0;
+    d->dirty = 1;
+}
+
 SR_ModelStatus sr_model_start(SR_Data *d)
 {
+    hold_flags(d);
     memset(&d->memory.solver, 0, sizeof(d->memory.solver));
     d->memory.lifting_off = 0.0;
     d->memory.slipping = 0.0;
@@ -183,12 +199,22 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
     }
     /* dx and y at the end state are the core's to evaluate (SR_MODEL_UPDATE_AFTER_STEP) */
     next->time = current_time + h;
+    hold_flags(next);
     if (report->note_wanted) {
         report->category = SR_LOG_logSolver;
         snprintf(report->text, sizeof(report->text), "reached t = %.17g s in %.0f steps (%.0f rejected in total)",
                  next->time, m->solver.n_steps - steps_before, m->solver.n_rejected);
     }
     return 0;
+}
+
+/* A motor's indicator has crossed 0: its flag switches. Nothing else jumps (the torques are
+   the continuous clamp; the indicators mark its kinks for the importer's integrator). */
+SR_ModelStatus sr_model_event_update(SR_Data *d, int *values_changed)
+{
+    *values_changed = 0;
+    hold_flags(d);
+    return SR_OK;
 }
 
 int sr_model_check(const double p[SR_P_COUNT], char *why, size_t size)

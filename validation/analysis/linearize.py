@@ -25,6 +25,7 @@ import numpy as np
 from fmpy import read_model_description
 
 from . import trim as trim_module
+from ..codegen import variables
 from ..engines import fmu as fmu_engine
 from ..model.scenarios import INPUT_NAMES, state_names
 
@@ -39,8 +40,11 @@ def x_names(model: str) -> list[str]:
 
 
 def y_names(model: str) -> list[str]:
+    """The linear model's outputs: the states kept, then every Float64 output but those in the
+    world frame and friction_ratio (the saturation flags are Booleans: no derivative)."""
+    booleans = {v.name for v in variables.model(model).variables if v.type == "Boolean"}
     others = [n for n in fmu_engine.output_names(model) if n not in state_names(model)
-              and n not in WORLD_FRAME_OUTPUTS + NOT_LINEARIZED]
+              and n not in WORLD_FRAME_OUTPUTS + NOT_LINEARIZED and n not in booleans]
     return x_names(model) + others
 
 

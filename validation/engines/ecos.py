@@ -21,6 +21,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
+from ..codegen import variables
 from ..fmu import ssp
 from ..model.scenarios import Scenario
 from ..model.trajectory import Trajectory, steps
@@ -81,11 +82,16 @@ def run(sim, n: int, step: float, record: Mapping[str, list[str]], *, start_time
     each step (ecos does not report a refused step)."""
     ids = [(inst, name) for inst, names in record.items() for name in names]
     label = (lambda inst, name: f"{inst}.{name}") if qualified else (lambda inst, name: name)
+    # a Boolean (the saturation flags) through its own getter, recorded as 0.0 and 1.0
+    booleans = {v.name for m in variables.FMUS.values() for v in m.variables if v.type == "Boolean"}
     get = sim.get_real
-    keys = [identifier(inst, name) for inst, name in ids]
+    readers = [(identifier(inst, name), sim.get_bool if name in booleans else get) for inst, name in ids]
+
+    def get_all():
+        return [float(read(key)) for key, read in readers]
     clocks = [(inst, identifier(inst, name)) for inst, name in (clock or {}).items()]
-    rows = np.empty((n + 1, len(keys)))
-    rows[0] = [get(key) for key in keys]
+    rows = np.empty((n + 1, len(readers)))
+    rows[0] = get_all()
     for k in range(n):
         if before_step is not None:
             before_step(k)
@@ -96,7 +102,7 @@ def run(sim, n: int, step: float, record: Mapping[str, list[str]], *, start_time
             if not abs(t - expected) <= 1e-9 * max(1.0, expected):
                 raise EcosRunError(f"ecos: {inst} did not complete the step to t = {expected:.6g} s "
                                    f"(its time is {t!r} s): the FMU refused it; run it in FMPy to see why")
-        rows[k + 1] = [get(key) for key in keys]
+        rows[k + 1] = get_all()
     return Trajectory.from_rows(start_time + np.arange(n + 1) * step, [label(*i) for i in ids], rows)
 
 

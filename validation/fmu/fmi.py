@@ -121,6 +121,12 @@ class Functions:
         ctype = ctypes.c_int if self.version == 2 else c_bool      # fmi2Boolean is an int
         return self("SetBoolean", c, (c_uint32 * n)(*vrs), n, (ctype * n)(*map(bool, values)), *self._sized(n))
 
+    def get_boolean(self, c, vrs) -> tuple[int, np.ndarray]:
+        n = len(vrs)
+        out = ((ctypes.c_int if self.version == 2 else c_bool) * n)()
+        status = self("GetBoolean", c, (c_uint32 * n)(*vrs), n, out, *self._sized(n))
+        return status, np.array(out, dtype=float)
+
     def enter_initialization_mode(self, c, start_time: float = 0.0, setup_experiment: bool = True) -> int:
         """FMI 3 takes the start time here, FMI 2 in SetupExperiment, called first
         unless setup_experiment is False (to see the FMU do without it)."""
@@ -142,7 +148,7 @@ class Functions:
         return status, last.value
 
     def enter_continuous_time_mode(self, c) -> int:
-        """From Event Mode: the event update first (the model has no events), then the mode change."""
+        """From Event Mode: the event update first (one call: the models switch in one), then the mode change."""
         if self.version == 2:
             status = self("NewDiscreteStates", c, byref(fmi2.fmi2EventInfo()))
         else:
@@ -300,8 +306,19 @@ class Instance:
         return status
 
     def try_get(self, names) -> tuple[int, np.ndarray]:
-        status, values = self.functions.get_float64(self.component, [self.vr[n] for n in names])
-        return self._result("GetFloat64", status), values
+        """The values of names, Float64 and Boolean (as 0.0 and 1.0), in their order."""
+        names = list(names)
+        floats = [i for i, n in enumerate(names) if n not in self.fmu.booleans]
+        values = np.zeros(len(names))
+        status, got = self.functions.get_float64(self.component, [self.vr[names[i]] for i in floats])
+        status = self._result("GetFloat64", status)
+        values[floats] = got
+        booleans = [i for i, n in enumerate(names) if n in self.fmu.booleans]
+        if booleans and status <= WARNING:
+            b_status, got = self.functions.get_boolean(self.component, [self.vr[names[i]] for i in booleans])
+            status = max(status, self._result("GetBoolean", b_status))
+            values[booleans] = got
+        return status, values
 
     def get(self, names) -> np.ndarray:
         status, values = self.try_get(names)
@@ -381,17 +398,26 @@ class StepLoop:
 
     def __init__(self, inst: Instance, input_names, output_names):
         v3, c = inst.version == 3, inst.component
-        n_in, n_out = len(input_names), len(output_names)
+        n_in = len(input_names)
         in_vr = (c_uint32 * n_in)(*[inst.vr[n] for n in input_names])
-        out_vr = (c_uint32 * n_out)(*[inst.vr[n] for n in output_names])
+        # the Float64 outputs first, then the Boolean ones (as 0.0 and 1.0), in output_names' order
+        floats = [n for n in output_names if n not in inst.fmu.booleans]
+        booleans = [n for n in output_names if n in inst.fmu.booleans]
+        n_out, n_bool = len(floats), len(booleans)
+        out_vr = (c_uint32 * n_out)(*[inst.vr[n] for n in floats])
         self.in_values = (c_double * n_in)()
         out_values = (c_double * n_out)()
-        self.outputs = np.ctypeslib.as_array(out_values)
-        self._set, self._get, self._do_step = (inst.functions.declared(n) for n in ("SetFloat64", "GetFloat64",
-                                                                                    "DoStep"))
+        self._floats = np.ctypeslib.as_array(out_values) if n_out else np.zeros(0)
+        self._order = [output_names.index(n) for n in floats + booleans] if booleans else None
+        self.outputs = np.zeros(len(output_names)) if booleans else self._floats
+        self._set, self._get, self._get_boolean, self._do_step = (
+            inst.functions.declared(n) for n in ("SetFloat64", "GetFloat64", "GetBoolean", "DoStep"))
         # the arguments of every call, once: FMI 3 adds the array sizes and DoStep's four output flags
         self._set_args = (c, in_vr, n_in, self.in_values) + ((n_in,) if v3 else ())
         self._get_args = (c, out_vr, n_out, out_values) + ((n_out,) if v3 else ())
+        self._bool_values = ((ctypes.c_int if not v3 else c_bool) * n_bool)()
+        self._get_boolean_args = (c, (c_uint32 * n_bool)(*[inst.vr[n] for n in booleans]), n_bool,
+                                  self._bool_values) + ((n_bool,) if v3 else ())
         self._component = c
         flags = [c_bool() for _ in range(3)] + [c_double()] if v3 else []
         self._flags = flags                     # kept alive for the references below
@@ -412,4 +438,7 @@ class StepLoop:
     def get_outputs(self) -> np.ndarray:
         """The outputs, in a view that the next call overwrites."""
         self._check(self._get, self._get(*self._get_args))
+        if self._order is not None:
+            self._check(self._get_boolean, self._get_boolean(*self._get_boolean_args))
+            self.outputs[self._order] = np.concatenate([self._floats, np.array(self._bool_values, dtype=float)])
         return self.outputs

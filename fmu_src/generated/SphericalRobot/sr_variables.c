@@ -31,35 +31,39 @@ const SR_Variable SR_VARIABLES[] = {
     {28, "psi_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 8, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{8, 1}, {0, 0}}},
     {29, "beta_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 9, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{9, 1}, {0, 0}}},
     {30, "actuator_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 10, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{10, 1}, {0, 0}}},
-    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{11, 1}, {112, 1}}},
-    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{12, 1}, {113, 1}}},
-    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{13, 1}, {114, 1}}},
-    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{14, 1}, {115, 1}}},
-    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{15, 4}, {116, 5}}},
-    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 4}, {121, 5}}},
-    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 8}, {126, 17}}},
-    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{31, 8}, {143, 19}}},
-    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{39, 8}, {162, 17}}},
-    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{47, 8}, {179, 19}}},
-    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{55, 8}, {198, 19}}},
+    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{11, 1}, {128, 1}}},
+    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{12, 1}, {129, 1}}},
+    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{13, 1}, {130, 1}}},
+    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{14, 1}, {131, 1}}},
+    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{15, 4}, {132, 5}}},
+    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 4}, {137, 5}}},
+    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 8}, {142, 17}}},
+    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{31, 8}, {159, 19}}},
+    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{39, 8}, {178, 17}}},
+    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{47, 8}, {195, 19}}},
+    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{55, 8}, {214, 19}}},
     {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
-    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{63, 4}, {217, 5}}},
-    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{67, 4}, {222, 5}}},
-    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{71, 6}, {227, 12}}},
-    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{77, 3}, {239, 7}}},
-    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{80, 5}, {246, 13}}},
-    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{85, 8}, {259, 19}}},
-    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{93, 11}, {278, 25}}},
-    {77, "T_s_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{104, 3}, {303, 7}}},
-    {78, "T_p_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{107, 5}, {310, 13}}},
+    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{63, 4}, {233, 5}}},
+    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{67, 4}, {238, 5}}},
+    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{71, 6}, {243, 12}}},
+    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{77, 3}, {255, 7}}},
+    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{80, 5}, {262, 13}}},
+    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{85, 8}, {275, 19}}},
+    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{93, 11}, {294, 25}}},
+    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{104, 3}, {319, 7}}},
+    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{107, 5}, {326, 13}}},
+    {84, "event_T_s_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{112, 3}, {0, 0}}},
+    {85, "event_T_s_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{115, 3}, {0, 0}}},
+    {86, "event_T_p_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{118, 5}, {0, 0}}},
+    {87, "event_T_p_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{123, 5}, {0, 0}}},
 };
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
 
-const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(323)] = {
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(339)] = {
     {20, SR_DEPENDENCY_CONSTANT},   /* phi (running): phi */
     {21, SR_DEPENDENCY_CONSTANT},   /* theta (running): theta */
     {22, SR_DEPENDENCY_CONSTANT},   /* psi (running): psi */
@@ -172,6 +176,22 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(323)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): beta_dot */
     {61, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): T_p */
     {63, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): beta_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_dot */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_dot */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_ref */
     {26, SR_DEPENDENCY_CONSTANT},   /* der(phi) (initial): phi_dot */
     {27, SR_DEPENDENCY_CONSTANT},   /* der(theta) (initial): theta_dot */
     {28, SR_DEPENDENCY_CONSTANT},   /* der(psi) (initial): psi_dot */

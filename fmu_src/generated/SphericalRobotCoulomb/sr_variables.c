@@ -36,45 +36,49 @@ const SR_Variable SR_VARIABLES[] = {
     {35, "slip_x", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 13, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{13, 1}, {0, 0}}},
     {36, "slip_z", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 14, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{14, 1}, {0, 0}}},
     {37, "friction_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 15, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{15, 1}, {0, 0}}},
-    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{16, 1}, {265, 1}}},
-    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{17, 1}, {266, 1}}},
-    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{18, 1}, {267, 1}}},
-    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 1}, {268, 1}}},
-    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{20, 5}, {269, 6}}},
-    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{25, 5}, {275, 6}}},
-    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{30, 13}, {281, 28}}},
-    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{43, 13}, {309, 28}}},
-    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{56, 13}, {337, 28}}},
-    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{69, 13}, {365, 28}}},
-    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{82, 8}, {393, 19}}},
-    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{90, 1}, {412, 1}}},
-    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{91, 13}, {413, 28}}},
-    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{104, 13}, {441, 28}}},
-    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{117, 13}, {469, 28}}},
-    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{130, 13}, {497, 28}}},
+    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{16, 1}, {281, 1}}},
+    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{17, 1}, {282, 1}}},
+    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{18, 1}, {283, 1}}},
+    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 1}, {284, 1}}},
+    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{20, 5}, {285, 6}}},
+    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{25, 5}, {291, 6}}},
+    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{30, 13}, {297, 28}}},
+    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{43, 13}, {325, 28}}},
+    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{56, 13}, {353, 28}}},
+    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{69, 13}, {381, 28}}},
+    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{82, 8}, {409, 19}}},
+    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{90, 1}, {428, 1}}},
+    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{91, 13}, {429, 28}}},
+    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{104, 13}, {457, 28}}},
+    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{117, 13}, {485, 28}}},
+    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{130, 13}, {513, 28}}},
     {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
-    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{143, 5}, {525, 6}}},
-    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{148, 5}, {531, 6}}},
-    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{153, 11}, {537, 17}}},
-    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{164, 3}, {554, 7}}},
-    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{167, 5}, {561, 13}}},
-    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{172, 13}, {574, 28}}},
-    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{185, 13}, {602, 28}}},
-    {77, "T_s_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{198, 3}, {630, 7}}},
-    {78, "T_p_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{201, 5}, {637, 13}}},
-    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{206, 2}, {650, 2}}},
-    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 15}, {652, 30}}},
-    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{223, 15}, {682, 30}}},
+    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{143, 5}, {541, 6}}},
+    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{148, 5}, {547, 6}}},
+    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{153, 11}, {553, 17}}},
+    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{164, 3}, {570, 7}}},
+    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{167, 5}, {577, 13}}},
+    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{172, 13}, {590, 28}}},
+    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{185, 13}, {618, 28}}},
+    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{198, 3}, {646, 7}}},
+    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{201, 5}, {653, 13}}},
+    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{206, 2}, {666, 2}}},
+    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 15}, {668, 30}}},
+    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{223, 15}, {698, 30}}},
     {82, "event_contact", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{238, 14}, {0, 0}}},
     {83, "event_slip", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{252, 13}, {0, 0}}},
+    {84, "event_T_s_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{265, 3}, {0, 0}}},
+    {85, "event_T_s_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{268, 3}, {0, 0}}},
+    {86, "event_T_p_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{271, 5}, {0, 0}}},
+    {87, "event_T_p_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{276, 5}, {0, 0}}},
 };
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
 
-const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(712)] = {
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {20, SR_DEPENDENCY_CONSTANT},   /* phi (running): phi */
     {21, SR_DEPENDENCY_CONSTANT},   /* theta (running): theta */
     {22, SR_DEPENDENCY_CONSTANT},   /* psi (running): psi */
@@ -340,6 +344,22 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(712)] = {
     {61, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): T_p */
     {62, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): psi_dot_ref */
     {63, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): beta_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_dot */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_dot */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_ref */
     {26, SR_DEPENDENCY_CONSTANT},   /* der(phi) (initial): phi_dot */
     {27, SR_DEPENDENCY_CONSTANT},   /* der(theta) (initial): theta_dot */
     {28, SR_DEPENDENCY_CONSTANT},   /* der(psi) (initial): psi_dot */

@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobotCoulomb"
-#define SR_INSTANTIATION_TOKEN "{bd3bb925-b644-2a0f-8006-5ada3b629b37}"
+#define SR_INSTANTIATION_TOKEN "{303465cb-e1da-e13e-d9fd-18e4f3e0fd94}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_coulomb.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
@@ -74,11 +74,15 @@ enum {
     SR_Y_impact_loss = 11,
     SR_Y_event_contact = 12,
     SR_Y_event_slip = 13,
-    SR_Y_COUNT = 14
+    SR_Y_event_T_s_upper = 14,
+    SR_Y_event_T_s_lower = 15,
+    SR_Y_event_T_p_upper = 16,
+    SR_Y_event_T_p_lower = 17,
+    SR_Y_COUNT = 18
 };
 
 /* event indicators: SR_NZ outputs from SR_Y_INDICATORS on (0: the model has no events) */
-#define SR_NZ 2
+#define SR_NZ 6
 #define SR_Y_INDICATORS SR_Y_event_contact
 
 #define SR_NX SR_X_COUNT
@@ -155,7 +159,11 @@ enum {
     SR_VR_impact_loss = 81,
     SR_VR_event_contact = 82,
     SR_VR_event_slip = 83,
-    SR_VR_MAX = 83
+    SR_VR_event_T_s_upper = 84,
+    SR_VR_event_T_s_lower = 85,
+    SR_VR_event_T_p_upper = 86,
+    SR_VR_event_T_p_lower = 87,
+    SR_VR_MAX = 87
 };
 
 /* The log categories modelDescription.xml declares, in its order. */

@@ -35,37 +35,41 @@ const SR_Variable SR_VARIABLES[] = {
     {30, "actuator_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 12, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{12, 1}, {0, 0}}},
     {31, "alpha", "rad", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{2, 1}, {0, 0}}},
     {32, "alpha_dot", "rad/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 9, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{9, 1}, {0, 0}}},
-    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{13, 1}, {158, 1}}},
-    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{14, 1}, {159, 1}}},
-    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{16, 1}, {161, 1}}},
-    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{17, 1}, {162, 1}}},
-    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{18, 5}, {163, 6}}},
-    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 5}, {169, 6}}},
-    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{28, 12}, {175, 28}}},
-    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{40, 12}, {203, 28}}},
-    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{64, 12}, {259, 28}}},
-    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{76, 12}, {287, 28}}},
-    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{88, 9}, {315, 20}}},
-    {51, "der(alpha)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{15, 1}, {160, 1}}},
-    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{52, 12}, {231, 28}}},
+    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{13, 1}, {176, 1}}},
+    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{14, 1}, {177, 1}}},
+    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{16, 1}, {179, 1}}},
+    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{17, 1}, {180, 1}}},
+    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{18, 5}, {181, 6}}},
+    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 5}, {187, 6}}},
+    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{28, 12}, {193, 28}}},
+    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{40, 12}, {221, 28}}},
+    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{64, 12}, {277, 28}}},
+    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{76, 12}, {305, 28}}},
+    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{88, 9}, {333, 20}}},
+    {51, "der(alpha)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{15, 1}, {178, 1}}},
+    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{52, 12}, {249, 28}}},
     {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
-    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{97, 5}, {335, 6}}},
-    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{102, 5}, {341, 6}}},
-    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{107, 8}, {347, 14}}},
-    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{115, 3}, {361, 7}}},
-    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{118, 6}, {368, 14}}},
-    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{124, 12}, {382, 28}}},
-    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{136, 13}, {410, 29}}},
-    {77, "T_s_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{149, 3}, {439, 7}}},
-    {78, "T_p_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{152, 6}, {446, 14}}},
+    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{97, 5}, {353, 6}}},
+    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{102, 5}, {359, 6}}},
+    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{107, 8}, {365, 14}}},
+    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{115, 3}, {379, 7}}},
+    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{118, 6}, {386, 14}}},
+    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{124, 12}, {400, 28}}},
+    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{136, 13}, {428, 29}}},
+    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{149, 3}, {457, 7}}},
+    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{152, 6}, {464, 14}}},
+    {84, "event_T_s_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{158, 3}, {0, 0}}},
+    {85, "event_T_s_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{161, 3}, {0, 0}}},
+    {86, "event_T_p_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{164, 6}, {0, 0}}},
+    {87, "event_T_p_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{170, 6}, {0, 0}}},
 };
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
 
-const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(460)] = {
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(478)] = {
     {20, SR_DEPENDENCY_CONSTANT},   /* phi (running): phi */
     {21, SR_DEPENDENCY_CONSTANT},   /* theta (running): theta */
     {31, SR_DEPENDENCY_CONSTANT},   /* alpha (running): alpha */
@@ -224,6 +228,24 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(460)] = {
     {31, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): alpha */
     {61, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): T_p */
     {63, SR_DEPENDENCY_DEPENDENT},   /* T_p_saturated (running): beta_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_ref */
     {26, SR_DEPENDENCY_CONSTANT},   /* der(phi) (initial): phi_dot */
     {27, SR_DEPENDENCY_CONSTANT},   /* der(theta) (initial): theta_dot */
     {32, SR_DEPENDENCY_CONSTANT},   /* der(alpha) (initial): alpha_dot */

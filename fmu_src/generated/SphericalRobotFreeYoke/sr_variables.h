@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobotFreeYoke"
-#define SR_INSTANTIATION_TOKEN "{25719c64-b0fb-baec-d939-33aa5b6e530b}"
+#define SR_INSTANTIATION_TOKEN "{01d85b00-9a2a-8607-6397-37dedfe930eb}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_robot.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
@@ -68,11 +68,16 @@ enum {
     SR_Y_friction_ratio = 6,
     SR_Y_T_s_saturated = 7,
     SR_Y_T_p_saturated = 8,
-    SR_Y_COUNT = 9
+    SR_Y_event_T_s_upper = 9,
+    SR_Y_event_T_s_lower = 10,
+    SR_Y_event_T_p_upper = 11,
+    SR_Y_event_T_p_lower = 12,
+    SR_Y_COUNT = 13
 };
 
 /* event indicators: SR_NZ outputs from SR_Y_INDICATORS on (0: the model has no events) */
-#define SR_NZ 0
+#define SR_NZ 4
+#define SR_Y_INDICATORS SR_Y_event_T_s_upper
 
 #define SR_NX SR_X_COUNT
 #define SR_NU SR_IN_COUNT
@@ -139,7 +144,11 @@ enum {
     SR_VR_friction_ratio = 76,
     SR_VR_T_s_saturated = 77,
     SR_VR_T_p_saturated = 78,
-    SR_VR_MAX = 78
+    SR_VR_event_T_s_upper = 84,
+    SR_VR_event_T_s_lower = 85,
+    SR_VR_event_T_p_upper = 86,
+    SR_VR_event_T_p_lower = 87,
+    SR_VR_MAX = 87
 };
 
 /* The log categories modelDescription.xml declares, in its order. */

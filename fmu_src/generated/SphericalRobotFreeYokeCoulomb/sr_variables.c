@@ -40,47 +40,51 @@ const SR_Variable SR_VARIABLES[] = {
     {35, "slip_x", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 15, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{15, 1}, {0, 0}}},
     {36, "slip_z", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 16, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{16, 1}, {0, 0}}},
     {37, "friction_work", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_STATE, 17, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{17, 1}, {0, 0}}},
-    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{18, 1}, {320, 1}}},
-    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 1}, {321, 1}}},
-    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{21, 1}, {323, 1}}},
-    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{22, 1}, {324, 1}}},
-    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 6}, {325, 7}}},
-    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{29, 6}, {332, 7}}},
-    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{35, 15}, {339, 32}}},
-    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{50, 15}, {371, 32}}},
-    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{80, 15}, {435, 32}}},
-    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{95, 15}, {467, 32}}},
-    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{110, 9}, {499, 20}}},
-    {51, "der(alpha)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{20, 1}, {322, 1}}},
-    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{65, 15}, {403, 32}}},
-    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{119, 1}, {519, 1}}},
-    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{120, 15}, {520, 32}}},
-    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{135, 15}, {552, 32}}},
-    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{150, 15}, {584, 32}}},
-    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{165, 15}, {616, 32}}},
+    {40, "der(phi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{18, 1}, {338, 1}}},
+    {41, "der(theta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 1}, {339, 1}}},
+    {42, "der(psi)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{21, 1}, {341, 1}}},
+    {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{22, 1}, {342, 1}}},
+    {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 6}, {343, 7}}},
+    {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{29, 6}, {350, 7}}},
+    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{35, 15}, {357, 32}}},
+    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{50, 15}, {389, 32}}},
+    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{80, 15}, {453, 32}}},
+    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{95, 15}, {485, 32}}},
+    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{110, 9}, {517, 20}}},
+    {51, "der(alpha)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{20, 1}, {340, 1}}},
+    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{65, 15}, {421, 32}}},
+    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{119, 1}, {537, 1}}},
+    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{120, 15}, {538, 32}}},
+    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{135, 15}, {570, 32}}},
+    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{150, 15}, {602, 32}}},
+    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{165, 15}, {634, 32}}},
     {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
-    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{180, 6}, {648, 7}}},
-    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{186, 6}, {655, 7}}},
-    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{192, 13}, {662, 19}}},
-    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{205, 3}, {681, 7}}},
-    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 6}, {688, 14}}},
-    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{214, 15}, {702, 32}}},
-    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{229, 15}, {734, 32}}},
-    {77, "T_s_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{244, 3}, {766, 7}}},
-    {78, "T_p_saturated", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{247, 6}, {773, 14}}},
-    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{253, 2}, {787, 2}}},
-    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{255, 17}, {789, 34}}},
-    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{272, 17}, {823, 34}}},
+    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{180, 6}, {666, 7}}},
+    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{186, 6}, {673, 7}}},
+    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{192, 13}, {680, 19}}},
+    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{205, 3}, {699, 7}}},
+    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 6}, {706, 14}}},
+    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{214, 15}, {720, 32}}},
+    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{229, 15}, {752, 32}}},
+    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{244, 3}, {784, 7}}},
+    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{247, 6}, {791, 14}}},
+    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{253, 2}, {805, 2}}},
+    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{255, 17}, {807, 34}}},
+    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{272, 17}, {841, 34}}},
     {82, "event_contact", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{289, 16}, {0, 0}}},
     {83, "event_slip", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{305, 15}, {0, 0}}},
+    {84, "event_T_s_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{320, 3}, {0, 0}}},
+    {85, "event_T_s_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{323, 3}, {0, 0}}},
+    {86, "event_T_p_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{326, 6}, {0, 0}}},
+    {87, "event_T_p_lower", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{332, 6}, {0, 0}}},
 };
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
 
-const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(857)] = {
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {20, SR_DEPENDENCY_CONSTANT},   /* phi (running): phi */
     {21, SR_DEPENDENCY_CONSTANT},   /* theta (running): theta */
     {31, SR_DEPENDENCY_CONSTANT},   /* alpha (running): alpha */
@@ -401,6 +405,24 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(857)] = {
     {61, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): T_p */
     {62, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): psi_dot_ref */
     {63, SR_DEPENDENCY_DEPENDENT},   /* event_slip (running): beta_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_upper (running): psi_dot_ref */
+    {28, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot */
+    {60, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): T_s */
+    {62, SR_DEPENDENCY_DEPENDENT},   /* event_T_s_lower (running): psi_dot_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_upper (running): beta_ref */
+    {21, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): theta */
+    {23, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta */
+    {29, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_dot */
+    {31, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): alpha */
+    {61, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): T_p */
+    {63, SR_DEPENDENCY_DEPENDENT},   /* event_T_p_lower (running): beta_ref */
     {26, SR_DEPENDENCY_CONSTANT},   /* der(phi) (initial): phi_dot */
     {27, SR_DEPENDENCY_CONSTANT},   /* der(theta) (initial): theta_dot */
     {32, SR_DEPENDENCY_CONSTANT},   /* der(alpha) (initial): alpha_dot */

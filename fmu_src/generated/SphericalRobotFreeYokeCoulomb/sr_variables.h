@@ -5,7 +5,7 @@
 #include <stddef.h>
 
 #define SR_MODEL_IDENTIFIER "SphericalRobotFreeYokeCoulomb"
-#define SR_INSTANTIATION_TOKEN "{e73acc9e-e7ce-9609-cb1a-155a434f2791}"
+#define SR_INSTANTIATION_TOKEN "{ea1bef7f-cec8-cfbb-bb88-c72cdb3a5085}"
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_coulomb.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
@@ -78,11 +78,15 @@ enum {
     SR_Y_impact_loss = 11,
     SR_Y_event_contact = 12,
     SR_Y_event_slip = 13,
-    SR_Y_COUNT = 14
+    SR_Y_event_T_s_upper = 14,
+    SR_Y_event_T_s_lower = 15,
+    SR_Y_event_T_p_upper = 16,
+    SR_Y_event_T_p_lower = 17,
+    SR_Y_COUNT = 18
 };
 
 /* event indicators: SR_NZ outputs from SR_Y_INDICATORS on (0: the model has no events) */
-#define SR_NZ 2
+#define SR_NZ 6
 #define SR_Y_INDICATORS SR_Y_event_contact
 
 #define SR_NX SR_X_COUNT
@@ -165,7 +169,11 @@ enum {
     SR_VR_impact_loss = 81,
     SR_VR_event_contact = 82,
     SR_VR_event_slip = 83,
-    SR_VR_MAX = 83
+    SR_VR_event_T_s_upper = 84,
+    SR_VR_event_T_s_lower = 85,
+    SR_VR_event_T_p_upper = 86,
+    SR_VR_event_T_p_lower = 87,
+    SR_VR_MAX = 87
 };
 
 /* The log categories modelDescription.xml declares, in its order. */
