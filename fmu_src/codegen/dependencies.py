@@ -18,6 +18,7 @@ landing; a declared dependency may be zero in the mode an FMU is in (tests/test_
 checks the other direction: every change an unknown shows is declared)."""
 from __future__ import annotations
 
+import functools
 import json
 
 import sympy as sp
@@ -156,8 +157,6 @@ def coulomb_graph(robot, model):
     g.depends("free_accelerations", *M_c, *f_c, "T_s_applied", "T_p_applied", *J, *b,
               "mu", "slip_x", "slip_z")
     g.depends("slide_normal_force", "free_accelerations")
-    for a, w in zip(A, U):
-        g.equal(f"der({a.name})", w)
     for i, w in enumerate(U):
         g.depends(f"der({w.name})", f"u_dot{i}", "free_accelerations")
     g.equal("der(X)", v[0] + slip_x)
@@ -170,7 +169,7 @@ def coulomb_graph(robot, model):
     g.equal("X_dot", v[0] + slip_x)
     g.equal("Z_dot", v[2] + slip_z)
     K, V = robot.reduced_energy
-    g.nodes["rolling_energy"] = ("depends", (K + V,))
+    g.depends("rolling_energy", K + V)
     g.depends("energy", "rolling_energy", *M_c, "X_dot", "Z_dot", "Y_dot", *U, V, "Y",
               "m_H", "m_Y", "m_P", "g", "R_s")
     g.depends("normal_force", "F1", "slide_normal_force")
@@ -208,7 +207,10 @@ def emit(robot, model) -> str:
 def load(model) -> dict | None:
     """The committed map of a robot FMU ({unknown: {known: kind}}), None for an FMU without one."""
     from .variables import SRC
-    path = SRC / model.generated_dir / FILE_NAME
-    if not path.is_file():
-        return None
-    return json.loads(path.read_text())["dependencies"]
+    return _read(SRC / model.generated_dir / FILE_NAME)
+
+
+@functools.lru_cache(maxsize=None)
+def _read(path) -> dict | None:
+    """Read once per process: the generators ask for each unknown of each FMU."""
+    return json.loads(path.read_text())["dependencies"] if path.is_file() else None

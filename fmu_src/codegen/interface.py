@@ -277,9 +277,10 @@ def _type_definitions(m, version):
 
 def _real_attrs(m, v, unit):
     """The Real / Float64 attributes of v that both versions write the same way."""
+    nominal = m.nominal(v)
     return dict(declaredType=UNIT_BY_NAME[unit].quantity if unit else None, unit=unit,
                 displayUnit=DISPLAY.get(v.unit) if unit else None,
-                nominal=repr(m.nominal(v)) if m.nominal(v) is not None else None)
+                nominal=repr(nominal) if nominal is not None else None)
 
 
 def _log_categories():

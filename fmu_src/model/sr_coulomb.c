@@ -41,10 +41,7 @@ static void outputs(const SR_Data *d, const SR_FloorEval *ev, double y[SR_NY])
     y[SR_Y_T_p_applied] = ev->rolling.T_applied[1];
     y[SR_Y_normal_force] = N;
     y[SR_Y_friction_ratio] = N > 0.0 ? hypot(ev->F[0], ev->F[2]) / N : 0.0;
-    /* the flags are discrete: once a run has started, those held (hold_flags) */
-    const double *flags = d->memory.flags_held != 0.0 ? d->memory.saturated : ev->rolling.saturated;
-    y[SR_Y_T_s_saturated] = flags[0];
-    y[SR_Y_T_p_saturated] = flags[1];
+    sr_flag_outputs(&d->memory.flags, ev->rolling.saturated, y);
     y[SR_Y_slip_speed] = hypot(x[SR_X_slip_x], x[SR_X_slip_z]);
     y[SR_Y_contact_mode] = d->memory.contact.mode;
     y[SR_Y_impact_loss] = d->memory.impact_loss;
@@ -52,15 +49,6 @@ static void outputs(const SR_Data *d, const SR_FloorEval *ev, double y[SR_NY])
     y[SR_Y_event_contact] = ev->z[0];
     y[SR_Y_event_slip] = ev->z[1];
     sr_motor_indicators(p, d->input, x, &y[SR_Y_event_T_s_upper]);
-}
-
-/* The saturated flags as the state gives them, held until the next event or step's end. */
-static void hold_flags(SR_Data *d)
-{
-    double T[2];
-    sr_motor_torques(d->parameter, d->input, d->x, T, d->memory.saturated);
-    d->memory.flags_held = 1.0;
-    d->dirty = 1;
 }
 
 typedef char indicators_are_the_floors_then_the_motors[(SR_Y_INDICATORS == SR_Y_event_contact &&
@@ -87,7 +75,7 @@ SR_ModelStatus sr_model_start(SR_Data *d)
     memset(&d->memory, 0, sizeof(d->memory));
     const SR_ModelStatus st = sr_floor_start(d->parameter, d->input, d->x, &d->memory.contact,
                                              &d->memory.impact_loss);
-    hold_flags(d);
+    sr_hold_flags(d->parameter, d->input, d->x, &d->memory.flags);
     return st;
 }
 
@@ -121,7 +109,7 @@ SR_ModelStatus sr_model_event_update(SR_Data *d, int *values_changed)
     int switched = 0;
     *values_changed = 0;
     const SR_ModelStatus st = switch_modes(d, values_changed, &switched);
-    if (st == SR_OK) hold_flags(d);
+    if (st == SR_OK) sr_hold_flags(d->parameter, d->input, d->x, &d->memory.flags);
     return st;
 }
 
@@ -337,7 +325,7 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
         }
     }
     next->time = start_time + h;
-    hold_flags(next);
+    sr_hold_flags(next->parameter, next->input, next->x, &next->memory.flags);
     if (report->note_wanted) {
         report->category = SR_LOG_logSolver;
         snprintf(report->text, sizeof(report->text), "reached t = %.17g s in %.0f steps (%.0f rejected in total), "

@@ -15,10 +15,7 @@ typedef struct {
     SR_Contact contact;         /* the mode, a discrete state */
     double impact_loss;         /* [J] what the landings have dissipated so far */
     double n_events;            /* the switches so far (double: stable layout) */
-    /* T_s_saturated, T_p_saturated as handed over: set where a run starts, at each event
-       (Model Exchange: the floor's or a motor's) and at the end of each step (Co-Simulation) */
-    double saturated[2];
-    double flags_held;          /* 1 once a run has started; before it the flags are the state's */
+    SR_HeldFlags flags;         /* T_s_saturated, T_p_saturated as handed over */
 } SR_ModelMemory;
 
 /* Around sr_model_step, as the rolling robots (sr_robot.h): nothing before, dx and y at the

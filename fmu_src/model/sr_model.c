@@ -57,6 +57,21 @@ void sr_motor_indicators(const double p[SR_P_COUNT], const double in[SR_NU], con
     sr_eq_motor_indicators(p, asked, &x[SR_X_phi_dot], z);
 }
 
+void sr_hold_flags(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                   SR_HeldFlags *flags)
+{
+    double T[2];
+    sr_motor_torques(p, in, x, T, flags->saturated);
+    flags->held = 1.0;
+}
+
+void sr_flag_outputs(const SR_HeldFlags *flags, const double evaluated[2], double y[SR_NY])
+{
+    const double *f = flags->held != 0.0 ? flags->saturated : evaluated;
+    y[SR_Y_T_s_saturated] = f[0];
+    y[SR_Y_T_p_saturated] = f[1];
+}
+
 /* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k of asked_torques: the
    generated servo Jacobian, whose columns are (q, u), spread over the state. */
 static void asked_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],

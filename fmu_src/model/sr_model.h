@@ -40,6 +40,20 @@ typedef char sr_motor_indicators_are_a_run[(SR_Y_event_T_p_lower - SR_Y_event_T_
                                             SR_Y_event_T_s_lower == SR_Y_event_T_s_upper + 1 &&
                                             SR_Y_event_T_p_upper == SR_Y_event_T_s_upper + 2) ? 1 : -1];
 
+/* The saturation flags as a model hands them over (T_s_saturated, T_p_saturated): discrete, so
+   once a run has started they are those held, set where it starts, at each event (Model
+   Exchange) and at the end of each step (Co-Simulation); before it, the state's. Plain doubles:
+   part of the model's memory, which FMU states copy. */
+typedef struct {
+    double saturated[2];
+    double held;                /* 1 once a run has started */
+} SR_HeldFlags;
+/* flags->saturated from the state x, held from now on */
+void sr_hold_flags(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                   SR_HeldFlags *flags);
+/* y's flags: the held ones, or before a run the state's (evaluated, sr_motor_torques') */
+void sr_flag_outputs(const SR_HeldFlags *flags, const double evaluated[2], double y[SR_NY]);
+
 /* 1 where x is within SR_COORDINATE_MARGIN of the coordinates' singularity (the free yoke's
    theta = +-90 deg), where the equations lose their meaning before M turns singular. */
 int sr_at_coordinate_singularity(const double x[SR_NX]);

@@ -22,12 +22,7 @@ SR_ModelStatus sr_model_update(SR_Data *d)
     if (st != SR_OK) return st;
     double y[SR_NY];
     sr_outputs(d->parameter, d->input, d->x, &ev, y);
-    /* the flags are discrete: once a run has started they change where the model holds them
-       (hold_flags), at events and steps' ends */
-    if (d->memory.flags_held != 0.0) {
-        y[SR_Y_T_s_saturated] = d->memory.saturated[0];
-        y[SR_Y_T_p_saturated] = d->memory.saturated[1];
-    }
+    sr_flag_outputs(&d->memory.flags, ev.saturated, y);
     /* finite states can still overflow the energy (psi_dot = 1e300) */
     for (int i = 0; i < SR_NY; i++) {
         if (!isfinite(y[i])) return SR_NONFINITE;
@@ -37,18 +32,9 @@ SR_ModelStatus sr_model_update(SR_Data *d)
     return SR_OK;
 }
 
-/* The saturated flags as the state gives them, held until the next event or step's end. */
-static void hold_flags(SR_Data *d)
-{
-    double T[2];
-    sr_motor_torques(d->parameter, d->input, d->x, T, d->memory.saturated);
-    d->memory.flags_held = 1.0;
-    d->dirty = 1;
-}
-
 SR_ModelStatus sr_model_start(SR_Data *d)
 {
-    hold_flags(d);
+    sr_hold_flags(d->parameter, d->input, d->x, &d->memory.flags);
     memset(&d->memory.solver, 0, sizeof(d->memory.solver));
     d->memory.lifting_off = 0.0;
     d->memory.slipping = 0.0;
@@ -199,7 +185,7 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
     }
     /* dx and y at the end state are the core's to evaluate (SR_MODEL_UPDATE_AFTER_STEP) */
     next->time = current_time + h;
-    hold_flags(next);
+    sr_hold_flags(next->parameter, next->input, next->x, &next->memory.flags);
     if (report->note_wanted) {
         report->category = SR_LOG_logSolver;
         snprintf(report->text, sizeof(report->text), "reached t = %.17g s in %.0f steps (%.0f rejected in total)",
@@ -213,7 +199,7 @@ int sr_model_step(SR_Data *next, double h, SR_StepReport *report)
 SR_ModelStatus sr_model_event_update(SR_Data *d, int *values_changed)
 {
     *values_changed = 0;
-    hold_flags(d);
+    sr_hold_flags(d->parameter, d->input, d->x, &d->memory.flags);
     return SR_OK;
 }
 

@@ -19,10 +19,7 @@ typedef struct {
        normal force and the pull impulse so far; and the last point watched (watched = 1) */
     double lift_off_start, lift_off_min, lift_off_impulse;
     double watched, watched_time, watched_normal_force;
-    /* T_s_saturated, T_p_saturated as the FMU hands them over: set where a run starts, at
-       each event (Model Exchange) and at the end of each step (Co-Simulation) */
-    double saturated[2];
-    double flags_held;          /* 1 once a run has started; before it the flags are the state's */
+    SR_HeldFlags flags;         /* T_s_saturated, T_p_saturated as handed over */
 } SR_ModelMemory;
 
 /* Around sr_model_step (sr_hooks.h). Before: nothing, the solver evaluates what it

@@ -5,7 +5,10 @@ standard's default, and what every FMU of this project declared before the deriv
 lists (docs/system.md#no-algebraic-loop)."""
 from __future__ import annotations
 
+import numpy as np
 from fmpy import read_model_description
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 
 from ..fmu.ssp import System
 
@@ -26,54 +29,18 @@ def algebraic_loops(system: System, *, declared: bool = True) -> list[list[str]]
     """The system's algebraic loops: each a strongly connected set of signals
     (`component.variable`, sorted) of the graph whose edges are the connections (output to input)
     and each FMU's direct feedthrough (input to output); [] where there is none."""
-    edges: dict[str, set[str]] = {}
-    for c in system.connections:
-        edges.setdefault(f"{c.start_element}.{c.start_connector}", set()).add(f"{c.end_element}.{c.end_connector}")
+    edges = [(f"{c.start_element}.{c.start_connector}", f"{c.end_element}.{c.end_connector}")
+             for c in system.connections]
     for name, path in system.fmus.items():
-        for output, inputs in feedthrough(path, declared=declared).items():
-            for i in inputs:
-                edges.setdefault(f"{name}.{i}", set()).add(f"{name}.{output}")
-    return [sorted(c) for c in _strongly_connected(edges) if len(c) > 1 or next(iter(c)) in edges.get(next(iter(c)), ())]
-
-
-def _strongly_connected(edges: dict[str, set[str]]) -> list[set[str]]:
-    """Tarjan's strongly connected components, iteratively (no recursion limit)."""
-    index, low, on_stack, stack, found, counter = {}, {}, set(), [], [], [0]
-    nodes = sorted(set(edges) | {w for ws in edges.values() for w in ws})
-    for root in nodes:
-        if root in index:
-            continue
-        work = [(root, iter(sorted(edges.get(root, ()))))]
-        index[root] = low[root] = counter[0]
-        counter[0] += 1
-        stack.append(root)
-        on_stack.add(root)
-        while work:
-            v, successors = work[-1]
-            advanced = False
-            for w in successors:
-                if w not in index:
-                    index[w] = low[w] = counter[0]
-                    counter[0] += 1
-                    stack.append(w)
-                    on_stack.add(w)
-                    work.append((w, iter(sorted(edges.get(w, ())))))
-                    advanced = True
-                    break
-                if w in on_stack:
-                    low[v] = min(low[v], index[w])
-            if advanced:
-                continue
-            work.pop()
-            if work:
-                low[work[-1][0]] = min(low[work[-1][0]], low[v])
-            if low[v] == index[v]:
-                component = set()
-                while True:
-                    w = stack.pop()
-                    on_stack.discard(w)
-                    component.add(w)
-                    if w == v:
-                        break
-                found.append(component)
-    return found
+        edges += [(f"{name}.{i}", f"{name}.{output}")
+                  for output, inputs in feedthrough(path, declared=declared).items() for i in sorted(inputs)]
+    nodes = sorted({n for e in edges for n in e})
+    index = {n: k for k, n in enumerate(nodes)}
+    rows, cols = zip(*((index[a], index[b]) for a, b in edges)) if edges else ((), ())
+    graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(nodes), len(nodes)))
+    _, label = connected_components(graph, directed=True, connection="strong")
+    sets = {}
+    for n, k in zip(nodes, label):
+        sets.setdefault(k, []).append(n)
+    self_loops = {a for a, b in edges if a == b}
+    return sorted(c for c in sets.values() if len(c) > 1 or c[0] in self_loops)
