@@ -120,7 +120,8 @@ def test_a_spinning_hull_set_down_slides_then_rolls_as_momentum_about_the_contac
     w_end, X_dot_end, I_H, M = _spin_answer(p, w0, 0.0)
     (t_stick, before, after, why), = run.info["switches"]
     assert (run.info["start_mode"], before, after, why) == (SLIDING, SLIDING, ROLLING, "stick")
-    assert t_stick == pytest.approx(abs(X_dot_end) / (mu * p["g"]), rel=1e-9)
+    # the slide's last STICK_LEAD goes in its friction's impulse, which keeps the momentum
+    assert t_stick == pytest.approx(abs(X_dot_end) / (mu * p["g"]) - floor.STICK_LEAD, rel=1e-9)
     assert run["psi_dot"][-1] == pytest.approx(w_end, rel=1e-12)
     assert run["X_dot"][-1] == pytest.approx(X_dot_end, rel=1e-12)
     # what the slide dissipated is the kinetic energy it took

@@ -16,7 +16,7 @@ from spherical_robot.engines import fmu as fmu_engine
 from spherical_robot.fmu import fmi
 from spherical_robot.model import motors
 from spherical_robot.model.floor import FLIGHT, ROLLING, SLIDING
-from spherical_robot.model.scenarios import INPUT_NAMES, SCENARIOS, Scenario, parameter_defaults
+from spherical_robot.model.scenarios import INPUT_NAMES, SCENARIOS, Scenario, named, parameter_defaults
 
 import floor_reference
 
@@ -198,3 +198,34 @@ def test_the_fmu_state_keeps_the_slide(all_fmus):
         inst.terminate()
     finally:
         inst.free()
+
+
+# (model, scenario, mu, CVODE's rtol): each stopped at CVODE's step limit (mxstep) before a
+# slide's end was found ahead of the slip's zero (floor.STICK_LEAD) and ended by its friction's
+# impulse: the solver chattered between tolerance-sized slides. Measured over FMPy's CVODE at
+# rtol 1e-3 to 1e-8: the turning manoeuvre at mu 0.3, 0.5, 0.8, 2 and three output intervals,
+# FMI 2 and 3, 54 of 240 runs stopped so, none now; 8 drawn manoeuvres (mu 0.3, 0.8) and the
+# other scenarios at rtol 1e-3 to 1e-6, 77 of 132 (FMI 3), now 2 of 264 (FMI 2 and 3: the free
+# scenario at mu 0.014, rtol 1e-4)
+LOOSE_ME = [("free_yoke", "turning", 0.8, 1e-4), ("free_yoke", "turning", 2.0, 1e-3),
+            ("paper", "random:1:0", 0.8, 1e-6), ("paper", "random:1:2", 0.3, 1e-6),
+            ("free_yoke", "random:1:4", 0.8, 1e-6), ("free_yoke", "random:1:7", 0.8, 1e-6)]
+
+
+@pytest.mark.parametrize("model, name, mu, rtol", LOOSE_ME)
+def test_model_exchange_at_an_importers_tolerance_runs_through_the_slides(all_fmus, model, name, mu, rtol):
+    """Under FMPy's CVODE at an importer's everyday tolerances the slides end where their
+    indicator says (no chatter): the run reaches its end, FMI 2 and 3 alike, and the books close
+    to the solver's tolerance on the robot's scale of work (3 J). The heading is printed against
+    Co-Simulation at rtol 1e-8: measured 4.7e-5 to 0.014 rad at rtol 1e-6 (the rolling FMUs'
+    ME: 4e-4 to 4.6e-3 rad there), 0.22 rad at 1e-4, 1.3 rad at 1e-3 (docs/model.md)."""
+    scenario = named(name)
+    cs = fmu_engine.simulate_cs(_coulomb(all_fmus, model), scenario, {"mu": mu}, rtol=1e-8)
+    runs = [fmu_engine.simulate_me(_coulomb(all_fmus, model, version), scenario, {"mu": mu}, rtol=rtol)
+            for version in (2, 3)]
+    for me in runs:
+        assert me.time[-1] == pytest.approx(scenario.t_end)
+        print(f"{model} {name} mu {mu} rtol {rtol}: heading {np.max(np.abs(me['phi'] - cs['phi'])):.3g} rad "
+              f"from CS, balance {np.ptp(_balance(me)):.3g} J")
+        assert np.ptp(_balance(me)) < 1e3 * rtol * 3.0
+    np.testing.assert_array_equal(runs[0]["phi"], runs[1]["phi"])

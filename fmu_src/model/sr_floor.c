@@ -172,7 +172,6 @@ SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[
         const SR_ModelStatus st = slide_accelerations(M, rhs, J, mu, d, v_dot, ev->F);
         if (st != SR_OK) return all_finite(x, SR_NX) ? st : SR_NONFINITE;
         ev->z[0] = ev->F[1];
-        ev->z[1] = s[0] * contact->anchor[0] + s[1] * contact->anchor[1] + SR_STICK_MARGIN;
     }
     for (int k = 0; k < SR_NQ; k++) {
         dx[SR_X_phi + k] = x[SR_X_phi_dot + k];
@@ -189,6 +188,12 @@ SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[
     }
     dx[SR_X_slip_x] = a[0];
     dx[SR_X_slip_z] = a[2];
+    if (contact->mode == SR_SLIDING) {
+        /* the slip along the slide's first direction SR_STICK_LEAD from now (floor.py's indicators) */
+        const double *anchor = contact->anchor;
+        ev->z[1] = (s[0] + SR_STICK_LEAD * a[0]) * anchor[0] + (s[1] + SR_STICK_LEAD * a[2]) * anchor[1]
+                   + SR_STICK_MARGIN;
+    }
     dx[SR_X_actuator_work] = ev->rolling.T_applied[0] * x[SR_X_psi_dot] + ev->rolling.T_applied[1] * x[SR_X_beta_dot];
     /* the friction's power, exactly: energy + friction_work + impact_loss - actuator_work holds */
     dx[SR_X_friction_work] = -(ev->F[0] * s[0] + ev->F[2] * s[1]);
@@ -443,9 +448,12 @@ static SR_ModelStatus sliding_impulse(const double W[9], const double w0[3], dou
     return SR_IMPACT;
 }
 
-/* The plastic landing at x (Y = R_s): the impulse that stops the contact point's normal
-   velocity and, where the cone holds it, its slip; else it slides through the impulse. */
-static SR_ModelStatus land(const double p[SR_P_COUNT], double x[SR_NX])
+/* The floor's impulse at x (Y = R_s) that stops the contact point: the plastic landing where
+   `landing` (its normal velocity and, where the cone holds it, its slip; else it slides through
+   the impulse), or the end of a slide (the slip that its friction would take within
+   SR_STICK_TIME: that friction's impulse, so that the angular momentum about the contact point
+   is the slide's to the end). */
+static SR_ModelStatus contact_impulse(const double p[SR_P_COUNT], double x[SR_NX], int landing)
 {
     double M[NV * NV], f[NV], J[3 * NV], b[3], v[NV], B[NV * 3], W[9], LU[9], w0[3], P[3];
     int pivot[3];
@@ -470,7 +478,7 @@ static SR_ModelStatus land(const double p[SR_P_COUNT], double x[SR_NX])
     for (int i = 0; i < 3; i++) P[i] = -w0[i];
     sr_lu_solve(LU, 3, pivot, P);
     const double mu = p[SR_P_mu];
-    if (!(P[1] >= 0.0 && hypot(P[0], P[2]) <= mu * P[1])) {
+    if (landing && !(P[1] >= 0.0 && hypot(P[0], P[2]) <= mu * P[1])) {
         const SR_ModelStatus st = sliding_impulse(W, w0, mu, P);
         if (st != SR_OK) return st;
     }
@@ -490,13 +498,36 @@ static SR_ModelStatus touchdown(const double p[SR_P_COUNT], const double in[SR_N
 {
     const double before = sr_floor_energy(p, x);
     x[SR_X_Y] = p[SR_P_R_s];
-    const SR_ModelStatus st = land(p, x);
+    const SR_ModelStatus st = contact_impulse(p, x, 1);
     if (st != SR_OK) return st;
     double loss = 0.0;
     int changed = 0;
     const SR_ModelStatus settled = settle(p, in, x, SR_STICK_SPEED, contact, &loss, &changed);
     if (settled != SR_OK) return settled;
     *impact_loss += before - sr_floor_energy(p, x);
+    return SR_OK;
+}
+
+/* Where a slide's slip has stopped along the slide's direction (its indicator's zero): the slip
+   is gone (*stopped) where it is below SR_STICK_SPEED, or where the friction sliding along what is
+   left of it, d, would stop it within SR_STICK_TIME (floor.py's slip_stopped). What is left is
+   then the solver's error, not a slip that has turned: following it would chatter from one
+   tolerance-sized slide to the next. */
+static SR_ModelStatus slip_stopped(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                   const SR_Contact *contact, double d[2], int *stopped)
+{
+    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
+    const double speed = hypot(s[0], s[1]);
+    friction_direction(s, contact->anchor, d);
+    *stopped = !(speed > SR_STICK_SPEED);
+    if (*stopped) return SR_OK;
+    const SR_Contact along = {SR_SLIDING, {d[0], d[1]}};
+    double dx[SR_NX];
+    SR_FloorEval ev;
+    const SR_ModelStatus st = sr_floor_derivatives(p, in, x, &along, dx, &ev);
+    if (st != SR_OK) return st;
+    const double deceleration = -(dx[SR_X_slip_x] * d[0] + dx[SR_X_slip_z] * d[1]);
+    *stopped = deceleration * SR_STICK_TIME >= speed;
     return SR_OK;
 }
 
@@ -521,17 +552,24 @@ SR_ModelStatus sr_floor_switch(const double p[SR_P_COUNT], const double in[SR_NU
     }
     if (mode == SR_ROLLING) return start_slide(p, in, x, contact);
     /* sliding, and the slip has stopped along the slide's direction */
-    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
-    if (hypot(s[0], s[1]) > SR_STICK_SPEED) {
+    double d[2];
+    int stopped = 0;
+    st = slip_stopped(p, in, x, contact, d, &stopped);
+    if (st != SR_OK) return st;
+    if (!stopped) {
         /* the slip has turned: slide on along it */
-        double d[2];
-        friction_direction(s, contact->anchor, d);
         contact->anchor[0] = d[0];
         contact->anchor[1] = d[1];
         return SR_OK;
     }
-    /* the last of the slip goes at once; what it takes of the energy is the friction's */
-    return settle(p, in, x, SR_STICK_SPEED, contact, &x[SR_X_friction_work], values_changed);
+    /* the last of the slip goes at once, by its friction's impulse; what that takes of the
+       energy is the friction's */
+    const double before = sr_floor_energy(p, x);
+    st = contact_impulse(p, x, 0);
+    if (st != SR_OK) return st;
+    x[SR_X_friction_work] += before - sr_floor_energy(p, x);
+    *values_changed = 1;
+    return settle(p, in, x, HUGE_VAL, contact, &x[SR_X_friction_work], values_changed);
 }
 
 SR_ModelStatus sr_floor_start(const double p[SR_P_COUNT], const double in[SR_NU],

@@ -20,12 +20,17 @@ enum { SR_ROLLING = 0, SR_SLIDING = 1, SR_FLIGHT = 2 };
 /* [m/s] the slip below which a slide's friction keeps to the direction the slide began in:
    far below any slip that matters, far above the solvers' rounding (floor.py's SLIP_SCALE) */
 #define SR_SLIP_SCALE 1e-7
-/* [m/s] a slide whose slip, where it stops along the slide's direction, is slower than this
-   sticks; faster, the slip has turned and the slide goes on along it (hybrid.py's STICK_SPEED) */
+/* A slide whose slip, where it stops along the slide's direction, is slower than SR_STICK_SPEED
+   [m/s], or that its friction would stop within SR_STICK_TIME [s], sticks; else the slip has
+   turned and the slide goes on along it (floor.py's STICK_SPEED, STICK_TIME) */
 #define SR_STICK_SPEED 1e-7
+#define SR_STICK_TIME 4e-5
+/* [s] a slide's stop indicator is its slip along the slide's first direction this long from now
+   (floor.py's STICK_LEAD) */
+#define SR_STICK_LEAD (0.5 * SR_STICK_TIME)
 /* The indicators' offsets, so that each is strictly positive when its mode begins (an
    importer would see a zero at the start of a mode as a crossing): touchdown at
-   Y = R_s - 1e-12 m, a slide's stop where its slip has turned back by 1e-12 m/s. */
+   Y = R_s - 1e-12 m, a slide's stop 1e-12 m/s past its indicator's zero. */
 #define SR_TOUCHDOWN_MARGIN 1e-12
 #define SR_STICK_MARGIN 1e-12
 

@@ -23,9 +23,6 @@ from ..model.trajectory import Trajectory, steps
 from .contract import Target
 from .reference import Equations
 
-#: a slide ends where its slip, at the zero of its component along the slide's direction, is
-#: below this [m/s]; faster, the slip has turned, and the slide goes on along its new direction
-STICK_SPEED = 1e-7
 MAX_SWITCHES = 100000
 
 
@@ -125,7 +122,7 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
     if x[hm.Y] > p["R_s"]:
         mode, anchor = FLIGHT, None
     else:
-        mode, anchor = hm.law.settle(p, x[hm.q], x[hm.u], x[hm.c], hm.torques(p, inputs, x), STICK_SPEED)
+        mode, anchor = hm.law.settle(p, x[hm.q], x[hm.u], x[hm.c], hm.torques(p, inputs, x), floor.STICK_SPEED)
         x = hm.on_floor(p, x)
     start_mode = mode
     switches, nfev = [], 0
@@ -169,8 +166,11 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
                 return cache[key]
 
             def indicator(x_, name, mode=mode, anchor=anchor):
-                F = evaluate(x_)[1] if mode != FLIGHT else None
-                return hm.law.indicators(mode, p, x_[hm.q], x_[hm.u], x_[hm.c], x_[hm.Y], F, anchor)[name]
+                dx, F, _ = evaluate(x_) if mode != FLIGHT else (None, None, None)
+                rate = None
+                if mode == SLIDING:
+                    rate = hm.law.slip_rate(p, x_[hm.q], x_[hm.u], np.concatenate([dx[hm.c], dx[hm.u]]))
+                return hm.law.indicators(mode, p, x_[hm.q], x_[hm.u], x_[hm.c], x_[hm.Y], F, anchor, rate)[name]
 
             names = floor.INDICATORS[mode]
             events = [_event(lambda _t, x_, name=name: indicator(x_, name)) for name in names]
@@ -199,15 +199,17 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
             elif why == "slip":
                 mode, anchor = hm.law.start_slide(p, x[hm.q], x[hm.u], hm.torques(p, inputs, x))
             elif why == "stick":
-                direction, speed = hm.direction(p, x, anchor)
-                if speed > STICK_SPEED:
+                stopped, direction = hm.law.slip_stopped(p, x[hm.q], x[hm.u], x[hm.c], hm.torques(p, inputs, x),
+                                                         anchor)
+                if not stopped:
                     anchor = direction      # the slip turned: slide on along it
                     switches.append((t, old, SLIDING, "slide turned"))
                     _check_switches(switches, t)
                     continue
-                # the last of the slip (below STICK_SPEED) goes at once; what it takes of the
-                # energy is the slide's friction's to take
+                # the last of the slip goes at once, by its friction's impulse; what that
+                # takes of the energy is the slide's friction's to take
                 before = hm.energy(p, x)
+                x[hm.c], x[hm.u], _ = hm.law.stick(p, x[hm.q], x[hm.u], x[hm.c])
                 x[hm.c] = hm.law.rolling_centre_velocity(p, x[hm.q], x[hm.u], 0.0)
                 x[hm.friction] += before - hm.energy(p, x)
                 mode, anchor = hm.law.settle(p, x[hm.q], x[hm.u], x[hm.c], hm.torques(p, inputs, x), np.inf)
@@ -217,7 +219,7 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
                 c_plus, u_plus, _ = hm.law.landing(p, x[hm.q], x[hm.u], x[hm.c])
                 x[hm.c], x[hm.u] = c_plus, u_plus
                 impact_loss += before - hm.energy(p, x)
-                mode, anchor = hm.law.settle(p, x[hm.q], x[hm.u], x[hm.c], hm.torques(p, inputs, x), STICK_SPEED)
+                mode, anchor = hm.law.settle(p, x[hm.q], x[hm.u], x[hm.c], hm.torques(p, inputs, x), floor.STICK_SPEED)
             if mode != FLIGHT:
                 x = hm.on_floor(p, x)
             switches.append((t, old, mode, why))

@@ -46,6 +46,16 @@ ROLLING, SLIDING, FLIGHT = 0, 1, 2
 #: [m/s] the slip below which a slide's friction keeps to the direction the slide began in
 #: (friction_direction); far below any slip that matters, far above the solvers' rounding
 SLIP_SCALE = 1e-7
+#: a slide whose slip, where it stops along the slide's direction, is slower than STICK_SPEED
+#: [m/s], or that its friction would stop within STICK_TIME [s], sticks (slip_stopped); else
+#: the slip has turned and the slide goes on along it
+STICK_SPEED = 1e-7
+STICK_TIME = 4e-5
+#: [s] a slide's stop indicator is the slip along the slide's first direction STICK_LEAD from
+#: now: the slide ends that much early, where slip_stopped finds it gone with a margin of 2, and
+#: no solver follows the slip into the SLIP_SCALE band, where the friction's direction turns
+#: within 1e-7 m/s (a stiffness that drove CVODE to its step limit at loose tolerances)
+STICK_LEAD = 0.5 * STICK_TIME
 MODES = ("rolling", "sliding", "flight")
 #: what ends each mode: the names of its indicators (FloorLaw.indicators), in that order
 INDICATORS = {ROLLING: ("lift_off", "slip"), SLIDING: ("lift_off", "stick"), FLIGHT: ("touchdown",)}
@@ -160,15 +170,37 @@ class FloorLaw:
         return math.hypot(F[0], F[2])
 
     # ------------------------------------------------------------ the modes ---
-    def indicators(self, mode, p, q, u, c, Y, F, anchor):
+    def indicators(self, mode, p, q, u, c, Y, F, anchor, slip_rate=None):
         """The functions whose zero (falling through it) ends `mode`, by name: rolling:
         normal force N and cone margin mu N - |F_t|; sliding: N and the slip along `anchor`
-        (the slip's direction when the slide began); flight: the height above the floor Y - R_s."""
+        (the slip's direction when the slide began) STICK_LEAD from now, with `slip_rate` the
+        slip's rate (s_x, s_z) [m/s2]; flight: the height above the floor Y - R_s."""
         if mode == ROLLING:
             return {"lift_off": F[1], "slip": p["mu"] * F[1] - self.friction_needed(F)}
         if mode == SLIDING:
-            return {"lift_off": F[1], "stick": float(self.slip(p, q, u, c) @ anchor)}
+            ahead = self.slip(p, q, u, c) + STICK_LEAD * np.asarray(slip_rate, dtype=float)
+            return {"lift_off": F[1], "stick": float(ahead @ anchor)}
         return {"touchdown": Y - p["R_s"]}
+
+    def slip_rate(self, p, q, u, v_dot):
+        """The slip's rate (s_x, s_z) [m/s2] at the accelerations v_dot of (X_dot, Y_dot, Z_dot, u)."""
+        J, b = self.contact_jacobian(p, q, u)
+        a = J @ v_dot + b
+        return np.array([a[0], a[2]])
+
+    def slip_stopped(self, p, q, u, c, T, anchor):
+        """(stopped, d) where a slide's slip has stopped along `anchor` (its indicator's zero):
+        d the friction's direction along what is left of the slip; stopped where that is below
+        STICK_SPEED, or where the friction sliding along d would stop it within STICK_TIME.
+        What is left is then the solver's error, not a slip that has turned: following it
+        would chatter from one tolerance-sized slide to the next."""
+        s = self.slip(p, q, u, c)
+        speed = math.hypot(*s)
+        d = self.friction_direction(s, anchor)
+        if not speed > STICK_SPEED:
+            return True, d
+        deceleration = -float(self.slip_acceleration(p, q, u, T, d) @ d)
+        return deceleration * STICK_TIME >= speed, d
 
     def settle(self, p, q, u, c, T, stick_speed):
         """(mode, direction) of a robot on the floor (Y = R_s, Y_dot = 0): sliding where the
@@ -200,9 +232,7 @@ class FloorLaw:
     def slip_acceleration(self, p, q, u, T, direction):
         """The slip's rate (s_x, s_z) [m/s2] sliding with friction against `direction`."""
         v_dot, _ = self.accelerations(SLIDING, p, q, u, T, direction)
-        J, b = self.contact_jacobian(p, q, u)
-        a = J @ v_dot + b
-        return np.array([a[0], a[2]])
+        return self.slip_rate(p, q, u, v_dot)
 
     def slide_direction(self, p, q, u, T, guess):
         """The direction d a slide starts in from zero slip: one whose friction -mu N d makes
@@ -241,15 +271,24 @@ class FloorLaw:
         to zero and stays there; the friction impulse stops its slip where the cone holds
         (|P_t| <= mu P_n), else the contact point slides through the impulse and the friction
         follows the slip as it turns and stops (Darboux-Keller, integrated along P_n)."""
+        return self._impulse(p, q, u, c, landing=True)
+
+    def stick(self, p, q, u, c):
+        """The end of a slide (slip_stopped): (c_plus, u_plus, P), the impulse that stops the
+        slip its friction would take within STICK_TIME: that friction's impulse, so that the
+        angular momentum about the contact point is the slide's to the end."""
+        return self._impulse(p, q, u, c, landing=False)
+
+    def _impulse(self, p, q, u, c, landing):
         mu = p["mu"]
         M, _ = self._dynamics(p, q, u, (0.0, 0.0))
         J, _ = self.contact_jacobian(p, q, u)
         MinvJT = np.linalg.solve(M, J.T)
         W = J @ MinvJT                          # the contact's inverse inertia (Delassus)
         v = np.concatenate([c, u])
-        w0 = J @ v                              # (s_x, Y_dot, s_z) before; Y_dot < 0
+        w0 = J @ v                              # (s_x, Y_dot, s_z) before; Y_dot < 0 in a landing
         P = -np.linalg.solve(W, w0)             # the impulse that stops the contact point
-        if not (P[1] >= 0.0 and math.hypot(P[0], P[2]) <= mu * P[1]):
+        if landing and not (P[1] >= 0.0 and math.hypot(P[0], P[2]) <= mu * P[1]):
             P = self._sliding_impulse(W, w0, mu)
         v_plus = v + MinvJT @ P
         v_plus[1] = 0.0
