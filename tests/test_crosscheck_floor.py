@@ -35,7 +35,8 @@ def test_the_papers_manoeuvre_on_mu_0_8_passes_against_mujoco_at_the_same_fricti
     assert err["phi"] < 0.005 * 3.14159 / 180 and err["theta"] < 0.01 * 3.14159 / 180 and err["X"] < 1e-4
     dom = m["domain"]
     assert dom["lift_off"] == [] and dom["slip"] == []
-    assert any(19.9 <= f["start"] <= 20.1 for f in dom["flight"])      # MuJoCo's hop, in the domain
+    # MuJoCo's hop, in the domain, where the FMU flies too (its landing's loss)
+    assert any(19.9 <= f["start"] <= 20.1 and f["fmu_flies"] for f in dom["flight"])
     assert m["fmu_energy_drift"] < 1e-6
 
 
@@ -49,6 +50,9 @@ def test_the_free_yoke_on_mu_0_8_is_inconclusive_where_mujoco_does_not_converge(
     assert result["verdict"] == "inconclusive", result["verdict_reasons"]
     assert any("observed order" in r or "remaining error" in r for r in result["verdict_reasons"])
     assert result["domain"]["lift_off"] == []
+    # why: MuJoCo's hull leaves the floor at the kicks, where the FMU's slides on it
+    assert any(f["start"] <= 5.0 <= f["end"] and not f["fmu_flies"] for f in result["domain"]["flight"])
+    assert any("leaves the floor where the FMU's slides" in r for r in result["verdict_reasons"])
     assert max(result["max_abs_error"][s] for s in ("phi", "theta")) < 0.2 * 3.14159 / 180
     assert result["agree_until_s"] > 5.0      # 14.8 s measured
 
@@ -91,3 +95,22 @@ def test_the_campaigns_corner_robot_on_mu_0_6_is_inconclusive_not_outside_the_do
     sens = result["fmu_sensitivity"]
     assert sens["parameter"] == "m_P" and sens["relative_change"] == 1e-6 and sens["max_change"]["phi"] > 0.0
     assert any("its sensitivity" in r for r in result["verdict_reasons"])
+
+
+def test_mujocos_flights_are_matched_against_the_fmus_modes_and_landings():
+    """A MuJoCo interval without contact is the FMU's too where a sample is in flight or a
+    landing's loss falls in it; otherwise it is named among the reasons of a verdict that is
+    not a pass."""
+    import numpy as np
+    from spherical_robot.crosscheck import verdict
+    from spherical_robot.model.trajectory import Trajectory
+    t = np.arange(11) * 0.01
+    mode = np.zeros(11)
+    loss = np.where(t >= 0.075, 1e-3, 0.0)        # a landing between 0.07 and 0.08 s
+    fmu = Trajectory(t, {"contact_mode": mode, "impact_loss": loss})
+    assert verdict.fmu_flies(fmu, 0.07, 0.08) and not verdict.fmu_flies(fmu, 0.02, 0.03)
+    mode[5] = 2.0
+    assert verdict.fmu_flies(fmu, 0.045, 0.055)
+    dom = {"flight": [{"start": 0.02, "end": 0.03, "no_contact_s": 0.004, "fmu_flies": False},
+                      {"start": 0.07, "end": 0.08, "no_contact_s": 0.001, "fmu_flies": True}]}
+    assert verdict.unmatched_flights(dom) == dom["flight"][:1]

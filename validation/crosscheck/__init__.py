@@ -58,7 +58,7 @@ def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str
                                         if e.tolerance is not None})
     v = verdict.decide(m["checks"], trusted, bool(lift_off), before)
     reasons = verdict.reasons(v, m, est, verdict.domain_left(dom, not est.compliance_reasons, slips=False),
-                              dom["slip"])
+                              dom["slip"], verdict.unmatched_flights(dom))
     reference = est.summary()
     reference["discrepancy_per_level"] = {
         s: [float(np.max(np.abs(ladder.difference(r[s], fmu[s], s)))) for r in lad.levels]

@@ -124,6 +124,14 @@ def markdown(scenario, model, params, contact, m, walls, figures, mujoco_overrid
                     "points)" if d["by"] == "fmu" else
                     f"MuJoCo's contact has no force for {d['no_contact_s'] * 1e3:g} ms (at {step_text(steps[-1])})")
             lines.append(f"- lift-off {d['start']:g}-{d['end']:g} s: {what}")
+    elif dom.get("floor") == "coulomb":
+        flights = dom.get("flight", [])
+        lines += [f"- MuJoCo's contact has no force for {d['no_contact_s'] * 1e3:.3g} ms in {d['start']:g}-{d['end']:g} s "
+                  f"(at {step_text(steps[-1])}); the FMU " + ("leaves the floor there too" if d.get("fmu_flies")
+                                                              else "stays on the floor (it slides or rolls)")
+                  for d in flights]
+        if not flights:
+            lines.append("- MuJoCo's contact keeps its force throughout")
     else:
         lines.append("- no lift-off: the floor pushes throughout, in both engines")
     lines += [f"- slip at {d['start']:g} s: rolling needs friction_ratio {d['friction_ratio']:.3g} > mu = {d['mu']:g} "

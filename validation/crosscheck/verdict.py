@@ -74,9 +74,10 @@ def domain_left(dom: dict, believe_mujoco: bool = True, slips: bool = True) -> l
                   + (dom["slip"] if slips else []))
 
 
-def reasons(verdict: str, m: dict, estimate, lift_off: list, slip: list = ()) -> list[str]:
+def reasons(verdict: str, m: dict, estimate, lift_off: list, slip: list = (), flights: list = ()) -> list[str]:
     """Why: the signals over their tolerance (with the reference's error), the untrusted
-    references, the lift-off intervals and the slips (domain's); for a pass, none."""
+    references, the lift-off intervals and the slips (domain's), and on the Coulomb floor
+    MuJoCo's flights where the FMU stays on the floor (unmatched_flights); for a pass, none."""
     from . import metrics
     out = []
     if verdict == PASS:
@@ -90,6 +91,14 @@ def reasons(verdict: str, m: dict, estimate, lift_off: list, slip: list = ()) ->
     out += estimate.reasons
     if verdict == INCONCLUSIVE and "agree_until_s" in m:
         out.append(f"the engines agree within every tolerance up to t = {m['agree_until_s']:g} s")
+    if flights:
+        lost = sum(d["no_contact_s"] for d in flights)
+        where = ", ".join(f"{d['start']:g}-{d['end']:g} s" for d in flights[:4]) + (", ..." if len(flights) > 4 else "")
+        out.append(f"MuJoCo's hull leaves the floor where the FMU's slides on it: {len(flights)} "
+                   f"interval{'s' if len(flights) > 1 else ''} ({where}), {lost * 1e3:.3g} ms without "
+                   "contact in all at its finest step: its soft contact trades the normal force against "
+                   "the friction in a slide and lifts the sliding hull, a difference of the contact models "
+                   "that no step removes (docs/crosscheck.md#why-mujocos-slides-do-not-converge)")
     if verdict == OUTSIDE_DOMAIN:
         out += [f"lift-off {a:g}-{b:g} s: the FMU's rolling constraint holds the ball on the floor, "
                 "a contact lets it go" for a, b in lift_off]
@@ -202,6 +211,23 @@ def mujoco_lift_off(mj, timestep: float) -> list[dict]:
     return out
 
 
+def fmu_flies(fmu, start: float, end: float) -> bool:
+    """Whether the FMU on the Coulomb floor leaves it in [start, end]: a sample in flight, or a
+    landing's loss (a flight of a millisecond falls between the samples; its landing does not)."""
+    if "contact_mode" not in fmu:
+        return False
+    w = (fmu.time >= start - 1e-9) & (fmu.time <= end + 1e-9)
+    if np.any(np.asarray(fmu["contact_mode"])[w] == 2.0):
+        return True
+    loss = np.asarray(fmu["impact_loss"])[w] if "impact_loss" in fmu else np.zeros(1)
+    return bool(loss.size and loss[-1] > loss[0])
+
+
+def unmatched_flights(dom: dict) -> list[dict]:
+    """On the Coulomb floor, MuJoCo's intervals without contact where the FMU stays on the floor."""
+    return [d for d in dom.get("flight", []) if not d.get("fmu_flies", False)]
+
+
 def domain(fmu, mj, timestep: float, floor: str = "rolling") -> dict:
     """metrics.json's `domain`. fmu: the FMU's trajectory; mj: MuJoCo's finest level, run at
     `timestep`. source: whose normal force and friction ratio the minimum and maximum are
@@ -212,11 +238,12 @@ def domain(fmu, mj, timestep: float, floor: str = "rolling") -> dict:
     friction than its mu (fmu_warned_slip; none where mu is 0 or the run kept no warnings).
     floor: the FMU's (variables.FLOORS); on the Coulomb floor the FMU lifts off and slides as
     MuJoCo does, so neither leaves its domain: MuJoCo's intervals without contact are kept as
-    `flight`, not as lift-offs."""
+    `flight`, not as lift-offs, each with `fmu_flies` (whether the FMU leaves the floor there
+    too)."""
     spans = mujoco_lift_off(mj, timestep)
     flight = []
     if floor == "coulomb":
-        flight, spans = spans, []
+        flight, spans = [dict(d, fmu_flies=fmu_flies(fmu, d["start"], d["end"])) for d in spans], []
     if "normal_force" in fmu:
         source = "fmu"
         normal_min = fmu_normal_force_min(fmu)
