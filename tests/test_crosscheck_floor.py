@@ -114,3 +114,21 @@ def test_mujocos_flights_are_matched_against_the_fmus_modes_and_landings():
     dom = {"flight": [{"start": 0.02, "end": 0.03, "no_contact_s": 0.004, "fmu_flies": False},
                       {"start": 0.07, "end": 0.08, "no_contact_s": 0.001, "fmu_flies": True}]}
     assert verdict.unmatched_flights(dom) == dom["flight"][:1]
+
+
+@pytest.mark.slow
+def test_a_discrepancy_after_mujoco_lifts_a_sliding_hull_is_inconclusive_not_a_fail(all_fmus, tmp_path):
+    """Robot 1 of `campaign --n 10 --seed 1 --floor coulomb --draw mu=0.3:1.0` (free yoke, turning,
+    mu 0.352): MuJoCo's reference converges (remaining error 0.013 deg) 0.30 deg of heading from
+    the FMU, but from t = 0 MuJoCo's hull leaves the floor at each kick where the FMU's slides on
+    it: the reference is not the Coulomb law's there, so the check cannot call it the FMU's error
+    (it was a fail)."""
+    robot = {"m_H": 0.5986851526812904, "m_Y": 0.5671375841873953, "m_P": 1.261448989838625,
+             "R_s": 0.12344472644085874, "R_p": 0.08907928098766096, "k_psi_dot": 39.879913598914825,
+             "k_beta": 494.3084921184171, "d_beta": 49.43084921184172, "mu": 0.35199851556700135}
+    result, _ = crosscheck.check(_coulomb(all_fmus, "free_yoke"), scenarios.TURNING, tmp_path, robot,
+                                 progress=False, workers=2)
+    assert result["verdict"] == "inconclusive", result["verdict_reasons"]
+    assert result["max_abs_error"]["phi"] > 0.2 * 3.14159 / 180       # over the tolerance, trusted
+    assert any(r.startswith("phi: discrepancy") and "untrusted" not in r for r in result["verdict_reasons"])
+    assert any("leaves the floor where the FMU's slides" in r for r in result["verdict_reasons"])

@@ -47,18 +47,18 @@ def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str
     # step (a soft contact bounces off the floor at every servo kick); the FMU's always, and
     # its slips (rolling needs more friction than mu) too
     lift_off = verdict.domain_left(dom, believe_mujoco=not est.compliance_reasons)
-    before = None
-    if lift_off:
-        # the samples up to the first lift-off: a run that fails there fails in the domain
-        n = int(np.searchsorted(fmu.time, lift_off[0][0], side="right"))
-        if n >= 2:
-            pre = ladder.estimate([head(r, n) for r in lad.levels], est.steps, model)
-            m_pre = metrics.measure(head(fmu, n), pre.reference, model)
-            before = (m_pre["checks"], {s: pre.signal_trusted(s) for s, e in pre.signals.items()
-                                        if e.tolerance is not None})
+    # the samples up to the first lift-off: a run that fails there fails in the domain
+    before = _checks_before(fmu, lad, model, lift_off[0][0]) if lift_off else None
     v = verdict.decide(m["checks"], trusted, bool(lift_off), before)
+    flights = verdict.unmatched_flights(dom)
+    if v == verdict.FAIL and flights:
+        # MuJoCo's reference leaves the Coulomb law where its contact lifts a sliding hull
+        # (docs/crosscheck.md#why-mujocos-slides-do-not-converge): a failure is the FMU's only
+        # where it comes before the first such flight
+        first = _checks_before(fmu, lad, model, flights[0]["start"])
+        v = verdict.FAIL if first is not None and verdict.decide(*first) == verdict.FAIL else verdict.INCONCLUSIVE
     reasons = verdict.reasons(v, m, est, verdict.domain_left(dom, not est.compliance_reasons, slips=False),
-                              dom["slip"], verdict.unmatched_flights(dom))
+                              dom["slip"], flights)
     reference = est.summary()
     reference["discrepancy_per_level"] = {
         s: [float(np.max(np.abs(ladder.difference(r[s], fmu[s], s)))) for r in lad.levels]
@@ -67,6 +67,17 @@ def assess(fmu: Trajectory, fmu_fine: Trajectory, lad: ladder.Ladder, model: str
     m.update(reference=reference, domain=dom, verdict=v, verdict_reasons=reasons, passed=v == verdict.PASS,
              error_budget=budget.error_budget(lad, m, fmu, fmu_fine, rtols, dom))
     return m
+
+
+def _checks_before(fmu: Trajectory, lad: ladder.Ladder, model: str, t: float):
+    """(checks, trusted) over the samples up to t, against the ladder's reference made of those
+    samples; None where fewer than two."""
+    n = int(np.searchsorted(fmu.time, t, side="right"))
+    if n < 2:
+        return None
+    pre = ladder.estimate([head(r, n) for r in lad.levels], lad.estimate.steps, model)
+    m_pre = metrics.measure(head(fmu, n), pre.reference, model)
+    return m_pre["checks"], {s: pre.signal_trusted(s) for s, e in pre.signals.items() if e.tolerance is not None}
 
 
 def contact_for(fmu_path, scenario: Scenario, params: dict | None = None,

@@ -18,6 +18,10 @@ Four verdicts (VERDICTS):
   floor is neither: neither a pass nor a model error. MuJoCo's lift-off counts only where
   its contact is believed: a reference that slides whatever the step (the ladder's
   compliance check) bounces off the floor at every servo kick, and is inconclusive instead.
+  On the Coulomb floor a run that would fail is inconclusive where MuJoCo's hull has left the
+  floor while the FMU's slides on it (unmatched_flights: MuJoCo's contact lifts a sliding hull,
+  so its reference is not the Coulomb law's there), unless it already fails before the first
+  such flight.
 
 The domain (`domain`) comes from the FMU's `normal_force` and `friction_ratio` outputs
 where its trajectory has them, else from MuJoCo's contact (its normal force and the steps
