@@ -132,3 +132,18 @@ def test_a_discrepancy_after_mujoco_lifts_a_sliding_hull_is_inconclusive_not_a_f
     assert result["max_abs_error"]["phi"] > 0.2 * 3.14159 / 180       # over the tolerance, trusted
     assert any(r.startswith("phi: discrepancy") and "untrusted" not in r for r in result["verdict_reasons"])
     assert any("leaves the floor where the FMU's slides" in r for r in result["verdict_reasons"])
+
+
+def test_a_robot_dropped_onto_the_floor_is_cross_checked_from_the_drop(all_fmus, tmp_path):
+    """`--set Y=0.2` drops the robot 5 cm in both engines (MuJoCo's twin starts its hull there,
+    the contact point at rest): the flight at the start is both engines' (the domain's flight is
+    matched by the FMU's), the landing and the roll after it pass at 0.1 deg / 1 cm (the free
+    scenario: tilted, spinning; measured 0.015 deg heading, 0.072 deg wobble, 0.016 cm)."""
+    result, _ = crosscheck.check(_coulomb(all_fmus, "paper"), scenarios.SCENARIOS["free"], tmp_path,
+                                 {"mu": 0.8, "Y": 0.2}, progress=False, workers=2)
+    assert result["verdict"] == "pass", result["verdict_reasons"]
+    first = result["domain"]["flight"][0]
+    assert first["start"] == 0.0 and first["fmu_flies"] and first["no_contact_s"] > 0.09
+    with pytest.raises(Exception, match="slip_x"):
+        crosscheck.check(_coulomb(all_fmus, "paper"), scenarios.SCENARIOS["free"], tmp_path,
+                         {"mu": 0.8, "slip_x": 0.1}, progress=False)

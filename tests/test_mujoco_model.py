@@ -502,8 +502,15 @@ def test_sampling_times_and_errors():
         simulate(P, 0.3, None, sample_dt=0.01, contact=ContactSettings(timestep=3e-4))
     with pytest.raises(ValueError):
         simulate(P, 0.305, None, sample_dt=0.01, contact=FINE)
-    with pytest.raises(ValueError):
-        simulate(P, 0.1, None, initial={"Y": 0.2}, contact=FINE)
+    # a drop starts above the floor (Y, Y_dot); below it, or moving vertically on it, is refused
+    with pytest.raises(ValueError, match="Y = 0.1"):
+        simulate(P, 0.1, None, initial={"Y": 0.1}, contact=FINE)
+    with pytest.raises(ValueError, match="Y_dot"):
+        simulate(P, 0.1, None, initial={"Y_dot": -1.0}, contact=FINE)
+    with pytest.raises(ValueError, match="slip_x"):
+        simulate(P, 0.1, None, initial={"slip_x": 0.1}, contact=FINE)
+    dropped = simulate(P, 0.1, None, initial={"Y": P.R_s + 0.01}, contact=FINE)
+    assert dropped["Y"][0] == pytest.approx(P.R_s + 0.01) and dropped["normal_force"][0] == 0.0
 
 
 def test_servo_off_ignores_references():

@@ -100,14 +100,7 @@ def parse_sets(items, model="paper"):
 def scenario_and_parameters(name, sets, model: str = "paper"):
     """The named scenario with --set start values applied, and the --set parameters."""
     from ..model import scenarios
-    import dataclasses
-    values = parse_sets(sets, model)
-    initial = {k: v for k, v in values.items() if k in scenarios.state_names(model)}
-    params = {k: v for k, v in values.items() if k not in initial}
-    scenario = scenarios.named(name)
-    if initial:
-        scenario = dataclasses.replace(scenario, initial={**scenario.initial, **initial})
-    return scenario, params
+    return scenarios.with_start_values(scenarios.named(name), parse_sets(sets, model), model)
 
 
 def fmu_or_build(args, out: Path, version: int = 3, model="paper") -> Path:

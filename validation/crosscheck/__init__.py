@@ -15,7 +15,7 @@ import numpy as np
 from ..engines import fmu as fmu_engine
 from ..engines.mujoco import CROSSCHECK_CONTACT, MJCF_NAMES, MODEL_FILES, ContactSettings
 from ..model import floor
-from ..model.scenarios import Scenario
+from ..model.scenarios import Scenario, with_start_values
 from ..model.trajectory import Trajectory
 from ..report.figures import eight_panels
 from ..report.progress import ProgressBar
@@ -99,9 +99,10 @@ def judge(fmu_path, scenario: Scenario, params: dict | None = None, contact: Con
           progress=False, mujoco_overrides: dict | None = None, workers: int = 1):
     """The cross-check without its files: (FMU run, ladder, metrics (assess()'s), wall times);
     what check() reports and what a campaign's run records. Arguments as check()'s."""
-    params = dict(params or {})
     table = fmu_engine.table_of(fmu_path)
     model = table.base or table.key
+    # start values among the parameters start both engines
+    scenario, params = with_start_values(scenario, dict(params or {}), table)
     contact = contact_for(fmu_path, scenario, params, contact)
     (fmu, fmu_fine), fmu_walls = run_fmu(fmu_path, scenario, params, FMU_RTOLS)
     bar = ProgressBar(f"MuJoCo ({model}) {scenario.name}") if progress is True else (progress or None)
@@ -170,9 +171,10 @@ def check(fmu_path, scenario: Scenario, out_dir, params: dict | None = None,
     the other; what a campaign's worker wants)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    params = dict(params or {})
     table = fmu_engine.table_of(fmu_path)
     model = table.base or table.key
+    # start values among the parameters start both engines
+    scenario, params = with_start_values(scenario, dict(params or {}), table)
     contact = contact_for(fmu_path, scenario, params, contact)
     fmu, lad, m, walls = judge(fmu_path, scenario, params, contact, progress, mujoco_overrides, workers)
     mj = lad.estimate.reference

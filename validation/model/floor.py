@@ -73,15 +73,18 @@ def fmu_start(initial: dict, p: dict) -> dict:
 
 
 def rolling_start(initial: dict, p: dict) -> dict:
-    """A scenario's start values for an engine whose robot starts on the floor, rolling (MuJoCo's
-    twin): the Coulomb floor's states dropped where they say just that (Y = R_s, no vertical
-    speed, no slip, no work yet); any other value is refused, naming it."""
-    on_floor = {"Y": p["R_s"], "Y_dot": 0.0, "slip_x": 0.0, "slip_z": 0.0, "friction_work": 0.0}
-    for name in FLOOR_STATES:
-        if name in initial and initial[name] != on_floor[name]:
-            raise InvalidValue(name, initial[name], f"{on_floor[name]!r} (MuJoCo's robot starts on the floor, "
-                               "rolling: a drop or a slip at the start is the FMU's and the reference's only)")
-    return {k: v for k, v in initial.items() if k not in FLOOR_STATES}
+    """A scenario's start values for MuJoCo's twin, whose robot starts with its contact point at
+    rest (on the floor, or above it: a drop, `Y` and `Y_dot` kept): the Coulomb floor's other
+    states dropped where they say just that (no slip, no work yet); any other value is refused,
+    naming it."""
+    at_rest = {"slip_x": 0.0, "slip_z": 0.0, "friction_work": 0.0}
+    for name, value in at_rest.items():
+        if name in initial and initial[name] != value:
+            raise InvalidValue(name, initial[name], f"{value!r} (MuJoCo's robot starts with its contact point "
+                               "at rest: a slip at the start is the FMU's and the reference's only)")
+    if "Y" in initial and not initial["Y"] > p["R_s"] and initial.get("Y_dot", 0.0) != 0.0:
+        raise InvalidValue("Y_dot", initial["Y_dot"], "0 for a hull that starts on the floor (Y = R_s)")
+    return {k: v for k, v in initial.items() if k not in at_rest}
 
 
 class FloorLaw:

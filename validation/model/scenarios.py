@@ -5,6 +5,8 @@ Co-Simulation master holds them over a communication step.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass, field
 
@@ -24,6 +26,17 @@ def state_names(model: str | variables.Model = "paper") -> list[str]:
     """The states of a model (a robot's key, or any FMU's table: the Coulomb floor's has more)."""
     table = model if isinstance(model, variables.Model) else variables.model(model)
     return [v.name for v in table.slot_members("state")]
+
+
+def with_start_values(scenario: "Scenario", values: dict, model: str | variables.Model = "paper"):
+    """(the scenario with the model's states among `values` as its start values, the rest of
+    `values`: the parameters), so that every engine starts from them."""
+    states = set(state_names(model))
+    initial = {k: v for k, v in values.items() if k in states}
+    params = {k: v for k, v in values.items() if k not in states}
+    if initial:
+        scenario = dataclasses.replace(scenario, initial={**scenario.initial, **initial})
+    return scenario, params
 
 
 # the paper's model; the inputs are the same in every model

@@ -118,9 +118,14 @@ def _mat2quat(R: np.ndarray) -> np.ndarray:
 # state handling
 # ---------------------------------------------------------------------------
 
+#: the Coulomb floor's start values MuJoCo takes too: the hull centre's height and vertical speed
+#: (a robot dropped onto the floor)
+DROP_KEYS = ("Y", "Y_dot")
+
+
 def initial_keys(model: str = "paper") -> tuple[str, ...]:
-    """The FMU's states but the motors' work, which MuJoCo does not integrate."""
-    return tuple(name for name in state_names(model_key(model)) if name != "actuator_work")
+    """The FMU's states but the motors' work, which MuJoCo does not integrate, and DROP_KEYS."""
+    return tuple(name for name in state_names(model_key(model)) if name != "actuator_work") + DROP_KEYS
 
 
 class Indices:
@@ -150,10 +155,11 @@ class Indices:
 
 
 def _set_state(m, d, ix: Indices, params: RobotParameters, init: Mapping[str, float], Y: float):
-    """Write the FMU model's coordinates (+ centre height Y) into qpos/qvel;
-    X_dot, Z_dot from the model's rolling constraints."""
+    """Write the FMU model's coordinates (+ centre height Y, vertical speed init's Y_dot) into
+    qpos/qvel; X_dot, Z_dot from the model's rolling constraints (the Coulomb FMUs' zero slip)."""
     eq = equations.of(ix.model)
     s = {k: float(init.get(k, 0.0)) for k in initial_keys(ix.model)}
+    Y_dot = s["Y_dot"]
     q = tuple(s[n] for n in eq.ANGLES)
     u = tuple(s[n] for n in eq.RATES)
     Xd, Zd = (float(v) for v in eq.rolling(vars(params), q, u))
@@ -165,7 +171,7 @@ def _set_state(m, d, ix: Indices, params: RobotParameters, init: Mapping[str, fl
         for n, val in (("X", s["X"]), ("Y", Y), ("Z", s["Z"]), ("phi", phi), ("theta", th),
                        ("psi", psi), ("beta", beta)):
             d.qpos[qa[n]] = val
-        for n, val in (("X", Xd), ("Y", 0.0), ("Z", Zd), ("phi", phid), ("theta", thd),
+        for n, val in (("X", Xd), ("Y", Y_dot), ("Z", Zd), ("phi", phid), ("theta", thd),
                        ("psi", psid), ("beta", betad)):
             d.qvel[va[n]] = val
     else:
@@ -178,7 +184,7 @@ def _set_state(m, d, ix: Indices, params: RobotParameters, init: Mapping[str, fl
         d.qpos[ix.q_beta] = beta
         omega_yoke = yxz_rate_axes(phi, th) @ [phid, thd, s["alpha_dot"]]
         omega_hull = omega_yoke + psid * RY[:, 2]
-        d.qvel[b0:b0 + 3] = [Xd, 0.0, Zd]
+        d.qvel[b0:b0 + 3] = [Xd, Y_dot, Zd]
         d.qvel[b0 + 3:b0 + 6] = RH.T @ omega_hull   # free joint: local angular velocity
         d.qvel[ix.v_psi] = psid
         d.qvel[ix.v_beta] = betad
@@ -200,15 +206,23 @@ def _set_height(m, d, ix: Indices, Y: float):
 
 def initialize(m: mujoco.MjModel, d: mujoco.MjData, params: RobotParameters, model: str = "paper",
                initial: Mapping[str, float] | None = None, settle_height: bool = True) -> None:
-    """Set the initial state; the centre height is put at static contact equilibrium."""
+    """Set the initial state; the centre height is put at static contact equilibrium, or at
+    initial's Y where that is above the floor (R_s: a drop, the contact's soft equilibrium
+    below it left to the landing)."""
     ix = Indices(m, model)
     init = dict(initial or {})
     bad = set(init) - set(initial_keys(ix.model))
     if bad:
         raise ValueError(f"unknown initial-state keys {sorted(bad)} for the {ix.model} model "
                          f"(it has {list(initial_keys(ix.model))})")
-    _set_state(m, d, ix, params, init, params.R_s)
-    if settle_height:
+    Y = float(init.get("Y", params.R_s))
+    if not Y >= params.R_s:
+        raise ValueError(f"Y = {Y!r}: expected >= R_s = {params.R_s!r} (the hull on the floor or above it)")
+    dropped = Y > params.R_s
+    if not dropped and init.get("Y_dot", 0.0) != 0.0:
+        raise ValueError(f"Y_dot = {init['Y_dot']!r}: expected 0 for a hull that starts on the floor (Y = R_s)")
+    _set_state(m, d, ix, params, init, Y)
+    if settle_height and not dropped:
         lo, hi = params.R_s - 0.02 * params.R_s, params.R_s + 1e-9   # acc>0 at lo, <0 at hi
         _set_height(m, d, ix, lo)
         if _vertical_acc(m, d, ix) > 0.0:
