@@ -223,8 +223,8 @@ def fmu_flies(fmu, start: float, end: float) -> bool:
     w = (fmu.time >= start - 1e-9) & (fmu.time <= end + 1e-9)
     if np.any(np.asarray(fmu["contact_mode"])[w] == 2.0):
         return True
-    loss = np.asarray(fmu["impact_loss"])[w] if "impact_loss" in fmu else np.zeros(1)
-    return bool(loss.size and loss[-1] > loss[0])
+    loss = np.asarray(fmu["impact_loss"])[w] if "impact_loss" in fmu else np.zeros(0)
+    return bool(loss.size) and bool(loss[-1] > loss[0])
 
 
 def unmatched_flights(dom: dict) -> list[dict]:

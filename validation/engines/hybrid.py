@@ -51,12 +51,8 @@ class HybridModel:
         unless Y is given, and rolling there unless X_dot or Z_dot is given."""
         initial = scenario.initial
         x = np.array([float(initial.get(name, 0.0)) for name in self.state_names])
-        x[self.Y] = float(initial.get("Y", p["R_s"]))
-        if x[self.Y] < p["R_s"]:
-            raise InvalidValue("Y", float(x[self.Y]), f"a start height >= R_s = {p['R_s']!r} m (the hull above the floor)")
+        x[self.Y] = floor.start_height(initial, p["R_s"])
         on_floor = x[self.Y] == p["R_s"]
-        if on_floor and "Y_dot" in initial and initial["Y_dot"] != 0.0:
-            raise InvalidValue("Y_dot", initial["Y_dot"], "0 for a hull that starts on the floor (Y = R_s)")
         rolling = self.law.rolling_centre_velocity(p, x[self.q], x[self.u], x[self.c][1])
         for i, name in enumerate(("X_dot", "Y_dot", "Z_dot")):
             if name not in initial:
@@ -209,7 +205,9 @@ def simulate(scenario: Scenario, params: dict | None = None, *, t_eval=None, rto
                 # the last of the slip goes at once, by its friction's impulse; what that
                 # takes of the energy is the slide's friction's to take
                 before = hm.energy(p, x)
-                x[hm.c], x[hm.u], _ = hm.law.stick(p, x[hm.q], x[hm.u], x[hm.c])
+                # the impulse's rates; the centre's velocity their rolling one, exactly (not to
+                # the impulse's rounding)
+                _, x[hm.u], _ = hm.law.stick(p, x[hm.q], x[hm.u], x[hm.c])
                 x[hm.c] = hm.law.rolling_centre_velocity(p, x[hm.q], x[hm.u], 0.0)
                 x[hm.friction] += before - hm.energy(p, x)
                 mode, anchor = hm.law.settle(p, x[hm.q], x[hm.u], x[hm.c], hm.torques(p, inputs, x), np.inf)

@@ -72,6 +72,18 @@ def fmu_start(initial: dict, p: dict) -> dict:
     return {"Y": p["R_s"], **initial}
 
 
+def start_height(initial, R_s: float) -> float:
+    """The hull centre's start height Y of the start values `initial` (R_s, on the floor, unless
+    given): at or above the floor, and with no vertical speed where it starts on the floor; else
+    refused, naming the value. Every engine that drops the robot starts it so."""
+    Y = float(initial.get("Y", R_s))
+    if not Y >= R_s:
+        raise InvalidValue("Y", Y, f"a start height >= R_s = {R_s!r} m (the hull above the floor)")
+    if Y == R_s and initial.get("Y_dot", 0.0) != 0.0:
+        raise InvalidValue("Y_dot", initial["Y_dot"], "0 for a hull that starts on the floor (Y = R_s)")
+    return Y
+
+
 def rolling_start(initial: dict, p: dict) -> dict:
     """A scenario's start values for MuJoCo's twin, whose robot starts with its contact point at
     rest (on the floor, or above it: a drop, `Y` and `Y_dot` kept): the Coulomb floor's other
@@ -82,8 +94,7 @@ def rolling_start(initial: dict, p: dict) -> dict:
         if name in initial and initial[name] != value:
             raise InvalidValue(name, initial[name], f"{value!r} (MuJoCo's robot starts with its contact point "
                                "at rest: a slip at the start is the FMU's and the reference's only)")
-    if "Y" in initial and not initial["Y"] > p["R_s"] and initial.get("Y_dot", 0.0) != 0.0:
-        raise InvalidValue("Y_dot", initial["Y_dot"], "0 for a hull that starts on the floor (Y = R_s)")
+    start_height(initial, p["R_s"])
     return {k: v for k, v in initial.items() if k not in at_rest}
 
 

@@ -23,7 +23,7 @@ from typing import Mapping
 import mujoco
 import numpy as np
 
-from ...model import equations
+from ...model import equations, floor
 from ...model.rotations import rot_x, rot_y, rot_z
 from ...model.scenarios import state_names
 from .mjcf import RobotParameters, model_key
@@ -215,12 +215,8 @@ def initialize(m: mujoco.MjModel, d: mujoco.MjData, params: RobotParameters, mod
     if bad:
         raise ValueError(f"unknown initial-state keys {sorted(bad)} for the {ix.model} model "
                          f"(it has {list(initial_keys(ix.model))})")
-    Y = float(init.get("Y", params.R_s))
-    if not Y >= params.R_s:
-        raise ValueError(f"Y = {Y!r}: expected >= R_s = {params.R_s!r} (the hull on the floor or above it)")
+    Y = floor.start_height(init, params.R_s)
     dropped = Y > params.R_s
-    if not dropped and init.get("Y_dot", 0.0) != 0.0:
-        raise ValueError(f"Y_dot = {init['Y_dot']!r}: expected 0 for a hull that starts on the floor (Y = R_s)")
     _set_state(m, d, ix, params, init, Y)
     if settle_height and not dropped:
         lo, hi = params.R_s - 0.02 * params.R_s, params.R_s + 1e-9   # acc>0 at lo, <0 at hi
