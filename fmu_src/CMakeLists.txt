@@ -158,3 +158,17 @@ target_include_directories(sr_linalg_test PRIVATE model)
 target_compile_options(sr_linalg_test PRIVATE ${SR_WARNINGS})
 target_link_libraries(sr_linalg_test PRIVATE m)
 sr_sanitize(sr_linalg_test)
+
+# C unit test of the Coulomb floor's analytic Jacobian off rolling, against central
+# differences (run by tests/test_floor_fmu.py)
+foreach(model ${SR_ROBOT_FMUS})
+  if("model/sr_floor.c" IN_LIST SR_SOURCES_${model})
+    add_executable(sr_floor_jacobian_test_${model} tests/sr_floor_jacobian_test.c model/sr_floor.c
+                   model/sr_model.c model/sr_linalg.c generated/${model}/sr_equations.c
+                   generated/${model}/sr_variables.c)
+    target_include_directories(sr_floor_jacobian_test_${model} PRIVATE model generated/${model})
+    target_compile_options(sr_floor_jacobian_test_${model} PRIVATE ${SR_WARNINGS})
+    target_link_libraries(sr_floor_jacobian_test_${model} PRIVATE m)
+    sr_sanitize(sr_floor_jacobian_test_${model})
+  endif()
+endforeach()

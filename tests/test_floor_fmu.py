@@ -6,7 +6,9 @@ to the independent Python reference (engines/hybrid.py); the rolling floor where
 slides or lifts; the energy books closed; the FMU state across a slide."""
 from __future__ import annotations
 
+import json
 import math
+import subprocess
 
 import numpy as np
 import pytest
@@ -97,6 +99,21 @@ def test_a_spinning_hull_set_down_slides_then_rolls_at_the_speed_momentum_gives(
 
 
 # what the FMU (CS at rtol 1e-8, 10 ms steps; ME under CVODE at 1e-10) may differ from the
+@pytest.mark.parametrize("model", ROBOTS)
+def test_the_jacobian_off_rolling_is_the_derivative_of_the_rates(cmake_build, model):
+    """sr_floor_jacobian sliding and in flight, analytic (the slide's solve differentiated, with
+    rolling's second derivatives generated), against central differences of the rates at 400
+    drawn states, with the ideal servo and with motor and slew limits; it prints what one
+    Jacobian costs beside the forward differences it replaced."""
+    ident = variables.on_floor(model, "coulomb").identifier
+    proc = subprocess.run([str(cmake_build / f"sr_floor_jacobian_test_{ident}")], capture_output=True, text=True)
+    assert proc.stdout, proc.stderr
+    r = json.loads(proc.stdout)
+    print(f"{ident}: worst entry {r['worst']:.2g} of its row's scale; one Jacobian {r['ns_analytic']:.0f} ns, "
+          f"{r['ns_forward_differences']:.0f} ns by forward differences")
+    assert proc.returncode == 0 and r["states"] == 400 and r["worst"] <= r["tolerance"] == 1e-6, r
+
+
 # reference (Radau, rtol 1e-10) by in heading, wobble [rad] and position [m]: measured in CS
 # 6.9e-8 rad (paper), 7.1e-7 rad (free yoke) of heading
 AGREEMENT = {"paper": 5e-7, "free_yoke": 3e-6}

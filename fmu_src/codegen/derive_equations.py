@@ -442,6 +442,11 @@ class Robot:
         df_du = sp.Matrix([[f[i].diff(w) for w in U] for i in range(n)])
         rolling = [v[0], v[2]]
         d_rolling = [[r.diff(s) for s in A + U] for r in rolling]
+        # the rolling velocity's rate is A(q) u_dot + c(q, u), A = dv/du, c = (dv/dq) u: its
+        # derivatives are what the free centre's Jacobian needs of rolling's second derivatives
+        c_rolling = [sum((r.diff(a) * w for a, w in zip(A, U)), sp.Integer(0)) for r in rolling]
+        dA_rolling = [r.diff(w).diff(a) for r in rolling for w in U for a in A]
+        dc_rolling = [c.diff(s) for c in c_rolling for s in A + U]
         dE = [E.diff(s) for s in A + U]
         G, h = self.contact_force
         dG = [G.diff(a) for a in A]
@@ -486,6 +491,11 @@ class Robot:
             "sr_eq_rolling": Block("Rolling without slip: v = (X_dot, Z_dot).", [("v", rolling)]),
             "sr_eq_rolling_jacobian": Block(f"dv_dx[i*{2 * n} + k] = dv_i/d(q, u)_k.",
                                             [("dv_dx", [e for row in d_rolling for e in row])]),
+            "sr_eq_rolling_rate_jacobian": Block(
+                f"dA_dq[i*{n * n} + k*{n} + m] = d^2 v_i/du_k dq_m and dc_dx[i*{2 * n} + k] = "
+                f"dc_i/d(q, u)_k with c = (dv/dq) u, of the rolling velocity's rate "
+                f"v_dot = A(q) u_dot + c(q, u), A = dv/du (the Coulomb floor's Jacobian off rolling).",
+                [("dA_dq", dA_rolling), ("dc_dx", dc_rolling)]),
             "sr_eq_energy": Block("E = (K, V), potential datum at the sphere centre.",
                                   [("E", [K, V])]),
             "sr_eq_energy_gradient": Block("dE_dx[k] = d(K + V)/d(q, u)_k.", [("dE_dx", dE)]),

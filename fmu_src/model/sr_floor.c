@@ -201,6 +201,146 @@ SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[
     return all_finite(dx, SR_NX) && all_finite(ev->z, 2) ? SR_OK : SR_NONFINITE;
 }
 
+/* d dx/dx sliding or in flight. With y = v_dot the slide's accelerations solve
+       M y = rhs + g N,  y_Y = 0,  g = J^T w,  w = (-mu d_x, 1, -mu d_z),
+   so along each state k that enters (the angles, the rates, the slip)
+       M dy = drhs - dM y + N dg + g dN,  dy_Y = 0:
+   one solve with M for every k and for g, then dN from the normal row. Flight is the same
+   with N = 0 and no constraint. The slip's rates b + J y need rolling's second derivatives
+   (sr_eq_rolling_rate_jacobian); the friction's direction d = (s + SLIP_SCALE anchor) / n
+   turns with the slip as dd/ds = (I - d d^T) / n. */
+static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                                           const double x[SR_NX], const SR_Contact *contact,
+                                           double Jx[SR_NX * SR_NX])
+{
+    enum { NQ = SR_NQ, NC = 2 * SR_NQ + 2, NR = NC + 1 };   /* columns: q, u, slip; then g */
+    if (sr_at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
+    const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
+    const double mu = p[SR_P_mu];
+    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
+    const int sliding = contact->mode == SR_SLIDING;
+    int column[NC];
+    for (int k = 0; k < NQ; k++) {
+        column[k] = SR_X_phi + k;
+        column[NQ + k] = SR_X_phi_dot + k;
+    }
+    column[2 * NQ] = SR_X_slip_x;
+    column[2 * NQ + 1] = SR_X_slip_z;
+
+    double M[NV * NV], rhs[NV], J[3 * NV], b[3], y[NV], F[3] = {0.0, 0.0, 0.0};
+    double d[2] = {0.0, 0.0}, dd[2][2] = {{0.0, 0.0}, {0.0, 0.0}};
+    SR_Eval ev;
+    free_dynamics(p, in, x, M, rhs, &ev);
+    contact_jacobian(p, q, u, J, b);
+    if (sliding) {
+        friction_direction(s, contact->anchor, d);
+        const double n = hypot(s[0] + SR_SLIP_SCALE * contact->anchor[0], s[1] + SR_SLIP_SCALE * contact->anchor[1]);
+        for (int i = 0; i < 2; i++) {
+            for (int l = 0; l < 2; l++) dd[i][l] = ((i == l ? 1.0 : 0.0) - d[i] * d[l]) / n;
+        }
+        const SR_ModelStatus st = slide_accelerations(M, rhs, J, mu, d, y, F);
+        if (st != SR_OK) return all_finite(x, SR_NX) ? st : SR_NONFINITE;
+    } else if (sr_spd_solve(NV, M, rhs, y) != 0) {
+        return all_finite(x, SR_NX) ? SR_SINGULAR : SR_NONFINITE;
+    }
+    const double N = F[1];
+    const double w[3] = {-mu * d[0], 1.0, -mu * d[1]};
+
+    double dM[NQ * NV * NV], df_dq[NV * NQ], df_du[NV * NQ], dv[2 * 2 * NQ], dA[2 * NQ * NQ], dc[2 * 2 * NQ];
+    double dT[2 * SR_NX], dTu[2 * SR_NU];
+    sr_eq_free_dynamics_jacobian(p, q, u, dM, df_dq, df_du);
+    sr_eq_rolling_jacobian(p, q, u, dv);
+    sr_eq_rolling_rate_jacobian(p, q, u, dA, dc);
+    sr_motor_torque_jacobian(p, in, x, dT, dTu);
+
+    /* dJ[i][CENTRE + k] / dq_m = -dA_{r k m}, r the rolling row of contact row i (0: x, 2: z) */
+    const int contact_row[2] = {0, 2};
+    double R[NV * NR];
+    memset(R, 0, sizeof(R));
+    for (int j = 0; j < NV; j++) {
+        for (int m = 0; m < NQ; m++) {
+            double dMy = 0.0;
+            for (int i = 0; i < NV; i++) dMy += dM[m * NV * NV + j * NV + i] * y[i];
+            R[j * NR + m] = df_dq[j * NQ + m] - dMy;
+            R[j * NR + NQ + m] = df_du[j * NQ + m];
+        }
+        for (int i = 0; i < 3; i++) R[j * NR + NC] += J[i * NV + j] * w[i];
+    }
+    const int torque_row[2] = {CENTRE + SR_Q_psi, CENTRE + SR_Q_beta};
+    for (int t = 0; t < 2; t++) {
+        for (int c = 0; c < 2 * NQ; c++) R[torque_row[t] * NR + c] += dT[t * SR_NX + column[c]];
+    }
+    if (sliding) {
+        /* N dg: the columns of J turn with q, and w with the slip */
+        for (int r = 0; r < 2; r++) {
+            const double wr = w[contact_row[r]];
+            for (int k = 0; k < NQ; k++) {
+                for (int m = 0; m < NQ; m++) R[(CENTRE + k) * NR + m] -= N * wr * dA[r * NQ * NQ + k * NQ + m];
+            }
+        }
+        for (int l = 0; l < 2; l++) {
+            const double dw[3] = {-mu * dd[0][l], 0.0, -mu * dd[1][l]};
+            for (int j = 0; j < NV; j++) {
+                double dg = 0.0;
+                for (int i = 0; i < 3; i++) dg += J[i * NV + j] * dw[i];
+                R[j * NR + 2 * NQ + l] += N * dg;
+            }
+        }
+    }
+    if (sr_spd_solve_many(NV, M, R, NR) != 0) return SR_SINGULAR;
+    double dN[NC];
+    for (int c = 0; c < NC; c++) {
+        dN[c] = 0.0;
+        if (sliding) {
+            dN[c] = -R[1 * NR + c] / R[1 * NR + NC];
+            for (int j = 0; j < NV; j++) R[j * NR + c] += R[j * NR + NC] * dN[c];
+            R[1 * NR + c] = 0.0;   /* as y_Y = 0 exactly */
+        }
+    }
+
+    memset(Jx, 0, SR_NX * SR_NX * sizeof(double));
+    for (int k = 0; k < NQ; k++) Jx[(SR_X_phi + k) * SR_NX + SR_X_phi_dot + k] = 1.0;
+    Jx[SR_X_Y * SR_NX + SR_X_Y_dot] = 1.0;
+    Jx[SR_X_X * SR_NX + SR_X_slip_x] = 1.0;
+    Jx[SR_X_Z * SR_NX + SR_X_slip_z] = 1.0;
+    const int centre_row[2] = {SR_X_X, SR_X_Z}, slip_row[2] = {SR_X_slip_x, SR_X_slip_z};
+    for (int r = 0; r < 2; r++) {
+        for (int c = 0; c < 2 * NQ; c++) Jx[centre_row[r] * SR_NX + column[c]] = dv[r * 2 * NQ + c];
+    }
+    for (int c = 0; c < NC; c++) {
+        for (int k = 0; k < NQ; k++) Jx[(SR_X_phi_dot + k) * SR_NX + column[c]] = R[(CENTRE + k) * NR + c];
+        Jx[SR_X_Y_dot * SR_NX + column[c]] = R[1 * NR + c];
+        /* the slip's rate a_i = b_i + J_i y, b_i = -c_r(q, u) */
+        for (int r = 0; r < 2; r++) {
+            const int i = contact_row[r];
+            double da = 0.0;
+            for (int j = 0; j < NV; j++) da += J[i * NV + j] * R[j * NR + c];
+            if (c < 2 * NQ) da -= dc[r * 2 * NQ + c];
+            if (c < NQ) {
+                for (int k = 0; k < NQ; k++) da -= dA[r * NQ * NQ + k * NQ + c] * y[CENTRE + k];
+            }
+            Jx[slip_row[r] * SR_NX + column[c]] = da;
+        }
+        /* the friction's power -(F_x s_x + F_z s_z), F = N w */
+        double dP = 0.0;
+        for (int r = 0; r < 2; r++) {
+            const int i = contact_row[r];
+            double dw = 0.0;
+            if (c >= 2 * NQ) dw = -mu * dd[r][c - 2 * NQ];
+            dP -= (dN[c] * w[i] + N * dw) * s[r];
+        }
+        if (c >= 2 * NQ) dP -= F[contact_row[c - 2 * NQ]];
+        Jx[SR_X_friction_work * SR_NX + column[c]] = dP;
+    }
+    /* the actuator's power T_s psi_dot + T_p beta_dot */
+    for (int k = 0; k < SR_NX; k++) {
+        Jx[SR_X_actuator_work * SR_NX + k] = dT[k] * x[SR_X_psi_dot] + dT[SR_NX + k] * x[SR_X_beta_dot];
+    }
+    Jx[SR_X_actuator_work * SR_NX + SR_X_psi_dot] += ev.T_applied[0];
+    Jx[SR_X_actuator_work * SR_NX + SR_X_beta_dot] += ev.T_applied[1];
+    return all_finite(Jx, SR_NX * SR_NX) ? SR_OK : SR_NONFINITE;
+}
+
 SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                                  const double x[SR_NX], const SR_Contact *contact,
                                  double J[SR_NX * SR_NX])
@@ -213,25 +353,7 @@ SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_
         J[SR_X_Y * SR_NX + SR_X_Y_dot] = 1.0;
         return SR_OK;
     }
-    double f0[SR_NX], f1[SR_NX], xp[SR_NX];
-    SR_ModelStatus st = sr_floor_rates(p, in, x, contact, f0);
-    if (st != SR_OK) return st;
-    memset(J, 0, SR_NX * SR_NX * sizeof(double));
-    memcpy(xp, x, sizeof(xp));
-    for (int k = 0; k < SR_NX; k++) {
-        /* the positions and the works enter no derivative */
-        if (k == SR_X_X || k == SR_X_Y || k == SR_X_Z || k == SR_X_actuator_work || k == SR_X_friction_work) {
-            continue;
-        }
-        const double h = 1e-8 * fmax(1.0, fabs(x[k]));
-        xp[k] = x[k] + h;
-        st = sr_floor_rates(p, in, xp, contact, f1);
-        xp[k] = x[k];
-        if (st != SR_OK) return st;
-        const double step = (x[k] + h) - x[k];
-        for (int i = 0; i < SR_NX; i++) J[i * SR_NX + k] = (f1[i] - f0[i]) / step;
-    }
-    return SR_OK;
+    return free_centre_jacobian(p, in, x, contact, J);
 }
 
 double sr_floor_energy(const double p[SR_P_COUNT], const double x[SR_NX])

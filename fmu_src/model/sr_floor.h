@@ -63,8 +63,8 @@ SR_ModelStatus sr_floor_rates(const double p[SR_P_COUNT], const double in[SR_NU]
 SR_ModelStatus sr_floor_indicators(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
                                    const SR_Contact *contact, const double dx[SR_NX], double z[2]);
 
-/* J = d dx / dx in the contact's mode: rolling's analytic (sr_jacobian), else forward
-   differences of sr_floor_derivatives. */
+/* J = d dx / dx in the contact's mode, analytic: rolling's sr_jacobian, else the free
+   centre's accelerations differentiated through their solve. */
 SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                                  const double x[SR_NX], const SR_Contact *contact,
                                  double J[SR_NX * SR_NX]);

@@ -101,9 +101,8 @@ static void asked_torque_jacobian(const double p[SR_P_COUNT], const double in[SR
 
 /* The same of motor_torques: the chain rule through sr_eq_motor_limits_jacobian, whose
    speed line adds a term in the rates. */
-static void motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
-                                  const double x[SR_NX], double dT[2 * SR_NX],
-                                  double dTu[2 * SR_NU])
+void sr_motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                              const double x[SR_NX], double dT[2 * SR_NX], double dTu[2 * SR_NU])
 {
     asked_torque_jacobian(p, in, x, dT, dTu);
     if (!torque_limited(p)) return;
@@ -187,7 +186,7 @@ SR_ModelStatus sr_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
     double dM_dq[NQ * NQ2], df_dq[NQ2], df_du[NQ2], dv_dx[2 * 2 * NQ], dT[2 * SR_NX], dTu[2 * SR_NU];
     sr_eq_dynamics_jacobian(p, q, u, dM_dq, df_dq, df_du);
     sr_eq_rolling_jacobian(p, q, u, dv_dx);
-    motor_torque_jacobian(p, in, x, dT, dTu);
+    sr_motor_torque_jacobian(p, in, x, dT, dTu);
     memset(J, 0, SR_NX * SR_NX * sizeof(double));
     for (int i = 0; i < NQ; i++) J[(SR_X_phi + i) * SR_NX + SR_X_phi_dot + i] = 1.0;
     for (int r = 0; r < 2; r++) {
@@ -362,7 +361,7 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
     double dv[2 * 2 * NQ], dE[2 * NQ], dT[2 * SR_NX], dTu[2 * SR_NU];
     sr_eq_rolling_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], dv);
     sr_eq_energy_gradient(p, &x[SR_X_phi], &x[SR_X_phi_dot], dE);
-    motor_torque_jacobian(p, in, x, dT, dTu);
+    sr_motor_torque_jacobian(p, in, x, dT, dTu);
     memset(Yx, 0, SR_NY * SR_NX * sizeof(double));
     memset(Yu, 0, SR_NY * SR_NU * sizeof(double));
     for (int k = 0; k < NQ; k++) {

@@ -27,6 +27,9 @@ typedef struct {
    saturated[j] = 1 where motor j gives less than asked. */
 void sr_motor_torques(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
                       double T[2], double saturated[2]);
+/* dT[j*SR_NX + k] = d T_j / d x_k, dTu[j*SR_NU + k] = d T_j / d in_k of sr_motor_torques. */
+void sr_motor_torque_jacobian(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                              double dT[2 * SR_NX], double dTu[2 * SR_NU]);
 
 /* The motors' event indicators at x (the outputs event_T_s_upper, event_T_s_lower,
    event_T_p_upper, event_T_p_lower, the generated sr_eq_motor_indicators): the torque each
