@@ -226,7 +226,10 @@ def test_the_fmu_state_keeps_the_slide(all_fmus):
 # scenario at mu 0.014, rtol 1e-4)
 LOOSE_ME = [("free_yoke", "turning", 0.8, 1e-4), ("free_yoke", "turning", 2.0, 1e-3),
             ("paper", "random:1:0", 0.8, 1e-6), ("paper", "random:1:2", 0.3, 1e-6),
-            ("free_yoke", "random:1:4", 0.8, 1e-6), ("free_yoke", "random:1:7", 0.8, 1e-6)]
+            ("free_yoke", "random:1:4", 0.8, 1e-6), ("free_yoke", "random:1:7", 0.8, 1e-6),
+            # stopped at mxstep while the slip's nominal was a speed's (variables.SLIP_NOMINAL_FRACTION)
+            ("free_yoke", "free", 0.014, 1e-4), ("paper", "random:1:1", 0.014, 1e-4),
+            ("free_yoke", "random:1:6", 0.014, 1e-4)]
 
 
 @pytest.mark.parametrize("model, name, mu, rtol", LOOSE_ME)
@@ -234,8 +237,8 @@ def test_model_exchange_at_an_importers_tolerance_runs_through_the_slides(all_fm
     """Under FMPy's CVODE at an importer's everyday tolerances the slides end where their
     indicator says (no chatter): the run reaches its end, FMI 2 and 3 alike, and the books close
     to the solver's tolerance on the robot's scale of work (3 J). The heading is printed against
-    Co-Simulation at rtol 1e-8: measured 4.7e-5 to 0.014 rad at rtol 1e-6 (the rolling FMUs'
-    ME: 4e-4 to 4.6e-3 rad there), 0.22 rad at 1e-4, 1.3 rad at 1e-3 (docs/model.md)."""
+    Co-Simulation at rtol 1e-8: measured 3.8e-5 to 0.0091 rad at rtol 1e-6 (the rolling FMUs'
+    ME: 4e-4 to 4.6e-3 rad there), 4.2e-4 to 0.34 rad at 1e-4, 2.2 rad at 1e-3 (docs/model.md)."""
     scenario = named(name)
     cs = fmu_engine.simulate_cs(_coulomb(all_fmus, model), scenario, {"mu": mu}, rtol=1e-8)
     runs = [fmu_engine.simulate_me(_coulomb(all_fmus, model, version), scenario, {"mu": mu}, rtol=rtol)

@@ -321,6 +321,9 @@ def test_every_quantity_has_its_type_and_the_states_their_nominals(every_fmus, f
     declared = [float(by_name[s.name].nominal or 1.0) for s in states]
     R_s = fmu_model.by_name["R_s"].start
     assert declared[[s.name for s in states].index("X")] == R_s
+    for name in variables.SLIP_STATES:      # the Coulomb floor's: 1 % of a speed
+        if name in fmu_model.by_name:
+            assert declared[[s.name for s in states].index(name)] == pytest.approx(0.01 * R_s)
     inst = fmi.Instance(str(every_fmus[version]), "me", "nominals")
     try:
         inst.initialize()

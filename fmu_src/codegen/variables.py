@@ -309,7 +309,8 @@ class Model:
         absolute tolerance by), from the default robot's scale: lengths R_s, speeds R_s per second
         (rolling at 1 rad/s), accelerations g, forces the weight M g, torques m_P g R_p (what
         holds the pendulum level), energies M g R_s, powers m_P g R_p per second; angles and
-        rates 1. None where it is 1 (the standard's default) or the model is no robot."""
+        rates 1; the Coulomb floor's slip SLIP_NOMINAL_FRACTION of a speed. None where it is 1
+        (the standard's default) or the model is no robot."""
         if self.role != "robot" or v.variability != "continuous" or v.type != "Float64" or v.slot == "time":
             return None
         p = {n: self.by_name[n].start for n in ("m_H", "m_Y", "m_P", "R_s", "R_p", "g")}
@@ -317,6 +318,8 @@ class Model:
         hold = p["m_P"] * p["g"] * p["R_p"]
         scale = {"m": p["R_s"], "m/s": p["R_s"], "m/s2": p["g"], "N": weight, "N.m": hold,
                  "J": weight * p["R_s"], "W": hold}.get(v.unit)
+        if scale is not None and v.name in SLIP_STATES:
+            scale *= SLIP_NOMINAL_FRACTION
         return None if scale is None else float(f"{scale:.3g}")
 
     def slot_members(self, slot):
@@ -404,6 +407,13 @@ FREE_YOKE = Model(
 # landings (docs/model.md#the-coulomb-floor): the hull centre's height and the contact point's slip
 # become states, so that with them 0 the state is the rolling model's and rolling keeps them 0
 # exactly; after the rolling model's rows, so that those keep their places.
+# A slide ends where its slip stops, decided at slips far below rolling's speeds (the slip its
+# friction stops within STICK_TIME, mu g 40 us: 5.5e-6 m/s at mu 0.014). An importer's absolute
+# tolerance on a state is its rtol times the state's nominal: with a speed's nominal (R_s per
+# second) the slip's was 1.5e-5 m/s at rtol 1e-4, the slide's last slip went below it unseen,
+# the friction's direction turned at every step and CVODE stalled at 18 us steps (mxstep; the
+# free scenario at mu 0.014). 1 % of a speed keeps the slip resolved there and at 1e-3.
+SLIP_NOMINAL_FRACTION = 0.01
 COULOMB_STATES = [
     ("Y", 33, "m", "hull centre height above the floor: R_s on the floor; a start value above R_s "
      "drops the robot, one below it is refused"),
@@ -414,6 +424,7 @@ COULOMB_STATES = [
     ("friction_work", 37, "J", "energy the floor's friction has dissipated: integral of the friction "
      "force times the slip (>= 0)"),
 ]
+SLIP_STATES = tuple(name for name, *_ in COULOMB_STATES if name.startswith("slip_"))
 COULOMB_FRICTION = _p(
     "mu", 14, "1", 0.8, "the floor's Coulomb friction coefficient, for sticking and sliding alike: "
     "the hull slides where rolling needs more friction than mu times the normal force", min=1e-6)

@@ -823,8 +823,8 @@ const double SR_STATE_NOMINALS[SR_ARRAY_LENGTH(SR_NX)] = {
     2.94,   /* actuator_work */
     0.15,   /* Y */
     0.15,   /* Y_dot */
-    0.15,   /* slip_x */
-    0.15,   /* slip_z */
+    0.0015,   /* slip_x */
+    0.0015,   /* slip_z */
     2.94,   /* friction_work */
 };
 

@@ -255,11 +255,11 @@
     </ScalarVariable>
     <!-- index 31 -->
     <ScalarVariable name="slip_x" valueReference="35" description="the contact point's slip, global X: the hull centre's velocity less rolling's (0 while rolling; a start value sets the robot down sliding)" causality="output" variability="continuous" initial="exact">
-      <Real declaredType="Velocity" unit="m/s" nominal="0.15" start="0.0"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.0015" start="0.0"/>
     </ScalarVariable>
     <!-- index 32 -->
     <ScalarVariable name="slip_z" valueReference="36" description="the contact point's slip, global Z" causality="output" variability="continuous" initial="exact">
-      <Real declaredType="Velocity" unit="m/s" nominal="0.15" start="0.0"/>
+      <Real declaredType="Velocity" unit="m/s" nominal="0.0015" start="0.0"/>
     </ScalarVariable>
     <!-- index 33 -->
     <ScalarVariable name="friction_work" valueReference="37" description="energy the floor's friction has dissipated: integral of the friction force times the slip (&gt;= 0)" causality="output" variability="continuous" initial="exact">
