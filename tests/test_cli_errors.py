@@ -79,3 +79,30 @@ def test_the_commands_that_run_a_scenario_list_each_on_a_line_of_their_help():
         for s in SCENARIOS.values():
             assert any(line.startswith(f"  {s.name} ") and s.description in line for line in lines), (name, s.name)
         assert any(line.startswith("  random:SEED:INDEX ") for line in lines), name
+
+
+def test_a_build_folder_configured_from_other_sources_is_configured_afresh(tmp_path):
+    """An --out folder used again after a reinstall: CMake refuses a cache made from another
+    fmu_src, so the build forgets it (its own folder) and keeps one made from this fmu_src."""
+    from spherical_robot.fmu import build
+    folder = tmp_path / "cmake-build"
+    (folder / "CMakeFiles").mkdir(parents=True)
+    cache = folder / "CMakeCache.txt"
+    cache.write_text(f"CMAKE_HOME_DIRECTORY:INTERNAL={build.FMU_SRC}\n")
+    build._forget_other_sources(folder)
+    assert cache.is_file() and (folder / "CMakeFiles").is_dir()
+    cache.write_text(f"CMAKE_HOME_DIRECTORY:INTERNAL={tmp_path / 'other-venv' / 'fmu_src'}\n")
+    build._forget_other_sources(folder)
+    assert not cache.exists() and not (folder / "CMakeFiles").exists()
+
+
+def test_a_failed_cmake_step_is_a_message_not_a_traceback(tmp_path, monkeypatch):
+    from spherical_robot.fmu import build
+    sources = tmp_path / "fmu_src"
+    sources.mkdir()
+    (sources / "CMakeLists.txt").write_text('cmake_minimum_required(VERSION 3.16)\nproject(x C)\n'
+                                            'message(FATAL_ERROR "planted")\n')
+    monkeypatch.setattr(build, "FMU_SRC", sources)
+    with pytest.raises(SystemExit, match=r"spherical-robot build: CMake's configure step in .*cmake-build failed "
+                                         r"\(its errors are above; --verbose shows its whole output\)"):
+        cli.main(["build", "--out", str(tmp_path / "out")])

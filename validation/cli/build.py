@@ -10,7 +10,7 @@ def cmd_build(args) -> int:
     from ..fmu import build
     try:
         fmus = build.build(Path(args.out), quiet=not args.verbose, platforms=args.platforms)
-    except (build.MissingToolchain, build.glibc_baseline.GlibcBaselineError, ValueError) as e:
+    except (build.MissingToolchain, build.BuildFailed, build.glibc_baseline.GlibcBaselineError, ValueError) as e:
         raise SystemExit(f"spherical-robot build: {e}")
     for paths in fmus.values():
         for v, p in paths.items():

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import shutil
 import subprocess
 import zipfile
@@ -61,6 +62,10 @@ BINARY_DIR = PLATFORMS[HOST].folders   # the host's folders (FMI 2 linux64, FMI 
 
 class MissingToolchain(RuntimeError):
     """A cross compiler (or its C library) is not installed; the message names the Debian packages."""
+
+
+class BuildFailed(RuntimeError):
+    """CMake's configure or build step exited non-zero; the message names the step and the folder."""
 
 
 def parse_platforms(text: str) -> tuple[str, ...]:
@@ -130,10 +135,27 @@ def _cmake(build_dir: Path, options: list[str], quiet: bool, cross: bool = False
     cmake = toolchain.cmake()
     out = subprocess.DEVNULL if quiet else None
     env = toolchain.environment()
-    subprocess.run([cmake, "-S", str(FMU_SRC), "-B", str(build_dir), *configure,
-                    f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", *options], check=True, stdout=out, env=env)
-    subprocess.run([cmake, "--build", str(build_dir), "-j", str(os.cpu_count() or 2)],
-                   check=True, stdout=out, env=env)
+    _forget_other_sources(Path(build_dir))
+    steps = (("configure", [cmake, "-S", str(FMU_SRC), "-B", str(build_dir), *configure,
+                            f"-DFMI_HEADERS_DIR={fmi_headers_dir()}", *options]),
+             ("build", [cmake, "--build", str(build_dir), "-j", str(os.cpu_count() or 2)]))
+    for step, cmd in steps:
+        if subprocess.run(cmd, stdout=out, env=env).returncode != 0:
+            raise BuildFailed(f"CMake's {step} step in {build_dir} failed (its errors are above"
+                              f"{'; --verbose shows its whole output' if quiet else ''})")
+
+
+def _forget_other_sources(build_dir: Path) -> None:
+    """A build folder CMake configured from other sources (another checkout's or installation's
+    fmu_src: an --out folder used again after a reinstall) is configured afresh: CMake refuses
+    to reuse its cache, and the folder is the build's own."""
+    cache = build_dir / "CMakeCache.txt"
+    if not cache.is_file():
+        return
+    found = re.search(r"^CMAKE_HOME_DIRECTORY:INTERNAL=(.*)$", cache.read_text(errors="replace"), re.M)
+    if found and Path(found.group(1)).resolve() != Path(FMU_SRC).resolve():
+        cache.unlink()
+        shutil.rmtree(build_dir / "CMakeFiles", ignore_errors=True)
 
 
 def fmi_headers_dir() -> Path:
