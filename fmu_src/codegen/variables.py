@@ -407,13 +407,6 @@ FREE_YOKE = Model(
 # landings (docs/model.md#the-coulomb-floor): the hull centre's height and the contact point's slip
 # become states, so that with them 0 the state is the rolling model's and rolling keeps them 0
 # exactly; after the rolling model's rows, so that those keep their places.
-# A slide ends where its slip stops, decided at slips far below rolling's speeds (the slip its
-# friction stops within STICK_TIME, mu g 40 us: 5.5e-6 m/s at mu 0.014). An importer's absolute
-# tolerance on a state is its rtol times the state's nominal: with a speed's nominal (R_s per
-# second) the slip's was 1.5e-5 m/s at rtol 1e-4, the slide's last slip went below it unseen,
-# the friction's direction turned at every step and CVODE stalled at 18 us steps (mxstep; the
-# free scenario at mu 0.014). 1 % of a speed keeps the slip resolved there and at 1e-3.
-SLIP_NOMINAL_FRACTION = 0.01
 COULOMB_STATES = [
     ("Y", 33, "m", "hull centre height above the floor: R_s on the floor; a start value above R_s "
      "drops the robot, one below it is refused"),
@@ -425,6 +418,13 @@ COULOMB_STATES = [
      "force times the slip (>= 0)"),
 ]
 SLIP_STATES = tuple(name for name, *_ in COULOMB_STATES if name.startswith("slip_"))
+# A slide ends where its slip stops, decided at slips far below rolling's speeds (the slip its
+# friction stops within STICK_TIME, mu g 40 us: 5.5e-6 m/s at mu 0.014). An importer's absolute
+# tolerance on a state is its rtol times the state's nominal: with a speed's nominal (R_s per
+# second) the slip's was 1.5e-5 m/s at rtol 1e-4, the slide's last slip went below it unseen,
+# the friction's direction turned at every step and CVODE stalled at 18 us steps (mxstep; the
+# free scenario at mu 0.014). 1 % of a speed keeps the slip resolved there and at 1e-3.
+SLIP_NOMINAL_FRACTION = 0.01
 COULOMB_FRICTION = _p(
     "mu", 14, "1", 0.8, "the floor's Coulomb friction coefficient, for sticking and sliding alike: "
     "the hull slides where rolling needs more friction than mu times the normal force", min=1e-6)

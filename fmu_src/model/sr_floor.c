@@ -56,14 +56,15 @@ static void free_dynamics(const double p[SR_P_COUNT], const double in[SR_NU], co
 /* The direction d of a slide's friction -mu N d: (s + SR_SLIP_SCALE anchor) normalised. A
    slide starts from zero slip, where s / |s| has no direction and a solver's perturbations
    would turn it at will; with the anchor the law is smooth there and keeps to s / |s| within
-   SR_SLIP_SCALE / |s| once the slip is under way. */
-static void friction_direction(const double s[2], const double anchor[2], double d[2])
+   SR_SLIP_SCALE / |s| once the slip is under way. Returns the length it was normalised by. */
+static double friction_direction(const double s[2], const double anchor[2], double d[2])
 {
     d[0] = s[0] + SR_SLIP_SCALE * anchor[0];
     d[1] = s[1] + SR_SLIP_SCALE * anchor[1];
     const double n = hypot(d[0], d[1]);
     d[0] /= n;
     d[1] /= n;
+    return n;
 }
 
 /* Sliding: Y_ddot = 0 with F = N (-mu d_x, 1, -mu d_z), N unknown; v_dot = M^-1 (rhs + J^T w N). */
@@ -148,29 +149,54 @@ SR_ModelStatus sr_floor_indicators(const double p[SR_P_COUNT], const double in[S
     return st;
 }
 
+/* The free centre off rolling (sliding or in flight) at x, solved: what the rates and their
+   Jacobian are both made of. */
+typedef struct {
+    double M[NV * NV], rhs[NV];   /* M_c and f_c + B T */
+    double J[3 * NV], b[3];       /* the contact point's velocity J v and its rate's bias */
+    double v_dot[NV];
+    double F[3];                  /* the floor's force (0 in flight) */
+    double d[2], d_norm;          /* sliding: the friction's direction and what it was normalised by */
+} FreeCentre;
+
+static SR_ModelStatus solve_free_centre(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                        const SR_Contact *contact, FreeCentre *fc, SR_Eval *rolling)
+{
+    if (sr_at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
+    free_dynamics(p, in, x, fc->M, fc->rhs, rolling);
+    contact_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], fc->J, fc->b);
+    fc->F[0] = fc->F[1] = fc->F[2] = 0.0;
+    fc->d[0] = fc->d[1] = 0.0;
+    fc->d_norm = 1.0;
+    if (contact->mode == SR_FLIGHT) {
+        if (sr_spd_solve(NV, fc->M, fc->rhs, fc->v_dot) != 0) return all_finite(x, SR_NX) ? SR_SINGULAR : SR_NONFINITE;
+        return SR_OK;
+    }
+    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
+    fc->d_norm = friction_direction(s, contact->anchor, fc->d);
+    const SR_ModelStatus st = slide_accelerations(fc->M, fc->rhs, fc->J, p[SR_P_mu], fc->d, fc->v_dot, fc->F);
+    if (st != SR_OK) return all_finite(x, SR_NX) ? st : SR_NONFINITE;
+    return SR_OK;
+}
+
 SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[SR_NU],
                                     const double x[SR_NX], const SR_Contact *contact,
                                     double dx[SR_NX], SR_FloorEval *ev)
 {
-    const double mu = p[SR_P_mu];
     const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
     memset(dx, 0, SR_NX * sizeof(double));
     if (contact->mode == SR_ROLLING) return rolling_derivatives(p, in, x, dx, ev, 1);
-    if (sr_at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
-    double M[NV * NV], rhs[NV], J[3 * NV], b[3], v[NV], v_dot[NV];
-    free_dynamics(p, in, x, M, rhs, &ev->rolling);
-    contact_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], J, b);
+    FreeCentre fc;
+    const SR_ModelStatus st = solve_free_centre(p, in, x, contact, &fc, &ev->rolling);
+    if (st != SR_OK) return st;
+    const double *J = fc.J, *b = fc.b, *v_dot = fc.v_dot;
+    double v[NV];
     velocities(p, x, v);
+    for (int i = 0; i < 3; i++) ev->F[i] = fc.F[i];
     if (contact->mode == SR_FLIGHT) {
-        if (sr_spd_solve(NV, M, rhs, v_dot) != 0) return all_finite(x, SR_NX) ? SR_SINGULAR : SR_NONFINITE;
-        ev->F[0] = ev->F[1] = ev->F[2] = 0.0;
         ev->z[0] = x[SR_X_Y] - p[SR_P_R_s] + SR_TOUCHDOWN_MARGIN;
         ev->z[1] = 1.0;
     } else {
-        double d[2];
-        friction_direction(s, contact->anchor, d);
-        const SR_ModelStatus st = slide_accelerations(M, rhs, J, mu, d, v_dot, ev->F);
-        if (st != SR_OK) return all_finite(x, SR_NX) ? st : SR_NONFINITE;
         ev->z[0] = ev->F[1];
     }
     for (int k = 0; k < SR_NQ; k++) {
@@ -214,7 +240,6 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
                                            double Jx[SR_NX * SR_NX])
 {
     enum { NQ = SR_NQ, NC = 2 * SR_NQ + 2, NR = NC + 1 };   /* columns: q, u, slip; then g */
-    if (sr_at_coordinate_singularity(x)) return all_finite(x, SR_NX) ? SR_COORDINATES : SR_NONFINITE;
     const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
     const double mu = p[SR_P_mu];
     const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
@@ -227,21 +252,16 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
     column[2 * NQ] = SR_X_slip_x;
     column[2 * NQ + 1] = SR_X_slip_z;
 
-    double M[NV * NV], rhs[NV], J[3 * NV], b[3], y[NV], F[3] = {0.0, 0.0, 0.0};
-    double d[2] = {0.0, 0.0}, dd[2][2] = {{0.0, 0.0}, {0.0, 0.0}};
+    FreeCentre fc;
     SR_Eval ev;
-    free_dynamics(p, in, x, M, rhs, &ev);
-    contact_jacobian(p, q, u, J, b);
+    const SR_ModelStatus st = solve_free_centre(p, in, x, contact, &fc, &ev);
+    if (st != SR_OK) return st;
+    const double *M = fc.M, *J = fc.J, *y = fc.v_dot, *F = fc.F, *d = fc.d;
+    double dd[2][2] = {{0.0, 0.0}, {0.0, 0.0}};
     if (sliding) {
-        friction_direction(s, contact->anchor, d);
-        const double n = hypot(s[0] + SR_SLIP_SCALE * contact->anchor[0], s[1] + SR_SLIP_SCALE * contact->anchor[1]);
         for (int i = 0; i < 2; i++) {
-            for (int l = 0; l < 2; l++) dd[i][l] = ((i == l ? 1.0 : 0.0) - d[i] * d[l]) / n;
+            for (int l = 0; l < 2; l++) dd[i][l] = ((i == l ? 1.0 : 0.0) - d[i] * d[l]) / fc.d_norm;
         }
-        const SR_ModelStatus st = slide_accelerations(M, rhs, J, mu, d, y, F);
-        if (st != SR_OK) return all_finite(x, SR_NX) ? st : SR_NONFINITE;
-    } else if (sr_spd_solve(NV, M, rhs, y) != 0) {
-        return all_finite(x, SR_NX) ? SR_SINGULAR : SR_NONFINITE;
     }
     const double N = F[1];
     const double w[3] = {-mu * d[0], 1.0, -mu * d[1]};
