@@ -249,3 +249,72 @@ def test_model_exchange_at_an_importers_tolerance_runs_through_the_slides(all_fm
               f"from CS, balance {np.ptp(_balance(me)):.3g} J")
         assert np.ptp(_balance(me)) < 1e3 * rtol * 3.0
     np.testing.assert_array_equal(runs[0]["phi"], runs[1]["phi"])
+
+
+# Where the directional derivatives are taken on the Coulomb floor, one start per mode: the
+# rolling FMUs' point (test_fmu_state.X0) on the floor, rolling (mu 100: the cone holds it),
+# sliding (slipping) and in flight (above the floor, rising). Every state away from 0.
+FLOOR_STARTS = {
+    ROLLING: {"mu": 100.0},
+    SLIDING: {"slip_x": 0.04, "slip_z": -0.03, "Y_dot": 0.0, "friction_work": 0.0},
+    FLIGHT: {"Y": 0.2, "Y_dot": 0.3, "slip_x": 0.04, "slip_z": -0.03},
+}
+
+
+@pytest.mark.parametrize("limits", ["unlimited", "saturated"])
+@pytest.mark.parametrize("mode", list(FLOOR_STARTS))
+@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("model", ROBOTS)
+def test_directional_derivatives_in_each_mode_match_finite_differences(all_fmus, model, version, mode, limits):
+    """GetDirectionalDerivative (and FMI 3's adjoint) of every derivative and Float64 output,
+    the floor's indicators among them, in the mode the FMU is in, against central differences
+    with a Richardson step of the values it gives there (the mode held, as between events)."""
+    from test_fmu_state import LIMITS, X0, MEInstance
+    table = variables.on_floor(model, "coulomb")
+    motor_set, psi_dot_ref = LIMITS[limits]
+    start = {k: v for k, v in FLOOR_STARTS[mode].items() if k in ("mu", "Y", "Y_dot", "slip_x", "slip_z")}
+    me = MEInstance(_coulomb(all_fmus, model, version), {"servo": True, **motor_set, **start}, table)
+    assert me.get(["contact_mode"])[0] == mode
+    R_s = table.by_name["R_s"].start
+    x0 = np.array([{**X0, "Y": R_s, "Y_dot": 0.0, "slip_x": 0.0, "slip_z": 0.0, "friction_work": 0.0,
+                    **FLOOR_STARTS[mode]}.get(n, 0.0) for n in me.state_names])
+    nx = len(x0)
+    u0 = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": psi_dot_ref, "beta_ref": 0.2}
+    outputs = [v.name for v in table.slot_members("output") if v.type == "Float64"] + ["Y"]
+    unknown_names = [f"der({n})" for n in me.state_names] + outputs
+    unknowns = [me.vr[n] for n in unknown_names]
+    knowns = me.states + [me.vr[n] for n in u0]
+    u_vec = np.array(list(u0.values()))
+
+    def evaluate(x, u):
+        me.set_continuous_states(list(x))
+        me.set(dict(zip(u0, u)))
+        return me.get(unknown_names)
+
+    def finite_difference(direction, eps=1e-5):
+        def central(h):
+            return (evaluate(x0 + h * direction[:nx], u_vec + h * direction[nx:])
+                    - evaluate(x0 - h * direction[:nx], u_vec - h * direction[nx:])) / (2 * h)
+        return (4 * central(eps / 2) - central(eps)) / 3
+
+    def analytic(seed):
+        me.set_continuous_states(list(x0))
+        me.set(dict(zip(u0, u_vec)))
+        return me.directional(unknowns, knowns, list(seed))
+
+    J = np.column_stack([analytic(np.eye(len(knowns))[j]) for j in range(len(knowns))])
+    fd = np.column_stack([finite_difference(np.eye(len(knowns))[j]) for j in range(len(knowns))])
+    scale = np.maximum(np.max(np.abs(fd), axis=1, keepdims=True), 1.0)
+    worst = np.unravel_index(np.argmax(np.abs(J - fd) / scale), J.shape)
+    assert np.all(np.abs(J - fd) <= 1e-7 * scale), (
+        f"{unknown_names[worst[0]]} along {(me.state_names + list(u0))[worst[1]]}: "
+        f"{J[worst]:.10g} against {fd[worst]:.10g}")
+    assert np.any(J[unknown_names.index("der(slip_x)")] != 0.0) == (mode == SLIDING or mode == FLIGHT)
+    if version == 3:
+        w = np.random.default_rng(5).normal(size=len(unknowns))
+        me.set_continuous_states(list(x0))
+        me.set(dict(zip(u0, u_vec)))
+        adj = np.array(me.fmpy.getAdjointDerivative(unknowns, knowns, list(w), len(knowns)))
+        np.testing.assert_allclose(adj, J.T @ w, rtol=1e-12, atol=1e-12)
+    me.terminate()
+    me.free()

@@ -45,7 +45,7 @@ class MEInstance(fmi.Instance):
 
     def __init__(self, fmu_path, params, model):
         super().__init__(fmu_path, "me", name="me")
-        self.state_names = scenarios.state_names(model.key)
+        self.state_names = scenarios.state_names(model)
         self.states = [self.vr[n] for n in self.state_names]
         self.set(params)
         self.initialize()

@@ -448,6 +448,7 @@ class Robot:
         dA_rolling = [r.diff(w).diff(a) for r in rolling for w in U for a in A]
         dc_rolling = [c.diff(s) for c in c_rolling for s in A + U]
         dE = [E.diff(s) for s in A + U]
+        dV = [V.diff(a) for a in A]
         G, h = self.contact_force
         dG = [G.diff(a) for a in A]
         d_h = [[h_i.diff(s) for s in A + U] for h_i in h]
@@ -499,6 +500,9 @@ class Robot:
             "sr_eq_energy": Block("E = (K, V), potential datum at the sphere centre.",
                                   [("E", [K, V])]),
             "sr_eq_energy_gradient": Block("dE_dx[k] = d(K + V)/d(q, u)_k.", [("dE_dx", dE)]),
+            "sr_eq_potential_gradient": Block(
+                "dV_dq[k] = dV/dq_k (the free centre's energy on the Coulomb floor: K of M_c and "
+                "this V).", [("dV_dq", dV)]),
             "sr_eq_contact": Block(
                 f"The floor's force on the robot F = G u_dot + h = (F_x, N, F_z), world frame, Y up "
                 f"(N: the normal force): G: 3x{n} row-major, h: 3.", [("G", list(G)), ("h", list(h))]),

@@ -485,7 +485,7 @@ def _on_coulomb_floor(m: Model, identifier: str) -> Model:
         feedforward=m.feedforward, limitations=m.limitations + (
             "The floor is rigid, flat and level; one point of contact, no rolling resistance, no "
             "restitution, one friction coefficient for sticking and sliding.",),
-        outputs_to_plot=m.outputs_to_plot, directional_derivatives=False, sources=COULOMB_SOURCES,
+        outputs_to_plot=m.outputs_to_plot, directional_derivatives=m.directional_derivatives, sources=COULOMB_SOURCES,
         headers=COULOMB_HEADERS, floor="coulomb", base=m.key, indicators=COULOMB_INDICATORS + MOTOR_INDICATOR_NAMES)
 
 

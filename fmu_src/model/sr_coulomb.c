@@ -40,7 +40,10 @@ static void outputs(const SR_Data *d, const SR_FloorEval *ev, double y[SR_NY])
     y[SR_Y_T_s_applied] = ev->rolling.T_applied[0];
     y[SR_Y_T_p_applied] = ev->rolling.T_applied[1];
     y[SR_Y_normal_force] = N;
-    y[SR_Y_friction_ratio] = N > 0.0 ? hypot(ev->F[0], ev->F[2]) / N : 0.0;
+    /* capped as the rolling FMUs' (sr_friction_ratio), 0 in flight */
+    const double tangential = hypot(ev->F[0], ev->F[2]);
+    y[SR_Y_friction_ratio] = !(N > 0.0) ? 0.0
+                             : tangential < SR_FRICTION_RATIO_MAX * N ? tangential / N : SR_FRICTION_RATIO_MAX;
     sr_flag_outputs(&d->memory.flags, ev->rolling.saturated, y);
     y[SR_Y_slip_speed] = hypot(x[SR_X_slip_x], x[SR_X_slip_z]);
     y[SR_Y_contact_mode] = d->memory.contact.mode;
@@ -54,6 +57,57 @@ static void outputs(const SR_Data *d, const SR_FloorEval *ev, double y[SR_NY])
 typedef char indicators_are_the_floors_then_the_motors[(SR_Y_INDICATORS == SR_Y_event_contact &&
     SR_Y_event_slip == SR_Y_event_contact + 1 && SR_Y_event_T_s_upper == SR_Y_event_contact + 2 &&
     SR_NZ == 2 + SR_MOTOR_INDICATORS) ? 1 : -1];
+
+typedef char torques_are_a_run[SR_Y_T_p_applied == SR_Y_T_s_applied + 1 ? 1 : -1];
+
+/* outputs()'s rows differentiated; the discrete outputs' rows are 0 (they change at events) */
+SR_ModelStatus sr_model_jacobians(const SR_Data *d, double J[SR_NX * SR_NX], double Ju[SR_NX * SR_NU],
+                                  double Yx[SR_NY * SR_NX], double Yu[SR_NY * SR_NU])
+{
+    enum { NQ = SR_NQ };
+    const double *p = d->parameter, *in = d->input, *x = d->x;
+    SR_FloorJacobian fj;
+    const SR_ModelStatus st = sr_floor_jacobian(p, in, x, &d->memory.contact, J, Ju, &fj);
+    if (st != SR_OK) return st;
+    memset(Yx, 0, SR_NY * SR_NX * sizeof(double));
+    memset(Yu, 0, SR_NY * SR_NU * sizeof(double));
+    /* the centre's velocity, rolling's plus the slip, in every mode */
+    double dv[2 * 2 * NQ];
+    sr_eq_rolling_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], dv);
+    const int centre[2] = {SR_Y_X_dot, SR_Y_Z_dot}, slip[2] = {SR_X_slip_x, SR_X_slip_z};
+    for (int r = 0; r < 2; r++) {
+        for (int k = 0; k < NQ; k++) {
+            Yx[centre[r] * SR_NX + SR_X_phi + k] = dv[r * 2 * NQ + k];
+            Yx[centre[r] * SR_NX + SR_X_phi_dot + k] = dv[r * 2 * NQ + NQ + k];
+        }
+        Yx[centre[r] * SR_NX + slip[r]] = 1.0;
+    }
+    sr_floor_energy_gradient(p, x, &Yx[SR_Y_energy * SR_NX]);
+    double dT[2 * SR_NX], dTu[2 * SR_NU];
+    sr_motor_torque_jacobian(p, in, x, dT, dTu);
+    memcpy(&Yx[SR_Y_T_s_applied * SR_NX], dT, sizeof(dT));
+    memcpy(&Yu[SR_Y_T_s_applied * SR_NU], dTu, sizeof(dTu));
+    memcpy(&Yx[SR_Y_normal_force * SR_NX], &fj.dF[SR_NX], SR_NX * sizeof(double));
+    memcpy(&Yu[SR_Y_normal_force * SR_NU], &fj.dFu[SR_NU], SR_NU * sizeof(double));
+    if (fj.F[1] > 0.0) {
+        sr_friction_ratio_derivative(fj.F, fj.dF, SR_NX, &Yx[SR_Y_friction_ratio * SR_NX]);
+        sr_friction_ratio_derivative(fj.F, fj.dFu, SR_NU, &Yu[SR_Y_friction_ratio * SR_NU]);
+    }
+    /* |s|: its kink at s = 0 taken as 0, as friction_ratio's */
+    const double s = hypot(x[SR_X_slip_x], x[SR_X_slip_z]);
+    if (s > 0.0) {
+        Yx[SR_Y_slip_speed * SR_NX + SR_X_slip_x] = x[SR_X_slip_x] / s;
+        Yx[SR_Y_slip_speed * SR_NX + SR_X_slip_z] = x[SR_X_slip_z] / s;
+    }
+    for (int i = 0; i < 2; i++) {
+        memcpy(&Yx[(SR_Y_event_contact + i) * SR_NX], &fj.dz[i * SR_NX], SR_NX * sizeof(double));
+        memcpy(&Yu[(SR_Y_event_contact + i) * SR_NU], &fj.dzu[i * SR_NU], SR_NU * sizeof(double));
+    }
+    sr_motor_indicator_jacobian(p, in, x, &Yx[SR_Y_event_T_s_upper * SR_NX], &Yu[SR_Y_event_T_s_upper * SR_NU]);
+    for (int i = 0; i < SR_NY * SR_NX; i++) if (!isfinite(Yx[i])) return SR_NONFINITE;
+    for (int i = 0; i < SR_NY * SR_NU; i++) if (!isfinite(Yu[i])) return SR_NONFINITE;
+    return SR_OK;
+}
 
 SR_ModelStatus sr_model_update(SR_Data *d)
 {
@@ -141,11 +195,14 @@ static int moving_states(const SR_Contact *contact)
     return contact->mode == SR_ROLLING ? N_ROLLING : SR_NX;
 }
 
+/* rolling: the block of the rolling states, which is rolling's sr_jacobian's (the floor's rows
+   need the contact force's derivatives, which the solver does not) */
 static SR_ModelStatus jac_cb(void *ctx, const double x[SR_NX], double J[SR_NX * SR_NX])
 {
     const SR_Data *d = ((const StepContext *)ctx)->d;
-    const SR_ModelStatus st = sr_floor_jacobian(d->parameter, d->input, x, &d->memory.contact, J);
     const int n = moving_states(&d->memory.contact);
+    const SR_ModelStatus st = n == SR_NX ? sr_floor_jacobian(d->parameter, d->input, x, &d->memory.contact, J, NULL, NULL)
+                                         : sr_jacobian(d->parameter, d->input, x, J, NULL);
     if (st != SR_OK || n == SR_NX) return st;
     /* the first n rows and columns, at stride n (in place: row i moves to an earlier place) */
     for (int i = 0; i < n; i++) {

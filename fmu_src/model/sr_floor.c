@@ -227,23 +227,25 @@ SR_ModelStatus sr_floor_derivatives(const double p[SR_P_COUNT], const double in[
     return all_finite(dx, SR_NX) && all_finite(ev->z, 2) ? SR_OK : SR_NONFINITE;
 }
 
-/* d dx/dx sliding or in flight. With y = v_dot the slide's accelerations solve
+/* d dx/d(x, in) sliding or in flight. With y = v_dot the slide's accelerations solve
        M y = rhs + g N,  y_Y = 0,  g = J^T w,  w = (-mu d_x, 1, -mu d_z),
-   so along each state k that enters (the angles, the rates, the slip)
+   so along each state k that enters (the angles, the rates, the slip) and each input
        M dy = drhs - dM y + N dg + g dN,  dy_Y = 0:
    one solve with M for every k and for g, then dN from the normal row. Flight is the same
    with N = 0 and no constraint. The slip's rates b + J y need rolling's second derivatives
    (sr_eq_rolling_rate_jacobian); the friction's direction d = (s + SLIP_SCALE anchor) / n
-   turns with the slip as dd/ds = (I - d d^T) / n. */
+   turns with the slip as dd/ds = (I - d d^T) / n. The inputs enter through the torques alone. */
 static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                                            const double x[SR_NX], const SR_Contact *contact,
-                                           double Jx[SR_NX * SR_NX])
+                                           double Jx[SR_NX * SR_NX], double *Ju, SR_FloorJacobian *fj)
 {
-    enum { NQ = SR_NQ, NC = 2 * SR_NQ + 2, NR = NC + 1 };   /* columns: q, u, slip; then g */
+    /* columns: q, u, slip (NC), the inputs (to NK), then g */
+    enum { NQ = SR_NQ, NC = 2 * SR_NQ + 2, NK = NC + SR_NU, NR = NK + 1 };
     const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
     const double mu = p[SR_P_mu];
     const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
     const int sliding = contact->mode == SR_SLIDING;
+    const int nk = Ju || fj ? NK : NC;      /* the solver's Jacobian needs no input columns */
     int column[NC];
     for (int k = 0; k < NQ; k++) {
         column[k] = SR_X_phi + k;
@@ -273,7 +275,7 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
     sr_eq_rolling_rate_jacobian(p, q, u, dA, dc);
     sr_motor_torque_jacobian(p, in, x, dT, dTu);
 
-    /* dJ[i][CENTRE + k] / dq_m = -dA_{r k m}, r the rolling row of contact row i (0: x, 2: z) */
+    /* the right-hand sides at stride NR whatever nk: g stays in column NK */
     const int contact_row[2] = {0, 2};
     double R[NV * NR];
     memset(R, 0, sizeof(R));
@@ -284,14 +286,16 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
             R[j * NR + m] = df_dq[j * NQ + m] - dMy;
             R[j * NR + NQ + m] = df_du[j * NQ + m];
         }
-        for (int i = 0; i < 3; i++) R[j * NR + NC] += J[i * NV + j] * w[i];
+        for (int i = 0; i < 3; i++) R[j * NR + NK] += J[i * NV + j] * w[i];
     }
     const int torque_row[2] = {CENTRE + SR_Q_psi, CENTRE + SR_Q_beta};
     for (int t = 0; t < 2; t++) {
         for (int c = 0; c < 2 * NQ; c++) R[torque_row[t] * NR + c] += dT[t * SR_NX + column[c]];
+        for (int k = 0; k < SR_NU; k++) R[torque_row[t] * NR + NC + k] += dTu[t * SR_NU + k];
     }
     if (sliding) {
-        /* N dg: the columns of J turn with q, and w with the slip */
+        /* N dg: the columns of J turn with q (dJ[i][CENTRE + k] / dq_m = -dA_{r k m}, r the
+           rolling row of contact row i), and w with the slip */
         for (int r = 0; r < 2; r++) {
             const double wr = w[contact_row[r]];
             for (int k = 0; k < NQ; k++) {
@@ -308,17 +312,19 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
         }
     }
     if (sr_spd_solve_many(NV, M, R, NR) != 0) return SR_SINGULAR;
-    double dN[NC];
-    for (int c = 0; c < NC; c++) {
+    double dN[NK];
+    for (int c = 0; c < nk; c++) {
         dN[c] = 0.0;
         if (sliding) {
-            dN[c] = -R[1 * NR + c] / R[1 * NR + NC];
-            for (int j = 0; j < NV; j++) R[j * NR + c] += R[j * NR + NC] * dN[c];
+            dN[c] = -R[1 * NR + c] / R[1 * NR + NK];
+            for (int j = 0; j < NV; j++) R[j * NR + c] += R[j * NR + NK] * dN[c];
             R[1 * NR + c] = 0.0;   /* as y_Y = 0 exactly */
         }
     }
 
     memset(Jx, 0, SR_NX * SR_NX * sizeof(double));
+    if (Ju) memset(Ju, 0, SR_NX * SR_NU * sizeof(double));
+    if (fj) memset(fj, 0, sizeof(*fj));
     for (int k = 0; k < NQ; k++) Jx[(SR_X_phi + k) * SR_NX + SR_X_phi_dot + k] = 1.0;
     Jx[SR_X_Y * SR_NX + SR_X_Y_dot] = 1.0;
     Jx[SR_X_X * SR_NX + SR_X_slip_x] = 1.0;
@@ -327,30 +333,54 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
     for (int r = 0; r < 2; r++) {
         for (int c = 0; c < 2 * NQ; c++) Jx[centre_row[r] * SR_NX + column[c]] = dv[r * 2 * NQ + c];
     }
-    for (int c = 0; c < NC; c++) {
-        for (int k = 0; k < NQ; k++) Jx[(SR_X_phi_dot + k) * SR_NX + column[c]] = R[(CENTRE + k) * NR + c];
-        Jx[SR_X_Y_dot * SR_NX + column[c]] = R[1 * NR + c];
+    for (int c = 0; c < nk; c++) {
+        /* column c of d dx: a state's in Jx, an input's in Ju; the same of F and z in fj */
+        const int state = c < NC;
+        double *out = state ? &Jx[column[c]] : (Ju ? &Ju[c - NC] : NULL);
+        const int stride = state ? SR_NX : SR_NU;
+        double *dF = fj ? (state ? &fj->dF[column[c]] : &fj->dFu[c - NC]) : NULL;
+        double *dz = fj ? (state ? &fj->dz[column[c]] : &fj->dzu[c - NC]) : NULL;
+        double da[2];
         /* the slip's rate a_i = b_i + J_i y, b_i = -c_r(q, u) */
         for (int r = 0; r < 2; r++) {
             const int i = contact_row[r];
-            double da = 0.0;
-            for (int j = 0; j < NV; j++) da += J[i * NV + j] * R[j * NR + c];
-            if (c < 2 * NQ) da -= dc[r * 2 * NQ + c];
+            da[r] = 0.0;
+            for (int j = 0; j < NV; j++) da[r] += J[i * NV + j] * R[j * NR + c];
+            if (c < 2 * NQ) da[r] -= dc[r * 2 * NQ + c];
             if (c < NQ) {
-                for (int k = 0; k < NQ; k++) da -= dA[r * NQ * NQ + k * NQ + c] * y[CENTRE + k];
+                for (int k = 0; k < NQ; k++) da[r] -= dA[r * NQ * NQ + k * NQ + c] * y[CENTRE + k];
             }
-            Jx[slip_row[r] * SR_NX + column[c]] = da;
         }
-        /* the friction's power -(F_x s_x + F_z s_z), F = N w */
+        /* F = N w: w turns with the slip */
+        double dw[3] = {0.0, 0.0, 0.0};
+        if (c >= 2 * NQ && c < NC) {
+            dw[0] = -mu * dd[0][c - 2 * NQ];
+            dw[2] = -mu * dd[1][c - 2 * NQ];
+        }
+        /* the friction's power -(F_x s_x + F_z s_z) */
         double dP = 0.0;
         for (int r = 0; r < 2; r++) {
             const int i = contact_row[r];
-            double dw = 0.0;
-            if (c >= 2 * NQ) dw = -mu * dd[r][c - 2 * NQ];
-            dP -= (dN[c] * w[i] + N * dw) * s[r];
+            dP -= (dN[c] * w[i] + N * dw[i]) * s[r];
         }
-        if (c >= 2 * NQ) dP -= F[contact_row[c - 2 * NQ]];
-        Jx[SR_X_friction_work * SR_NX + column[c]] = dP;
+        if (c >= 2 * NQ && c < NC) dP -= F[contact_row[c - 2 * NQ]];
+        if (out) {
+            for (int k = 0; k < NQ; k++) out[(SR_X_phi_dot + k) * stride] = R[(CENTRE + k) * NR + c];
+            out[SR_X_Y_dot * stride] = R[1 * NR + c];
+            for (int r = 0; r < 2; r++) out[slip_row[r] * stride] = da[r];
+            out[SR_X_friction_work * stride] = dP;
+        }
+        if (fj && sliding) {
+            for (int i = 0; i < 3; i++) dF[i * stride] = dN[c] * w[i] + N * dw[i];
+            /* event_contact is N; event_slip the slip along the anchor SR_STICK_LEAD from now */
+            dz[0] = dN[c];
+            dz[stride] = contact->anchor[0] * ((c == 2 * NQ ? 1.0 : 0.0) + SR_STICK_LEAD * da[0])
+                         + contact->anchor[1] * ((c == 2 * NQ + 1 ? 1.0 : 0.0) + SR_STICK_LEAD * da[1]);
+        }
+    }
+    if (fj) {
+        memcpy(fj->F, F, sizeof(fj->F));
+        if (!sliding) fj->dz[0 * SR_NX + SR_X_Y] = 1.0;    /* flight's touchdown: Y - R_s */
     }
     /* the actuator's power T_s psi_dot + T_p beta_dot */
     for (int k = 0; k < SR_NX; k++) {
@@ -358,22 +388,90 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
     }
     Jx[SR_X_actuator_work * SR_NX + SR_X_psi_dot] += ev.T_applied[0];
     Jx[SR_X_actuator_work * SR_NX + SR_X_beta_dot] += ev.T_applied[1];
+    if (Ju) {
+        for (int k = 0; k < SR_NU; k++) {
+            Ju[SR_X_actuator_work * SR_NU + k] = dTu[k] * x[SR_X_psi_dot] + dTu[SR_NU + k] * x[SR_X_beta_dot];
+        }
+    }
+    if (Ju && !all_finite(Ju, SR_NX * SR_NU)) return SR_NONFINITE;
     return all_finite(Jx, SR_NX * SR_NX) ? SR_OK : SR_NONFINITE;
+}
+
+/* Rolling: sr_jacobian's rows of the rolling states, the centre's slip and Y_dot, and the
+   friction's power -(F_x s_x + F_z s_z) with rolling's force F = G u_dot + h. */
+static SR_ModelStatus rolling_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
+                                       const double x[SR_NX], double J[SR_NX * SR_NX], double *Ju,
+                                       SR_FloorJacobian *fj)
+{
+    double ju[SR_NX * SR_NU], dx[SR_NX];
+    SR_FloorJacobian local;
+    if (!Ju) Ju = ju;
+    if (!fj) fj = &local;
+    SR_Eval ev;
+    SR_ModelStatus st = sr_jacobian(p, in, x, J, Ju);
+    if (st == SR_OK) st = sr_derivatives(p, in, x, dx, &ev);
+    if (st != SR_OK) return st;
+    J[SR_X_X * SR_NX + SR_X_slip_x] = 1.0;
+    J[SR_X_Z * SR_NX + SR_X_slip_z] = 1.0;
+    J[SR_X_Y * SR_NX + SR_X_Y_dot] = 1.0;
+    memset(fj, 0, sizeof(*fj));
+    double *F = fj->F, *dF = fj->dF, *dFu = fj->dFu;
+    sr_contact_force_jacobian(p, x, ev.u_dot, J, Ju, F, dF, dFu);
+    const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
+    for (int k = 0; k < SR_NX; k++) J[SR_X_friction_work * SR_NX + k] = -(dF[k] * s[0] + dF[2 * SR_NX + k] * s[1]);
+    J[SR_X_friction_work * SR_NX + SR_X_slip_x] -= F[0];
+    J[SR_X_friction_work * SR_NX + SR_X_slip_z] -= F[2];
+    for (int k = 0; k < SR_NU; k++) Ju[SR_X_friction_work * SR_NU + k] = -(dFu[k] * s[0] + dFu[2 * SR_NU + k] * s[1]);
+    /* event_contact N, event_slip mu N - |F_t| */
+    const double mu = p[SR_P_mu], tangential = hypot(F[0], F[2]);
+    for (int k = 0; k < SR_NX + SR_NU; k++) {
+        const int state = k < SR_NX;
+        const int c = state ? k : k - SR_NX, n = state ? SR_NX : SR_NU;
+        const double *d = state ? dF : dFu;
+        double *dz = state ? fj->dz : fj->dzu;
+        dz[c] = d[n + c];
+        dz[n + c] = mu * d[n + c] - (tangential > 0.0 ? (F[0] * d[c] + F[2] * d[2 * n + c]) / tangential : 0.0);
+    }
+    return all_finite(J, SR_NX * SR_NX) && all_finite(Ju, SR_NX * SR_NU) ? SR_OK : SR_NONFINITE;
 }
 
 SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                                  const double x[SR_NX], const SR_Contact *contact,
-                                 double J[SR_NX * SR_NX])
+                                 double J[SR_NX * SR_NX], double *Ju, SR_FloorJacobian *fj)
 {
-    if (contact->mode == SR_ROLLING) {
-        const SR_ModelStatus st = sr_jacobian(p, in, x, J, NULL);
-        if (st != SR_OK) return st;
-        J[SR_X_X * SR_NX + SR_X_slip_x] = 1.0;
-        J[SR_X_Z * SR_NX + SR_X_slip_z] = 1.0;
-        J[SR_X_Y * SR_NX + SR_X_Y_dot] = 1.0;
-        return SR_OK;
+    if (contact->mode == SR_ROLLING) return rolling_jacobian(p, in, x, J, Ju, fj);
+    return free_centre_jacobian(p, in, x, contact, J, Ju, fj);
+}
+
+void sr_floor_energy_gradient(const double p[SR_P_COUNT], const double x[SR_NX], double dE[SR_NX])
+{
+    enum { NQ = SR_NQ };
+    const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
+    double M[NV * NV], f[NV], v[NV], Mv[NV], dM[NQ * NV * NV], df_dq[NV * NQ], df_du[NV * NQ];
+    double dv[2 * 2 * NQ], dV[NQ];
+    sr_eq_free_dynamics(p, q, u, M, f);
+    sr_eq_free_dynamics_jacobian(p, q, u, dM, df_dq, df_du);
+    sr_eq_rolling_jacobian(p, q, u, dv);
+    sr_eq_potential_gradient(p, q, u, dV);
+    velocities(p, x, v);
+    for (int i = 0; i < NV; i++) {
+        Mv[i] = 0.0;
+        for (int j = 0; j < NV; j++) Mv[i] += M[i * NV + j] * v[j];
     }
-    return free_centre_jacobian(p, in, x, contact, J);
+    memset(dE, 0, SR_NX * sizeof(double));
+    /* K = v^T M v / 2 with v = (rolling's velocity + slip, Y_dot, u) */
+    for (int m = 0; m < NQ; m++) {
+        double vdMv = 0.0;
+        for (int i = 0; i < NV; i++) {
+            for (int j = 0; j < NV; j++) vdMv += v[i] * dM[m * NV * NV + i * NV + j] * v[j];
+        }
+        dE[SR_X_phi + m] = 0.5 * vdMv + Mv[0] * dv[m] + Mv[2] * dv[2 * NQ + m] + dV[m];
+        dE[SR_X_phi_dot + m] = Mv[CENTRE + m] + Mv[0] * dv[NQ + m] + Mv[2] * dv[2 * NQ + NQ + m];
+    }
+    dE[SR_X_slip_x] = Mv[0];
+    dE[SR_X_Y_dot] = Mv[1];
+    dE[SR_X_slip_z] = Mv[2];
+    dE[SR_X_Y] = (p[SR_P_m_H] + p[SR_P_m_Y] + p[SR_P_m_P]) * p[SR_P_g];
 }
 
 double sr_floor_energy(const double p[SR_P_COUNT], const double x[SR_NX])

@@ -63,11 +63,26 @@ SR_ModelStatus sr_floor_rates(const double p[SR_P_COUNT], const double in[SR_NU]
 SR_ModelStatus sr_floor_indicators(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
                                    const SR_Contact *contact, const double dx[SR_NX], double z[2]);
 
-/* J = d dx / dx in the contact's mode, analytic: rolling's sr_jacobian, else the free
-   centre's accelerations differentiated through their solve. */
+/* The floor's force F = (F_x, N, F_z) (0 in flight) and the mode's event indicators z
+   differentiated: dF[i*SR_NX + k] = dF_i/dx_k, dFu[i*SR_NU + k] = dF_i/din_k, dz and dzu the
+   same of z. Where |F_t| = 0 the kink of rolling's event_slip (mu N - |F_t|) is taken as
+   mu dN, as friction_ratio's (sr_model.h). */
+typedef struct {
+    double F[3];
+    double dF[3 * SR_NX], dFu[3 * SR_NU];
+    double dz[2 * SR_NX], dzu[2 * SR_NU];
+} SR_FloorJacobian;
+
+/* J = d dx/dx of sr_floor_derivatives in the contact's mode, analytic: rolling's sr_jacobian
+   with the floor's rows, else the free centre's accelerations differentiated through their
+   solve; Ju = d dx/d in and fj where not NULL. */
 SR_ModelStatus sr_floor_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                                  const double x[SR_NX], const SR_Contact *contact,
-                                 double J[SR_NX * SR_NX]);
+                                 double J[SR_NX * SR_NX], double *Ju, SR_FloorJacobian *fj);
+
+/* dE[k] = d energy / dx_k of sr_floor_energy: the free centre's K and V (the same as the
+   rolling model's energy on the floor without slip, but not off it). */
+void sr_floor_energy_gradient(const double p[SR_P_COUNT], const double x[SR_NX], double dE[SR_NX]);
 
 /* K + V [J] at x, the potential's datum the hull centre on the floor (Y = R_s): the rolling
    model's energy output wherever the robot rolls. */

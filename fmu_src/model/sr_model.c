@@ -305,9 +305,8 @@ void sr_outputs(const double p[SR_P_COUNT], const double in[SR_NU], const double
     y[SR_Y_T_p_saturated] = ev->saturated[1];
 }
 
-/* dF[i*SR_NX + k] = dF_i/dx_k and dFu[i*SR_NU + k] = dF_i/din_k of the contact force
-   F = G(q) u_dot + h(q, u): dG/dq u_dot + G du_dot/dx + dh/dx, and G du_dot/din. */
-static void contact_force_jacobian(const double p[SR_P_COUNT], const double x[SR_NX],
+/* F = G(q) u_dot + h(q, u): dF/dx = dG/dq u_dot + G du_dot/dx + dh/dx, dF/din = G du_dot/din. */
+void sr_contact_force_jacobian(const double p[SR_P_COUNT], const double x[SR_NX],
                                    const double u_dot[SR_NQ], const double J[SR_NX * SR_NX],
                                    const double Ju[SR_NX * SR_NU], double F[3],
                                    double dF[3 * SR_NX], double dFu[3 * SR_NU])
@@ -339,9 +338,8 @@ static void contact_force_jacobian(const double p[SR_P_COUNT], const double x[SR
     }
 }
 
-/* d friction_ratio from dF (n columns): d(F_t / N) = (F_x dF_x + F_z dF_z) / (F_t N) - F_t dN / N^2,
-   0 where the ratio is capped or F_t = 0 (sr_model.h). */
-static void friction_ratio_derivative(const double F[3], const double *dF, int n, double *out)
+/* d(F_t / N) = (F_x dF_x + F_z dF_z) / (F_t N) - F_t dN / N^2 */
+void sr_friction_ratio_derivative(const double F[3], const double *dF, int n, double *out)
 {
     const double tangential = tangential_of(F), N = F[1];
     const int smooth = tangential > 0.0 && tangential < SR_FRICTION_RATIO_MAX * N;
@@ -377,19 +375,26 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
         for (int k = 0; k < SR_NU; k++) Yu[(SR_Y_T_s_applied + j) * SR_NU + k] = dTu[j * SR_NU + k];
     }
     double F[3], dF[3 * SR_NX], dFu[3 * SR_NU];
-    contact_force_jacobian(p, x, u_dot, J, Ju, F, dF, dFu);
+    sr_contact_force_jacobian(p, x, u_dot, J, Ju, F, dF, dFu);
     memcpy(&Yx[SR_Y_normal_force * SR_NX], &dF[SR_NX], SR_NX * sizeof(double));
     memcpy(&Yu[SR_Y_normal_force * SR_NU], &dFu[SR_NU], SR_NU * sizeof(double));
-    friction_ratio_derivative(F, dF, SR_NX, &Yx[SR_Y_friction_ratio * SR_NX]);
-    friction_ratio_derivative(F, dFu, SR_NU, &Yu[SR_Y_friction_ratio * SR_NU]);
-    /* the motors' indicators: the chain rule through the torques asked */
+    sr_friction_ratio_derivative(F, dF, SR_NX, &Yx[SR_Y_friction_ratio * SR_NX]);
+    sr_friction_ratio_derivative(F, dFu, SR_NU, &Yu[SR_Y_friction_ratio * SR_NU]);
+    sr_motor_indicator_jacobian(p, in, x, &Yx[SR_Y_event_T_s_upper * SR_NX], &Yu[SR_Y_event_T_s_upper * SR_NU]);
+}
+
+/* the chain rule through the torques asked */
+void sr_motor_indicator_jacobian(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                 double dz[SR_MOTOR_INDICATORS * SR_NX], double dzu[SR_MOTOR_INDICATORS * SR_NU])
+{
+    enum { NQ = SR_NQ };
     double asked[2], dA[2 * SR_NX], dAu[2 * SR_NU], dz_dT_raw[2 * SR_MOTOR_INDICATORS],
            dz_du[SR_MOTOR_INDICATORS * NQ];
     asked_torques(p, in, x, asked);
     asked_torque_jacobian(p, in, x, dA, dAu);
     sr_eq_motor_indicators_jacobian(p, asked, &x[SR_X_phi_dot], dz_dT_raw, dz_du);
     for (int j = 0; j < SR_MOTOR_INDICATORS; j++) {
-        double *row = &Yx[(SR_Y_event_T_s_upper + j) * SR_NX], *row_u = &Yu[(SR_Y_event_T_s_upper + j) * SR_NU];
+        double *row = &dz[j * SR_NX], *row_u = &dzu[j * SR_NU];
         for (int k = 0; k < SR_NX; k++) row[k] = dz_dT_raw[j * 2] * dA[k] + dz_dT_raw[j * 2 + 1] * dA[SR_NX + k];
         for (int k = 0; k < NQ; k++) row[SR_X_phi_dot + k] += dz_du[j * NQ + k];
         for (int k = 0; k < SR_NU; k++) row_u[k] = dz_dT_raw[j * 2] * dAu[k] + dz_dT_raw[j * 2 + 1] * dAu[SR_NU + k];

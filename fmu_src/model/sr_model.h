@@ -103,6 +103,19 @@ void sr_output_jacobian(const double p[SR_P_COUNT], const double in[SR_NU],
                         const double J[SR_NX * SR_NX], const double Ju[SR_NX * SR_NU],
                         double Yx[SR_NY * SR_NX], double Yu[SR_NY * SR_NU]);
 
+/* The pieces of sr_output_jacobian that the Coulomb floor's outputs share: the contact force
+   F = (F_x, N, F_z) of rolling and dF[i*SR_NX + k] = dF_i/dx_k, dFu[i*SR_NU + k] = dF_i/din_k
+   (u_dot, J, Ju as there); friction_ratio's derivative out[k] from F and dF[i*n + k] (n
+   columns), 0 where the ratio is capped or F_t = 0; the motors' indicators' dz[j*SR_NX + k],
+   dzu[j*SR_NU + k], event_T_s_upper first. */
+void sr_contact_force_jacobian(const double p[SR_P_COUNT], const double x[SR_NX],
+                               const double u_dot[SR_NQ], const double J[SR_NX * SR_NX],
+                               const double Ju[SR_NX * SR_NU], double F[3],
+                               double dF[3 * SR_NX], double dFu[3 * SR_NU]);
+void sr_friction_ratio_derivative(const double F[3], const double *dF, int n, double *out);
+void sr_motor_indicator_jacobian(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
+                                 double dz[SR_MOTOR_INDICATORS * SR_NX], double dzu[SR_MOTOR_INDICATORS * SR_NU]);
+
 /* Kinetic plus potential energy at x. */
 double sr_energy(const double p[SR_P_COUNT], const double x[SR_NX]);
 

@@ -105,7 +105,7 @@ int main(void)
         }
         for (int s = 0; s < N_STATES; s++) {
             draw_state(&seed, p, x[s], &contact[s]);
-            if (sr_floor_jacobian(p, in, x[s], &contact[s], J) != SR_OK ||
+            if (sr_floor_jacobian(p, in, x[s], &contact[s], J, NULL, NULL) != SR_OK ||
                 differences(p, in, x[s], &contact[s], D, 1) != 0) {
                 fprintf(stderr, "sr_floor_jacobian_test: the model failed at state %d\n", s);
                 return 1;
@@ -131,7 +131,7 @@ int main(void)
     double t0 = now_s();
     for (int r = 0; r < rounds; r++) {
         for (int s = 0; s < N_STATES; s++) {
-            if (sr_floor_jacobian(p, in, x[s], &contact[s], J) != SR_OK) return 1;
+            if (sr_floor_jacobian(p, in, x[s], &contact[s], J, NULL, NULL) != SR_OK) return 1;
             sink += J[SR_X_phi_dot * SR_NX + SR_X_theta];
         }
     }

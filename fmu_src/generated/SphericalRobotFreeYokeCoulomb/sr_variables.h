@@ -9,7 +9,7 @@
 /* the model behind the core (its SR_ModelMemory and hooks) and what it provides */
 #define SR_MODEL_HEADER "sr_coulomb.h"
 #define SR_PROVIDES_MODEL_EXCHANGE 1
-#define SR_PROVIDES_DIRECTIONAL_DERIVATIVES 0
+#define SR_PROVIDES_DIRECTIONAL_DERIVATIVES 1
 
 enum {
     SR_P_m_H = 0,
