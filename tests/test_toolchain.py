@@ -42,17 +42,26 @@ def test_the_tools_are_the_system_s_where_it_has_them(bare_path, monkeypatch, tm
 
 
 @pytest.fixture(scope="module")
-def zig_fmus(bare_env, tmp_path_factory):
-    """`spherical-robot build` with the build's tools hidden: what a Python-only machine gets."""
+def zig_build(bare_env, tmp_path_factory):
+    """`spherical-robot build --platforms all` with the build's tools hidden: what a Python-only
+    machine gets, CMake and Ninja from their packages and zig's cc for the host, x86_64-windows-gnu
+    and aarch64-linux-gnu.2.17 (one build for the tests below: the host's is theirs too)."""
     out = tmp_path_factory.mktemp("zig-build")
-    proc = subprocess.run([sys.executable, "-m", "spherical_robot", "build", "--out", str(out)], env=bare_env,
-                          capture_output=True, text=True, timeout=1200)
+    proc = subprocess.run([sys.executable, "-m", "spherical_robot", "build", "--platforms", "all", "--out", str(out)],
+                          env=bare_env, capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    cache = (out / "cmake-build" / "CMakeCache.txt").read_text()
-    assert "CMAKE_GENERATOR:INTERNAL=Ninja" in cache and "/zig/cc" in cache
-    return {(p.parent.name, p.stem): p for p in out.glob("fmi*/*.fmu")}
+    for folder in ("cmake-build", "cmake-build-x86_64-windows", "cmake-build-aarch64-linux"):
+        cache = (out / folder / "CMakeCache.txt").read_text()
+        assert "CMAKE_GENERATOR:INTERNAL=Ninja" in cache and "/zig" in cache, folder
+    return out
 
 
+@pytest.fixture(scope="module")
+def zig_fmus(zig_build):
+    return {(p.parent.name, p.stem): p for p in zig_build.glob("fmi*/*.fmu")}
+
+
+@pytest.mark.slow
 def test_zig_s_binaries_need_glibc_2_17_and_libc_and_libm_only(zig_fmus):
     """The build could not check (no readelf on a machine without binutils): this test does."""
     libraries = sorted((next(iter(zig_fmus.values())).parent.parent / "cmake-build").glob("fmi*/*.so"))
@@ -84,10 +93,9 @@ def _master(cmd, args, env=None):
 
 
 @pytest.mark.slow
-def test_zig_builds_every_platform_and_its_binaries_run_the_manoeuvre_as_gcc_s(monkeypatch, tmp_path, cmake_build):
-    """CC=zig: `build --platforms all` with zig's cc for the host, x86_64-windows-gnu and
-    aarch64-linux-gnu.2.17 (what a machine without MinGW-w64 and aarch64 GCC builds with): the
-    turning manoeuvre through sr_run of each platform (wine, qemu-user) against the gcc-built
+def test_zig_builds_every_platform_and_its_binaries_run_the_manoeuvre_as_gcc_s(zig_build, tmp_path, cmake_build):
+    """`build --platforms all` on a Python-only machine (zig_build: no MinGW-w64, no aarch64 GCC):
+    the turning manoeuvre through sr_run of each platform (wine, qemu-user) against the gcc-built
     x86_64 Linux binary: aarch64 bit for bit, Windows within 1e-10 of each output's range (its
     C runtime's libm is the UCRT's, not glibc's). The DLLs import KERNEL32 and the UCRT only."""
     from conftest import missing_tool, wine_program
@@ -96,11 +104,8 @@ def test_zig_builds_every_platform_and_its_binaries_run_the_manoeuvre_as_gcc_s(m
     wine = wine_program()
     if wine is None or shutil.which("qemu-aarch64") is None or shutil.which("objdump") is None:
         missing_tool("running zig's cross binaries needs wine64, qemu-user and binutils: apt-get install wine64 qemu-user")
-    monkeypatch.setenv("CC", "zig")
-    assert all(build.cross_compiler(p) == "zig" for p in build.PLATFORMS if p != build.HOST)
-    build.build(tmp_path, platforms="all")
     wine_env = dict(os.environ, WINEPREFIX=str(tmp_path / "wineprefix"), WINEDEBUG="-all")
-    win, arm = tmp_path / "cmake-build-x86_64-windows", tmp_path / "cmake-build-aarch64-linux"
+    win, arm = zig_build / "cmake-build-x86_64-windows", zig_build / "cmake-build-aarch64-linux"
     for key, model in variables.MODELS.items():
         ident = model.identifier
         dll = win / "fmi3" / f"{ident}.dll"
