@@ -239,13 +239,15 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
                                            const double x[SR_NX], const SR_Contact *contact,
                                            double Jx[SR_NX * SR_NX], double *Ju, SR_FloorJacobian *fj)
 {
-    /* columns: q, u, slip (NC), the inputs (to NK), then g */
-    enum { NQ = SR_NQ, NC = 2 * SR_NQ + 2, NK = NC + SR_NU, NR = NK + 1 };
+    /* the known columns c: q, u, slip (NC), then the inputs (to NK); the right-hand sides R
+       hold them with g between (G): the solver's Jacobian solves the states' and g alone, as
+       wide as before the inputs joined */
+    enum { NQ = SR_NQ, NC = 2 * SR_NQ + 2, NK = NC + SR_NU, G = NC, NR = NK + 1 };
     const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
     const double mu = p[SR_P_mu];
     const double s[2] = {x[SR_X_slip_x], x[SR_X_slip_z]};
     const int sliding = contact->mode == SR_SLIDING;
-    const int nk = Ju || fj ? NK : NC;      /* the solver's Jacobian needs no input columns */
+    const int nk = Ju || fj ? NK : NC, nr = nk + 1;
     int column[NC];
     for (int k = 0; k < NQ; k++) {
         column[k] = SR_X_phi + k;
@@ -275,7 +277,6 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
     sr_eq_rolling_rate_jacobian(p, q, u, dA, dc);
     sr_motor_torque_jacobian(p, in, x, dT, dTu);
 
-    /* the right-hand sides at stride NR whatever nk: g stays in column NK */
     const int contact_row[2] = {0, 2};
     double R[NV * NR];
     memset(R, 0, sizeof(R));
@@ -283,15 +284,15 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
         for (int m = 0; m < NQ; m++) {
             double dMy = 0.0;
             for (int i = 0; i < NV; i++) dMy += dM[m * NV * NV + j * NV + i] * y[i];
-            R[j * NR + m] = df_dq[j * NQ + m] - dMy;
-            R[j * NR + NQ + m] = df_du[j * NQ + m];
+            R[j * nr + m] = df_dq[j * NQ + m] - dMy;
+            R[j * nr + NQ + m] = df_du[j * NQ + m];
         }
-        for (int i = 0; i < 3; i++) R[j * NR + NK] += J[i * NV + j] * w[i];
+        for (int i = 0; i < 3; i++) R[j * nr + G] += J[i * NV + j] * w[i];
     }
     const int torque_row[2] = {CENTRE + SR_Q_psi, CENTRE + SR_Q_beta};
     for (int t = 0; t < 2; t++) {
-        for (int c = 0; c < 2 * NQ; c++) R[torque_row[t] * NR + c] += dT[t * SR_NX + column[c]];
-        for (int k = 0; k < SR_NU; k++) R[torque_row[t] * NR + NC + k] += dTu[t * SR_NU + k];
+        for (int c = 0; c < 2 * NQ; c++) R[torque_row[t] * nr + c] += dT[t * SR_NX + column[c]];
+        for (int k = 0; k < nk - NC; k++) R[torque_row[t] * nr + G + 1 + k] += dTu[t * SR_NU + k];
     }
     if (sliding) {
         /* N dg: the columns of J turn with q (dJ[i][CENTRE + k] / dq_m = -dA_{r k m}, r the
@@ -299,7 +300,7 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
         for (int r = 0; r < 2; r++) {
             const double wr = w[contact_row[r]];
             for (int k = 0; k < NQ; k++) {
-                for (int m = 0; m < NQ; m++) R[(CENTRE + k) * NR + m] -= N * wr * dA[r * NQ * NQ + k * NQ + m];
+                for (int m = 0; m < NQ; m++) R[(CENTRE + k) * nr + m] -= N * wr * dA[r * NQ * NQ + k * NQ + m];
             }
         }
         for (int l = 0; l < 2; l++) {
@@ -307,18 +308,19 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
             for (int j = 0; j < NV; j++) {
                 double dg = 0.0;
                 for (int i = 0; i < 3; i++) dg += J[i * NV + j] * dw[i];
-                R[j * NR + 2 * NQ + l] += N * dg;
+                R[j * nr + 2 * NQ + l] += N * dg;
             }
         }
     }
-    if (sr_spd_solve_many(NV, M, R, NR) != 0) return SR_SINGULAR;
+    if (sr_spd_solve_many(NV, M, R, nr) != 0) return SR_SINGULAR;
     double dN[NK];
     for (int c = 0; c < nk; c++) {
+        const int rc = c < NC ? c : c + 1;
         dN[c] = 0.0;
         if (sliding) {
-            dN[c] = -R[1 * NR + c] / R[1 * NR + NK];
-            for (int j = 0; j < NV; j++) R[j * NR + c] += R[j * NR + NK] * dN[c];
-            R[1 * NR + c] = 0.0;   /* as y_Y = 0 exactly */
+            dN[c] = -R[1 * nr + rc] / R[1 * nr + G];
+            for (int j = 0; j < NV; j++) R[j * nr + rc] += R[j * nr + G] * dN[c];
+            R[1 * nr + rc] = 0.0;   /* as y_Y = 0 exactly */
         }
     }
 
@@ -335,7 +337,7 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
     }
     for (int c = 0; c < nk; c++) {
         /* column c of d dx: a state's in Jx, an input's in Ju; the same of F and z in fj */
-        const int state = c < NC;
+        const int state = c < NC, rc = state ? c : c + 1;
         double *out = state ? &Jx[column[c]] : (Ju ? &Ju[c - NC] : NULL);
         const int stride = state ? SR_NX : SR_NU;
         double *dF = fj ? (state ? &fj->dF[column[c]] : &fj->dFu[c - NC]) : NULL;
@@ -345,7 +347,7 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
         for (int r = 0; r < 2; r++) {
             const int i = contact_row[r];
             da[r] = 0.0;
-            for (int j = 0; j < NV; j++) da[r] += J[i * NV + j] * R[j * NR + c];
+            for (int j = 0; j < NV; j++) da[r] += J[i * NV + j] * R[j * nr + rc];
             if (c < 2 * NQ) da[r] -= dc[r * 2 * NQ + c];
             if (c < NQ) {
                 for (int k = 0; k < NQ; k++) da[r] -= dA[r * NQ * NQ + k * NQ + c] * y[CENTRE + k];
@@ -365,8 +367,8 @@ static SR_ModelStatus free_centre_jacobian(const double p[SR_P_COUNT], const dou
         }
         if (c >= 2 * NQ && c < NC) dP -= F[contact_row[c - 2 * NQ]];
         if (out) {
-            for (int k = 0; k < NQ; k++) out[(SR_X_phi_dot + k) * stride] = R[(CENTRE + k) * NR + c];
-            out[SR_X_Y_dot * stride] = R[1 * NR + c];
+            for (int k = 0; k < NQ; k++) out[(SR_X_phi_dot + k) * stride] = R[(CENTRE + k) * nr + rc];
+            out[SR_X_Y_dot * stride] = R[1 * nr + rc];
             for (int r = 0; r < 2; r++) out[slip_row[r] * stride] = da[r];
             out[SR_X_friction_work * stride] = dP;
         }
