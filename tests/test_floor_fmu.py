@@ -251,13 +251,18 @@ def test_model_exchange_at_an_importers_tolerance_runs_through_the_slides(all_fm
     np.testing.assert_array_equal(runs[0]["phi"], runs[1]["phi"])
 
 
-# Where the directional derivatives are taken on the Coulomb floor, one start per mode: the
-# rolling FMUs' point (test_fmu_state.X0) on the floor, rolling (mu 100: the cone holds it),
-# sliding (slipping) and in flight (above the floor, rising). Every state away from 0.
+# Where the directional derivatives are taken on the Coulomb floor, one mode each: the start
+# values that put the FMU in it (rolling: mu 100, the cone holds it; sliding: slipping; flight:
+# above the floor, rising), then the point (the rolling FMUs' test_fmu_state.X0 and these floor
+# states) set with SetContinuousStates, the mode held. Every floor state away from 0, off the
+# mode's own manifold too (a rolling state that slips, a slide with a vertical speed), so that
+# no term of the derivatives vanishes at the point.
 FLOOR_STARTS = {
-    ROLLING: {"mu": 100.0},
-    SLIDING: {"slip_x": 0.04, "slip_z": -0.03, "Y_dot": 0.0, "friction_work": 0.0},
-    FLIGHT: {"Y": 0.2, "Y_dot": 0.3, "slip_x": 0.04, "slip_z": -0.03},
+    ROLLING: ({"mu": 100.0}, {"Y": 0.151, "Y_dot": 0.05, "slip_x": 0.01, "slip_z": -0.02, "friction_work": 0.3}),
+    SLIDING: ({"slip_x": 0.04, "slip_z": -0.03},
+              {"Y": 0.1505, "Y_dot": 0.02, "slip_x": 0.04, "slip_z": -0.03, "friction_work": 0.3}),
+    FLIGHT: ({"Y": 0.2, "Y_dot": 0.3, "slip_x": 0.04, "slip_z": -0.03},
+             {"Y": 0.2, "Y_dot": 0.3, "slip_x": 0.04, "slip_z": -0.03, "friction_work": 0.3}),
 }
 
 
@@ -272,12 +277,10 @@ def test_directional_derivatives_in_each_mode_match_finite_differences(all_fmus,
     from test_fmu_state import LIMITS, X0, MEInstance
     table = variables.on_floor(model, "coulomb")
     motor_set, psi_dot_ref = LIMITS[limits]
-    start = {k: v for k, v in FLOOR_STARTS[mode].items() if k in ("mu", "Y", "Y_dot", "slip_x", "slip_z")}
+    start, point = FLOOR_STARTS[mode]
     me = MEInstance(_coulomb(all_fmus, model, version), {"servo": True, **motor_set, **start}, table)
     assert me.get(["contact_mode"])[0] == mode
-    R_s = table.by_name["R_s"].start
-    x0 = np.array([{**X0, "Y": R_s, "Y_dot": 0.0, "slip_x": 0.0, "slip_z": 0.0, "friction_work": 0.0,
-                    **FLOOR_STARTS[mode]}.get(n, 0.0) for n in me.state_names])
+    x0 = np.array([{**X0, **point}[n] for n in me.state_names])
     nx = len(x0)
     u0 = {"T_s": 0.01, "T_p": -0.02, "psi_dot_ref": psi_dot_ref, "beta_ref": 0.2}
     outputs = [v.name for v in table.slot_members("output") if v.type == "Float64"] + ["Y"]
