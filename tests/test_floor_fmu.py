@@ -259,18 +259,24 @@ def test_model_exchange_at_an_importers_tolerance_runs_through_the_slides(all_fm
 # no term of the derivatives vanishes at the point.
 FLOOR_STARTS = {
     ROLLING: ({"mu": 100.0}, {"Y": 0.151, "Y_dot": 0.05, "slip_x": 0.01, "slip_z": -0.02, "friction_work": 0.3}),
+    # the slide began along (0.8, -0.6) and its slip has turned since: the anchor is not d
     SLIDING: ({"slip_x": 0.04, "slip_z": -0.03},
-              {"Y": 0.1505, "Y_dot": 0.02, "slip_x": 0.04, "slip_z": -0.03, "friction_work": 0.3}),
+              {"Y": 0.1505, "Y_dot": 0.02, "slip_x": 0.01, "slip_z": 0.05, "friction_work": 0.3}),
     FLIGHT: ({"Y": 0.2, "Y_dot": 0.3, "slip_x": 0.04, "slip_z": -0.03},
              {"Y": 0.2, "Y_dot": 0.3, "slip_x": 0.04, "slip_z": -0.03, "friction_work": 0.3}),
 }
 
 
-@pytest.mark.parametrize("limits", ["unlimited", "saturated"])
+# (FMI version, servo, the motors' limits of test_fmu_state.LIMITS): the servo with ideal and
+# with saturated motors and the plain torques through FMI 3; FMI 2's layer (the same C behind
+# it) with the ideal servo
+DERIVATIVE_CASES = [(3, True, "unlimited"), (3, True, "saturated"), (3, False, "unlimited"), (2, True, "unlimited")]
+
+
+@pytest.mark.parametrize("version, servo, limits", DERIVATIVE_CASES)
 @pytest.mark.parametrize("mode", list(FLOOR_STARTS))
-@pytest.mark.parametrize("version", [2, 3])
 @pytest.mark.parametrize("model", ROBOTS)
-def test_directional_derivatives_in_each_mode_match_finite_differences(all_fmus, model, version, mode, limits):
+def test_directional_derivatives_in_each_mode_match_finite_differences(all_fmus, model, mode, version, servo, limits):
     """GetDirectionalDerivative (and FMI 3's adjoint) of every derivative and Float64 output,
     the floor's indicators among them, in the mode the FMU is in, against central differences
     with a Richardson step of the values it gives there (the mode held, as between events)."""
@@ -278,7 +284,7 @@ def test_directional_derivatives_in_each_mode_match_finite_differences(all_fmus,
     table = variables.on_floor(model, "coulomb")
     motor_set, psi_dot_ref = LIMITS[limits]
     start, point = FLOOR_STARTS[mode]
-    me = MEInstance(_coulomb(all_fmus, model, version), {"servo": True, **motor_set, **start}, table)
+    me = MEInstance(_coulomb(all_fmus, model, version), {"servo": servo, **motor_set, **start}, table)
     assert me.get(["contact_mode"])[0] == mode
     x0 = np.array([{**X0, **point}[n] for n in me.state_names])
     nx = len(x0)
@@ -321,3 +327,26 @@ def test_directional_derivatives_in_each_mode_match_finite_differences(all_fmus,
         np.testing.assert_allclose(adj, J.T @ w, rtol=1e-12, atol=1e-12)
     me.terminate()
     me.free()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_in_initialization_mode_the_outputs_are_those_of_the_mode_the_start_is_in(all_fmus, version):
+    """A robot dropped from 0.5 m, rising at 0.3 m/s: before ExitInitializationMode its outputs,
+    derivatives and their partial derivatives are already flight's (they were rolling's: the
+    floor pushing with the weight, der(Y_dot) = 0), and the same after it."""
+    table = variables.on_floor("paper", "coulomb")
+    inst = fmi.Instance(_coulomb(all_fmus, "paper", version), "me", name="init")
+    inst.enter_initialization_mode()
+    inst.set({"Y": 0.5, "Y_dot": 0.3})
+    names = ["contact_mode", "normal_force", "der(Y_dot)", "der(Y)", "event_contact"]
+    g = table.by_name["g"].start
+    expected = [2.0, 0.0, -g, 0.3, 0.5 - table.by_name["R_s"].start + 1e-12]
+    np.testing.assert_allclose(inst.get(names), expected, rtol=1e-12, atol=1e-15)
+    vr = {v.name: v.vr for v in table.variables}
+    d = inst.fmpy.getDirectionalDerivative([vr["event_contact"], vr["der(Y_dot)"]], [vr["Y"]], [1.0])
+    np.testing.assert_allclose(d, [1.0, 0.0], atol=1e-15)
+    inst.exit_initialization_mode()
+    inst.enter_continuous_time_mode()
+    np.testing.assert_allclose(inst.get(names), expected, rtol=1e-12, atol=1e-15)
+    inst.terminate()
+    inst.free()

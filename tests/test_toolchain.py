@@ -50,9 +50,11 @@ def zig_build(bare_env, tmp_path_factory):
     proc = subprocess.run([sys.executable, "-m", "spherical_robot", "build", "--platforms", "all", "--out", str(out)],
                           env=bare_env, capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    for folder in ("cmake-build", "cmake-build-x86_64-windows", "cmake-build-aarch64-linux"):
+    # every platform's compiler is zig's wrapper (the host's zig/cc, a cross build's zig-cross/cc)
+    for folder, wrapper in (("cmake-build", "/zig/cc"), ("cmake-build-x86_64-windows", "/zig-cross/cc"),
+                            ("cmake-build-aarch64-linux", "/zig-cross/cc")):
         cache = (out / folder / "CMakeCache.txt").read_text()
-        assert "CMAKE_GENERATOR:INTERNAL=Ninja" in cache and "/zig" in cache, folder
+        assert "CMAKE_GENERATOR:INTERNAL=Ninja" in cache and wrapper in cache, (folder, wrapper)
     return out
 
 

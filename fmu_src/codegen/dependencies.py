@@ -79,6 +79,14 @@ class Graph:
         return out
 
 
+    def reaches(self, name, nodes) -> bool:
+        """Whether `name` is built (through other nodes) from any of `nodes`."""
+        how, parts = self.nodes[name]
+        names = [p if isinstance(p, str) else s.name for p in parts
+                 for s in ([p] if isinstance(p, str) else sp.sympify(p).free_symbols)]
+        return any(n in nodes or (n in self.nodes and self.reaches(n, nodes)) for n in names)
+
+
 def _components(M):
     """The rows of the symmetric M in each connected block of its sparsity: M^-1 is nonzero within
     a block and zero across blocks."""
@@ -184,6 +192,30 @@ def coulomb_graph(robot, model):
     return g
 
 
+#: the Coulomb graph's nodes that the contact's mode decides: an unknown built from one of them
+#: is the mode's (the floor's force, the free centre's solve, the mode itself)
+MODE_NODES = ("free_accelerations", "slide_normal_force", "F0", "F1", "F2", "contact_mode")
+
+
+def of_initialization(robot, model) -> dict:
+    """{unknown: {known: kind}} in Initialization Mode where it differs from of()'s: on the
+    Coulomb floor the FMU evaluates the mode its start values start in (sr_coulomb.c's
+    contact_of), so an unknown of the mode also depends on what picks it (contact_mode's
+    knowns; dependent: the mode is piecewise constant in them). {} on the rolling floor."""
+    if model.floor != "coulomb":
+        return {}
+    g = coulomb_graph(robot, model)
+    running = of(robot, model)
+    picks = g.resolve("contact_mode")
+    out = {}
+    for u, known in running.items():
+        if u in g.nodes and g.reaches(u, MODE_NODES):
+            merged = {**known, **{k: DEPENDENT for k in picks}}
+            order = {v.name: i for i, v in enumerate(model.variables)}
+            out[u] = dict(sorted(merged.items(), key=lambda kv: order[kv[0]]))
+    return out
+
+
 def of(robot, model) -> dict:
     """{unknown: {known: kind}} of the robot FMU `model` (robot: its derive_equations.Robot)."""
     g = (coulomb_graph if model.floor == "coulomb" else rolling_graph)(robot, model)
@@ -201,16 +233,21 @@ def of(robot, model) -> dict:
 
 def emit(robot, model) -> str:
     return json.dumps({"generated_by": HEADER, "model": model.identifier,
-                       "dependencies": of(robot, model)}, indent=1) + "\n"
+                       "dependencies": of(robot, model),
+                       "initialization": of_initialization(robot, model)}, indent=1) + "\n"
 
 
-def load(model) -> dict | None:
-    """The committed map of a robot FMU ({unknown: {known: kind}}), None for an FMU without one."""
+def load(model, initialization: bool = False) -> dict | None:
+    """The committed map of a robot FMU ({unknown: {known: kind}}), None for an FMU without one;
+    initialization: the map in Initialization Mode (of_initialization's entries over of()'s)."""
     from .variables import SRC
-    return _read(SRC / model.generated_dir / FILE_NAME)
+    found = _read(SRC / model.generated_dir / FILE_NAME)
+    if found is None:
+        return None
+    return {**found["dependencies"], **found["initialization"]} if initialization else found["dependencies"]
 
 
 @functools.lru_cache(maxsize=None)
 def _read(path) -> dict | None:
     """Read once per process: the generators ask for each unknown of each FMU."""
-    return json.loads(path.read_text())["dependencies"] if path.is_file() else None
+    return json.loads(path.read_text()) if path.is_file() else None

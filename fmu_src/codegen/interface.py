@@ -69,10 +69,10 @@ def _is_known(v, phase):
     return v.slot == "state" or v.causality == "parameter"
 
 
-def dependency_map(m: Model) -> dict:
-    """{unknown: {known: kind}} of FMU m: the derivation's for the robots
+def dependency_map(m: Model, phase: str = RUNNING) -> dict:
+    """{unknown: {known: kind}} of FMU m in `phase`: the derivation's for the robots
     (generated/<model>/dependencies.json), the controller's law's for the controller."""
-    found = CONTROLLER_DEPENDENCIES if m.role == "controller" else dependencies.load(m)
+    found = CONTROLLER_DEPENDENCIES if m.role == "controller" else dependencies.load(m, phase == INITIAL)
     if found is None:
         raise RuntimeError(f"{m.identifier}: no {dependencies.FILE_NAME}: run python -m "
                            "spherical_robot.codegen.derive_equations")
@@ -90,7 +90,7 @@ def unknowns(m: Model, phase: str) -> list:
 
 def dependencies_of(m: Model, v, phase: str) -> list:
     """[(known variable, kind)] of the unknown v in `phase`, in table order."""
-    found = dependency_map(m)
+    found = dependency_map(m, phase)
     if v.name not in found:
         raise RuntimeError(f"{m.identifier}: {dependencies.FILE_NAME} says nothing about {v.name}: "
                            "run python -m spherical_robot.codegen.derive_equations")

@@ -30,7 +30,25 @@ static const char *mode_name(double mode)
     return m >= 0 && m < 3 ? MODE_NAMES[m] : "unknown";
 }
 
-static void outputs(const SR_Data *d, const SR_FloorEval *ev, double y[SR_NY])
+/* The contact d is evaluated in: its mode once the run has started; before (Initialization
+   Mode) the mode its start values start in (sr_floor_start on a copy: a landing's impulse at
+   the start is ExitInitializationMode's), so that the outputs an importer reads there are that
+   mode's, a dropped robot's in flight; rolling where the start cannot start, as
+   ExitInitializationMode then says. */
+static SR_Contact contact_of(const SR_Data *d)
+{
+    if (d->memory.flags.held != 0.0) return d->memory.contact;
+    double x[SR_NX], loss = 0.0;
+    memcpy(x, d->x, sizeof(x));
+    SR_Contact c;
+    if (sr_floor_start(d->parameter, d->input, x, &c, &loss) != SR_OK) {
+        c.mode = SR_ROLLING;
+        c.anchor[0] = c.anchor[1] = 0.0;
+    }
+    return c;
+}
+
+static void outputs(const SR_Data *d, const SR_Contact *contact, const SR_FloorEval *ev, double y[SR_NY])
 {
     const double *p = d->parameter, *x = d->x;
     const double N = ev->F[1];
@@ -40,13 +58,14 @@ static void outputs(const SR_Data *d, const SR_FloorEval *ev, double y[SR_NY])
     y[SR_Y_T_s_applied] = ev->rolling.T_applied[0];
     y[SR_Y_T_p_applied] = ev->rolling.T_applied[1];
     y[SR_Y_normal_force] = N;
-    /* capped as the rolling FMUs' (sr_friction_ratio), 0 in flight */
+    /* capped at SR_FRICTION_RATIO_MAX as the rolling FMUs' ratio is; 0 where the floor does not
+       push (flight), where their cap stands for a contact that would have to pull */
     const double tangential = hypot(ev->F[0], ev->F[2]);
     y[SR_Y_friction_ratio] = !(N > 0.0) ? 0.0
                              : tangential < SR_FRICTION_RATIO_MAX * N ? tangential / N : SR_FRICTION_RATIO_MAX;
     sr_flag_outputs(&d->memory.flags, ev->rolling.saturated, y);
     y[SR_Y_slip_speed] = hypot(x[SR_X_slip_x], x[SR_X_slip_z]);
-    y[SR_Y_contact_mode] = d->memory.contact.mode;
+    y[SR_Y_contact_mode] = contact->mode;
     y[SR_Y_impact_loss] = d->memory.impact_loss;
     /* the floor's indicators, then the motors' (one run, sr_model.h) */
     y[SR_Y_event_contact] = ev->z[0];
@@ -64,24 +83,16 @@ typedef char torques_are_a_run[SR_Y_T_p_applied == SR_Y_T_s_applied + 1 ? 1 : -1
 SR_ModelStatus sr_model_jacobians(const SR_Data *d, double J[SR_NX * SR_NX], double Ju[SR_NX * SR_NU],
                                   double Yx[SR_NY * SR_NX], double Yu[SR_NY * SR_NU])
 {
-    enum { NQ = SR_NQ };
     const double *p = d->parameter, *in = d->input, *x = d->x;
+    const SR_Contact contact = contact_of(d);
     SR_FloorJacobian fj;
-    const SR_ModelStatus st = sr_floor_jacobian(p, in, x, &d->memory.contact, J, Ju, &fj);
+    const SR_ModelStatus st = sr_floor_jacobian(p, in, x, &contact, J, Ju, &fj);
     if (st != SR_OK) return st;
     memset(Yx, 0, SR_NY * SR_NX * sizeof(double));
     memset(Yu, 0, SR_NY * SR_NU * sizeof(double));
-    /* the centre's velocity, rolling's plus the slip, in every mode */
-    double dv[2 * 2 * NQ];
-    sr_eq_rolling_jacobian(p, &x[SR_X_phi], &x[SR_X_phi_dot], dv);
-    const int centre[2] = {SR_Y_X_dot, SR_Y_Z_dot}, slip[2] = {SR_X_slip_x, SR_X_slip_z};
-    for (int r = 0; r < 2; r++) {
-        for (int k = 0; k < NQ; k++) {
-            Yx[centre[r] * SR_NX + SR_X_phi + k] = dv[r * 2 * NQ + k];
-            Yx[centre[r] * SR_NX + SR_X_phi_dot + k] = dv[r * 2 * NQ + NQ + k];
-        }
-        Yx[centre[r] * SR_NX + slip[r]] = 1.0;
-    }
+    /* the centre's velocity, rolling's plus the slip in every mode, is der(X), der(Z) */
+    memcpy(&Yx[SR_Y_X_dot * SR_NX], &J[SR_X_X * SR_NX], SR_NX * sizeof(double));
+    memcpy(&Yx[SR_Y_Z_dot * SR_NX], &J[SR_X_Z * SR_NX], SR_NX * sizeof(double));
     sr_floor_energy_gradient(p, x, &Yx[SR_Y_energy * SR_NX]);
     double dT[2 * SR_NX], dTu[2 * SR_NU];
     sr_motor_torque_jacobian(p, in, x, dT, dTu);
@@ -113,9 +124,10 @@ SR_ModelStatus sr_model_update(SR_Data *d)
 {
     double dx[SR_NX], y[SR_NY];
     SR_FloorEval ev;
-    const SR_ModelStatus st = sr_floor_derivatives(d->parameter, d->input, d->x, &d->memory.contact, dx, &ev);
+    const SR_Contact contact = contact_of(d);
+    const SR_ModelStatus st = sr_floor_derivatives(d->parameter, d->input, d->x, &contact, dx, &ev);
     if (st != SR_OK) return st;
-    outputs(d, &ev, y);
+    outputs(d, &contact, &ev, y);
     for (int i = 0; i < SR_NY; i++) {
         if (!isfinite(y[i])) return SR_NONFINITE;
     }

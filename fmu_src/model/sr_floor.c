@@ -14,6 +14,12 @@ static int all_finite(const double *v, int n)
     return 1;
 }
 
+/* M g: the potential of the centre's height is M g (Y - R_s) */
+static double weight_of(const double p[SR_P_COUNT])
+{
+    return (p[SR_P_m_H] + p[SR_P_m_Y] + p[SR_P_m_P]) * p[SR_P_g];
+}
+
 /* The contact point's velocity J v = (slip_x, Y_dot, slip_z) and its rate J v_dot + b: the
    rolling velocity is linear in u, so its rate is dv/dq u + dv/du u_dot. */
 static void contact_jacobian(const double p[SR_P_COUNT], const double *q, const double *u,
@@ -473,7 +479,7 @@ void sr_floor_energy_gradient(const double p[SR_P_COUNT], const double x[SR_NX],
     dE[SR_X_slip_x] = Mv[0];
     dE[SR_X_Y_dot] = Mv[1];
     dE[SR_X_slip_z] = Mv[2];
-    dE[SR_X_Y] = (p[SR_P_m_H] + p[SR_P_m_Y] + p[SR_P_m_P]) * p[SR_P_g];
+    dE[SR_X_Y] = weight_of(p);
 }
 
 double sr_floor_energy(const double p[SR_P_COUNT], const double x[SR_NX])
@@ -493,8 +499,7 @@ double sr_floor_energy(const double p[SR_P_COUNT], const double x[SR_NX])
         K += 0.5 * v[i] * Mv;
     }
     sr_eq_energy(p, &x[SR_X_phi], &x[SR_X_phi_dot], E);
-    const double weight = (p[SR_P_m_H] + p[SR_P_m_Y] + p[SR_P_m_P]) * p[SR_P_g];
-    return K + E[1] + weight * (x[SR_X_Y] - p[SR_P_R_s]);
+    return K + E[1] + weight_of(p) * (x[SR_X_Y] - p[SR_P_R_s]);
 }
 
 /* ------------------------------------------------------------ the switches --- */

@@ -42,32 +42,32 @@ const SR_Variable SR_VARIABLES[] = {
     {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{19, 1}, {284, 1}}},
     {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{20, 5}, {285, 6}}},
     {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{25, 5}, {291, 6}}},
-    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{30, 13}, {297, 28}}},
-    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{43, 13}, {325, 28}}},
-    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{56, 13}, {353, 28}}},
-    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{69, 13}, {381, 28}}},
-    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{82, 8}, {409, 19}}},
-    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{90, 1}, {428, 1}}},
-    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{91, 13}, {429, 28}}},
-    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{104, 13}, {457, 28}}},
-    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{117, 13}, {485, 28}}},
-    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{130, 13}, {513, 28}}},
+    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{30, 13}, {297, 30}}},
+    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{43, 13}, {327, 30}}},
+    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{56, 13}, {357, 30}}},
+    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{69, 13}, {387, 30}}},
+    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{82, 8}, {417, 19}}},
+    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{90, 1}, {436, 1}}},
+    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{91, 13}, {437, 30}}},
+    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{104, 13}, {467, 30}}},
+    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{117, 13}, {497, 30}}},
+    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{130, 13}, {527, 30}}},
     {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
-    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{143, 5}, {541, 6}}},
-    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{148, 5}, {547, 6}}},
-    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{153, 11}, {553, 17}}},
-    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{164, 3}, {570, 7}}},
-    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{167, 5}, {577, 13}}},
-    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{172, 13}, {590, 28}}},
-    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{185, 13}, {618, 28}}},
-    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{198, 3}, {646, 7}}},
-    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{201, 5}, {653, 13}}},
-    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{206, 2}, {666, 2}}},
-    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 15}, {668, 30}}},
-    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{223, 15}, {698, 30}}},
+    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{143, 5}, {557, 6}}},
+    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{148, 5}, {563, 6}}},
+    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{153, 11}, {569, 17}}},
+    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{164, 3}, {586, 7}}},
+    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{167, 5}, {593, 13}}},
+    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{172, 13}, {606, 30}}},
+    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{185, 13}, {636, 30}}},
+    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{198, 3}, {666, 7}}},
+    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{201, 5}, {673, 13}}},
+    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{206, 2}, {686, 2}}},
+    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 15}, {688, 30}}},
+    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{223, 15}, {718, 30}}},
     {82, "event_contact", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{238, 14}, {0, 0}}},
     {83, "event_slip", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{252, 13}, {0, 0}}},
     {84, "event_T_s_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{265, 3}, {0, 0}}},
@@ -78,7 +78,7 @@ const SR_Variable SR_VARIABLES[] = {
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
 
-const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(748)] = {
     {20, SR_DEPENDENCY_CONSTANT},   /* phi (running): phi */
     {21, SR_DEPENDENCY_CONSTANT},   /* theta (running): theta */
     {22, SR_DEPENDENCY_CONSTANT},   /* psi (running): psi */
@@ -398,6 +398,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): T_s */
@@ -426,6 +428,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): T_s */
@@ -454,6 +458,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): T_s */
@@ -482,6 +488,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): T_s */
@@ -530,6 +538,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): T_s */
@@ -558,6 +568,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): T_s */
@@ -586,6 +598,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): T_s */
@@ -614,6 +628,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): T_s */
@@ -691,6 +707,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): T_s */
@@ -719,6 +737,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(728)] = {
     {27, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): theta_dot */
     {28, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): psi_dot */
     {29, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): beta_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): T_s */

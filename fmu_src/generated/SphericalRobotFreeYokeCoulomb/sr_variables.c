@@ -46,34 +46,34 @@ const SR_Variable SR_VARIABLES[] = {
     {43, "der(beta)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{22, 1}, {342, 1}}},
     {44, "der(X)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{23, 6}, {343, 7}}},
     {45, "der(Z)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{29, 6}, {350, 7}}},
-    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{35, 15}, {357, 32}}},
-    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{50, 15}, {389, 32}}},
-    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{80, 15}, {453, 32}}},
-    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{95, 15}, {485, 32}}},
-    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{110, 9}, {517, 20}}},
+    {46, "der(phi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{35, 15}, {357, 34}}},
+    {47, "der(theta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{50, 15}, {391, 34}}},
+    {48, "der(psi_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{80, 15}, {459, 34}}},
+    {49, "der(beta_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{95, 15}, {493, 34}}},
+    {50, "der(actuator_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{110, 9}, {527, 20}}},
     {51, "der(alpha)", "rad/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{20, 1}, {340, 1}}},
-    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{65, 15}, {421, 32}}},
-    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{119, 1}, {537, 1}}},
-    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{120, 15}, {538, 32}}},
-    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{135, 15}, {570, 32}}},
-    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{150, 15}, {602, 32}}},
-    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{165, 15}, {634, 32}}},
+    {52, "der(alpha_dot)", "rad/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{65, 15}, {425, 34}}},
+    {53, "der(Y)", "m/s", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{119, 1}, {547, 1}}},
+    {54, "der(Y_dot)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{120, 15}, {548, 34}}},
+    {55, "der(slip_x)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 15, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{135, 15}, {582, 34}}},
+    {56, "der(slip_z)", "m/s2", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 16, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{150, 15}, {616, 34}}},
+    {57, "der(friction_work)", "W", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_DERIVATIVE, 17, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{165, 15}, {650, 34}}},
     {60, "T_s", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 0, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {61, "T_p", "N.m", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 1, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {62, "psi_dot_ref", "rad/s", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 2, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
     {63, "beta_ref", "rad", SR_FLOAT64, SR_CAUSALITY_INPUT, SR_CONTINUOUS, SR_SLOT_INPUT, 3, 1, 0.0, -HUGE_VAL, HUGE_VAL, {{0, 0}, {0, 0}}},
-    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{180, 6}, {666, 7}}},
-    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{186, 6}, {673, 7}}},
-    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{192, 13}, {680, 19}}},
-    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{205, 3}, {699, 7}}},
-    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 6}, {706, 14}}},
-    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{214, 15}, {720, 32}}},
-    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{229, 15}, {752, 32}}},
-    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{244, 3}, {784, 7}}},
-    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{247, 6}, {791, 14}}},
-    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{253, 2}, {805, 2}}},
-    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{255, 17}, {807, 34}}},
-    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{272, 17}, {841, 34}}},
+    {70, "X_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 0, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{180, 6}, {684, 7}}},
+    {71, "Z_dot", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 1, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{186, 6}, {691, 7}}},
+    {72, "energy", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 2, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{192, 13}, {698, 19}}},
+    {73, "T_s_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 3, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{205, 3}, {717, 7}}},
+    {74, "T_p_applied", "N.m", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 4, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{208, 6}, {724, 14}}},
+    {75, "normal_force", "N", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 5, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{214, 15}, {738, 34}}},
+    {76, "friction_ratio", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 6, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{229, 15}, {772, 34}}},
+    {77, "T_s_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 7, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{244, 3}, {806, 7}}},
+    {78, "T_p_saturated", "1", SR_BOOLEAN, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 8, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{247, 6}, {813, 14}}},
+    {79, "slip_speed", "m/s", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_CONTINUOUS, SR_SLOT_OUTPUT, 9, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{253, 2}, {827, 2}}},
+    {80, "contact_mode", "1", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 10, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{255, 17}, {829, 34}}},
+    {81, "impact_loss", "J", SR_FLOAT64, SR_CAUSALITY_OUTPUT, SR_DISCRETE, SR_SLOT_OUTPUT, 11, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{272, 17}, {863, 34}}},
     {82, "event_contact", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 12, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{289, 16}, {0, 0}}},
     {83, "event_slip", "1", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 13, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{305, 15}, {0, 0}}},
     {84, "event_T_s_upper", "N.m", SR_FLOAT64, SR_CAUSALITY_LOCAL, SR_CONTINUOUS, SR_SLOT_OUTPUT, 14, 0, 0.0, -HUGE_VAL, HUGE_VAL, {{320, 3}, {0, 0}}},
@@ -84,7 +84,7 @@ const SR_Variable SR_VARIABLES[] = {
 
 const size_t SR_VARIABLE_COUNT = sizeof(SR_VARIABLES) / sizeof(SR_VARIABLES[0]);
 
-const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
+const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(897)] = {
     {20, SR_DEPENDENCY_CONSTANT},   /* phi (running): phi */
     {21, SR_DEPENDENCY_CONSTANT},   /* theta (running): theta */
     {31, SR_DEPENDENCY_CONSTANT},   /* alpha (running): alpha */
@@ -468,6 +468,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(phi_dot) (initial): T_s */
@@ -500,6 +502,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(theta_dot) (initial): T_s */
@@ -532,6 +536,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(alpha_dot) (initial): T_s */
@@ -564,6 +570,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(psi_dot) (initial): T_s */
@@ -596,6 +604,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(beta_dot) (initial): T_s */
@@ -649,6 +659,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(Y_dot) (initial): T_s */
@@ -681,6 +693,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_x) (initial): T_s */
@@ -713,6 +727,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(slip_z) (initial): T_s */
@@ -745,6 +761,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* der(friction_work) (initial): T_s */
@@ -831,6 +849,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* normal_force (initial): T_s */
@@ -863,6 +883,8 @@ const SR_Dependency SR_DEPENDENCIES[SR_ARRAY_LENGTH(875)] = {
     {29, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): beta_dot */
     {31, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): alpha */
     {32, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): alpha_dot */
+    {33, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): Y */
+    {34, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): Y_dot */
     {35, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): slip_x */
     {36, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): slip_z */
     {60, SR_DEPENDENCY_DEPENDENT},   /* friction_ratio (initial): T_s */
