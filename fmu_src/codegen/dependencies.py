@@ -210,10 +210,14 @@ def of_initialization(robot, model) -> dict:
     out = {}
     for u, known in running.items():
         if u in g.nodes and g.reaches(u, MODE_NODES):
-            merged = {**known, **{k: DEPENDENT for k in picks}}
-            order = {v.name: i for i, v in enumerate(model.variables)}
-            out[u] = dict(sorted(merged.items(), key=lambda kv: order[kv[0]]))
-    return out
+            out[u] = {**known, **{k: DEPENDENT for k in picks}}
+    return _in_table_order(model, out)
+
+
+def _in_table_order(model, found: dict) -> dict:
+    """found with each unknown's knowns in the table's order."""
+    order = {v.name: i for i, v in enumerate(model.variables)}
+    return {u: dict(sorted(k.items(), key=lambda kv: order[kv[0]])) for u, k in found.items()}
 
 
 def of(robot, model) -> dict:
@@ -227,8 +231,7 @@ def of(robot, model) -> dict:
             if v.name not in g.nodes:
                 raise ValueError(f"{model.identifier}: the derivation says nothing about {v.name!r}")
             out[v.name] = g.resolve(v.name)
-    order = {v.name: i for i, v in enumerate(model.variables)}
-    return {u: dict(sorted(k.items(), key=lambda kv: order[kv[0]])) for u, k in out.items()}
+    return _in_table_order(model, out)
 
 
 def emit(robot, model) -> str:

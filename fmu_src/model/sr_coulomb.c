@@ -100,10 +100,9 @@ SR_ModelStatus sr_model_jacobians(const SR_Data *d, double J[SR_NX * SR_NX], dou
     memcpy(&Yu[SR_Y_T_s_applied * SR_NU], dTu, sizeof(dTu));
     memcpy(&Yx[SR_Y_normal_force * SR_NX], &fj.dF[SR_NX], SR_NX * sizeof(double));
     memcpy(&Yu[SR_Y_normal_force * SR_NU], &fj.dFu[SR_NU], SR_NU * sizeof(double));
-    if (fj.F[1] > 0.0) {
-        sr_friction_ratio_derivative(fj.F, fj.dF, SR_NX, &Yx[SR_Y_friction_ratio * SR_NX]);
-        sr_friction_ratio_derivative(fj.F, fj.dFu, SR_NU, &Yu[SR_Y_friction_ratio * SR_NU]);
-    }
+    /* 0 in flight (F = 0) and where capped, as the ratio's own rule says */
+    sr_friction_ratio_derivative(fj.F, fj.dF, SR_NX, &Yx[SR_Y_friction_ratio * SR_NX]);
+    sr_friction_ratio_derivative(fj.F, fj.dFu, SR_NU, &Yu[SR_Y_friction_ratio * SR_NU]);
     /* |s|: its kink at s = 0 taken as 0, as friction_ratio's */
     const double s = hypot(x[SR_X_slip_x], x[SR_X_slip_z]);
     if (s > 0.0) {

@@ -49,6 +49,20 @@ static void velocities(const double p[SR_P_COUNT], const double x[SR_NX], double
     for (int k = 0; k < SR_NQ; k++) v[CENTRE + k] = x[SR_X_phi_dot + k];
 }
 
+/* The free centre's momentum M_c v at x, with M_c and v: what its kinetic energy
+   K = v^T M_c v / 2 and K's gradient are made of. */
+static void free_momentum(const double p[SR_P_COUNT], const double x[SR_NX], double M[NV * NV], double v[NV],
+                          double Mv[NV])
+{
+    double f[NV];
+    sr_eq_free_dynamics(p, &x[SR_X_phi], &x[SR_X_phi_dot], M, f);
+    velocities(p, x, v);
+    for (int i = 0; i < NV; i++) {
+        Mv[i] = 0.0;
+        for (int j = 0; j < NV; j++) Mv[i] += M[i * NV + j] * v[j];
+    }
+}
+
 /* M_c and f_c + B T, with T the motors' torques at x */
 static void free_dynamics(const double p[SR_P_COUNT], const double in[SR_NU], const double x[SR_NX],
                           double M[NV * NV], double rhs[NV], SR_Eval *ev)
@@ -455,17 +469,12 @@ void sr_floor_energy_gradient(const double p[SR_P_COUNT], const double x[SR_NX],
 {
     enum { NQ = SR_NQ };
     const double *q = &x[SR_X_phi], *u = &x[SR_X_phi_dot];
-    double M[NV * NV], f[NV], v[NV], Mv[NV], dM[NQ * NV * NV], df_dq[NV * NQ], df_du[NV * NQ];
+    double M[NV * NV], v[NV], Mv[NV], dM[NQ * NV * NV], df_dq[NV * NQ], df_du[NV * NQ];
     double dv[2 * 2 * NQ], dV[NQ];
-    sr_eq_free_dynamics(p, q, u, M, f);
+    free_momentum(p, x, M, v, Mv);
     sr_eq_free_dynamics_jacobian(p, q, u, dM, df_dq, df_du);
     sr_eq_rolling_jacobian(p, q, u, dv);
     sr_eq_potential_gradient(p, q, u, dV);
-    velocities(p, x, v);
-    for (int i = 0; i < NV; i++) {
-        Mv[i] = 0.0;
-        for (int j = 0; j < NV; j++) Mv[i] += M[i * NV + j] * v[j];
-    }
     memset(dE, 0, SR_NX * sizeof(double));
     /* K = v^T M v / 2 with v = (rolling's velocity + slip, Y_dot, u) */
     for (int m = 0; m < NQ; m++) {
@@ -489,15 +498,10 @@ double sr_floor_energy(const double p[SR_P_COUNT], const double x[SR_NX])
     if (x[SR_X_Y] == p[SR_P_R_s] && x[SR_X_Y_dot] == 0.0 && x[SR_X_slip_x] == 0.0 && x[SR_X_slip_z] == 0.0) {
         return sr_energy(p, x);
     }
-    double M[NV * NV], f[NV], v[NV], E[2];
-    sr_eq_free_dynamics(p, &x[SR_X_phi], &x[SR_X_phi_dot], M, f);
-    velocities(p, x, v);
+    double M[NV * NV], v[NV], Mv[NV], E[2];
+    free_momentum(p, x, M, v, Mv);
     double K = 0.0;
-    for (int i = 0; i < NV; i++) {
-        double Mv = 0.0;
-        for (int j = 0; j < NV; j++) Mv += M[i * NV + j] * v[j];
-        K += 0.5 * v[i] * Mv;
-    }
+    for (int i = 0; i < NV; i++) K += 0.5 * v[i] * Mv[i];
     sr_eq_energy(p, &x[SR_X_phi], &x[SR_X_phi_dot], E);
     return K + E[1] + weight_of(p) * (x[SR_X_Y] - p[SR_P_R_s]);
 }
